@@ -10,6 +10,8 @@ proto_sources = files(
   'http.c',
   'job.c',
   'xsmap.c',
+  'jsonpath.c',
+  'batch.c',
 )
 
 proto_lib = static_library('xsproto', proto_sources,

@@ -10,6 +10,7 @@ unit_tests = {
   'test_png' : proto_dep,
   'test_http' : proto_dep,
   'test_job' : proto_dep,
+  'test_batch' : proto_dep,
   'test_density' : worker_dep,
   'test_majorant' : worker_dep,
   'test_mesh' : worker_dep,
