@@ -188,6 +188,17 @@ static const char *const migrations[] = {
     "  CHECK (x0 >= 0 AND y0 >= 0 AND x1 > x0 AND y1 > y0)"
     ");"
     "CREATE INDEX tiles_by_state ON tiles (job_id, state);",
+    /* 1 -> 2: batches (daemon/batch.c); a job may belong to one, at a position in it. Jobs
+     * stored before keep NULL there: they are in no batch. */
+    "CREATE TABLE batches ("
+    "  id INTEGER PRIMARY KEY AUTOINCREMENT,"
+    "  name TEXT NOT NULL,"
+    "  n_jobs INTEGER NOT NULL CHECK (n_jobs > 0),"
+    "  created REAL NOT NULL"
+    ");"
+    "ALTER TABLE jobs ADD COLUMN batch_id INTEGER REFERENCES batches (id);"
+    "ALTER TABLE jobs ADD COLUMN batch_index INTEGER;"
+    "CREATE INDEX jobs_by_batch ON jobs (batch_id, batch_index) WHERE batch_id IS NOT NULL;",
 };
 #define SCHEMA_VERSION ((int)(sizeof migrations / sizeof migrations[0]))
 
@@ -200,7 +211,8 @@ static const char *const migrations[] = {
 #define JOB_COLS(JSON)                                                                             \
     "id, public_id, name, state, paused_from, priority, mode, max_spp, min_spp, wx, ws, op, "      \
     "width, height, " JSON ", created, started, finished, state_since, t_queued, t_prepass, "      \
-    "t_rendering, t_stitching, t_paused, error, worker_restarts, samples_total, samples_done"
+    "t_rendering, t_stitching, t_paused, error, worker_restarts, samples_total, samples_done, " \
+    "batch_id, batch_index"
 
 enum {
     C_ID,
@@ -227,6 +239,8 @@ enum {
     C_RESTARTS,
     C_SAMPLES_TOTAL,
     C_SAMPLES_DONE,
+    C_BATCH_ID,
+    C_BATCH_INDEX,
 };
 
 #define TILE_COLS                                                                                  \
@@ -243,8 +257,8 @@ enum {
     XX(COUNT_UNFINISHED, "SELECT count(*) FROM jobs WHERE state IN " UNFINISHED)                   \
     XX(JOB_INSERT,                                                                                 \
        "INSERT INTO jobs (name, state, priority, mode, max_spp, min_spp, wx, ws, op, width, "      \
-       "height, job_json, created, state_since, samples_total) VALUES (?1, 'queued', ?2, ?3, "     \
-       "?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?12, ?13)")                                         \
+       "height, job_json, created, state_since, samples_total, batch_id, batch_index) VALUES "     \
+       "(?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?12, ?13, ?14, ?15)")        \
     XX(JOB_GET, "SELECT " JOB_COLS("job_json") " FROM jobs WHERE id = ?1")                         \
     XX(JOB_LIST_ALL, "SELECT " JOB_COLS("NULL") " FROM jobs ORDER BY id DESC LIMIT ?1")            \
     XX(JOB_LIST_STATES,                                                                            \
@@ -282,7 +296,12 @@ enum {
                               "WHERE job_id = ?1 AND state = 'rendering'")                         \
     XX(TILES_RETRY_FAILED,                                                                         \
        "UPDATE tiles SET state = 'queued', attempts = 0, pid = 0, started = NULL, "                \
-       "finished = NULL WHERE job_id = ?1 AND state = 'failed'")
+       "finished = NULL WHERE job_id = ?1 AND state = 'failed'")                                  \
+    XX(BATCH_INSERT, "INSERT INTO batches (name, n_jobs, created) VALUES (?1, ?2, ?3)")           \
+    XX(BATCH_GET, "SELECT id, name, n_jobs, created FROM batches WHERE id = ?1")                  \
+    XX(BATCH_LIST, "SELECT id, name, n_jobs, created FROM batches ORDER BY id DESC LIMIT ?1")     \
+    XX(BATCH_JOBS, "SELECT " JOB_COLS("NULL") " FROM jobs WHERE batch_id = ?1 "                   \
+                   "ORDER BY batch_index")
 
 enum {
 #define STMT_ENUM(name, sql) S_##name,
@@ -666,6 +685,8 @@ static int job_from_row(const xs_store_t *s, sqlite3_stmt *st, xs_store_job_t *j
     job->worker_restarts = sqlite3_column_int(st, C_RESTARTS);
     job->samples_total = sqlite3_column_int64(st, C_SAMPLES_TOTAL);
     job->samples_done = sqlite3_column_int64(st, C_SAMPLES_DONE);
+    job->batch_id = sqlite3_column_int64(st, C_BATCH_ID);
+    job->batch_index = sqlite3_column_int(st, C_BATCH_INDEX);
     return job_strings(s, st, job, err);
 }
 
@@ -689,10 +710,9 @@ static int job_tile_counts(const xs_store_t *s, xs_store_job_t *job, xs_error_t 
     return ret;
 }
 
-int xs_store_job_insert(xs_store_t *store, const xs_store_job_t *in, int max_queued,
-                        int64_t *id_out, xs_error_t *err)
+/* Checks what an insert needs from a job. */
+static int insert_check(const xs_store_job_t *in, xs_error_t *err)
 {
-    *id_out = 0;
     if (!in->mode || !in->mode[0])
         return xs_error_set(err, XS_EINVALID_FIELD, "render.mode", "is required");
     if (!in->op || !in->op[0])
@@ -702,52 +722,86 @@ int xs_store_job_insert(xs_store_t *store, const xs_store_job_t *in, int max_que
     if (in->width < 1 || in->height < 1)
         return xs_error_set(err, XS_EINVALID_FIELD, "film", "size must be positive, got %dx%d",
                             in->width, in->height);
+    return 0;
+}
 
+/* Inside a write transaction: refuses with XS_EQUEUE_FULL when adding n unfinished jobs
+ * would pass max_queued (> 0). */
+static int queue_room(xs_store_t *store, int max_queued, int64_t n_new, xs_error_t *err)
+{
+    if (max_queued <= 0)
+        return 0;
+    sqlite3_stmt *st = stmt(store, S_COUNT_UNFINISHED);
+    int src = sqlite3_step(st), rc = 0;
+    int64_t n = src == SQLITE_ROW ? sqlite3_column_int64(st, 0) : 0;
+    if (src != SQLITE_ROW)
+        rc = db_error(store, src, err, "counting queued jobs");
+    stmt_done(st);
+    if (rc == 0 && n + n_new > max_queued) {
+        if (n_new == 1)
+            rc = xs_error_set(err, XS_EQUEUE_FULL, NULL,
+                              "the queue is full: %" PRId64 " unfinished jobs (limit %d)", n,
+                              max_queued);
+        else
+            rc = xs_error_set(err, XS_EQUEUE_FULL, NULL,
+                              "the queue has room for %" PRId64 " more jobs (%" PRId64
+                              " unfinished, limit %d); the batch has %" PRId64,
+                              n < max_queued ? max_queued - n : 0, n, max_queued, n_new);
+    }
+    return rc;
+}
+
+/* Inside a write transaction: one job row (batch_id 0: in no batch). */
+static int insert_row(xs_store_t *store, const xs_store_job_t *in, int64_t batch_id, int index,
+                      double now, int64_t *id_out, xs_error_t *err)
+{
+    sqlite3_stmt *st = stmt(store, S_JOB_INSERT);
+    int rc = bind_text(store, st, 1, in->name, err);
+    if (rc == 0)
+        rc = bind_text(store, st, 3, in->mode, err);
+    if (rc == 0)
+        rc = bind_text(store, st, 8, in->op, err);
+    if (rc == 0)
+        rc = bind_text(store, st, 11, in->job_json, err);
+    sqlite3_bind_int(st, 2, in->priority);
+    sqlite3_bind_int(st, 4, in->max_spp);
+    sqlite3_bind_int(st, 5, in->min_spp);
+    sqlite3_bind_double(st, 6, in->wx);
+    sqlite3_bind_double(st, 7, in->ws);
+    sqlite3_bind_int(st, 9, in->width);
+    sqlite3_bind_int(st, 10, in->height);
+    sqlite3_bind_double(st, 12, now);
+    sqlite3_bind_int64(st, 13, in->samples_total);
+    if (batch_id > 0) {
+        sqlite3_bind_int64(st, 14, batch_id);
+        sqlite3_bind_int(st, 15, index);
+    }
+    if (rc == 0)
+        rc = run(store, S_JOB_INSERT, err, "inserting a job");
+    else
+        stmt_done(st);
+    if (rc == 0)
+        *id_out = sqlite3_last_insert_rowid(store->db);
+    return rc;
+}
+
+int xs_store_job_insert(xs_store_t *store, const xs_store_job_t *in, int max_queued,
+                        int64_t *id_out, xs_error_t *err)
+{
+    *id_out = 0;
+    int rc = insert_check(in, err);
+    if (rc)
+        return rc;
     /* synchronous can only change outside a transaction; it holds for the next commit. */
-    int rc = run(store, S_SYNC_FULL, err, "setting synchronous");
+    rc = run(store, S_SYNC_FULL, err, "setting synchronous");
     if (rc < 0)
         return rc;
     rc = tx_begin(store, 1, err);
     if (rc < 0)
         goto out;
-
-    if (max_queued > 0) {
-        sqlite3_stmt *st = stmt(store, S_COUNT_UNFINISHED);
-        int src = sqlite3_step(st);
-        int64_t n = src == SQLITE_ROW ? sqlite3_column_int64(st, 0) : 0;
-        if (src != SQLITE_ROW)
-            rc = db_error(store, src, err, "counting queued jobs");
-        stmt_done(st);
-        if (rc == 0 && n >= max_queued)
-            rc = xs_error_set(err, XS_EQUEUE_FULL, NULL,
-                              "the queue is full: %" PRId64 " unfinished jobs (limit %d)", n,
-                              max_queued);
-    }
-    if (rc == 0) {
-        sqlite3_stmt *st = stmt(store, S_JOB_INSERT);
-        rc = bind_text(store, st, 1, in->name, err);
-        if (rc == 0)
-            rc = bind_text(store, st, 3, in->mode, err);
-        if (rc == 0)
-            rc = bind_text(store, st, 8, in->op, err);
-        if (rc == 0)
-            rc = bind_text(store, st, 11, in->job_json, err);
-        sqlite3_bind_int(st, 2, in->priority);
-        sqlite3_bind_int(st, 4, in->max_spp);
-        sqlite3_bind_int(st, 5, in->min_spp);
-        sqlite3_bind_double(st, 6, in->wx);
-        sqlite3_bind_double(st, 7, in->ws);
-        sqlite3_bind_int(st, 9, in->width);
-        sqlite3_bind_int(st, 10, in->height);
-        sqlite3_bind_double(st, 12, store_now(store));
-        sqlite3_bind_int64(st, 13, in->samples_total);
-        if (rc == 0)
-            rc = run(store, S_JOB_INSERT, err, "inserting a job");
-        else
-            stmt_done(st);
-        if (rc == 0)
-            *id_out = sqlite3_last_insert_rowid(store->db);
-    }
+    rc = queue_room(store, max_queued, 1, err);
+    if (rc == 0)
+        rc = insert_row(store, in, 0, 0, store_now(store), id_out, err);
     rc = tx_end(store, rc, err);
     if (rc < 0)
         *id_out = 0;
@@ -1187,4 +1241,155 @@ int xs_store_tiles_retry_failed(xs_store_t *store, int64_t job_id, size_t *n_res
 {
     return tiles_reset(store, S_TILES_RETRY_FAILED, job_id, n_reset, err,
                        "re-queueing failed tiles");
+}
+
+/* ---- batches ---- */
+
+void xs_store_batch_public_id(int64_t id, char out[XS_STORE_PUBLIC_ID_MAX])
+{
+    snprintf(out, XS_STORE_PUBLIC_ID_MAX, "b-%06" PRId64, id);
+}
+
+int xs_store_parse_batch_id(const char *text, int64_t *id)
+{
+    *id = 0;
+    if (!text || text[0] != 'b' || text[1] != '-')
+        return XS_ENOT_FOUND;
+    /* The job id parser knows the canonical digits; reuse it on a "j-" spelling. */
+    char j[XS_STORE_PUBLIC_ID_MAX + 2];
+    if (snprintf(j, sizeof j, "j-%s", text + 2) >= (int)sizeof j)
+        return XS_ENOT_FOUND;
+    return xs_store_parse_public_id(j, id);
+}
+
+int xs_store_batch_insert(xs_store_t *store, const char *name, const xs_store_job_t *jobs,
+                          size_t n, int max_queued, int64_t *batch_out, int64_t *ids_out,
+                          xs_error_t *err)
+{
+    *batch_out = 0;
+    if (n == 0 || n > INT32_MAX)
+        return xs_error_set(err, XS_EINVALID_FIELD, "jobs", "a batch has 1..%d jobs", INT32_MAX);
+    for (size_t i = 0; i < n; i++) {
+        int rc = insert_check(&jobs[i], err);
+        if (rc)
+            return rc;
+    }
+    int rc = run(store, S_SYNC_FULL, err, "setting synchronous");
+    if (rc < 0)
+        return rc;
+    rc = tx_begin(store, 1, err);
+    if (rc < 0)
+        goto out;
+    rc = queue_room(store, max_queued, (int64_t)n, err);
+    double now = store_now(store);
+    int64_t batch = 0;
+    if (rc == 0) {
+        sqlite3_stmt *st = stmt(store, S_BATCH_INSERT);
+        rc = bind_text(store, st, 1, name ? name : "batch", err);
+        sqlite3_bind_int64(st, 2, (int64_t)n);
+        sqlite3_bind_double(st, 3, now);
+        if (rc == 0)
+            rc = run(store, S_BATCH_INSERT, err, "inserting a batch");
+        else
+            stmt_done(st);
+        batch = sqlite3_last_insert_rowid(store->db);
+    }
+    for (size_t i = 0; rc == 0 && i < n; i++)
+        rc = insert_row(store, &jobs[i], batch, (int)i, now, &ids_out[i], err);
+    rc = tx_end(store, rc, err);
+    if (rc == 0)
+        *batch_out = batch;
+out:
+    run(store, S_SYNC_NORMAL, NULL, "setting synchronous");
+    return rc;
+}
+
+/* Fills a batch from the current row of BATCH_GET or BATCH_LIST. */
+static int batch_from_row(sqlite3_stmt *st, xs_store_batch_t *b, xs_error_t *err)
+{
+    memset(b, 0, sizeof *b);
+    b->id = sqlite3_column_int64(st, 0);
+    xs_store_batch_public_id(b->id, b->public_id);
+    const unsigned char *name = sqlite3_column_text(st, 1);
+    b->name = strdup(name ? (const char *)name : "");
+    b->n_jobs = sqlite3_column_int64(st, 2);
+    b->created = sqlite3_column_double(st, 3);
+    return b->name ? 0 : xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
+}
+
+void xs_store_batch_clear(xs_store_batch_t *b)
+{
+    if (!b)
+        return;
+    free(b->name);
+    memset(b, 0, sizeof *b);
+}
+
+int xs_store_batch_get(xs_store_t *store, int64_t id, xs_store_batch_t *out, xs_error_t *err)
+{
+    memset(out, 0, sizeof *out);
+    sqlite3_stmt *st = stmt(store, S_BATCH_GET);
+    sqlite3_bind_int64(st, 1, id);
+    int src = sqlite3_step(st), rc;
+    if (src == SQLITE_ROW) {
+        rc = batch_from_row(st, out, err);
+    } else if (src == SQLITE_DONE) {
+        char pub[XS_STORE_PUBLIC_ID_MAX];
+        xs_store_batch_public_id(id, pub);
+        rc = xs_error_set(err, XS_ENOT_FOUND, NULL, "no batch %s", pub);
+    } else {
+        rc = db_error(store, src, err, "reading a batch");
+    }
+    stmt_done(st);
+    return rc;
+}
+
+int xs_store_batch_list(xs_store_t *store, int limit, xs_store_batch_t **out, size_t *n_out,
+                        xs_error_t *err)
+{
+    *out = NULL;
+    *n_out = 0;
+    sqlite3_stmt *st = stmt(store, S_BATCH_LIST);
+    sqlite3_bind_int64(st, 1, limit > 0 ? limit : -1);
+    xs_store_batch_t *v = NULL;
+    size_t n = 0, cap = 0;
+    int src, rc = 0;
+    while (rc == 0 && (src = sqlite3_step(st)) == SQLITE_ROW) {
+        if (n == cap) {
+            size_t ncap = cap ? cap * 2 : 16;
+            xs_store_batch_t *nv = realloc(v, ncap * sizeof *nv);
+            if (!nv) {
+                rc = xs_error_set(err, XS_ENOMEM, NULL, "no memory to list batches");
+                break;
+            }
+            v = nv;
+            cap = ncap;
+        }
+        rc = batch_from_row(st, &v[n], err);
+        n++;
+    }
+    if (rc == 0 && src != SQLITE_DONE)
+        rc = db_error(store, src, err, "listing batches");
+    stmt_done(st);
+    if (rc) {
+        xs_store_batches_free(v, n);
+        return rc;
+    }
+    *out = v;
+    *n_out = n;
+    return 0;
+}
+
+void xs_store_batches_free(xs_store_batch_t *v, size_t n)
+{
+    for (size_t i = 0; v && i < n; i++)
+        xs_store_batch_clear(&v[i]);
+    free(v);
+}
+
+int xs_store_batch_jobs(xs_store_t *store, int64_t batch_id, xs_store_job_cb cb, void *ctx,
+                        xs_error_t *err)
+{
+    sqlite3_bind_int64(stmt(store, S_BATCH_JOBS), 1, batch_id);
+    return list_run(store, S_BATCH_JOBS, cb, ctx, err);
 }

@@ -129,6 +129,8 @@ typedef struct xs_store_job {
     /* Tiles by state (XS_STORE_TILE_*) and their total, from the tiles table. */
     int64_t tiles[XS_STORE_TILE_N_STATES];
     int64_t tiles_total;
+    int64_t batch_id; /* the batch the job belongs to, 0 for none */
+    int batch_index;  /* its position in that batch */
     void *owned_; /* the store's allocation behind the strings; do not touch */
 } xs_store_job_t;
 
@@ -266,5 +268,44 @@ int xs_store_tiles_retry_failed(xs_store_t *store, int64_t job_id, size_t *n_res
 
 /* The number of jobs in each state, indexed by XS_STORE_JOB_* (for /metrics). */
 int xs_store_counts(xs_store_t *store, int64_t counts[XS_STORE_JOB_N_STATES], xs_error_t *err);
+
+/*
+ * Batches (daemon/batch.c): a named group of jobs stored in one transaction, so a batch is
+ * there whole or not at all. Public ids are "b-" and six or more digits, like jobs'. A
+ * batch's state and progress are not stored: they are read from its jobs.
+ */
+typedef struct xs_store_batch {
+    int64_t id;
+    char public_id[XS_STORE_PUBLIC_ID_MAX];
+    char *name;
+    int64_t n_jobs;
+    double created;
+} xs_store_batch_t;
+
+void xs_store_batch_public_id(int64_t id, char out[XS_STORE_PUBLIC_ID_MAX]);
+/* The canonical form only ("b-000003"); XS_ENOT_FOUND otherwise. */
+int xs_store_parse_batch_id(const char *text, int64_t *id);
+
+/* Stores a batch and its n jobs (filled as for xs_store_job_insert; job i gets batch_index
+ * i) in one transaction committed with fsync; ids_out[0 .. n) receive the job ids. The queue
+ * bound counts the whole batch: when fewer than n more unfinished jobs fit under max_queued
+ * (> 0), nothing is stored and the answer is XS_EQUEUE_FULL. Thread-pool work (it writes n
+ * rows). */
+int xs_store_batch_insert(xs_store_t *store, const char *name, const xs_store_job_t *jobs,
+                          size_t n, int max_queued, int64_t *batch_out, int64_t *ids_out,
+                          xs_error_t *err);
+
+/* One batch; XS_ENOT_FOUND when there is none. Clear *out afterwards. */
+int xs_store_batch_get(xs_store_t *store, int64_t id, xs_store_batch_t *out, xs_error_t *err);
+void xs_store_batch_clear(xs_store_batch_t *b);
+
+/* Batches newest first, at most limit (<= 0: all); free with xs_store_batches_free. */
+int xs_store_batch_list(xs_store_t *store, int limit, xs_store_batch_t **out, size_t *n_out,
+                        xs_error_t *err);
+void xs_store_batches_free(xs_store_batch_t *v, size_t n);
+
+/* The batch's jobs in batch order, without job_json (as xs_store_job_list). */
+int xs_store_batch_jobs(xs_store_t *store, int64_t batch_id, xs_store_job_cb cb, void *ctx,
+                        xs_error_t *err);
 
 #endif

@@ -152,7 +152,7 @@ static void test_open_schema(void)
 {
     fresh_db();
     xs_store_t *s = open_store(NULL);
-    XS_CHECK_INT(xs_store_schema_version(s), 1);
+    XS_CHECK_INT(xs_store_schema_version(s), 2);
     xs_store_close(s);
 
     sqlite3 *db = raw_open();
@@ -160,11 +160,11 @@ static void test_open_schema(void)
     raw_text(db, "PRAGMA journal_mode", text, sizeof text);
     XS_CHECK_STR(text, "wal");
     raw_text(db, "SELECT version FROM schema_version", text, sizeof text);
-    XS_CHECK_STR(text, "1");
+    XS_CHECK_STR(text, "2");
 
     /* Reopening an up-to-date database changes nothing. */
     s = open_store(NULL);
-    XS_CHECK_INT(xs_store_schema_version(s), 1);
+    XS_CHECK_INT(xs_store_schema_version(s), 2);
     xs_store_close(s);
 
     /* A database from a newer xsd is refused, not touched. */
@@ -909,6 +909,130 @@ static void test_kill9(void)
         kill_round(delays[i]);
 }
 
+/* Batches: stored whole in one transaction, the queue bound counting the whole batch, jobs
+ * listed in batch order and carrying their batch. */
+static void test_batches(void)
+{
+    fresh_db();
+    xs_store_t *s = open_store(NULL);
+    xs_store_job_t in[4];
+    for (int i = 0; i < 4; i++)
+        in[i] = job_in("frame", 0, NULL);
+    int64_t lone = insert(s, "lone", 0), batch = 0, ids[4] = {0};
+    xs_error_t err = {0};
+    /* 1 unfinished + 4 > 4: refused, nothing stored. */
+    XS_CHECK_INT(xs_store_batch_insert(s, "sweep", in, 4, 4, &batch, ids, &err), XS_EQUEUE_FULL);
+    XS_CHECK_CONTAINS(err.message, "room for 3 more jobs");
+    XS_CHECK_INT(batch, 0);
+    int64_t counts[XS_STORE_JOB_N_STATES];
+    XS_CHECK_INT(xs_store_counts(s, counts, NULL), 0);
+    XS_CHECK_INT(counts[XS_STORE_JOB_QUEUED], 1);
+    xs_store_batch_t *v = NULL;
+    size_t n = 9;
+    XS_CHECK_INT(xs_store_batch_list(s, 0, &v, &n, NULL), 0);
+    XS_CHECK_INT(n, 0);
+    xs_store_batches_free(v, n);
+
+    XS_CHECK_INT(xs_store_batch_insert(s, "sweep", in, 4, 5, &batch, ids, NULL), 0);
+    XS_CHECK_INT(batch, 1);
+    for (int i = 0; i < 4; i++)
+        XS_CHECK_INT(ids[i], lone + 1 + i);
+    xs_store_job_t j = {0};
+    XS_CHECK_INT(xs_store_job_get(s, ids[2], &j, NULL), 0);
+    XS_CHECK_INT(j.batch_id, batch);
+    XS_CHECK_INT(j.batch_index, 2);
+    xs_store_job_clear(&j);
+    XS_CHECK_INT(xs_store_job_get(s, lone, &j, NULL), 0);
+    XS_CHECK_INT(j.batch_id, 0);
+    xs_store_job_clear(&j);
+
+    xs_store_batch_t b = {0};
+    XS_CHECK_INT(xs_store_batch_get(s, batch, &b, NULL), 0);
+    XS_CHECK_STR(b.name, "sweep");
+    XS_CHECK_STR(b.public_id, "b-000001");
+    XS_CHECK_INT(b.n_jobs, 4);
+    xs_store_batch_clear(&b);
+    XS_CHECK_INT(xs_store_batch_get(s, 7, &b, NULL), XS_ENOT_FOUND);
+    int64_t bid;
+    XS_CHECK_INT(xs_store_parse_batch_id("b-000001", &bid), 0);
+    XS_CHECK_INT(bid, 1);
+    XS_CHECK_INT(xs_store_parse_batch_id("j-000001", &bid), XS_ENOT_FOUND);
+    XS_CHECK_INT(xs_store_parse_batch_id("b-1", &bid), XS_ENOT_FOUND);
+
+    XS_CHECK_INT(xs_store_batch_insert(s, "two", in, 2, 0, &batch, ids, NULL), 0);
+    XS_CHECK_INT(xs_store_batch_list(s, 0, &v, &n, NULL), 0);
+    XS_CHECK_INT(n, 2);
+    if (n == 2) {
+        XS_CHECK_STR(v[0].name, "two");
+        XS_CHECK_STR(v[1].name, "sweep");
+    }
+    xs_store_batches_free(v, n);
+    xs_store_close(s);
+    remove_db();
+}
+
+/* The released version-1 schema (migration 0 of store.c): a database made by the xsd
+ * before batches. */
+static const char v1_schema[] =
+    "CREATE TABLE schema_version (one INTEGER PRIMARY KEY CHECK (one = 1),"
+    "  version INTEGER NOT NULL);"
+    "INSERT INTO schema_version VALUES (1, 1);"
+    "CREATE TABLE jobs (id INTEGER PRIMARY KEY AUTOINCREMENT,"
+    "  public_id TEXT GENERATED ALWAYS AS (printf('j-%06d', id)) VIRTUAL, name TEXT,"
+    "  state TEXT NOT NULL CHECK (state IN ('queued', 'prepass', 'rendering', 'stitching',"
+    "    'paused', 'done', 'failed', 'cancelled')),"
+    "  paused_from TEXT CHECK (paused_from IN ('queued', 'prepass', 'rendering')),"
+    "  priority INTEGER NOT NULL DEFAULT 0, mode TEXT NOT NULL, max_spp INTEGER NOT NULL,"
+    "  min_spp INTEGER NOT NULL, wx REAL NOT NULL, ws REAL NOT NULL, op TEXT NOT NULL,"
+    "  width INTEGER NOT NULL CHECK (width > 0), height INTEGER NOT NULL CHECK (height > 0),"
+    "  job_json TEXT NOT NULL, created REAL NOT NULL, started REAL, finished REAL,"
+    "  state_since REAL NOT NULL, t_queued REAL NOT NULL DEFAULT 0,"
+    "  t_prepass REAL NOT NULL DEFAULT 0, t_rendering REAL NOT NULL DEFAULT 0,"
+    "  t_stitching REAL NOT NULL DEFAULT 0, t_paused REAL NOT NULL DEFAULT 0, error TEXT,"
+    "  worker_restarts INTEGER NOT NULL DEFAULT 0, samples_total INTEGER NOT NULL DEFAULT 0,"
+    "  samples_done INTEGER NOT NULL DEFAULT 0);"
+    "CREATE INDEX jobs_by_state ON jobs (state, priority DESC, id);"
+    "CREATE TABLE tiles (job_id INTEGER NOT NULL REFERENCES jobs (id) ON DELETE CASCADE,"
+    "  idx INTEGER NOT NULL CHECK (idx >= 0), x0 INTEGER NOT NULL, y0 INTEGER NOT NULL,"
+    "  x1 INTEGER NOT NULL, y1 INTEGER NOT NULL, cost REAL NOT NULL DEFAULT 0,"
+    "  samples INTEGER NOT NULL DEFAULT 0, state TEXT NOT NULL DEFAULT 'queued'"
+    "  CHECK (state IN ('queued', 'rendering', 'done', 'failed')),"
+    "  attempts INTEGER NOT NULL DEFAULT 0, last_error TEXT, pid INTEGER NOT NULL DEFAULT 0,"
+    "  started REAL, finished REAL, PRIMARY KEY (job_id, idx),"
+    "  CHECK (x0 >= 0 AND y0 >= 0 AND x1 > x0 AND y1 > y0));"
+    "CREATE INDEX tiles_by_state ON tiles (job_id, state);"
+    "INSERT INTO jobs (name, state, mode, max_spp, min_spp, wx, ws, op, width, height,"
+    "  job_json, created, state_since) VALUES ('old', 'rendering', 'xs', 16, 1, 0.5, 0.5,"
+    "  'add', 8, 6, '{}', 1, 1);"
+    "INSERT INTO tiles (job_id, idx, x0, y0, x1, y1, state) VALUES (1, 0, 0, 0, 8, 6, 'done');";
+
+/* A version-1 database is migrated in place: its jobs and tiles stay, in no batch. */
+static void test_migrate_v1(void)
+{
+    fresh_db();
+    sqlite3 *db = raw_open();
+    XS_CHECK_INT(sqlite3_exec(db, v1_schema, 0, 0, 0), SQLITE_OK);
+    sqlite3_close(db);
+    xs_store_t *s = open_store(NULL);
+    XS_CHECK(s != NULL);
+    if (!s)
+        return;
+    XS_CHECK_INT(xs_store_schema_version(s), 2);
+    xs_store_job_t j = {0};
+    XS_CHECK_INT(xs_store_job_get(s, 1, &j, NULL), 0);
+    XS_CHECK_STR(j.name, "old");
+    XS_CHECK_STR(j.state, "rendering");
+    XS_CHECK_INT(j.tiles[XS_STORE_TILE_DONE], 1);
+    XS_CHECK_INT(j.batch_id, 0);
+    xs_store_job_clear(&j);
+    xs_store_job_t in[2] = {job_in("a", 0, NULL), job_in("b", 0, NULL)};
+    int64_t batch = 0, ids[2];
+    XS_CHECK_INT(xs_store_batch_insert(s, "after", in, 2, 0, &batch, ids, NULL), 0);
+    XS_CHECK_INT(ids[0], 2);
+    xs_store_close(s);
+    remove_db();
+}
+
 int main(void)
 {
     XS_RUN(test_public_id);
@@ -921,5 +1045,7 @@ int main(void)
     XS_RUN(test_queue_full);
     XS_RUN(test_reopen);
     XS_RUN(test_kill9);
+    XS_RUN(test_batches);
+    XS_RUN(test_migrate_v1);
     return xs_test_finish();
 }
