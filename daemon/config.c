@@ -56,6 +56,7 @@ static const opt_t opts[] = {
     {"max-dim", OPT_INT, OFF(max_dim), 1, 16384, "film width and height (16384)"},
     {"max-spp", OPT_INT, OFF(max_spp), 1, 65535, "render.max_spp (65535)"},
     {"max-queue", OPT_INT, OFF(max_queue), 1, 100000000, "unfinished jobs (10000)"},
+    {"max-batch-jobs", OPT_INT, OFF(max_batch_jobs), 1, 100000, "jobs in one batch (1000)"},
     {"worker-nice", OPT_INT, OFF(worker_nice), 0, 19, "nice steps for workers (10)"},
     {"lag-ms", OPT_DOUBLE, OFF(lag_ms), 0, 1e6, "log loop turns over this (20; 0 = off)"},
     {"quiet", OPT_FLAG, OFF(quiet), 0, 0, "log only warnings and errors"},
@@ -429,6 +430,7 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
                          .max_dim = 16384,
                          .max_spp = 65535,
                          .max_queue = 10000,
+                         .max_batch_jobs = 1000,
                          .worker_nice = 10,
                          .lag_ms = 20};
     *exit_now = false;

@@ -48,6 +48,7 @@ typedef struct xs_config {
     int max_dim;
     int max_spp;
     int max_queue;
+    int max_batch_jobs; /* jobs one batch may expand to (proto/batch.h) */
 
     int worker_nice; /* nice steps added to worker and prepass processes */
     double lag_ms;   /* log loop turns longer than this; 0 = off */

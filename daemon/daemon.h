@@ -27,14 +27,14 @@
 #include "store.h"
 
 typedef struct xs_sched xs_sched_t;
-struct xs_submission;
+struct xs_insert_task;
 
 typedef struct xs_daemon {
     uv_loop_t *loop;
     const xs_config_t *cfg;
     xs_store_t *store;        /* the loop thread's connection */
     xs_store_t *store_insert; /* the thread pool's, for job inserts (submit.c) */
-    struct xs_submission *insert_queue;
+    struct xs_insert_task *insert_queue; /* submit.c: work for store_insert, in order */
     bool insert_busy;
     xs_server_t *server;
     xs_joblog_t *log;

@@ -632,7 +632,8 @@ static void prep_after(uv_work_t *w, int status)
                                .cache_dir = r->d->cache_dir,
                                .mode = r->sampling.mode,
                                .min_spp = r->sampling.min_spp,
-                               .max_spp = r->sampling.max_spp};
+                               .max_spp = r->sampling.max_spp,
+                               .metrics = &r->d->metrics};
         if (xs_prepass_start(&o, on_prepass, r, &r->prepass)) {
             fail(r, "prepass: cannot start");
             return;
@@ -755,6 +756,12 @@ cJSON *xs_job_json(const xs_store_job_t *j, const xs_run_t *run, const char *eve
     if (j->paused_from)
         cJSON_AddStringToObject(o, "paused_from", j->paused_from);
     cJSON_AddNumberToObject(o, "priority", j->priority);
+    if (j->batch_id > 0) {
+        char bpub[XS_STORE_PUBLIC_ID_MAX];
+        xs_store_batch_public_id(j->batch_id, bpub);
+        cJSON_AddStringToObject(o, "batch", bpub);
+        cJSON_AddNumberToObject(o, "batch_index", j->batch_index);
+    }
     cJSON_AddStringToObject(o, "mode", j->mode);
     cJSON_AddNumberToObject(o, "max_spp", j->max_spp);
     cJSON_AddNumberToObject(o, "min_spp", j->min_spp);

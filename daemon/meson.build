@@ -16,6 +16,7 @@ daemon_sources = files(
   'jobs.c',
   'scheduler.c',
   'submit.c',
+  'batch.c',
   'routes.c',
   'daemon.c',
 )

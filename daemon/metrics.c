@@ -101,6 +101,21 @@ int xs_metrics_render(const xs_metrics_t *m, const xs_metrics_gauges_t *g, doubl
     rc |= family(out, "xsfarm_jobs_submitted_total", "counter", "Jobs accepted (201).");
     rc |= xs_buf_printf(out, "xsfarm_jobs_submitted_total %llu\n",
                         (unsigned long long)m->jobs_submitted_total);
+    rc |= family(out, "xsfarm_batches_submitted_total", "counter", "Batches accepted (201).");
+    rc |= xs_buf_printf(out, "xsfarm_batches_submitted_total %llu\n",
+                        (unsigned long long)m->batches_submitted_total);
+    rc |= family(out, "xsfarm_prepass_depth_traced_total", "counter",
+                 "Prepass runs that intersected the geometry (depth buffer and snapshot).");
+    rc |= xs_buf_printf(out, "xsfarm_prepass_depth_traced_total %llu\n",
+                        (unsigned long long)m->prepass_depth_traced_total);
+    rc |= family(out, "xsfarm_prepass_depth_reused_total", "counter",
+                 "Prepass runs that reused a cached depth buffer (only the media changed).");
+    rc |= xs_buf_printf(out, "xsfarm_prepass_depth_reused_total %llu\n",
+                        (unsigned long long)m->prepass_depth_reused_total);
+    rc |= family(out, "xsfarm_prepass_cached_total", "counter",
+                 "Prepasses answered whole from the job folder or the cache (nothing ran).");
+    rc |= xs_buf_printf(out, "xsfarm_prepass_cached_total %llu\n",
+                        (unsigned long long)m->prepass_cached_total);
     rc |= family(out, "xsfarm_workers", "gauge", "Live worker processes.");
     rc |= xs_buf_printf(out, "xsfarm_workers %d\n", g->workers);
     rc |= family(out, "xsfarm_http_connections", "gauge", "Open HTTP connections.");

@@ -28,6 +28,10 @@ typedef struct xs_metrics {
     uint64_t worker_restarts_total;
     uint64_t samples_rendered_total;
     uint64_t jobs_submitted_total;
+    uint64_t batches_submitted_total;
+    uint64_t prepass_depth_traced_total; /* prepass runs that intersected the geometry */
+    uint64_t prepass_depth_reused_total; /* prepass runs on a cached depth buffer */
+    uint64_t prepass_cached_total;       /* maps taken whole from the folder or the cache */
     struct {
         const char *route; /* static string */
         int status;

@@ -37,7 +37,17 @@ struct xs_prepass {
     char entry[4200];
     char last_err[400];
     bool cached;
+    /* Tracing afresh: the prepasses of the same key wait on this one (see prepass.h). */
+    bool leading;
+    struct xs_prepass *next_leader; /* in `leaders` */
+    struct xs_prepass *waiters;     /* waiting for this one */
+    struct xs_prepass *next_waiter;
+    struct xs_prepass *leader; /* the one this one waits for, or NULL */
 };
+
+/* The prepasses tracing afresh right now, on the loop thread only. Keyed by cache entry
+ * path, which holds the cache folder as well as the key. */
+static xs_prepass_t *leaders;
 
 static int pilot_spp(const xs_prepass_t *p)
 {
@@ -179,11 +189,40 @@ static void on_timer_closed(uv_handle_t *h)
     cb(ctx, rc, rc ? error : NULL, cached);
 }
 
+static void plan_work(uv_work_t *w);
+static void plan_after(uv_work_t *w, int status);
+
+/* A leader is done (whatever the outcome): its waiters plan again; the first of them to
+ * find no cache entry leads the next attempt. */
+static void release_waiters(xs_prepass_t *p)
+{
+    if (!p->leading)
+        return;
+    p->leading = false;
+    for (xs_prepass_t **l = &leaders; *l; l = &(*l)->next_leader)
+        if (*l == p) {
+            *l = p->next_leader;
+            break;
+        }
+    xs_prepass_t *w = p->waiters;
+    p->waiters = NULL;
+    while (w) {
+        xs_prepass_t *next = w->next_waiter;
+        w->leader = NULL;
+        w->next_waiter = NULL;
+        int rc = uv_queue_work(w->o.loop, &w->work, plan_work, plan_after);
+        if (rc)
+            finish(w, rc, "prepass: cannot queue the plan");
+        w = next;
+    }
+}
+
 static void finish(xs_prepass_t *p, int rc, const char *error)
 {
+    release_waiters(p);
     if (rc && !p->rc) {
         p->rc = rc;
-        if (error)
+        if (error && error != p->error)
             snprintf(p->error, sizeof p->error, "%.590s", error);
     }
     uv_close((uv_handle_t *)&p->timer, on_timer_closed);
@@ -273,8 +312,29 @@ static void plan_after(uv_work_t *w, int status)
     if (p->plan == PLAN_READY) {
         xs_joblog_printf(p->o.log, p->o.job_id, p->dir, XS_JOBLOG_PREPASS,
                          "xsd: prepass maps reused (cache key %s)\n", p->key);
+        if (p->o.metrics)
+            p->o.metrics->prepass_cached_total++;
         finish(p, 0, NULL);
         return;
+    }
+    if (p->plan == PLAN_FRESH) {
+        xs_prepass_t *l = leaders;
+        while (l && strcmp(l->entry, p->entry))
+            l = l->next_leader;
+        if (l) {
+            /* Wait rather than trace the same geometry twice at once. */
+            p->leader = l;
+            p->next_waiter = l->waiters;
+            l->waiters = p;
+            xs_joblog_printf(p->o.log, p->o.job_id, p->dir, XS_JOBLOG_PREPASS,
+                             "xsd: waiting for job %lld's prepass of the same geometry, camera "
+                             "and lights (cache key %s)\n",
+                             (long long)l->o.job_id, p->key);
+            return;
+        }
+        p->leading = true;
+        p->next_leader = leaders;
+        leaders = p;
     }
     const xs_config_t *cfg = p->o.cfg;
     char scene[4200], maps[4200], threads[16], pilot[16];
@@ -316,6 +376,12 @@ static void plan_after(uv_work_t *w, int status)
                  uv_strerror(rc));
         finish(p, rc, msg);
         return;
+    }
+    if (p->o.metrics) {
+        if (p->plan == PLAN_REUSE)
+            p->o.metrics->prepass_depth_reused_total++;
+        else
+            p->o.metrics->prepass_depth_traced_total++;
     }
     xs_child_renice(p->child, cfg->worker_nice);
     uv_timer_start(&p->timer, on_timeout, (uint64_t)(cfg->prepass_timeout * 1000), 0);
@@ -362,4 +428,14 @@ void xs_prepass_stop(xs_prepass_t *p)
     p->stopped = true;
     if (p->child)
         xs_child_kill(p->child, SIGKILL);
+    if (p->leader) {
+        /* Waiting: nothing runs for it; leave the leader's list and end now. */
+        for (xs_prepass_t **w = &p->leader->waiters; *w; w = &(*w)->next_waiter)
+            if (*w == p) {
+                *w = p->next_waiter;
+                break;
+            }
+        p->leader = NULL;
+        finish(p, UV_ECANCELED, NULL);
+    }
 }

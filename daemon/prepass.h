@@ -13,6 +13,13 @@
  * snapshot are reused) and `--pilot-spp max(min_spp, 2)` for xs-adaptive; its output goes to
  * logs/prepass.log. (3) In the thread pool, copy the new maps into the cache (atomically).
  *
+ * Prepasses of the same cache key never trace the geometry twice at once: one that would run
+ * afresh while another of its key is running afresh (the frames of a medium sweep, started
+ * together when max-jobs > 1) waits for that one to finish, then plans again and finds its
+ * depth buffer in the cache. Counted in /metrics: xsfarm_prepass_depth_traced_total (runs
+ * that intersected the geometry), _reused_total (runs on a cached depth buffer) and
+ * xsfarm_prepass_cached_total (maps taken whole from the job folder or the cache).
+ *
  * Invariant: the callback runs exactly once, after every process and thread-pool task of the
  * prepass has finished, with 0 (DIR/maps.exr is complete and made for this scene), a
  * negative code and a message, or UV_ECANCELED after xs_prepass_stop.
@@ -26,6 +33,7 @@
 #include "../proto/xsmap.h"
 #include "config.h"
 #include "joblog.h"
+#include "metrics.h"
 
 typedef struct xs_prepass xs_prepass_t;
 
@@ -41,6 +49,7 @@ typedef struct xs_prepass_opts {
     const char *cache_dir; /* copied */
     xs_mode_t mode;
     int min_spp, max_spp;
+    xs_metrics_t *metrics; /* may be NULL; counters bumped on the loop thread */
 } xs_prepass_opts_t;
 
 int xs_prepass_start(const xs_prepass_opts_t *opts, xs_prepass_cb cb, void *ctx,

@@ -14,6 +14,7 @@
 #include <strings.h>
 
 #include "../proto/job.h"
+#include "batch.h"
 #include "daemon.h"
 #include "jobs.h"
 #include "scheduler.h"
@@ -673,6 +674,28 @@ static bool h_metrics(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps
     return false;
 }
 
+static bool h_batch_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    (void)caps;
+    return xs_batch_route_submit(d, c, req);
+}
+
+static bool h_batch_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    (void)caps;
+    return xs_batch_route_list(d, c, req);
+}
+
+static bool h_batch_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    return xs_batch_route_get(d, c, req, caps[0]);
+}
+
+static bool h_batch_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    return xs_batch_route_cancel(d, c, req, caps[0]);
+}
+
 static const route_t routes[] = {
     {XS_HTTP_POST, "/v1/jobs", h_submit},
     {XS_HTTP_GET, "/v1/jobs", h_list},
@@ -688,6 +711,10 @@ static const route_t routes[] = {
     {XS_HTTP_GET, "/v1/jobs/{id}/result", h_result},
     {XS_HTTP_GET, "/v1/jobs/{id}/maps", h_maps},
     {XS_HTTP_GET, "/v1/jobs/{id}/preview.png", h_preview},
+    {XS_HTTP_POST, "/v1/batches", h_batch_submit},
+    {XS_HTTP_GET, "/v1/batches", h_batch_list},
+    {XS_HTTP_GET, "/v1/batches/{id}", h_batch_get},
+    {XS_HTTP_DELETE, "/v1/batches/{id}", h_batch_cancel},
     {XS_HTTP_GET, "/v1/health", h_health},
     {XS_HTTP_GET, "/metrics", h_metrics},
 };

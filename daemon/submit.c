@@ -1,7 +1,7 @@
 /*
  * Job submission (see submit.h), one struct carried through the steps. Inserts queue up in
- * d->insert_queue and run one at a time on d->store_insert, the store connection that only
- * the thread pool uses.
+ * d->insert_queue (with batch inserts, batch.c) and run one at a time on d->store_insert, the
+ * store connection that only the thread pool uses.
  */
 #include "submit.h"
 
@@ -14,8 +14,8 @@
 #include "scheduler.h"
 
 typedef struct xs_submission {
+    xs_insert_task_t task; /* first: the insert queue links these */
     uv_work_t work;
-    struct xs_submission *next; /* in the daemon's insert queue */
     xs_daemon_t *d;
     const char *body;
     size_t len;
@@ -49,14 +49,9 @@ static void parse_work(uv_work_t *w)
         s->rc = xs_job_to_json(s->job, &s->job_json, &s->err);
 }
 
-static void insert_next(xs_daemon_t *d);
-
-static void insert_work(uv_work_t *w)
+void xs_submit_store_row(const xs_job_t *job, const char *job_json, xs_store_job_t *row)
 {
-    sub_t *s = w->data;
-    xs_daemon_t *d = s->d;
-    const xs_job_t *job = s->job;
-    xs_store_job_t in = {
+    *row = (xs_store_job_t){
         .name = job->name,
         .priority = job->priority,
         .mode = xs_job_mode_name(job->render.mode),
@@ -67,11 +62,19 @@ static void insert_work(uv_work_t *w)
         .op = xs_job_op_name(job->render.op),
         .width = job->film.width,
         .height = job->film.height,
-        .job_json = s->job_json,
+        .job_json = job_json,
         .samples_total = job->render.mode == XS_JOB_MODE_GOLD
                              ? (int64_t)job->film.width * job->film.height * job->render.max_spp
                              : 0,
     };
+}
+
+static void insert_run(xs_insert_task_t *t)
+{
+    sub_t *s = (sub_t *)t;
+    xs_daemon_t *d = s->d;
+    xs_store_job_t in;
+    xs_submit_store_row(s->job, s->job_json, &in);
     s->rc = xs_store_job_insert(d->store_insert, &in, d->cfg->max_queue, &s->id, &s->err);
     if (!s->rc) {
         /* The job is committed; its folder is written here too, in the same pool task. */
@@ -83,18 +86,35 @@ static void insert_work(uv_work_t *w)
     }
 }
 
-static void insert_after(uv_work_t *w, int status)
+static void insert_done(xs_insert_task_t *t, int status)
 {
-    sub_t *s = w->data;
+    sub_t *s = (sub_t *)t;
     xs_daemon_t *d = s->d;
-    d->insert_busy = false;
-    if (status && !s->rc)
+    if (status == UV_ECANCELED && !s->rc && d->stopping)
+        s->rc = xs_error_set(&s->err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    else if (status && !s->rc)
         s->rc = xs_error_set(&s->err, XS_EINTERNAL, NULL, "the submission was cancelled");
     if (!s->rc) {
         d->metrics.jobs_submitted_total++;
         xs_sched_kick(d);
     }
     finish(s);
+}
+
+static void insert_next(xs_daemon_t *d);
+
+static void task_work(uv_work_t *w)
+{
+    xs_insert_task_t *t = w->data;
+    t->run(t);
+}
+
+static void task_after(uv_work_t *w, int status)
+{
+    xs_insert_task_t *t = w->data;
+    xs_daemon_t *d = t->d;
+    d->insert_busy = false;
+    t->done(t, status);
     insert_next(d);
 }
 
@@ -102,21 +122,31 @@ static void insert_after(uv_work_t *w, int status)
 static void insert_next(xs_daemon_t *d)
 {
     while (!d->insert_busy && d->insert_queue) {
-        sub_t *s = d->insert_queue;
-        d->insert_queue = s->next;
+        xs_insert_task_t *t = d->insert_queue;
+        d->insert_queue = t->next;
         if (d->stopping) {
-            s->rc = xs_error_set(&s->err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
-            finish(s);
+            t->done(t, UV_ECANCELED);
             continue;
         }
-        int rc = uv_queue_work(d->loop, &s->work, insert_work, insert_after);
+        t->work.data = t;
+        int rc = uv_queue_work(d->loop, &t->work, task_work, task_after);
         if (rc) {
-            s->rc = xs_error_set(&s->err, rc, NULL, "cannot queue the insert");
-            finish(s);
+            t->done(t, rc);
             continue;
         }
         d->insert_busy = true;
     }
+}
+
+void xs_submit_enqueue(xs_daemon_t *d, xs_insert_task_t *t)
+{
+    t->d = d;
+    t->next = NULL;
+    xs_insert_task_t **tail = &d->insert_queue;
+    while (*tail)
+        tail = &(*tail)->next;
+    *tail = t;
+    insert_next(d);
 }
 
 static void parse_after(uv_work_t *w, int status)
@@ -131,11 +161,9 @@ static void parse_after(uv_work_t *w, int status)
         finish(s);
         return;
     }
-    sub_t **tail = &d->insert_queue;
-    while (*tail)
-        tail = &(*tail)->next;
-    *tail = s;
-    insert_next(d);
+    s->task.run = insert_run;
+    s->task.done = insert_done;
+    xs_submit_enqueue(d, &s->task);
 }
 
 int xs_submit_start(xs_daemon_t *d, const char *body, size_t len, xs_submit_cb cb, void *ctx)

@@ -17,6 +17,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "../proto/job.h"
 #include "daemon.h"
 
 /* rc 0: the job's id; else err says what was wrong. */
@@ -24,5 +25,21 @@ typedef void (*xs_submit_cb)(void *ctx, int rc, const xs_error_t *err, int64_t i
 
 /* body is borrowed until the callback. */
 int xs_submit_start(xs_daemon_t *d, const char *body, size_t len, xs_submit_cb cb, void *ctx);
+
+/* Work on d->store_insert (a job insert, a batch insert): tasks run one at a time, in the
+ * order queued. run executes in the thread pool; done on the loop thread afterwards, with
+ * status UV_ECANCELED (and run never called) when the daemon was stopping. */
+typedef struct xs_insert_task {
+    uv_work_t work;
+    struct xs_insert_task *next;
+    xs_daemon_t *d;
+    void (*run)(struct xs_insert_task *t);
+    void (*done)(struct xs_insert_task *t, int status);
+} xs_insert_task_t;
+
+void xs_submit_enqueue(xs_daemon_t *d, xs_insert_task_t *t);
+
+/* The store row of a validated job (strings borrowed from job and job_json). */
+void xs_submit_store_row(const xs_job_t *job, const char *job_json, xs_store_job_t *row);
 
 #endif

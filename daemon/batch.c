@@ -1,0 +1,417 @@
+/*
+ * The batch routes (see batch.h): a submission carried through parse (pool), insert (pool,
+ * the insert queue) and answer (loop), and the batch object built from the batch's jobs.
+ *
+ * The batch's state, from its jobs' states: done when every job is done; failed when every
+ * job is final and one failed; cancelled when every job is final, none failed and one was
+ * cancelled; running while a job is in prepass, rendering or stitching, or when some are
+ * queued and others already ran; paused when every unfinished job is paused; else queued.
+ */
+#include "batch.h"
+
+#include <cjson/cJSON.h>
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../proto/batch.h"
+#include "jobs.h"
+#include "scheduler.h"
+#include "submit.h"
+
+static void respond(xs_conn_t *c, int status, cJSON *o, const char *extra)
+{
+    char *s = o ? cJSON_PrintUnformatted(o) : NULL;
+    cJSON_Delete(o);
+    if (!s) {
+        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
+        return;
+    }
+    size_t n = strlen(s);
+    char *body = realloc(s, n + 2);
+    if (body) {
+        body[n++] = '\n';
+        body[n] = 0;
+        s = body;
+    }
+    xs_conn_respond(c, status, "application/json", s, n, extra);
+    free(s);
+}
+
+/* ---- the batch object ---- */
+
+typedef struct agg {
+    xs_daemon_t *d;
+    cJSON *jobs; /* job objects, or NULL when not wanted */
+    int64_t n, counts[XS_STORE_JOB_N_STATES];
+    int64_t tiles_total, tiles_done, samples_total, samples_done;
+    double progress, started, finished;
+    bool ran; /* a job has left queued at some time */
+} agg_t;
+
+static int agg_one(const xs_store_job_t *j, void *arg)
+{
+    agg_t *a = arg;
+    int s = xs_store_job_state_index(j->state);
+    a->n++;
+    if (s >= 0)
+        a->counts[s]++;
+    a->tiles_total += j->tiles_total;
+    a->tiles_done += j->tiles[XS_STORE_TILE_DONE];
+    a->samples_total += j->samples_total;
+    a->samples_done += j->samples_done;
+    double f = 0;
+    if (xs_store_job_state_final(j->state))
+        f = 1;
+    else if (j->samples_total > 0)
+        f = (double)j->samples_done / (double)j->samples_total;
+    else if (j->tiles_total > 0)
+        f = (double)j->tiles[XS_STORE_TILE_DONE] / (double)j->tiles_total;
+    a->progress += f > 1 ? 1 : f;
+    if (j->started > 0 && (a->started == 0 || j->started < a->started))
+        a->started = j->started;
+    if (j->finished > a->finished)
+        a->finished = j->finished;
+    if (j->started > 0 || j->finished > 0)
+        a->ran = true;
+    if (a->jobs) {
+        cJSON *o = xs_job_json(j, xs_sched_find(a->d, j->id), NULL);
+        if (!o)
+            return XS_ENOMEM;
+        cJSON_AddItemToArray(a->jobs, o);
+    }
+    return 0;
+}
+
+static const char *agg_state(const agg_t *a)
+{
+    int64_t done = a->counts[XS_STORE_JOB_DONE], failed = a->counts[XS_STORE_JOB_FAILED];
+    int64_t cancelled = a->counts[XS_STORE_JOB_CANCELLED];
+    int64_t queued = a->counts[XS_STORE_JOB_QUEUED], paused = a->counts[XS_STORE_JOB_PAUSED];
+    int64_t running = a->counts[XS_STORE_JOB_PREPASS] + a->counts[XS_STORE_JOB_RENDERING] +
+                      a->counts[XS_STORE_JOB_STITCHING];
+    if (done + failed + cancelled == a->n)
+        return done == a->n ? "done" : failed ? "failed" : "cancelled";
+    if (running)
+        return "running";
+    if (paused && !queued)
+        return "paused";
+    return a->ran ? "running" : "queued";
+}
+
+static void add_time(cJSON *o, const char *key, double t)
+{
+    if (t > 0)
+        cJSON_AddNumberToObject(o, key, t);
+    else
+        cJSON_AddNullToObject(o, key);
+}
+
+/* The batch object of docs/API.md; with_jobs adds every job object. */
+static int batch_json(xs_daemon_t *d, const xs_store_batch_t *b, bool with_jobs, cJSON **out,
+                      xs_error_t *err)
+{
+    *out = NULL;
+    agg_t a = {.d = d};
+    cJSON *o = cJSON_CreateObject();
+    if (!o || (with_jobs && !(a.jobs = cJSON_CreateArray()))) {
+        cJSON_Delete(o);
+        return xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
+    }
+    int rc = xs_store_batch_jobs(d->store, b->id, agg_one, &a, err);
+    if (rc) {
+        cJSON_Delete(o);
+        cJSON_Delete(a.jobs);
+        return rc;
+    }
+    const char *state = agg_state(&a);
+    cJSON_AddStringToObject(o, "id", b->public_id);
+    cJSON_AddStringToObject(o, "name", b->name);
+    cJSON_AddStringToObject(o, "state", state);
+    cJSON_AddNumberToObject(o, "progress", a.n ? a.progress / (double)a.n : 0);
+    cJSON *counts = cJSON_AddObjectToObject(o, "counts");
+    cJSON_AddNumberToObject(counts, "total", (double)a.n);
+    for (int s = 0; s < XS_STORE_JOB_N_STATES; s++)
+        cJSON_AddNumberToObject(counts, xs_store_job_state_name(s), (double)a.counts[s]);
+    cJSON *tiles = cJSON_AddObjectToObject(o, "tiles");
+    cJSON_AddNumberToObject(tiles, "total", (double)a.tiles_total);
+    cJSON_AddNumberToObject(tiles, "done", (double)a.tiles_done);
+    cJSON *samples = cJSON_AddObjectToObject(o, "samples");
+    cJSON_AddNumberToObject(samples, "total", (double)a.samples_total);
+    cJSON_AddNumberToObject(samples, "done", (double)a.samples_done);
+    add_time(o, "created", b->created);
+    add_time(o, "started", a.started);
+    add_time(o, "finished", xs_store_job_state_final(state) ? a.finished : 0);
+    if (a.jobs)
+        cJSON_AddItemToObject(o, "jobs", a.jobs);
+    *out = o;
+    return 0;
+}
+
+/* The id capture as a batch; answers the error itself. */
+static bool get_batch(xs_daemon_t *d, xs_conn_t *c, const char *text, xs_store_batch_t *b)
+{
+    int64_t id;
+    if (xs_store_parse_batch_id(text, &id)) {
+        xs_conn_fail(c, XS_ENOT_FOUND, "id", "no batch %s (ids look like b-000003)", text);
+        return false;
+    }
+    xs_error_t err = {0};
+    if (!xs_store_batch_get(d->store, id, b, &err))
+        return true;
+    xs_store_batch_clear(b);
+    if (err.code == XS_ENOT_FOUND)
+        xs_conn_fail(c, XS_ENOT_FOUND, "id", "no batch %s", text);
+    else
+        xs_conn_respond_error(c, &err);
+    return false;
+}
+
+static void respond_batch(xs_daemon_t *d, xs_conn_t *c, const xs_store_batch_t *b, int status)
+{
+    cJSON *o = NULL;
+    xs_error_t err = {0};
+    if (batch_json(d, b, true, &o, &err))
+        xs_conn_respond_error(c, &err);
+    else
+        respond(c, status, o, NULL);
+}
+
+bool xs_batch_route_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
+{
+    (void)req;
+    xs_store_batch_t b = {0};
+    if (get_batch(d, c, id, &b))
+        respond_batch(d, c, &b, 200);
+    xs_store_batch_clear(&b);
+    return false;
+}
+
+bool xs_batch_route_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+{
+    long limit = 50;
+    for (size_t i = 0; i < req->n_query; i++) {
+        const xs_http_kv_t *q = &req->query[i];
+        if (strcmp(q->key, "limit")) {
+            xs_conn_fail(c, XS_EUNKNOWN_FIELD, q->key, "unknown query parameter (limit)");
+            return false;
+        }
+        char *end;
+        errno = 0;
+        limit = strtol(q->value, &end, 10);
+        if (end == q->value || *end || errno || limit < 1 || limit > 1000) {
+            xs_conn_fail(c, XS_EINVALID_FIELD, "limit", "must be an integer in 1..1000, got '%s'",
+                         q->value);
+            return false;
+        }
+    }
+    xs_store_batch_t *v = NULL;
+    size_t n = 0;
+    xs_error_t err = {0};
+    cJSON *o = cJSON_CreateObject(), *arr = o ? cJSON_AddArrayToObject(o, "batches") : NULL;
+    int rc = arr ? xs_store_batch_list(d->store, (int)limit, &v, &n, &err)
+                 : xs_error_set(&err, XS_ENOMEM, NULL, "out of memory");
+    for (size_t i = 0; !rc && i < n; i++) {
+        cJSON *b = NULL;
+        if (!(rc = batch_json(d, &v[i], false, &b, &err)))
+            cJSON_AddItemToArray(arr, b);
+    }
+    xs_store_batches_free(v, n);
+    if (rc) {
+        cJSON_Delete(o);
+        xs_conn_respond_error(c, &err);
+        return false;
+    }
+    respond(c, 200, o, NULL);
+    return false;
+}
+
+/* ---- cancel ---- */
+
+typedef struct ids {
+    int64_t *v;
+    size_t n, cap;
+} ids_t;
+
+static int collect_unfinished(const xs_store_job_t *j, void *arg)
+{
+    ids_t *ids = arg;
+    if (xs_store_job_state_final(j->state))
+        return 0;
+    if (ids->n == ids->cap) {
+        size_t cap = ids->cap ? ids->cap * 2 : 16;
+        int64_t *v = realloc(ids->v, cap * sizeof *v);
+        if (!v)
+            return XS_ENOMEM;
+        ids->v = v;
+        ids->cap = cap;
+    }
+    ids->v[ids->n++] = j->id;
+    return 0;
+}
+
+bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
+{
+    (void)req;
+    xs_store_batch_t b = {0};
+    if (!get_batch(d, c, id, &b))
+        return false;
+    ids_t ids = {0};
+    xs_error_t err = {0};
+    int rc = xs_store_batch_jobs(d->store, b.id, collect_unfinished, &ids, &err);
+    if (rc) {
+        xs_conn_respond_error(c, &err);
+    } else if (ids.n == 0) {
+        xs_conn_fail(c, XS_ECONFLICT, "state", "batch %s has no unfinished job to cancel", id);
+    } else {
+        for (size_t i = 0; i < ids.n; i++) {
+            xs_error_t e = {0};
+            /* A job that finished meanwhile answers XS_ECONFLICT: nothing to do for it. */
+            if (xs_sched_cancel(d, ids.v[i], &e) && e.code != XS_ECONFLICT)
+                fprintf(stderr, "xsd: cancelling batch %s: %s\n", id, e.message);
+        }
+        respond_batch(d, c, &b, 200);
+    }
+    free(ids.v);
+    xs_store_batch_clear(&b);
+    return false;
+}
+
+/* ---- submit ---- */
+
+typedef struct bsub {
+    xs_insert_task_t task; /* first: the insert queue links these */
+    uv_work_t work;
+    xs_daemon_t *d;
+    xs_conn_t *conn;
+    xs_http_request_t *req;
+    char *scene_root;
+    xs_job_limits_t jlim;
+    xs_batch_limits_t blim;
+    xs_batch_t *batch;
+    int64_t batch_id, *ids;
+    int rc;
+    xs_error_t err;
+} bsub_t;
+
+static void bsub_finish(bsub_t *s)
+{
+    xs_daemon_t *d = s->d;
+    d->submits_in_flight--;
+    if (s->rc) {
+        xs_conn_respond_error(s->conn, &s->err);
+    } else {
+        char pub[XS_STORE_PUBLIC_ID_MAX], loc[96];
+        xs_store_batch_public_id(s->batch_id, pub);
+        snprintf(loc, sizeof loc, "Location: /v1/batches/%s\r\n", pub);
+        cJSON *o = cJSON_CreateObject();
+        cJSON_AddStringToObject(o, "id", pub);
+        cJSON_AddStringToObject(o, "name", s->batch->name);
+        cJSON_AddStringToObject(o, "state", "queued");
+        cJSON *arr = cJSON_AddArrayToObject(o, "jobs");
+        for (size_t i = 0; i < s->batch->n; i++) {
+            char jpub[XS_STORE_PUBLIC_ID_MAX];
+            xs_store_public_id(s->ids[i], jpub);
+            cJSON_AddItemToArray(arr, cJSON_CreateString(jpub));
+        }
+        respond(s->conn, 201, o, loc);
+    }
+    xs_conn_unref(s->conn);
+    xs_http_request_free(s->req);
+    xs_batch_free(s->batch);
+    free(s->ids);
+    free(s->scene_root);
+    free(s);
+}
+
+static void insert_run(xs_insert_task_t *t)
+{
+    bsub_t *s = (bsub_t *)t;
+    xs_daemon_t *d = s->d;
+    size_t n = s->batch->n;
+    xs_store_job_t *rows = calloc(n, sizeof *rows);
+    if (!rows || !(s->ids = calloc(n, sizeof *s->ids))) {
+        free(rows);
+        s->rc = xs_error_set(&s->err, XS_ENOMEM, NULL, "out of memory");
+        return;
+    }
+    for (size_t i = 0; i < n; i++)
+        xs_submit_store_row(s->batch->jobs[i].job, s->batch->jobs[i].job_json, &rows[i]);
+    s->rc = xs_store_batch_insert(d->store_insert, s->batch->name, rows, n, d->cfg->max_queue,
+                                  &s->batch_id, s->ids, &s->err);
+    free(rows);
+    for (size_t i = 0; !s->rc && i < n; i++) {
+        char dir[4200];
+        xs_daemon_job_dir(d, s->ids[i], dir, sizeof dir);
+        xs_error_t err = {0};
+        if (xs_jobs_write_folder(dir, s->batch->jobs[i].job, s->batch->jobs[i].job_json, &err))
+            fprintf(stderr, "xsd: %s (the folder is rebuilt when the job starts)\n",
+                    err.message);
+    }
+}
+
+static void insert_done(xs_insert_task_t *t, int status)
+{
+    bsub_t *s = (bsub_t *)t;
+    xs_daemon_t *d = s->d;
+    if (status == UV_ECANCELED && !s->rc && d->stopping)
+        s->rc = xs_error_set(&s->err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    else if (status && !s->rc)
+        s->rc = xs_error_set(&s->err, XS_EINTERNAL, NULL, "the submission was cancelled");
+    if (!s->rc) {
+        d->metrics.jobs_submitted_total += s->batch->n;
+        d->metrics.batches_submitted_total++;
+        xs_sched_kick(d);
+    }
+    bsub_finish(s);
+}
+
+static void parse_work(uv_work_t *w)
+{
+    bsub_t *s = w->data;
+    s->rc = xs_batch_parse(s->req->body, s->req->body_len, &s->blim, &s->jlim, s->scene_root,
+                           &s->batch, &s->err);
+}
+
+static void parse_after(uv_work_t *w, int status)
+{
+    bsub_t *s = w->data;
+    xs_daemon_t *d = s->d;
+    if (status && !s->rc)
+        s->rc = xs_error_set(&s->err, XS_EINTERNAL, NULL, "the submission was cancelled");
+    if (!s->rc && d->stopping)
+        s->rc = xs_error_set(&s->err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    if (s->rc) {
+        bsub_finish(s);
+        return;
+    }
+    s->task.run = insert_run;
+    s->task.done = insert_done;
+    xs_submit_enqueue(d, &s->task);
+}
+
+bool xs_batch_route_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+{
+    bsub_t *s = calloc(1, sizeof *s);
+    if (!s || !(s->scene_root = strdup(d->cfg->scene_root))) {
+        free(s);
+        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
+        return false;
+    }
+    s->d = d;
+    s->conn = c;
+    s->req = req;
+    xs_jobs_limits(d->cfg, &s->jlim);
+    s->blim.max_jobs = d->cfg->max_batch_jobs;
+    s->work.data = s;
+    if (uv_queue_work(d->loop, &s->work, parse_work, parse_after)) {
+        free(s->scene_root);
+        free(s);
+        xs_conn_fail(c, XS_EINTERNAL, NULL, "cannot accept the batch now");
+        return false;
+    }
+    d->submits_in_flight++;
+    xs_conn_ref(c);
+    return true;
+}

@@ -1,0 +1,31 @@
+/*
+ * Batches in the daemon: the routes under /v1/batches (docs/API.md "Batches"). routes.c
+ * dispatches to them; the batch format and its expansion are proto/batch.h's.
+ *
+ * POST /v1/batches expands and validates the document in the thread pool (every job, with
+ * the daemon's limits and scene root; max-batch-jobs bounds the expansion), then stores the
+ * batch and all its jobs in one transaction on the insert connection, in the same queue as
+ * single jobs (submit.h), and lays out the job folders there too; the queue bound counts
+ * the whole batch (429, nothing stored). Only then does it answer 201, so a batch that was
+ * answered is whole in the store, and one that was refused left nothing behind.
+ *
+ * A batch's state and progress are read from its jobs on each request (the store keeps no
+ * copy that could disagree): GET lists them in batch order on the loop thread, which is
+ * why a batch is bounded. DELETE cancels each unfinished job as DELETE /v1/jobs/{id} would.
+ */
+#ifndef XS_DAEMON_BATCH_H
+#define XS_DAEMON_BATCH_H
+
+#include <stdbool.h>
+
+#include "../proto/http.h"
+#include "daemon.h"
+#include "server.h"
+
+/* Each returns true when it kept req for an asynchronous answer (and frees it then). */
+bool xs_batch_route_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req);
+bool xs_batch_route_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req);
+bool xs_batch_route_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
+bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
+
+#endif
