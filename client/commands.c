@@ -21,7 +21,7 @@
 /* ---- small helpers ---- */
 
 /* Prints a JSON answer as the daemon sent it, ending the line. */
-static void print_raw(const char *raw)
+void xsc_print_raw(const char *raw)
 {
     size_t n = strlen(raw);
     fputs(raw, stdout);
@@ -37,7 +37,7 @@ static const char *json_str(const cJSON *obj, const char *key)
 }
 
 /* Fails early, before a long wait, when OUT could never be written. */
-static int check_output(const char *flag, const char *out)
+int xsc_check_output(const char *flag, const char *out)
 {
     if (!strcmp(out, "-"))
         return 0;
@@ -78,7 +78,7 @@ static int on_download(void *ud, const char *data, size_t len)
 }
 
 /* GET /v1/jobs/ID<suffix> into out ("-" for stdout). */
-static int download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char *out)
+int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char *out)
 {
     char path[512], tmp[4200] = "";
     int rc = xsc_api_job_path(path, sizeof path, id, suffix);
@@ -136,33 +136,11 @@ static int download(xsc_ctx_t *ctx, const char *id, const char *suffix, const ch
 
 /* ---- building a job ---- */
 
-/* The flags a job is made of, as given (strings, validated in build_job). */
-typedef struct job_flags {
-    const char *mode, *op, *name, *max_spp, *min_spp, *weights, *priority, *width, *height;
-} job_flags_t;
-
-/* The job flags, shared by submit and batch (clang-format would mangle the table). */
-/* clang-format off */
-#define JOB_FLAGS(jf)                                         \
-    {"--mode", NULL, XSC_FLAG_VALUE, &(jf).mode},             \
-    {"--op", NULL, XSC_FLAG_VALUE, &(jf).op},                 \
-    {"--max-spp", NULL, XSC_FLAG_VALUE, &(jf).max_spp},       \
-    {"--min-spp", NULL, XSC_FLAG_VALUE, &(jf).min_spp},       \
-    {"--weights", NULL, XSC_FLAG_VALUE, &(jf).weights},       \
-    {"--priority", NULL, XSC_FLAG_VALUE, &(jf).priority},     \
-    {"--width", NULL, XSC_FLAG_VALUE, &(jf).width},           \
-    {"--height", NULL, XSC_FLAG_VALUE, &(jf).height}
-/* clang-format on */
-
 #define SUBMIT_USAGE                                                                               \
-    "SCENE|--scene-path REL " JOB_USAGE " [--name N] [--inline] [--wait] [-o OUT.exr]"
-#define BATCH_USAGE "FILE... " JOB_USAGE " [--wait]"
-#define JOB_USAGE                                                                                  \
-    "[--mode gold|xs|x|s|xs-adaptive] [--max-spp N] [--min-spp N] [--weights WX,WS] "              \
-    "[--op add|mul] [--priority P] [--width W] [--height H]"
+    "SCENE|--scene-path REL " XSC_JOB_USAGE " [--name N] [--inline] [--wait] [-o OUT.exr]"
 
 /* Reads a whole file ("-" is stdin). 0 or an exit code. */
-static int read_file(const char *file, char **text, size_t *len)
+int xsc_read_file(const char *file, char **text, size_t *len)
 {
     FILE *fp = strcmp(file, "-") ? fopen(file, "rb") : stdin;
     if (!fp)
@@ -253,7 +231,7 @@ static int add_int(cJSON *obj, const char *key, const char *flag, const char *va
 /* Builds the body of POST /v1/jobs (SCENE.md "Job"): the scene inline from scene_file, or
  * scene_path for the daemon to read under its scene root; render and film only as far as
  * flags were given, so the daemon's defaults apply to the rest. 0 or an exit code. */
-static int build_job(const job_flags_t *jf, const char *scene_file, const char *scene_path,
+int xsc_build_job(const xsc_job_flags_t *jf, const char *scene_file, const char *scene_path,
                      char **body)
 {
     static bool noted;
@@ -267,7 +245,7 @@ static int build_job(const job_flags_t *jf, const char *scene_file, const char *
     if (jf->name || (strcmp(name, "-") && name[0]))
         cJSON_AddStringToObject(job, "name", jf->name ? jf->name : name);
     if (scene_file) {
-        rc = read_file(scene_file, &text, &len);
+        rc = xsc_read_file(scene_file, &text, &len);
         if (rc)
             goto out;
         const char *json = text;
@@ -379,25 +357,25 @@ static int wait_job(xsc_ctx_t *ctx, const char *id, const char *out, bool print_
         if ((rc = xsc_api_job_path(path, sizeof path, id, "")) ||
             (rc = xsc_api_json(ctx, &call, NULL, &raw)))
             return rc;
-        print_raw(raw);
+        xsc_print_raw(raw);
         free(raw);
     }
     if (strcmp(job.state, "done")) {
         xsc_say("job %s %s%s%s", id, job.state, job.error[0] ? ": " : "", job.error);
         return XSC_EXIT_FAILED;
     }
-    return out ? download(ctx, id, "/result", out) : XSC_EXIT_OK;
+    return out ? xsc_download(ctx, id, "/result", out) : XSC_EXIT_OK;
 }
 
 /* ---- the commands ---- */
 
 static int cmd_submit(xsc_ctx_t *ctx, int argc, char **argv)
 {
-    job_flags_t jf = {0};
+    xsc_job_flags_t jf = {0};
     const char *scene_path = NULL, *out = NULL;
     bool wait = false, inline_ = false;
     const xsc_flag_t flags[] = {
-        JOB_FLAGS(jf),
+        XSC_JOB_FLAGS(jf),
         {"--name", NULL, XSC_FLAG_VALUE, &jf.name},
         {"--scene-path", NULL, XSC_FLAG_VALUE, &scene_path},
         {"--inline", NULL, XSC_FLAG_BOOL, &inline_},
@@ -419,13 +397,13 @@ static int cmd_submit(xsc_ctx_t *ctx, int argc, char **argv)
         rc = xsc_usage_error("submit: --inline sends a local file; --scene-path names one on "
                              "the daemon's side");
     }
-    if (rc || (out && (rc = check_output("-o", out))))
+    if (rc || (out && (rc = xsc_check_output("-o", out))))
         goto out;
-    if ((rc = build_job(&jf, npos ? pos[0] : NULL, scene_path, &body)) ||
+    if ((rc = xsc_build_job(&jf, npos ? pos[0] : NULL, scene_path, &body)) ||
         (rc = post_job(ctx, body, id, sizeof id, &raw)))
         goto out;
     if (ctx->json)
-        print_raw(raw);
+        xsc_print_raw(raw);
     else
         printf("%s\n", id);
     fflush(stdout);
@@ -451,7 +429,7 @@ static int cmd_status(xsc_ctx_t *ctx, int argc, char **argv)
     if ((rc = xsc_api_json(ctx, &call, &obj, &raw)))
         goto out;
     if (ctx->json) {
-        print_raw(raw);
+        xsc_print_raw(raw);
     } else {
         xsc_job_t job;
         xsc_job_init(&job);
@@ -472,7 +450,7 @@ static int cmd_wait(xsc_ctx_t *ctx, int argc, char **argv)
     char **pos = NULL;
     int npos;
     int rc = xsc_args_parse(ctx, argc, argv, flags, "ID [-o OUT.exr]", 1, 1, &pos, &npos);
-    if (!rc && !(out && (rc = check_output("-o", out))))
+    if (!rc && !(out && (rc = xsc_check_output("-o", out))))
         rc = wait_job(ctx, pos[0], out, ctx->json);
     free(pos);
     return rc;
@@ -509,7 +487,7 @@ static int cmd_list(xsc_ctx_t *ctx, int argc, char **argv)
     if ((rc = xsc_api_json(ctx, &call, &obj, &raw)))
         goto out;
     if (ctx->json) {
-        print_raw(raw);
+        xsc_print_raw(raw);
         goto out;
     }
     const cJSON *jobs = cJSON_GetObjectItemCaseSensitive(obj, "jobs");
@@ -551,7 +529,7 @@ static int job_op(xsc_ctx_t *ctx, const char *id, const char *method, const char
     if ((rc = xsc_api_json(ctx, &call, &obj, &raw)))
         return rc;
     if (ctx->json) {
-        print_raw(raw);
+        xsc_print_raw(raw);
     } else {
         xsc_job_t job;
         xsc_job_init(&job);
@@ -632,75 +610,13 @@ static int cmd_fetch(xsc_ctx_t *ctx, int argc, char **argv)
         rc = xsc_usage_error("fetch: --maps writes the prepass maps to -o OUT.exr; give -o");
     else if (out && png && !strcmp(out, "-") && !strcmp(png, "-"))
         rc = xsc_usage_error("fetch: -o and --png cannot both go to standard output");
-    if (rc || (out && (rc = check_output("-o", out))) || (png && (rc = check_output("--png", png))))
+    if (rc || (out && (rc = xsc_check_output("-o", out))) || (png && (rc = xsc_check_output("--png", png))))
         goto out;
-    if (out && (rc = download(ctx, pos[0], maps ? "/maps" : "/result", out)))
+    if (out && (rc = xsc_download(ctx, pos[0], maps ? "/maps" : "/result", out)))
         goto out;
     if (png)
-        rc = download(ctx, pos[0], "/preview.png", png);
+        rc = xsc_download(ctx, pos[0], "/preview.png", png);
 out:
-    free(pos);
-    return rc;
-}
-
-static int cmd_batch(xsc_ctx_t *ctx, int argc, char **argv)
-{
-    job_flags_t jf = {0};
-    bool wait = false;
-    const xsc_flag_t flags[] = {JOB_FLAGS(jf), {"--wait", NULL, XSC_FLAG_BOOL, &wait}, {0}};
-    char **pos = NULL, **bodies = NULL, (*ids)[128] = NULL;
-    int npos = 0, rejected = 0, failed = 0;
-    int rc = xsc_args_parse(ctx, argc, argv, flags, BATCH_USAGE, 1, -1, &pos, &npos);
-    if (rc)
-        goto out;
-    bodies = calloc((size_t)npos, sizeof *bodies);
-    ids = calloc((size_t)npos, sizeof *ids);
-    if (!bodies || !ids) {
-        rc = xsc_usage_error("out of memory");
-        goto out;
-    }
-    /* Every file is read and checked before the first is sent: a typo submits nothing. */
-    for (int i = 0; i < npos; i++)
-        if ((rc = build_job(&jf, pos[i], NULL, &bodies[i])))
-            goto out;
-    for (int i = 0; i < npos; i++) {
-        char *raw = NULL;
-        int r = post_job(ctx, bodies[i], ids[i], sizeof ids[i], &raw);
-        if (r == XSC_EXIT_UNREACHABLE) {
-            rc = r;
-            goto out;
-        }
-        if (r) {
-            free(raw);
-            xsc_say("%s was not submitted", pos[i]);
-            rejected = rejected ? rejected : r;
-            ids[i][0] = '\0';
-            continue;
-        }
-        if (ctx->json)
-            print_raw(raw);
-        else
-            printf("%s\n", ids[i]);
-        fflush(stdout);
-        free(raw);
-    }
-    for (int i = 0; wait && i < npos; i++) {
-        if (!ids[i][0])
-            continue;
-        int r = wait_job(ctx, ids[i], NULL, false);
-        if (r == XSC_EXIT_FAILED)
-            failed = 1;
-        else if (r) {
-            rc = r;
-            goto out;
-        }
-    }
-    rc = rejected ? rejected : failed ? XSC_EXIT_FAILED : XSC_EXIT_OK;
-out:
-    for (int i = 0; bodies && i < npos; i++)
-        free(bodies[i]);
-    free(bodies);
-    free(ids);
     free(pos);
     return rc;
 }
@@ -767,8 +683,9 @@ const xsc_command_t xsc_commands[] = {
     {"cancel", cmd_cancel, "ID", "cancel a job"},
     {"fetch", cmd_fetch, "ID -o OUT.exr [--maps] [--png P]",
      "download the result (--maps: the prepass maps instead; --png: the preview)"},
-    {"batch", cmd_batch, BATCH_USAGE,
-     "submit each scene file as a job; prints the ids one per line"},
+    {"batch", xsc_cmd_batch, XSC_BATCH_USAGE,
+     "submit scenes, jobs, sweeps and camera paths as one batch; prints its id, then the job "
+     "ids"},
     {"logs", cmd_logs, "ID [-f] [--tile N]", "print the workers' logs (-f: follow them)"},
     {"pause", cmd_pause, "ID", "pause a job"},
     {"resume", cmd_resume, "ID", "resume a paused job"},

@@ -216,4 +216,47 @@ typedef struct xsc_command {
 /* The subcommands, ended by a zero entry. */
 extern const xsc_command_t xsc_commands[];
 
+
+/* ---- commands.c: pieces the commands share ---- */
+
+/* The flags a job is made of, as given (strings, validated in xsc_build_job). */
+typedef struct xsc_job_flags {
+    const char *mode, *op, *name, *max_spp, *min_spp, *weights, *priority, *width, *height;
+} xsc_job_flags_t;
+
+/* The job flags, shared by submit and batch (clang-format would mangle the table). */
+/* clang-format off */
+#define XSC_JOB_FLAGS(jf)                                     \
+    {"--mode", NULL, XSC_FLAG_VALUE, &(jf).mode},             \
+    {"--op", NULL, XSC_FLAG_VALUE, &(jf).op},                 \
+    {"--max-spp", NULL, XSC_FLAG_VALUE, &(jf).max_spp},       \
+    {"--min-spp", NULL, XSC_FLAG_VALUE, &(jf).min_spp},       \
+    {"--weights", NULL, XSC_FLAG_VALUE, &(jf).weights},       \
+    {"--priority", NULL, XSC_FLAG_VALUE, &(jf).priority},     \
+    {"--width", NULL, XSC_FLAG_VALUE, &(jf).width},           \
+    {"--height", NULL, XSC_FLAG_VALUE, &(jf).height}
+/* clang-format on */
+
+#define XSC_JOB_USAGE                                                                              \
+    "[--mode gold|xs|x|s|xs-adaptive] [--max-spp N] [--min-spp N] [--weights WX,WS] "              \
+    "[--op add|mul] [--priority P] [--width W] [--height H]"
+
+/* Reads a whole file ("-" is stdin). 0 or an exit code. */
+int xsc_read_file(const char *file, char **text, size_t *len);
+/* The body of POST /v1/jobs: the scene inline from scene_file, or scene_path for the daemon
+ * to read; render and film only as far as flags were given. 0 or an exit code. */
+int xsc_build_job(const xsc_job_flags_t *jf, const char *scene_file, const char *scene_path,
+                  char **body);
+/* Prints a JSON answer as the daemon sent it, ending the line. */
+void xsc_print_raw(const char *raw);
+/* Fails early, before a long wait, when OUT could never be written. */
+int xsc_check_output(const char *flag, const char *out);
+/* GET /v1/jobs/ID<suffix> into out ("-" for stdout), written whole or not at all. */
+int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char *out);
+
+/* ---- cmd_batch.c ---- */
+
+#define XSC_BATCH_USAGE "FILE... " XSC_JOB_USAGE " [--name N] [--wait] [-o DIR]"
+int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv);
+
 #endif

@@ -8,6 +8,7 @@ client_sources = files(
   'progress.c',
   'follow.c',
   'commands.c',
+  'cmd_batch.c',
   'cli.c',
 )
 

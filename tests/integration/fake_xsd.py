@@ -27,6 +27,7 @@ EXR_MAGIC = b"\x76\x2f\x31\x01"
 lock = threading.Lock()
 jobs = {}
 order = []
+batches = {}
 args = None
 
 
@@ -147,6 +148,25 @@ class Handler(BaseHTTPRequestHandler):
                 sel = [jobs[j] for j in reversed(order)
                        if "state" not in query or jobs[j]["state"] in query["state"]]
             return self.send(200, {"jobs": sel})
+        if parts == ["v1", "batches"] and self.command == "POST":
+            return self.submit_batch(body)
+        if parts[:2] == ["v1", "batches"] and len(parts) == 3 and self.command == "GET":
+            with lock:
+                ids = batches.get(parts[2])
+                if ids is None:
+                    return self.send(404, error("not_found", "no batch " + parts[2], "id"))
+                for j in ids:
+                    step(jobs[j])
+                snap = json.loads(json.dumps([jobs[j] for j in ids]))
+            counts = {"total": len(snap)}
+            for st in ("queued", "prepass", "rendering", "stitching", "paused", "done", "failed",
+                       "cancelled"):
+                counts[st] = sum(1 for j in snap if j["state"] == st)
+            final = all(j["state"] in FINAL for j in snap)
+            state = ("done" if counts["done"] == len(snap) else "failed") if final else "running"
+            return self.send(200, {"id": parts[2], "name": "batch", "state": state,
+                                   "progress": counts["done"] / len(snap), "counts": counts,
+                                   "jobs": snap})
         if len(parts) < 3 or parts[:2] != ["v1", "jobs"]:
             return self.send(404, error("not_found", "no route " + url.path))
         jid = parts[2]
@@ -180,6 +200,32 @@ class Handler(BaseHTTPRequestHandler):
             order.append(jid)
         return self.send(201, {"id": jid, "state": "queued"},
                          extra=[("Location", "/v1/jobs/" + jid)])
+
+    def submit_batch(self, body):
+        try:
+            req = json.loads(body)
+        except ValueError:
+            return self.send(400, error("bad_json", "the body is not valid JSON"))
+        elems = req["jobs"] if "jobs" in req else [req]
+        made = []
+        for el in elems:
+            n = 1
+            if "base" in el:
+                cp, sw = el.get("camera_path"), el.get("sweep")
+                n = cp["frames"] if cp else len(sw["values"]) if "values" in sw else sw["steps"]
+                el = el["base"]
+            made += [el] * n
+        ids = []
+        with lock:
+            for el in made:
+                jid = "j-%06d" % (len(order) + 1)
+                jobs[jid] = new_job(jid, el)
+                order.append(jid)
+                ids.append(jid)
+            bid = "b-%06d" % (len(batches) + 1)
+            batches[bid] = ids
+        return self.send(201, {"id": bid, "name": req.get("name", "batch"), "state": "queued",
+                               "jobs": ids}, extra=[("Location", "/v1/batches/" + bid)])
 
     def job_route(self, job, sub, query, body):
         jid, m = job["id"], self.command

@@ -235,17 +235,30 @@ CHECKS=$((CHECKS + 1))
 check_json "logs -f asks to follow" 'r["path"] == "/v1/jobs/j-000001/log?follow=1"'
 
 # ---- batch ----
+N_BEFORE=$(wc -l <"$REC")
 expect_exit 2 "nope.json" "batch checks every file before sending any" \
     "$X" batch "$TMP/scene.json" "$TMP/nope.json"
-N_BEFORE=$(wc -l <"$REC")
+CHECKS=$((CHECKS + 1))
+[ "$(wc -l <"$REC")" -eq "$N_BEFORE" ] || fail "a batch with a missing file sent something"
 expect_ok "batch" "$X" batch "$TMP/scene.json" "$TMP/scene.json" --mode s
 CHECKS=$((CHECKS + 1))
-[ "$(wc -l <"$TMP/out")" -eq 2 ] && ! grep -qv '^j-[0-9]*$' "$TMP/out" ||
-    fail "batch prints one id per line: $(cat "$TMP/out")"
-check_json "batch applies the flags" 'b["render"] == {"mode": "s"}'
+[ "$(wc -l <"$TMP/out")" -eq 3 ] && head -n 1 "$TMP/out" | grep -q '^b-[0-9]*$' &&
+    ! tail -n +2 "$TMP/out" | grep -qv '^j-[0-9]*$' ||
+    fail "batch prints the batch id, then one job id per line: $(cat "$TMP/out")"
+check_json "batch posts one batch" 'r["path"] == "/v1/batches" and len(b["jobs"]) == 2'
+check_json "batch applies the flags" 'b["jobs"][1]["render"] == {"mode": "s"} and "camera" in b["jobs"][0]["scene"]'
+printf '{"base": {"scene_path": "s.json"}, "sweep": {"field": "scene.media[0].g", "values": [0, 0.5]}}\n' >"$TMP/sweep.json"
+expect_ok "batch of one generator file" "$X" batch "$TMP/sweep.json" --max-spp 4 --name fog
+check_json "a lone generator goes out as it is, flags in its base" \
+    'b["base"]["render"] == {"max_spp": 4} and b["name"] == "fog" and b["sweep"]["values"] == [0, 0.5]'
+CHECKS=$((CHECKS + 1))
+[ "$(wc -l <"$TMP/out")" -eq 3 ] || fail "two frames, two job ids: $(cat "$TMP/out")"
 expect_exit 1 "failed" "batch --wait with a failing job → exit 1" \
     "$X" batch "$TMP/scene.json" "$TMP/fail.json" --wait
-check_err "batch --wait follows each job" "done: 4/4 tiles"
+check_err "batch --wait reports the failed job" "the worker crashed"
+check_err "batch --wait shows the batch's progress" "2 jobs done"
+expect_ok "batch --wait, all done" "$X" batch "$TMP/scene.json" "$TMP/sweep.json" --wait
+check_err "batch --wait ends done" "done: 3/3 jobs done"
 
 # ---- a daemon that dies while we wait: retried for --timeout, then exit 3 ----
 expect_exit 3 "cannot reach the daemon" "lost daemon → exit 3" \
