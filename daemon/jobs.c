@@ -146,6 +146,10 @@ static int set_state(xs_run_t *r, int state, const char *error)
         fprintf(stderr, "xsd: job %s: cannot enter %s: %s\n", r->pub,
                 xs_store_job_state_name(state), err.message);
     xs_jobs_publish_state(r->d, r->id);
+    /* The scheduler starts one queued job per look (the next queued one is this one until it
+     * leaves queued): now that it has, let it fill the next of max-jobs slots. */
+    if (!rc && (state == XS_STORE_JOB_PREPASS || state == XS_STORE_JOB_RENDERING))
+        xs_sched_kick(r->d);
     return rc;
 }
 
