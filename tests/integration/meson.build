@@ -22,3 +22,8 @@ foreach name : ['test_xsd_render', 'test_xsd_faults', 'test_xsd_restart', 'test_
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool])
 endforeach
+
+# Deployment: the systemd unit, the example config, a config-driven xsd, meson install.
+test('test_deploy', find_program('test_deploy.sh'), suite : 'integration', timeout : 300,
+  env : xsd_env + {'XS_BUILD_ROOT' : meson.project_build_root()},
+  depends : [xsd, xsworker, xsclient, jsontool])
