@@ -13,7 +13,8 @@
  * stdout: the batch id, then the id of each job in batch order, one per line (--json: the
  * daemon's answer). --wait polls GET /v1/batches/ID with progress on stderr and exits 0 when
  * every job is done, 1 when one failed or was cancelled; -o DIR (implies --wait) then writes
- * each job's result to DIR/NAME.exr.
+ * each job's result to DIR/NAME.exr. `status` and `cancel` of a batch id (b-...) come here
+ * too (xsc_batch_op).
  */
 #include "internal.h"
 
@@ -275,6 +276,35 @@ static int fetch_all(xsc_ctx_t *ctx, const cJSON *b, const char *dir)
         i++;
     }
     return rc;
+}
+
+int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method)
+{
+    char path[256] = "/v1/batches/", *raw = NULL, line[512];
+    if (xsc_http_escape(path + strlen(path), sizeof path - strlen(path), id))
+        return xsc_usage_error("batch id too long");
+    cJSON *b = NULL;
+    xsc_call_t call = {.method = method, .path = path};
+    int rc = xsc_api_json(ctx, &call, &b, &raw);
+    if (rc)
+        return rc;
+    if (ctx->json) {
+        xsc_print_raw(raw);
+    } else {
+        describe(b, line, sizeof line);
+        printf("%s\n", line);
+        const cJSON *j;
+        cJSON_ArrayForEach(j, get(b, "jobs"))
+        {
+            const cJSON *ji = get(j, "id"), *jn = get(j, "name"), *js = get(j, "state");
+            printf("  %s  %-10s %s\n", cJSON_IsString(ji) ? ji->valuestring : "?",
+                   cJSON_IsString(js) ? js->valuestring : "?",
+                   cJSON_IsString(jn) ? jn->valuestring : "");
+        }
+    }
+    cJSON_Delete(b);
+    free(raw);
+    return XSC_EXIT_OK;
 }
 
 int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv)

@@ -423,6 +423,10 @@ static int cmd_status(xsc_ctx_t *ctx, int argc, char **argv)
     int npos;
     cJSON *obj = NULL;
     int rc = xsc_args_parse(ctx, argc, argv, NULL, "ID", 1, 1, &pos, &npos);
+    if (!rc && !strncmp(pos[0], "b-", 2)) {
+        rc = xsc_batch_op(ctx, pos[0], "GET");
+        goto out;
+    }
     if (rc || (rc = xsc_api_job_path(path, sizeof path, pos[0], "")))
         goto out;
     xsc_call_t call = {.method = "GET", .path = path, .job_id = pos[0]};
@@ -550,7 +554,9 @@ static int simple_op(xsc_ctx_t *ctx, int argc, char **argv, const char *method, 
     char **pos = NULL;
     int npos;
     int rc = xsc_args_parse(ctx, argc, argv, NULL, "ID", 1, 1, &pos, &npos);
-    if (!rc)
+    if (!rc && !strncmp(pos[0], "b-", 2) && !strcmp(method, "DELETE"))
+        rc = xsc_batch_op(ctx, pos[0], "DELETE"); /* cancel of a whole batch */
+    else if (!rc)
         rc = job_op(ctx, pos[0], method, suffix, NULL, false);
     free(pos);
     return rc;
@@ -676,11 +682,11 @@ const xsc_command_t xsc_commands[] = {
     {"submit", cmd_submit, SUBMIT_USAGE,
      "submit a job (the scene file inline, or a path under the daemon's scene root); prints "
      "its id"},
-    {"status", cmd_status, "ID", "show a job's state, progress and timings"},
+    {"status", cmd_status, "ID", "show a job's (or a batch's) state, progress and timings"},
     {"wait", cmd_wait, "ID [-o OUT.exr]",
      "wait for a job with progress on stderr; exit 0 when done, 1 when failed or cancelled"},
     {"list", cmd_list, "[--state S]... [--limit N]", "list jobs, newest first"},
-    {"cancel", cmd_cancel, "ID", "cancel a job"},
+    {"cancel", cmd_cancel, "ID", "cancel a job, or every unfinished job of batch ID (b-...)"},
     {"fetch", cmd_fetch, "ID -o OUT.exr [--maps] [--png P]",
      "download the result (--maps: the prepass maps instead; --png: the preview)"},
     {"batch", xsc_cmd_batch, XSC_BATCH_USAGE,

@@ -258,5 +258,7 @@ int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char 
 
 #define XSC_BATCH_USAGE "FILE... " XSC_JOB_USAGE " [--name N] [--wait] [-o DIR]"
 int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv);
+/* GET (status) or DELETE (cancel) of batch id: its summary and jobs, or the JSON. */
+int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method);
 
 #endif

@@ -65,6 +65,8 @@ check "batch state done: $b" test "$(printf '%s' "$b" | jget state)" = done
 check "batch counts 5 done" test "$(printf '%s' "$b" | jget counts.done)" = 5
 check "batch progress 1" test "$(printf '%s' "$b" | jget progress)" = 1
 check "jobs in batch order" test "$(printf '%s' "$b" | jget jobs.3.name)" = fog-0003
+expect_ok "xsclient status $SWEEP" "$X" status "$SWEEP"
+check "status shows the batch and its jobs: $(cat "$TMP/out")" grep -q "fog-0004" "$TMP/out"
 j3=$(printf '%s' "$b" | jget jobs.3.id)
 check "a job names its batch" test "$(api GET "/v1/jobs/$j3" | jget batch)" = "$SWEEP"
 check "a job knows its place" test "$(api GET "/v1/jobs/$j3" | jget batch_index)" = 3
@@ -138,8 +140,8 @@ printf '{"base": {"scene_path": "scene.json", "render": {"mode": "gold", "max_sp
 WPID=$!
 wait_until 20 grep -q '^b-' "$TMP/slow.out"
 SLOW=$(head -n 1 "$TMP/slow.out")
-api DELETE "/v1/batches/$SLOW" >"$TMP/body.json"
-check "DELETE /v1/batches/$SLOW: 200 $(cat "$TMP/body.json")" test "$(status)" = 200
+expect_ok "xsclient cancel $SLOW (DELETE /v1/batches/$SLOW)" "$X" cancel "$SLOW"
+check "cancel prints the batch: $(cat "$TMP/out")" grep -q "^$SLOW cancelled: 0/3 jobs done" "$TMP/out"
 wait "$WPID"
 wrc=$?
 check "batch --wait of a cancelled batch exits 1, got $wrc ($(cat "$TMP/slow.err"))" test "$wrc" = 1
@@ -149,6 +151,7 @@ check "batch state cancelled: $b" test "$(printf '%s' "$b" | jget state)" = canc
 check "every job cancelled" test "$(printf '%s' "$b" | jget counts.cancelled)" = 3
 api DELETE "/v1/batches/$SLOW" >/dev/null
 check "cancelling it again: 409" test "$(status)" = 409
+expect_exit 1 "no unfinished job" "xsclient cancel of a finished batch: exit 1" "$X" cancel "$SLOW"
 check "no worker left behind" test "$(api GET /v1/health | jget workers)" = 0
 stop_xsd
 finish
