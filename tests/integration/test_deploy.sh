@@ -40,7 +40,7 @@ if command -v systemd-analyze >/dev/null; then
     verify "$TMP/broken/xsd.service"
     check "a missing binary is caught" test $? -ne 0
 else
-    echo "note: systemd-analyze is missing (Debian package systemd); unit not verified"
+    fail "systemd-analyze is missing (Debian package systemd, in deploy/install-deps.sh): the unit cannot be verified"
 fi
 
 # Every option of xsd is in the example config, as "key =" (commented or not).
