@@ -11,6 +11,7 @@
 fuzz_targets = {
   'http' : 'proto',
   'job' : 'proto',
+  'batch' : 'proto',
   'scene' : 'proto',
   'exr' : 'proto',
   'grid' : 'worker',
