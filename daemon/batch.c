@@ -341,14 +341,9 @@ static void insert_run(xs_insert_task_t *t)
     s->rc = xs_store_batch_insert(d->store_insert, s->batch->name, rows, n, d->cfg->max_queue,
                                   &s->batch_id, s->ids, &s->err);
     free(rows);
-    for (size_t i = 0; !s->rc && i < n; i++) {
-        char dir[4200];
-        xs_daemon_job_dir(d, s->ids[i], dir, sizeof dir);
-        xs_error_t err = {0};
-        if (xs_jobs_write_folder(dir, s->batch->jobs[i].job, s->batch->jobs[i].job_json, &err))
-            fprintf(stderr, "xsd: %s (the folder is rebuilt when the job starts)\n",
-                    err.message);
-    }
+    /* The job folders are not written here: each run lays out its folder from the stored job
+     * when it starts (jobs.c, prepare), and three fsynced files per job made a 1000-job batch
+     * wait 9 s for its 201 instead of 0.2 s. */
 }
 
 static void insert_done(xs_insert_task_t *t, int status)

@@ -5,9 +5,9 @@
  * POST /v1/batches expands and validates the document in the thread pool (every job, with
  * the daemon's limits and scene root; max-batch-jobs bounds the expansion), then stores the
  * batch and all its jobs in one transaction on the insert connection, in the same queue as
- * single jobs (submit.h), and lays out the job folders there too; the queue bound counts
- * the whole batch (429, nothing stored). Only then does it answer 201, so a batch that was
- * answered is whole in the store, and one that was refused left nothing behind.
+ * single jobs (submit.h); the queue bound counts the whole batch (429, nothing stored). Only
+ * then does it answer 201, so a batch that was answered is whole in the store, and one that
+ * was refused left nothing behind. Each job's folder is laid out when the job starts.
  *
  * A batch's state and progress are read from its jobs on each request (the store keeps no
  * copy that could disagree): GET lists them in batch order on the loop thread, which is
