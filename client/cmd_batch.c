@@ -166,9 +166,9 @@ static void describe(const cJSON *b, char *buf, size_t cap)
     double running = cJSON_GetNumberValue(get(c, "prepass")) +
                      cJSON_GetNumberValue(get(c, "rendering")) +
                      cJSON_GetNumberValue(get(c, "stitching"));
-    int n = snprintf(buf, cap, "%s %s: %.0f/%.0f jobs done",
-                     cJSON_IsString(id) ? id->valuestring : "?",
-                     cJSON_IsString(st) ? st->valuestring : "?", done, total);
+    int n =
+        snprintf(buf, cap, "%s %s: %.0f/%.0f jobs done", cJSON_IsString(id) ? id->valuestring : "?",
+                 cJSON_IsString(st) ? st->valuestring : "?", done, total);
     if (running > 0 && n > 0 && (size_t)n < cap)
         n += snprintf(buf + n, cap - (size_t)n, ", %.0f running", running);
     if (failed > 0 && n > 0 && (size_t)n < cap)

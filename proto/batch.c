@@ -28,7 +28,7 @@ typedef struct sweep {
     char field[XS_JSONPATH_MAX + 1];
     const cJSON *values; /* an explicit list, or NULL */
     double from[VEC_MAX], to[VEC_MAX];
-    int dim;  /* 0: from/to are numbers; else arrays of dim numbers */
+    int dim; /* 0: from/to are numbers; else arrays of dim numbers */
     int steps;
     bool log;
 } sweep_t;
@@ -101,7 +101,8 @@ static int check_keys(const cJSON *obj, const char *prefix, const char *const al
         if (!ok) {
             char field[XS_ERROR_FIELD_MAX], list[200];
             join(field, sizeof field, prefix, k);
-            return xs_error_set(err, XS_EUNKNOWN_FIELD, field, "unknown field (expected one of: %s)",
+            return xs_error_set(err, XS_EUNKNOWN_FIELD, field,
+                                "unknown field (expected one of: %s)",
                                 xs_join_names(list, sizeof list, allowed));
         }
     }
@@ -247,8 +248,8 @@ static int parse_job(const cJSON *doc, const xs_job_limits_t *jlim, const char *
 
 /* ---- generators ---- */
 
-static const char *const job_keys[] = {"name", "scene", "scene_path", "render", "film",
-                                       "priority", NULL};
+static const char *const job_keys[] = {"name", "scene",    "scene_path", "render",
+                                       "film", "priority", NULL};
 
 static int read_sweep(const cJSON *s, const char *field, int max_jobs, sweep_t *out,
                       xs_error_t *err)
@@ -300,8 +301,7 @@ static int read_sweep(const cJSON *s, const char *field, int max_jobs, sweep_t *
         return 0;
     }
     if (!range)
-        return xs_error_set(err, XS_EMISSING_FIELD, field,
-                            "needs values, or from, to and steps");
+        return xs_error_set(err, XS_EMISSING_FIELD, field, "needs values, or from, to and steps");
     join(f, sizeof f, field, "from");
     if ((rc = get_numbers(get(s, "from"), f, -1, out->from, &out->dim, err)))
         return rc;
@@ -315,8 +315,8 @@ static int read_sweep(const cJSON *s, const char *field, int max_jobs, sweep_t *
         join(f, sizeof f, field, "spacing");
         if (!cJSON_IsString(sp) ||
             (strcmp(sp->valuestring, "linear") && strcmp(sp->valuestring, "log")))
-            return xs_error_set(err, XS_EINVALID_FIELD, f,
-                                "must be \"linear\" or \"log\", got %s", xs_json_describe(buf, sp));
+            return xs_error_set(err, XS_EINVALID_FIELD, f, "must be \"linear\" or \"log\", got %s",
+                                xs_json_describe(buf, sp));
         out->log = !strcmp(sp->valuestring, "log");
     }
     for (int i = 0; out->log && i < (out->dim ? out->dim : 1); i++) {
@@ -642,8 +642,7 @@ out:
 }
 
 /* Checks an element's structure and returns how many jobs it makes. */
-static int count_element(const cJSON *el, const char *prefix, int max_jobs, int *n,
-                         xs_error_t *err)
+static int count_element(const cJSON *el, const char *prefix, int max_jobs, int *n, xs_error_t *err)
 {
     char buf[48];
     if (!cJSON_IsObject(el))
@@ -756,8 +755,8 @@ int xs_batch_parse(const char *json, size_t len, const xs_batch_limits_t *blim,
         if (list)
             snprintf(prefix, sizeof prefix, "jobs[%d]", i);
         int n = 0;
-        if ((rc = count_element(list ? cJSON_GetArrayItem(jobs, i) : doc, prefix, bl.max_jobs,
-                                &n, err)))
+        if ((rc = count_element(list ? cJSON_GetArrayItem(jobs, i) : doc, prefix, bl.max_jobs, &n,
+                                err)))
             goto fail;
         total += n;
         if (total > bl.max_jobs) {
@@ -775,8 +774,8 @@ int xs_batch_parse(const char *json, size_t len, const xs_batch_limits_t *blim,
             snprintf(prefix, sizeof prefix, "jobs[%d]", i);
         free(el_name);
         el_name = NULL;
-        if ((rc = expand_element(&bd, list ? cJSON_GetArrayItem(jobs, i) : doc, i, prefix,
-                                 &el_name, err)))
+        if ((rc = expand_element(&bd, list ? cJSON_GetArrayItem(jobs, i) : doc, i, prefix, &el_name,
+                                 err)))
             goto fail;
     }
     if (!b->name && !(b->name = strdup(!list && el_name ? el_name : "batch"))) {

@@ -12,9 +12,9 @@
 #include <string.h>
 
 typedef struct step {
-    bool index;     /* [N] rather than a key */
-    long n;         /* the index */
-    char key[128];  /* the key */
+    bool index;    /* [N] rather than a key */
+    long n;        /* the index */
+    char key[128]; /* the key */
 } step_t;
 
 static bool key_char(char c)
@@ -145,8 +145,8 @@ int xs_jsonpath_set(void *root, const char *path, const void *value, const char 
                                     "\"%s\": %s is not an array in the job", path, done);
             if (st.n >= size)
                 return xs_error_set(err, XS_EINVALID_FIELD, field,
-                                    "\"%s\": %s does not exist (the array has %d elements)",
-                                    path, done, size);
+                                    "\"%s\": %s does not exist (the array has %d elements)", path,
+                                    done, size);
             child = cJSON_GetArrayItem(node, (int)st.n);
             if (last) {
                 if (!(copy = cJSON_Duplicate(value, true)) ||
@@ -157,8 +157,8 @@ int xs_jsonpath_set(void *root, const char *path, const void *value, const char 
         } else {
             if (!cJSON_IsObject(node))
                 return xs_error_set(err, XS_EINVALID_FIELD, field,
-                                    "\"%s\": %s is inside something that is not an object",
-                                    path, done);
+                                    "\"%s\": %s is inside something that is not an object", path,
+                                    done);
             child = cJSON_GetObjectItemCaseSensitive(node, st.key);
             if (last) {
                 if (!(copy = cJSON_Duplicate(value, true)))

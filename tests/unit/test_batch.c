@@ -253,8 +253,8 @@ static void test_errors(void)
 {
     const char *J = "{'scene':" SCENE "}";
     char text[8192];
-    snprintf(text, sizeof text, "{'jobs':[%s,%s,%s,{'scene':" SCENE ",'film':{'width':0}}]}", J,
-             J, J);
+    snprintf(text, sizeof text, "{'jobs':[%s,%s,%s,{'scene':" SCENE ",'film':{'width':0}}]}", J, J,
+             J);
     expect_error(text, 0, XS_EINVALID_FIELD, "jobs[3].film.width", "jobs[3].film.width: must be");
     expect_error("{'scene':" SCENE ",'film':{'width':0}}", 0, XS_EINVALID_FIELD, "film.width",
                  "must be an integer");
@@ -304,16 +304,15 @@ static void test_errors(void)
                  "'from':{'fov_deg':30},'to':{'fov_deg':50}}}",
                  4, XS_ETOO_LARGE, "camera_path.frames", "1..4");
     snprintf(text, sizeof text,
-             "{'jobs':[%s,{'base':%s,'sweep':{'field':'render.max_spp','values':[1,2,3]}}]}", J,
-             J);
+             "{'jobs':[%s,{'base':%s,'sweep':{'field':'render.max_spp','values':[1,2,3]}}]}", J, J);
     expect_error(text, 3, XS_ETOO_LARGE, "jobs", "more than 3 jobs");
     expect_error("{'jobs':[]}", 0, XS_EINVALID_FIELD, "jobs", "non-empty");
     expect_error("{'jobs':[1]}", 0, XS_EINVALID_FIELD, "jobs[0]", "job or a generator");
     expect_error("{'jobs':[{'scene':" SCENE "}],'extra':1}", 0, XS_EUNKNOWN_FIELD, "extra",
                  "unknown");
     expect_error("[1]", 0, XS_EINVALID_FIELD, "", "must be a JSON object");
-    expect_error("{'jobs':[{'scene_path':'missing.json'}]}", 0, XS_EBAD_FILE,
-                 "jobs[0].scene_path", "missing.json");
+    expect_error("{'jobs':[{'scene_path':'missing.json'}]}", 0, XS_EBAD_FILE, "jobs[0].scene_path",
+                 "missing.json");
 }
 
 int main(void)
