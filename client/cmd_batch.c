@@ -278,6 +278,32 @@ static int fetch_all(xsc_ctx_t *ctx, const cJSON *b, const char *dir)
     return rc;
 }
 
+int xsc_batch_follow(xsc_ctx_t *ctx, const char *id, const char *dir)
+{
+    cJSON *final = NULL;
+    int rc = wait_batch(ctx, id, &final);
+    if (rc)
+        return rc;
+    const char *state = get(final, "state")->valuestring;
+    const cJSON *j;
+    if (strcmp(state, "done")) {
+        cJSON_ArrayForEach(j, get(final, "jobs"))
+        {
+            const cJSON *js = get(j, "state"), *je = get(j, "error"), *ji = get(j, "id");
+            if (cJSON_IsString(js) && strcmp(js->valuestring, "done"))
+                xsc_say("job %s %s%s%s", cJSON_IsString(ji) ? ji->valuestring : "?",
+                        js->valuestring, cJSON_IsString(je) ? ": " : "",
+                        cJSON_IsString(je) ? je->valuestring : "");
+        }
+        xsc_say("batch %s %s", id, state);
+        rc = XSC_EXIT_FAILED;
+    } else if (dir) {
+        rc = fetch_all(ctx, final, dir);
+    }
+    cJSON_Delete(final);
+    return rc;
+}
+
 int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method)
 {
     char path[256] = "/v1/batches/", *raw = NULL, line[512];
@@ -319,7 +345,7 @@ int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv)
                                 {0}};
     char **pos = NULL, *body = NULL, *raw = NULL;
     int npos = 0;
-    cJSON *frag = NULL, *doc = NULL, *ans = NULL, *final = NULL;
+    cJSON *frag = NULL, *doc = NULL, *ans = NULL;
     int rc = xsc_args_parse(ctx, argc, argv, flags, XSC_BATCH_USAGE, 1, -1, &pos, &npos);
     if (rc)
         goto out;
@@ -373,28 +399,9 @@ int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv)
         cJSON_ArrayForEach(j, jobs) if (cJSON_IsString(j)) printf("%s\n", j->valuestring);
     }
     fflush(stdout);
-    if (!wait && !dir)
-        goto out;
-    if ((rc = wait_batch(ctx, id->valuestring, &final)))
-        goto out;
-    const char *state = get(final, "state")->valuestring;
-    if (strcmp(state, "done")) {
-        cJSON_ArrayForEach(j, get(final, "jobs"))
-        {
-            const cJSON *js = get(j, "state"), *je = get(j, "error"), *ji = get(j, "id");
-            if (cJSON_IsString(js) && strcmp(js->valuestring, "done"))
-                xsc_say("job %s %s%s%s", cJSON_IsString(ji) ? ji->valuestring : "?",
-                        js->valuestring, cJSON_IsString(je) ? ": " : "",
-                        cJSON_IsString(je) ? je->valuestring : "");
-        }
-        xsc_say("batch %s %s", id->valuestring, state);
-        rc = XSC_EXIT_FAILED;
-        goto out;
-    }
-    if (dir)
-        rc = fetch_all(ctx, final, dir);
+    if (wait || dir)
+        rc = xsc_batch_follow(ctx, id->valuestring, dir);
 out:
-    cJSON_Delete(final);
     cJSON_Delete(ans);
     cJSON_Delete(doc);
     cJSON_Delete(frag);

@@ -454,8 +454,16 @@ static int cmd_wait(xsc_ctx_t *ctx, int argc, char **argv)
     char **pos = NULL;
     int npos;
     int rc = xsc_args_parse(ctx, argc, argv, flags, "ID [-o OUT.exr]", 1, 1, &pos, &npos);
-    if (!rc && !(out && (rc = xsc_check_output("-o", out))))
+    if (!rc && !strncmp(pos[0], "b-", 2)) {
+        /* A batch: -o names a folder for every result. */
+        struct stat st;
+        if (out && (stat(out, &st) || !S_ISDIR(st.st_mode)))
+            rc = xsc_usage_error("wait %s -o %s: a batch's results go into a folder", pos[0], out);
+        else
+            rc = xsc_batch_follow(ctx, pos[0], out);
+    } else if (!rc && !(out && (rc = xsc_check_output("-o", out)))) {
         rc = wait_job(ctx, pos[0], out, ctx->json);
+    }
     free(pos);
     return rc;
 }
@@ -684,7 +692,8 @@ const xsc_command_t xsc_commands[] = {
      "its id"},
     {"status", cmd_status, "ID", "show a job's (or a batch's) state, progress and timings"},
     {"wait", cmd_wait, "ID [-o OUT.exr]",
-     "wait for a job with progress on stderr; exit 0 when done, 1 when failed or cancelled"},
+     "wait for a job (or batch ID, -o DIR) with progress on stderr; exit 0 when done, 1 when "
+     "failed or cancelled"},
     {"list", cmd_list, "[--state S]... [--limit N]", "list jobs, newest first"},
     {"cancel", cmd_cancel, "ID", "cancel a job, or every unfinished job of batch ID (b-...)"},
     {"fetch", cmd_fetch, "ID -o OUT.exr [--maps] [--png P]",

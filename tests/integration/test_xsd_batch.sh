@@ -6,7 +6,8 @@
 # frames, even with all five frames started at once (max-jobs 5); the batch's state and
 # counts; `xsclient batch --wait` exit codes (0 done, 1 cancelled or refused by the queue,
 # 2 bad file, 3 no daemon); bad batch files answered with the field of the batch document
-# that is wrong, and nothing stored; DELETE /v1/batches/{id} cancels every job.
+# that is wrong, and nothing stored; DELETE /v1/batches/{id} cancels every job; a batch
+# survives kill -9 of the daemon and ends with the same bits after the restart.
 . "$(dirname "$0")/xsd_lib.sh"
 
 X="$XSCLIENT"
@@ -153,5 +154,29 @@ api DELETE "/v1/batches/$SLOW" >/dev/null
 check "cancelling it again: 409" test "$(status)" = 409
 expect_exit 1 "no unfinished job" "xsclient cancel of a finished batch: exit 1" "$X" cancel "$SLOW"
 check "no worker left behind" test "$(api GET /v1/health | jget workers)" = 0
+
+# ---- kill -9 in the middle of a batch: the restarted daemon finishes it ----
+printf '{"name": "seeds", "base": {"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 8}}, "sweep": {"field": "film.seed", "values": [11, 12, 13]}}' \
+    >"$TMP/seeds.json"
+expect_ok "batch of three seeds" "$X" batch "$TMP/seeds.json"
+SEEDS=$(head -n 1 "$TMP/out")
+done_jobs() { test "$(api GET "/v1/batches/$SEEDS" | jget counts.done)" -ge 1; }
+wait_until 60 done_jobs
+check "one frame done before the kill: $(api GET "/v1/batches/$SEEDS")" done_jobs
+check "... and not all: $(api GET "/v1/batches/$SEEDS" | jget counts.done)" \
+    test "$(api GET "/v1/batches/$SEEDS" | jget counts.done)" -lt 3
+kill -KILL "$XSD_PID"
+wait "$XSD_PID" 2>/dev/null
+XSD_PID=
+start_xsd --workers 1 --max-jobs 1 || exit 1
+mkdir -p "$TMP/seeds-out"
+expect_ok "xsclient wait $SEEDS -o DIR after a restart" "$X" wait "$SEEDS" -o "$TMP/seeds-out"
+for v in 11 12 13; do
+    "$JSONTOOL" set film.seed "$v" <"$ROOT/scene.json" >"$TMP/seed-$v.json"
+    reference "$TMP/seed-$v.json" gold 8 "$TMP/ref-seed-$v.exr"
+done
+same_bits "$TMP/ref-seed-11.exr" "$TMP/seeds-out/seeds-0000.exr" "seed 11 after kill -9"
+same_bits "$TMP/ref-seed-12.exr" "$TMP/seeds-out/seeds-0001.exr" "seed 12 after kill -9"
+same_bits "$TMP/ref-seed-13.exr" "$TMP/seeds-out/seeds-0002.exr" "seed 13 after kill -9"
 stop_xsd
 finish
