@@ -155,6 +155,21 @@ check "cancelling it again: 409" test "$(status)" = 409
 expect_exit 1 "no unfinished job" "xsclient cancel of a finished batch: exit 1" "$X" cancel "$SLOW"
 check "no worker left behind" test "$(api GET /v1/health | jget workers)" = 0
 
+# ---- a failing frame: the batch fails, --wait names the job (a sweep of scene_path) ----
+mkdir -p "$ROOT/assets"
+printf 'ply\nformat ascii 1.0\nelement vertex 3\nthis is not a mesh\n' >"$ROOT/assets/junk.ply"
+"$JSONTOOL" set shapes.1 '{"type": "mesh", "file": "assets/junk.ply", "material": "red"}' \
+    <"$ROOT/scene.json" >"$ROOT/junk.json"
+printf '{"name": "two", "base": {"scene_path": "scene.json", "film": {"width": 8, "height": 6}, "render": {"mode": "gold", "max_spp": 1}}, "sweep": {"field": "scene_path", "values": ["scene.json", "junk.json"]}}' \
+    >"$TMP/two.json"
+expect_exit 1 "failed" "a batch with a failing frame: --wait exits 1" "$X" batch "$TMP/two.json" --wait
+TWO=$(head -n 1 "$TMP/out")
+check "--wait names the failed job: $(cat "$TMP/err")" grep -q "job j-[0-9]* failed" "$TMP/err"
+b=$(api GET "/v1/batches/$TWO")
+check "batch state failed: $b" test "$(printf '%s' "$b" | jget state)" = failed
+check "one done, one failed" test "$(printf '%s' "$b" | jget counts.done)/$(printf '%s' "$b" | jget counts.failed)" = 1/1
+check "the failed frame is the junk scene" test "$(printf '%s' "$b" | jget jobs.1.state)" = failed
+
 # ---- kill -9 in the middle of a batch: the restarted daemon finishes it ----
 printf '{"name": "seeds", "base": {"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 8}}, "sweep": {"field": "film.seed", "values": [11, 12, 13]}}' \
     >"$TMP/seeds.json"
