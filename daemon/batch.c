@@ -2,6 +2,9 @@
  * The batch routes (see batch.h): a submission carried through parse (pool), insert (pool,
  * the insert queue) and answer (loop), and the batch object built from the batch's jobs.
  *
+ * A batch's numbers come from two aggregate queries (xs_store_batch_summary), so listing
+ * batches costs the same whatever their size; only GET of one batch lists its jobs.
+ *
  * The batch's state, from its jobs' states: done when every job is done; failed when every
  * job is final and one failed; cancelled when every job is final, none failed and one was
  * cancelled; running while a job is in prepass, rendering or stitching, or when some are
@@ -41,50 +44,23 @@ static void respond(xs_conn_t *c, int status, cJSON *o, const char *extra)
 
 /* ---- the batch object ---- */
 
-typedef struct agg {
+typedef struct jobs_ctx {
     xs_daemon_t *d;
-    cJSON *jobs; /* job objects, or NULL when not wanted */
-    int64_t n, counts[XS_STORE_JOB_N_STATES];
-    int64_t tiles_total, tiles_done, samples_total, samples_done;
-    double progress, started, finished;
-    bool ran; /* a job has left queued at some time */
-} agg_t;
+    cJSON *arr;
+} jobs_ctx_t;
 
-static int agg_one(const xs_store_job_t *j, void *arg)
+/* Adds each job's object to the array in ctx. */
+static int add_job_json(const xs_store_job_t *j, void *arg)
 {
-    agg_t *a = arg;
-    int s = xs_store_job_state_index(j->state);
-    a->n++;
-    if (s >= 0)
-        a->counts[s]++;
-    a->tiles_total += j->tiles_total;
-    a->tiles_done += j->tiles[XS_STORE_TILE_DONE];
-    a->samples_total += j->samples_total;
-    a->samples_done += j->samples_done;
-    double f = 0;
-    if (xs_store_job_state_final(j->state))
-        f = 1;
-    else if (j->samples_total > 0)
-        f = (double)j->samples_done / (double)j->samples_total;
-    else if (j->tiles_total > 0)
-        f = (double)j->tiles[XS_STORE_TILE_DONE] / (double)j->tiles_total;
-    a->progress += f > 1 ? 1 : f;
-    if (j->started > 0 && (a->started == 0 || j->started < a->started))
-        a->started = j->started;
-    if (j->finished > a->finished)
-        a->finished = j->finished;
-    if (j->started > 0 || j->finished > 0)
-        a->ran = true;
-    if (a->jobs) {
-        cJSON *o = xs_job_json(j, xs_sched_find(a->d, j->id), NULL);
-        if (!o)
-            return XS_ENOMEM;
-        cJSON_AddItemToArray(a->jobs, o);
-    }
+    jobs_ctx_t *a = arg;
+    cJSON *o = xs_job_json(j, xs_sched_find(a->d, j->id), NULL);
+    if (!o)
+        return XS_ENOMEM;
+    cJSON_AddItemToArray(a->arr, o);
     return 0;
 }
 
-static const char *agg_state(const agg_t *a)
+static const char *batch_state(const xs_store_batch_summary_t *a)
 {
     int64_t done = a->counts[XS_STORE_JOB_DONE], failed = a->counts[XS_STORE_JOB_FAILED];
     int64_t cancelled = a->counts[XS_STORE_JOB_CANCELLED];
@@ -97,7 +73,7 @@ static const char *agg_state(const agg_t *a)
         return "running";
     if (paused && !queued)
         return "paused";
-    return a->ran ? "running" : "queued";
+    return a->started > 0 || a->finished > 0 ? "running" : "queued";
 }
 
 static void add_time(cJSON *o, const char *key, double t)
@@ -113,23 +89,28 @@ static int batch_json(xs_daemon_t *d, const xs_store_batch_t *b, bool with_jobs,
                       xs_error_t *err)
 {
     *out = NULL;
-    agg_t a = {.d = d};
-    cJSON *o = cJSON_CreateObject();
-    if (!o || (with_jobs && !(a.jobs = cJSON_CreateArray()))) {
+    xs_store_batch_summary_t a;
+    int rc = xs_store_batch_summary(d->store, b->id, &a, err);
+    if (rc)
+        return rc;
+    cJSON *o = cJSON_CreateObject(), *jobs = NULL;
+    if (!o || (with_jobs && !(jobs = cJSON_CreateArray()))) {
         cJSON_Delete(o);
         return xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
     }
-    int rc = xs_store_batch_jobs(d->store, b->id, agg_one, &a, err);
-    if (rc) {
-        cJSON_Delete(o);
-        cJSON_Delete(a.jobs);
-        return rc;
+    if (with_jobs) {
+        jobs_ctx_t ctx = {d, jobs};
+        if ((rc = xs_store_batch_jobs(d->store, b->id, add_job_json, &ctx, err))) {
+            cJSON_Delete(o);
+            cJSON_Delete(jobs);
+            return rc;
+        }
     }
-    const char *state = agg_state(&a);
+    const char *state = batch_state(&a);
     cJSON_AddStringToObject(o, "id", b->public_id);
     cJSON_AddStringToObject(o, "name", b->name);
     cJSON_AddStringToObject(o, "state", state);
-    cJSON_AddNumberToObject(o, "progress", a.n ? a.progress / (double)a.n : 0);
+    cJSON_AddNumberToObject(o, "progress", a.n ? a.progress_sum / (double)a.n : 0);
     cJSON *counts = cJSON_AddObjectToObject(o, "counts");
     cJSON_AddNumberToObject(counts, "total", (double)a.n);
     for (int s = 0; s < XS_STORE_JOB_N_STATES; s++)
@@ -143,8 +124,8 @@ static int batch_json(xs_daemon_t *d, const xs_store_batch_t *b, bool with_jobs,
     add_time(o, "created", b->created);
     add_time(o, "started", a.started);
     add_time(o, "finished", xs_store_job_state_final(state) ? a.finished : 0);
-    if (a.jobs)
-        cJSON_AddItemToObject(o, "jobs", a.jobs);
+    if (jobs)
+        cJSON_AddItemToObject(o, "jobs", jobs);
     *out = o;
     return 0;
 }

@@ -301,7 +301,14 @@ enum {
     XX(BATCH_GET, "SELECT id, name, n_jobs, created FROM batches WHERE id = ?1")                  \
     XX(BATCH_LIST, "SELECT id, name, n_jobs, created FROM batches ORDER BY id DESC LIMIT ?1")     \
     XX(BATCH_JOBS, "SELECT " JOB_COLS("NULL") " FROM jobs WHERE batch_id = ?1 "                   \
-                   "ORDER BY batch_index")
+                   "ORDER BY batch_index")                                                       \
+    XX(BATCH_SUMMARY,                                                                              \
+       "SELECT state, count(*), sum(samples_total), sum(samples_done), min(started), "             \
+       "max(finished), sum(CASE WHEN state IN ('done', 'failed', 'cancelled') THEN 1.0 "           \
+       "WHEN samples_total > 0 THEN min(1.0, CAST(samples_done AS REAL) / samples_total) "         \
+       "ELSE 0.0 END) FROM jobs WHERE batch_id = ?1 GROUP BY state")                               \
+    XX(BATCH_TILES, "SELECT count(*), coalesce(sum(t.state = 'done'), 0) FROM tiles t "            \
+                    "JOIN jobs j ON t.job_id = j.id WHERE j.batch_id = ?1")
 
 enum {
 #define STMT_ENUM(name, sql) S_##name,
@@ -1392,4 +1399,47 @@ int xs_store_batch_jobs(xs_store_t *store, int64_t batch_id, xs_store_job_cb cb,
 {
     sqlite3_bind_int64(stmt(store, S_BATCH_JOBS), 1, batch_id);
     return list_run(store, S_BATCH_JOBS, cb, ctx, err);
+}
+
+int xs_store_batch_summary(xs_store_t *store, int64_t batch_id, xs_store_batch_summary_t *out,
+                           xs_error_t *err)
+{
+    memset(out, 0, sizeof *out);
+    int rc = tx_begin(store, 0, err);
+    if (rc < 0)
+        return rc;
+    sqlite3_stmt *st = stmt(store, S_BATCH_SUMMARY);
+    sqlite3_bind_int64(st, 1, batch_id);
+    int src;
+    while ((src = sqlite3_step(st)) == SQLITE_ROW) {
+        int state = xs_store_job_state_index((const char *)sqlite3_column_text(st, 0));
+        int64_t n = sqlite3_column_int64(st, 1);
+        out->n += n;
+        if (state >= 0)
+            out->counts[state] += n;
+        out->samples_total += sqlite3_column_int64(st, 2);
+        out->samples_done += sqlite3_column_int64(st, 3);
+        double started = sqlite3_column_double(st, 4), finished = sqlite3_column_double(st, 5);
+        if (started > 0 && (out->started == 0 || started < out->started))
+            out->started = started;
+        if (finished > out->finished)
+            out->finished = finished;
+        out->progress_sum += sqlite3_column_double(st, 6);
+    }
+    if (src != SQLITE_DONE)
+        rc = db_error(store, src, err, "summing a batch");
+    stmt_done(st);
+    if (rc == 0) {
+        st = stmt(store, S_BATCH_TILES);
+        sqlite3_bind_int64(st, 1, batch_id);
+        src = sqlite3_step(st);
+        if (src == SQLITE_ROW) {
+            out->tiles_total = sqlite3_column_int64(st, 0);
+            out->tiles_done = sqlite3_column_int64(st, 1);
+        } else {
+            rc = db_error(store, src, err, "counting a batch's tiles");
+        }
+        stmt_done(st);
+    }
+    return tx_end(store, rc, err);
 }

@@ -304,6 +304,18 @@ int xs_store_batch_list(xs_store_t *store, int limit, xs_store_batch_t **out, si
                         xs_error_t *err);
 void xs_store_batches_free(xs_store_batch_t *v, size_t n);
 
+/* A batch's totals in two aggregate queries, whatever its size (for listings). progress_sum
+ * adds, over its jobs, 1 for a final job and samples_done / samples_total (at most 1) for
+ * the others; started is the earliest job start, finished the latest job end (0: none). */
+typedef struct xs_store_batch_summary {
+    int64_t n, counts[XS_STORE_JOB_N_STATES];
+    int64_t tiles_total, tiles_done, samples_total, samples_done;
+    double progress_sum, started, finished;
+} xs_store_batch_summary_t;
+
+int xs_store_batch_summary(xs_store_t *store, int64_t batch_id, xs_store_batch_summary_t *out,
+                           xs_error_t *err);
+
 /* The batch's jobs in batch order, without job_json (as xs_store_job_list). */
 int xs_store_batch_jobs(xs_store_t *store, int64_t batch_id, xs_store_job_cb cb, void *ctx,
                         xs_error_t *err);

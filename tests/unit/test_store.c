@@ -959,6 +959,31 @@ static void test_batches(void)
     XS_CHECK_INT(xs_store_parse_batch_id("j-000001", &bid), XS_ENOT_FOUND);
     XS_CHECK_INT(xs_store_parse_batch_id("b-1", &bid), XS_ENOT_FOUND);
 
+    /* The summary: states counted, progress 1 per final job plus samples done / total. */
+    XS_CHECK_INT(set_state(s, lone + 1, "rendering"), 0);
+    XS_CHECK_INT(xs_store_job_set_samples_total(s, lone + 1, 400, NULL), 0);
+    XS_CHECK_INT(xs_store_job_set_samples_done(s, lone + 1, 100, NULL), 0);
+    XS_CHECK_INT(set_state(s, lone + 2, "cancelled"), 0);
+    xs_store_tile_t tl[3] = {{.x0 = 0, .y0 = 0, .x1 = 4, .y1 = 4},
+                             {.x0 = 4, .y0 = 0, .x1 = 8, .y1 = 4},
+                             {.x0 = 0, .y0 = 4, .x1 = 8, .y1 = 8}};
+    XS_CHECK_INT(xs_store_tiles_insert(s, lone + 1, tl, 3, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, lone + 1, 1, "done", 1, NULL, 0, NULL), 0);
+    xs_store_batch_summary_t sum;
+    XS_CHECK_INT(xs_store_batch_summary(s, batch, &sum, NULL), 0);
+    XS_CHECK_INT(sum.n, 4);
+    XS_CHECK_INT(sum.counts[XS_STORE_JOB_QUEUED], 2);
+    XS_CHECK_INT(sum.counts[XS_STORE_JOB_RENDERING], 1);
+    XS_CHECK_INT(sum.counts[XS_STORE_JOB_CANCELLED], 1);
+    XS_CHECK_INT(sum.samples_total, 400 + 3 * in[0].samples_total);
+    XS_CHECK_INT(sum.samples_done, 100);
+    XS_CHECK_NEAR(sum.progress_sum, 1.25, 1e-12);
+    XS_CHECK_INT(sum.tiles_total, 3);
+    XS_CHECK_INT(sum.tiles_done, 1);
+    XS_CHECK(sum.started > 0 && sum.finished > 0);
+    XS_CHECK_INT(xs_store_batch_summary(s, 99, &sum, NULL), 0);
+    XS_CHECK_INT(sum.n, 0);
+
     XS_CHECK_INT(xs_store_batch_insert(s, "two", in, 2, 0, &batch, ids, NULL), 0);
     XS_CHECK_INT(xs_store_batch_list(s, 0, &v, &n, NULL), 0);
     XS_CHECK_INT(n, 2);
