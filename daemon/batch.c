@@ -149,11 +149,12 @@ static bool get_batch(xs_daemon_t *d, xs_conn_t *c, const char *text, xs_store_b
     return false;
 }
 
-static void respond_batch(xs_daemon_t *d, xs_conn_t *c, const xs_store_batch_t *b, int status)
+static void respond_batch(xs_daemon_t *d, xs_conn_t *c, const xs_store_batch_t *b, int status,
+                          bool with_jobs)
 {
     cJSON *o = NULL;
     xs_error_t err = {0};
-    if (batch_json(d, b, true, &o, &err))
+    if (batch_json(d, b, with_jobs, &o, &err))
         xs_conn_respond_error(c, &err);
     else
         respond(c, status, o, NULL);
@@ -164,7 +165,7 @@ bool xs_batch_route_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, co
     (void)req;
     xs_store_batch_t b = {0};
     if (get_batch(d, c, id, &b))
-        respond_batch(d, c, &b, 200);
+        respond_batch(d, c, &b, 200, true);
     xs_store_batch_clear(&b);
     return false;
 }
@@ -232,30 +233,88 @@ static int collect_unfinished(const xs_store_job_t *j, void *arg)
     return 0;
 }
 
+/* A cancel in progress: a few jobs per loop turn, so a batch of a thousand jobs does not
+ * hold the loop for the ~0.4 s their state changes take together. */
+#define CANCEL_PER_TURN 32
+
+typedef struct cancel_req {
+    uv_idle_t idle; /* one step per loop iteration (a 0 ms timer re-armed from its own
+                       callback runs again in the same iteration) */
+    xs_daemon_t *d;
+    xs_conn_t *conn;
+    xs_store_batch_t b;
+    ids_t ids; /* unfinished jobs, cancelled from the last one back */
+    int rc;
+} cancel_req_t;
+
+static void cancel_closed(uv_handle_t *h)
+{
+    cancel_req_t *q = h->data;
+    free(q->ids.v);
+    xs_store_batch_clear(&q->b);
+    free(q);
+}
+
+static void cancel_step(uv_idle_t *h)
+{
+    cancel_req_t *q = h->data;
+    xs_daemon_t *d = q->d;
+    if (d->stopping) {
+        xs_conn_fail(q->conn, XS_ESHUTTING_DOWN, NULL,
+                     "the daemon is shutting down; batch %s was partly cancelled",
+                     q->b.public_id);
+    } else {
+        /* From the end: the queued jobs go first, so the slots that the running ones free
+         * are not given to jobs of this batch. */
+        for (int k = 0; k < CANCEL_PER_TURN && q->ids.n > 0; k++) {
+            int64_t id = q->ids.v[--q->ids.n];
+            xs_error_t e = {0};
+            /* A job that finished meanwhile answers XS_ECONFLICT: nothing to do for it. */
+            if (xs_sched_cancel(d, id, &e) && e.code != XS_ECONFLICT)
+                fprintf(stderr, "xsd: cancelling batch %s: %s\n", q->b.public_id, e.message);
+        }
+        if (q->ids.n > 0)
+            return; /* the idle handle calls again next iteration */
+        /* Without the job list: the summary says what became of them, and a thousand job
+         * objects would cost the loop 0.1 s. */
+        respond_batch(d, q->conn, &q->b, 200, false);
+    }
+    xs_conn_unref(q->conn);
+    uv_idle_stop(&q->idle);
+    uv_close((uv_handle_t *)&q->idle, cancel_closed);
+}
+
 bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
 {
     (void)req;
-    xs_store_batch_t b = {0};
-    if (!get_batch(d, c, id, &b))
+    cancel_req_t *q = calloc(1, sizeof *q);
+    if (!q) {
+        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
         return false;
-    ids_t ids = {0};
-    xs_error_t err = {0};
-    int rc = xs_store_batch_jobs(d->store, b.id, collect_unfinished, &ids, &err);
-    if (rc) {
-        xs_conn_respond_error(c, &err);
-    } else if (ids.n == 0) {
-        xs_conn_fail(c, XS_ECONFLICT, "state", "batch %s has no unfinished job to cancel", id);
-    } else {
-        for (size_t i = 0; i < ids.n; i++) {
-            xs_error_t e = {0};
-            /* A job that finished meanwhile answers XS_ECONFLICT: nothing to do for it. */
-            if (xs_sched_cancel(d, ids.v[i], &e) && e.code != XS_ECONFLICT)
-                fprintf(stderr, "xsd: cancelling batch %s: %s\n", id, e.message);
-        }
-        respond_batch(d, c, &b, 200);
     }
-    free(ids.v);
-    xs_store_batch_clear(&b);
+    if (!get_batch(d, c, id, &q->b)) {
+        free(q);
+        return false;
+    }
+    xs_error_t err = {0};
+    int rc = xs_store_batch_jobs(d->store, q->b.id, collect_unfinished, &q->ids, &err);
+    if (rc || q->ids.n == 0) {
+        if (rc)
+            xs_conn_respond_error(c, &err);
+        else
+            xs_conn_fail(c, XS_ECONFLICT, "state", "batch %s has no unfinished job to cancel",
+                         id);
+        free(q->ids.v);
+        xs_store_batch_clear(&q->b);
+        free(q);
+        return false;
+    }
+    q->d = d;
+    q->conn = c;
+    xs_conn_ref(c);
+    uv_idle_init(d->loop, &q->idle);
+    q->idle.data = q;
+    uv_idle_start(&q->idle, cancel_step);
     return false;
 }
 

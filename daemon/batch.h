@@ -11,7 +11,8 @@
  *
  * A batch's state and progress are read from its jobs on each request (the store keeps no
  * copy that could disagree): GET lists them in batch order on the loop thread, which is
- * why a batch is bounded. DELETE cancels each unfinished job as DELETE /v1/jobs/{id} would.
+ * why a batch is bounded. DELETE cancels each unfinished job as DELETE /v1/jobs/{id} would,
+ * a few per loop turn (the loop stays responsive), and answers when the last one is.
  */
 #ifndef XS_DAEMON_BATCH_H
 #define XS_DAEMON_BATCH_H
