@@ -111,16 +111,26 @@ static int read_one(const char *file, const xsc_job_flags_t *jf, const cJSON *fr
     bool is_batch = get(doc, "jobs"), is_gen = get(doc, "base");
     bool is_job = get(doc, "scene") || get(doc, "scene_path");
     if (!is_batch && !is_gen && !is_job) {
-        /* A scene: the job submit would make of it. */
-        cJSON_Delete(doc);
-        char *body = NULL;
-        if ((rc = xsc_build_job(jf, file, NULL, &body)))
-            return rc;
-        doc = cJSON_Parse(body);
-        free(body);
-        if (!doc)
+        /* A scene: the job submit would make of it (named after the file, the flags on it);
+         * built from what was read, so "-" (stdin) is read once. */
+        cJSON *job = cJSON_CreateObject();
+        const char *base = strrchr(file, '/');
+        base = base ? base + 1 : file;
+        size_t n = strlen(base);
+        if (n > 5 && !strcmp(base + n - 5, ".json"))
+            n -= 5;
+        char name[256];
+        snprintf(name, sizeof name, "%.*s", (int)(n < 200 ? n : 200), base);
+        if (!job) {
+            cJSON_Delete(doc);
             return xsc_usage_error("out of memory");
-        cJSON_AddItemToArray(elems, doc);
+        }
+        if (strcmp(file, "-") && name[0])
+            cJSON_AddStringToObject(job, "name", name);
+        cJSON_AddItemToObject(job, "scene", doc);
+        if (frag)
+            merge_into(job, frag);
+        cJSON_AddItemToArray(elems, job);
         return 0;
     }
     if (is_batch) {

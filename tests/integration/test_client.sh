@@ -253,6 +253,9 @@ check_json "a lone generator goes out as it is, flags in its base" \
     'b["base"]["render"] == {"max_spp": 4} and b["name"] == "fog" and b["sweep"]["values"] == [0, 0.5]'
 CHECKS=$((CHECKS + 1))
 [ "$(wc -l <"$TMP/out")" -eq 3 ] || fail "two frames, two job ids: $(cat "$TMP/out")"
+expect_ok "batch of a scene on stdin" sh -c "\"\$0\" batch - --width 4 <\"\$1\"" "$X" "$TMP/scene.json"
+check_json "a scene from stdin is one job with the flags" \
+    'len(b["jobs"]) == 1 and b["jobs"][0]["film"] == {"width": 4} and "camera" in b["jobs"][0]["scene"]'
 expect_exit 1 "failed" "batch --wait with a failing job → exit 1" \
     "$X" batch "$TMP/scene.json" "$TMP/fail.json" --wait
 check_err "batch --wait reports the failed job" "the worker crashed"
