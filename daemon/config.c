@@ -39,7 +39,14 @@ static const opt_t opts[] = {
     {"scene-root", OPT_STRING, OFF(scene_root), 0, 0, "folder scene paths are confined to"},
     {"workers", OPT_INT, OFF(workers), 1, 1024, "worker processes per job (default: cores)"},
     {"max-jobs", OPT_INT, OFF(max_jobs), 1, 1024, "jobs rendering at once (default 1)"},
-    {"backend", OPT_STRING, OFF(backend), 0, 0, "farm backend: local (slurm: not yet)"},
+    {"backend", OPT_STRING, OFF(backend), 0, 0, "farm backend: local or slurm"},
+    {"slurm-dir", OPT_STRING, OFF(slurm_dir), 0, 0, "slurm: shared folder for job folders"},
+    {"slurm-partition", OPT_STRING, OFF(slurm_partition), 0, 0, "slurm: sbatch --partition"},
+    {"slurm-conf", OPT_STRING, OFF(slurm_conf), 0, 0, "slurm: slurm.conf (sets SLURM_CONF)"},
+    {"slurm-sbatch-args", OPT_STRING, OFF(slurm_sbatch_args), 0, 0,
+     "slurm: extra sbatch arguments (space-split)"},
+    {"slurm-poll", OPT_DOUBLE, OFF(slurm_poll), 0.05, 3600, "slurm: seconds between polls (1)"},
+    {"slurm-cpus", OPT_INT, OFF(slurm_cpus), 1, 1024, "slurm: CPUs per array task (1)"},
     {"worker", OPT_STRING, OFF(worker_path), 0, 0, "the xsworker binary"},
     {"tile-timeout", OPT_DOUBLE, OFF(tile_timeout), 0.1, 1e7, "seconds per tile (600)"},
     {"tile-attempts", OPT_INT, OFF(tile_attempts), 1, 100, "attempts per tile (3)"},
@@ -65,7 +72,7 @@ static const opt_t opts[] = {
 
 const char *xs_config_usage(void)
 {
-    static char text[4096];
+    static char text[8192];
     if (text[0])
         return text;
     size_t n = (size_t)snprintf(text, sizeof text,
@@ -430,7 +437,9 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
                          .max_spp = 65535,
                          .max_queue = 10000,
                          .worker_nice = 10,
-                         .lag_ms = 20};
+                         .lag_ms = 20,
+                         .slurm_poll = 1,
+                         .slurm_cpus = 1};
     *exit_now = false;
     int rc = parse_args(cfg, argc, argv, true, exit_now, err);
     if (!rc && cfg->config_file)
@@ -467,12 +476,16 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
         free(cfg->socket_path);
         cfg->socket_path = NULL;
     }
-    if (strcmp(cfg->backend, "local")) {
-        if (!strcmp(cfg->backend, "slurm"))
-            return xs_error_set(err, XS_EUNSUPPORTED, "--backend",
-                                "the slurm backend is not supported yet; use --backend local");
+    if (strcmp(cfg->backend, "local") && strcmp(cfg->backend, "slurm"))
         return xs_error_set(err, XS_EUSAGE, "--backend", "must be local or slurm, got '%s'",
                             cfg->backend);
+    if ((rc = make_absolute(&cfg->slurm_dir)) || (rc = make_absolute(&cfg->slurm_conf)))
+        return xs_error_set(err, rc, NULL, "cannot make paths absolute");
+    if (cfg->slurm_conf) {
+        if (access(cfg->slurm_conf, R_OK))
+            return xs_error_set(err, XS_EUSAGE, "--slurm-conf", "%s: %s", cfg->slurm_conf,
+                                strerror(errno));
+        setenv("SLURM_CONF", cfg->slurm_conf, 1); /* read by sbatch, squeue, scancel */
     }
     if (!cfg->workers) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);

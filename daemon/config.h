@@ -34,6 +34,14 @@ typedef struct xs_config {
     int max_jobs; /* jobs rendering at once */
     char *backend;
 
+    /* backend = slurm (daemon/farm_slurm.h) */
+    char *slurm_dir;        /* shared folder the job folders live in (default: STATE) */
+    char *slurm_partition;  /* sbatch --partition, or NULL */
+    char *slurm_conf;       /* exported as SLURM_CONF for the Slurm commands, or NULL */
+    char *slurm_sbatch_args; /* extra sbatch arguments, split at spaces, or NULL */
+    double slurm_poll;      /* seconds between squeue polls */
+    int slurm_cpus;         /* CPUs (and render threads) per array task */
+
     double tile_timeout;  /* seconds a tile may take before its worker is killed */
     int tile_attempts;    /* attempts of one tile before the job fails */
     double prepass_timeout;

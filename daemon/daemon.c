@@ -94,7 +94,10 @@ int xs_daemon_run(const xs_config_t *cfg)
     d->t_start = xs_now();
     xs_metrics_init(&d->metrics);
 
-    snprintf(path, sizeof path, "%s/jobs", cfg->state_dir);
+    /* Slurm tasks on other machines read and write the job folders: they live on the shared
+     * slurm-dir when one is set. */
+    bool shared = cfg->slurm_dir && !strcmp(cfg->backend, "slurm");
+    snprintf(path, sizeof path, "%s/jobs", shared ? cfg->slurm_dir : cfg->state_dir);
     d->jobs_dir = strdup(path);
     snprintf(path, sizeof path, "%s/cache", cfg->state_dir);
     d->cache_dir = strdup(path);

@@ -19,7 +19,7 @@
 
 typedef struct worker {
     struct worker *next;
-    xs_farm_t *farm;
+    struct local_farm *farm;
     xs_child_t *child;
     uv_timer_t timer;
     int pid;
@@ -30,7 +30,8 @@ typedef struct worker {
     char kill_reason[256];
 } worker_t;
 
-struct xs_farm {
+typedef struct local_farm {
+    xs_farm_t base; /* first: farm.h's handle */
     xs_farm_opts_t o;
     char *dir;
     xs_farm_cbs_t cbs;
@@ -41,13 +42,14 @@ struct xs_farm {
     int startup_failures;
     bool stopping, released, closing, all_done_sent;
     uv_timer_t defer;
-};
+} local_farm_t;
 
-static void dispatch(xs_farm_t *f);
+static void dispatch(local_farm_t *f);
+static void local_stop(local_farm_t *f);
 
 static void farm_on_closed(uv_handle_t *h)
 {
-    xs_farm_t *f = h->data;
+    local_farm_t *f = h->data;
     void (*cb)(void *) = f->cbs.closed;
     void *ctx = f->ctx;
     free(f->dir);
@@ -56,7 +58,7 @@ static void farm_on_closed(uv_handle_t *h)
         cb(ctx);
 }
 
-static void farm_maybe_close(xs_farm_t *f)
+static void farm_maybe_close(local_farm_t *f)
 {
     if (f->closing || f->n_alloc || !(f->stopping || f->released))
         return;
@@ -67,7 +69,7 @@ static void farm_maybe_close(xs_farm_t *f)
 static void worker_on_timer_closed(uv_handle_t *h)
 {
     worker_t *w = h->data;
-    xs_farm_t *f = w->farm;
+    local_farm_t *f = w->farm;
     for (worker_t **p = &f->workers; *p; p = &(*p)->next)
         if (*p == w) {
             *p = w->next;
@@ -80,7 +82,7 @@ static void worker_on_timer_closed(uv_handle_t *h)
 
 static void wlog(worker_t *w, int tile, const char *data, size_t len)
 {
-    xs_farm_t *f = w->farm;
+    local_farm_t *f = w->farm;
     xs_joblog_append(f->o.log, f->o.job_id, f->dir, tile < 0 ? XS_JOBLOG_WORKERS : tile, data,
                      len);
 }
@@ -114,7 +116,7 @@ static void on_timeout(uv_timer_t *t)
 }
 
 /* An attempt of tile t failed with msg. */
-static void fail_tile(xs_farm_t *f, int t, const char *msg)
+static void fail_tile(local_farm_t *f, int t, const char *msg)
 {
     xs_farm_tile_t *tile = &f->o.tiles[t];
     bool final = tile->attempts >= f->o.cfg->tile_attempts;
@@ -122,10 +124,10 @@ static void fail_tile(xs_farm_t *f, int t, const char *msg)
     if (f->cbs.tile_failed)
         f->cbs.tile_failed(f->ctx, t, msg, final);
     if (final)
-        xs_farm_stop(f);
+        local_stop(f);
 }
 
-static void assign(xs_farm_t *f, worker_t *w, int t)
+static void assign(local_farm_t *f, worker_t *w, int t)
 {
     xs_farm_tile_t *tile = &f->o.tiles[t];
     tile->attempts++;
@@ -152,7 +154,7 @@ static void on_stdout(xs_child_t *c, void *arg, const char *line, size_t len)
     (void)c;
     (void)len;
     worker_t *w = arg;
-    xs_farm_t *f = w->farm;
+    local_farm_t *f = w->farm;
     cJSON *j = cJSON_Parse(line);
     const cJSON *ev = j ? cJSON_GetObjectItemCaseSensitive(j, "event") : NULL;
     if (!cJSON_IsString(ev)) {
@@ -227,7 +229,7 @@ static void on_exit_child(xs_child_t *c, void *arg, int64_t status, int sig)
 {
     (void)c;
     worker_t *w = arg;
-    xs_farm_t *f = w->farm;
+    local_farm_t *f = w->farm;
     w->exited = true;
     w->child = NULL;
     f->n_live--;
@@ -254,14 +256,14 @@ static void on_exit_child(xs_child_t *c, void *arg, int64_t status, int sig)
         } else if (!w->ready && ++f->startup_failures >= f->o.cfg->tile_attempts) {
             if (f->cbs.broken)
                 f->cbs.broken(f->ctx, why);
-            xs_farm_stop(f);
+            local_stop(f);
         }
     }
     uv_close((uv_handle_t *)&w->timer, worker_on_timer_closed);
     dispatch(f);
 }
 
-static int spawn_worker(xs_farm_t *f)
+static int spawn_worker(local_farm_t *f)
 {
     worker_t *w = calloc(1, sizeof *w);
     if (!w)
@@ -290,7 +292,7 @@ static int spawn_worker(xs_farm_t *f)
     return 0;
 }
 
-static void dispatch(xs_farm_t *f)
+static void dispatch(local_farm_t *f)
 {
     if (f->stopping || f->released)
         return;
@@ -342,19 +344,20 @@ static void dispatch(xs_farm_t *f)
             fprintf(stderr, "xsd: job %lld: %s\n", (long long)f->o.job_id, msg);
             if (f->cbs.broken)
                 f->cbs.broken(f->ctx, msg);
-            xs_farm_stop(f);
+            local_stop(f);
             return;
         }
     }
 }
 
-int xs_farm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx,
-                  xs_farm_t **out)
+static int local_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx,
+                       xs_farm_t **out)
 {
     *out = NULL;
-    xs_farm_t *f = calloc(1, sizeof *f);
+    local_farm_t *f = calloc(1, sizeof *f);
     if (!f)
         return UV_ENOMEM;
+    f->base.ops = &xs_farm_local_ops;
     f->o = *opts;
     f->cbs = *cbs;
     f->ctx = ctx;
@@ -367,12 +370,12 @@ int xs_farm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ct
         f->o.workers = 1;
     uv_timer_init(f->o.loop, &f->defer);
     f->defer.data = f;
-    *out = f;
+    *out = &f->base;
     dispatch(f);
     return 0;
 }
 
-void xs_farm_stop(xs_farm_t *f)
+static void local_stop(local_farm_t *f)
 {
     if (!f || f->stopping)
         return;
@@ -393,7 +396,15 @@ void xs_farm_stop(xs_farm_t *f)
     farm_maybe_close(f);
 }
 
-int xs_farm_workers(const xs_farm_t *f)
+static void local_stop_op(xs_farm_t *f)
 {
-    return f ? f->n_live : 0;
+    local_stop((local_farm_t *)f);
 }
+
+static int local_workers(const xs_farm_t *f)
+{
+    return f ? ((const local_farm_t *)f)->n_live : 0;
+}
+
+const xs_farm_ops_t xs_farm_local_ops = {
+    .name = "local", .start = local_start, .stop = local_stop_op, .workers = local_workers};

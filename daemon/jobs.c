@@ -350,8 +350,12 @@ static void start_farm(xs_run_t *r)
                         .cfg = r->d->cfg,
                         .log = r->d->log,
                         .job_id = r->id,
+                        .job_public_id = r->pub,
                         .job_dir = r->dir,
                         .workers = r->d->cfg->workers,
+                        .width = r->width,
+                        .height = r->height,
+                        .gold = r->sampling.mode == XS_MODE_GOLD,
                         .tiles = r->tiles,
                         .n_tiles = r->n_tiles};
     xs_farm_cbs_t cbs = {.tile_started = cb_tile_started,

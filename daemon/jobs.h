@@ -27,7 +27,7 @@
 #include "../proto/job.h"
 #include "../proto/xsmap.h"
 #include "daemon.h"
-#include "farm_local.h"
+#include "farm.h"
 #include "prepass.h"
 
 typedef enum xs_run_phase {

@@ -12,6 +12,11 @@
  *     {"event":"done","tile":N,"samples":S,"seconds":T,"file":"tiles/tile-NNNN.exr"}
  * or {"event":"error","tile":N,"message":"..."}. Human-readable log lines go to stderr, which
  * the daemon keeps as the tile's log. End of input ends the process with status 0.
+ *
+ * One-shot mode, `--tile N --tiles FILE`, is what a Slurm array task runs (daemon/farm_slurm.c):
+ * instead of reading assignments it looks up tile N in FILE (lines "N x0 y0 x1 y1"), renders
+ * that one tile through the same code as an assignment (same file, same atomic write, same
+ * events on stdout), and exits 0 when the tile is on disk, 1 when it failed.
  */
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -119,10 +124,71 @@ static void emit_error(int tile, const char *msg)
     cJSON_Delete(o);
 }
 
+/* Renders one tile into DIR/tiles/tile-NNNN.exr and reports it; 0 when the file is written. */
+static int serve_tile(xs_tile_ctx_t *ctx, const char *dir, int tile, const int rect[4],
+                      int attempt)
+{
+    char path[4200];
+    fprintf(stderr, "xsworker[%d]: tile %d attempt %d: [%d,%d)x[%d,%d)\n", (int)getpid(), tile,
+            attempt, rect[0], rect[2], rect[1], rect[3]);
+    xs_image_t *img = NULL;
+    xs_render_stats_t st = {0};
+    xs_error_t terr = {0};
+    char file[64];
+    int rc = 0;
+    snprintf(file, sizeof file, "tiles/tile-%04d.exr", tile);
+    snprintf(path, sizeof path, "%s/%s", dir, file);
+    if (xs_tile_render(ctx, rect[0], rect[1], rect[2], rect[3], false, &img, &st, &terr) ||
+        xs_exr_write(path, img, &terr)) {
+        fprintf(stderr, "xsworker[%d]: tile %d failed: %s\n", (int)getpid(), tile, terr.message);
+        emit_error(tile, terr.message);
+        rc = -1;
+    } else {
+        fprintf(stderr, "xsworker[%d]: tile %d done: %" PRIu64 " samples in %.3f s\n",
+                (int)getpid(), tile, st.samples, st.seconds);
+        emit("{\"event\":\"done\",\"tile\":%d,\"samples\":%" PRIu64 ",\"seconds\":%.6f,"
+             "\"file\":\"%s\"}", tile, st.samples, st.seconds, file);
+    }
+    fflush(stderr);
+    xs_image_free(img);
+    return rc;
+}
+
+/* Tile `tile`'s rectangle from a table of "N x0 y0 x1 y1" lines. */
+static int find_rect(const char *table, int tile, int rect[4])
+{
+    FILE *f = fopen(table, "r");
+    if (!f)
+        return xs_cli_fail("serve: --tiles: cannot open %s: %s", table, strerror(errno)), -1;
+    char line[256];
+    int found = -1, lineno = 0;
+    while (found && fgets(line, sizeof line, f)) {
+        lineno++;
+        int n, r[4];
+        char extra;
+        if (line[0] == '#' || line[0] == '\n')
+            continue;
+        if (sscanf(line, "%d %d %d %d %d %c", &n, &r[0], &r[1], &r[2], &r[3], &extra) != 5) {
+            xs_cli_fail("serve: --tiles: %s:%d: expected \"N x0 y0 x1 y1\"", table, lineno);
+            found = -2;
+            break;
+        }
+        if (n == tile) {
+            memcpy(rect, r, sizeof r);
+            found = 0;
+        }
+    }
+    fclose(f);
+    if (found == -1)
+        xs_cli_fail("serve: --tiles: %s has no tile %d", table, tile);
+    return found ? -1 : 0;
+}
+
 int xs_cli_serve(int argc, char **argv)
 {
-    const char *dir = NULL, *root = NULL;
-    int threads = 0;
+    const char *dir = NULL, *root = NULL, *table = NULL;
+    int threads = 0, one_tile = -1, one_rect[4] = {0};
+
     for (int i = 0; i < argc; i++) {
         if (!strcmp(argv[i], "--job") && i + 1 < argc)
             dir = argv[++i];
@@ -132,13 +198,23 @@ int xs_cli_serve(int argc, char **argv)
             if (xs_cli_int(argv[++i], 1, 1024, &threads))
                 return xs_cli_fail("serve: --threads must be an integer in 1..1024"),
                        XS_EXIT_USAGE;
-        } else
+        } else if (!strcmp(argv[i], "--tile") && i + 1 < argc) {
+            if (xs_cli_int(argv[++i], 0, 9999999, &one_tile))
+                return xs_cli_fail("serve: --tile must be an integer in 0..9999999"),
+                       XS_EXIT_USAGE;
+        } else if (!strcmp(argv[i], "--tiles") && i + 1 < argc)
+            table = argv[++i];
+        else
             return xs_cli_fail("serve: usage: xsworker serve --job DIR [--scene-root R] "
-                               "[--threads N]"),
+                               "[--threads N] [--tile N --tiles FILE]"),
                    XS_EXIT_USAGE;
     }
     if (!dir)
         return xs_cli_fail("serve: --job DIR is required"), XS_EXIT_USAGE;
+    if ((one_tile >= 0) != (table != NULL))
+        return xs_cli_fail("serve: --tile and --tiles go together"), XS_EXIT_USAGE;
+    if (table && find_rect(table, one_tile, one_rect))
+        return XS_EXIT_USAGE;
 
     char path[4096];
     xs_error_t err = {0};
@@ -192,6 +268,10 @@ int xs_cli_serve(int argc, char **argv)
         xs_cli_fail("serve: cannot create %s: %s", path, strerror(errno));
         goto done;
     }
+    if (table) {
+        rc = serve_tile(&ctx, dir, one_tile, one_rect, 1) ? XS_EXIT_FAILED : XS_EXIT_OK;
+        goto done;
+    }
     emit("{\"event\":\"ready\",\"pid\":%d,\"width\":%d,\"height\":%d}", (int)getpid(),
          scene->film.width, scene->film.height);
 
@@ -213,27 +293,7 @@ int xs_cli_serve(int argc, char **argv)
             emit_error(-1, "malformed assignment line");
             continue;
         }
-        fprintf(stderr, "xsworker[%d]: tile %d attempt %d: [%d,%d)x[%d,%d)\n", (int)getpid(), tile,
-                attempt, rect[0], rect[2], rect[1], rect[3]);
-        xs_image_t *img = NULL;
-        xs_render_stats_t st = {0};
-        xs_error_t terr = {0};
-        char file[64];
-        snprintf(file, sizeof file, "tiles/tile-%04d.exr", tile);
-        snprintf(path, sizeof path, "%s/%s", dir, file);
-        if (xs_tile_render(&ctx, rect[0], rect[1], rect[2], rect[3], false, &img, &st, &terr) ||
-            xs_exr_write(path, img, &terr)) {
-            fprintf(stderr, "xsworker[%d]: tile %d failed: %s\n", (int)getpid(), tile,
-                    terr.message);
-            emit_error(tile, terr.message);
-        } else {
-            fprintf(stderr, "xsworker[%d]: tile %d done: %" PRIu64 " samples in %.3f s\n",
-                    (int)getpid(), tile, st.samples, st.seconds);
-            emit("{\"event\":\"done\",\"tile\":%d,\"samples\":%" PRIu64 ",\"seconds\":%.6f,"
-                 "\"file\":\"%s\"}", tile, st.samples, st.seconds, file);
-        }
-        fflush(stderr);
-        xs_image_free(img);
+        serve_tile(&ctx, dir, tile, rect, attempt);
     }
     free(line);
     rc = XS_EXIT_OK;

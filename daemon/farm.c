@@ -1,0 +1,30 @@
+/*
+ * The backend switch of farm.h: the config names the backend, each backend's ops table does
+ * the work.
+ */
+#include "farm.h"
+
+#include <string.h>
+
+#include "farm_local.h"
+#include "farm_slurm.h"
+
+int xs_farm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx,
+                  xs_farm_t **out)
+{
+    const xs_farm_ops_t *ops = &xs_farm_local_ops;
+    if (opts->cfg->backend && !strcmp(opts->cfg->backend, "slurm"))
+        ops = &xs_farm_slurm_ops;
+    return ops->start(opts, cbs, ctx, out);
+}
+
+void xs_farm_stop(xs_farm_t *f)
+{
+    if (f)
+        f->ops->stop(f);
+}
+
+int xs_farm_workers(const xs_farm_t *f)
+{
+    return f ? f->ops->workers(f) : 0;
+}

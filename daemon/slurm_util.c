@@ -1,0 +1,166 @@
+/* Helpers of the Slurm backend (see slurm_util.h). */
+#include "slurm_util.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+int xs_slurm_ranges(const int *idx, size_t n, xs_buf_t *out)
+{
+    for (size_t i = 0; i < n;) {
+        size_t j = i;
+        while (j + 1 < n && idx[j + 1] == idx[j] + 1)
+            j++;
+        if (j + 1 < n && idx[j + 1] <= idx[j])
+            return -1;
+        int rc = j > i ? xs_buf_printf(out, "%s%d-%d", i ? "," : "", idx[i], idx[j])
+                       : xs_buf_printf(out, "%s%d", i ? "," : "", idx[i]);
+        if (rc)
+            return -1;
+        i = j + 1;
+    }
+    return 0;
+}
+
+/* Copies the field that ends at the next '|' (or the line's end) into dst. */
+static const char *field(const char *s, char *dst, size_t cap, bool last)
+{
+    const char *end = last ? s + strlen(s) : strchr(s, '|');
+    if (!end)
+        return NULL;
+    size_t n = (size_t)(end - s);
+    while (last && n && (s[n - 1] == '\n' || s[n - 1] == '\r' || s[n - 1] == ' '))
+        n--;
+    if (n >= cap)
+        return NULL;
+    memcpy(dst, s, n);
+    dst[n] = 0;
+    return last ? end : end + 1;
+}
+
+int xs_slurm_parse_squeue(const char *line, xs_slurm_rec_t *rec)
+{
+    char id[32];
+    const char *s = line;
+    memset(rec, 0, sizeof *rec);
+    if (!(s = field(s, id, sizeof id, false)) || !(s = field(s, rec->tasks, sizeof rec->tasks, false)) ||
+        !(s = field(s, rec->state, sizeof rec->state, false)) ||
+        !field(s, rec->node, sizeof rec->node, true))
+        return -1;
+    char *end;
+    long long a = strtoll(id, &end, 10);
+    if (end == id || *end || a <= 0 || !rec->state[0])
+        return -1;
+    rec->array = a;
+    char *pct = strchr(rec->tasks, '%');
+    if (pct)
+        *pct = 0;
+    /* Older squeue versions bracket pending sets: "[4-7]". */
+    if (rec->tasks[0] == '[') {
+        size_t n = strlen(rec->tasks);
+        memmove(rec->tasks, rec->tasks + 1, n);
+        char *close = strchr(rec->tasks, ']');
+        if (close)
+            *close = 0;
+    }
+    if (!strcmp(rec->node, "(null)"))
+        rec->node[0] = 0;
+    return 0;
+}
+
+bool xs_slurm_tasks_contain(const char *tasks, int t)
+{
+    const char *s = tasks;
+    while (*s) {
+        char *end;
+        long lo = strtol(s, &end, 10), hi = lo;
+        if (end == s)
+            return false;
+        s = end;
+        if (*s == '-') {
+            hi = strtol(s + 1, &end, 10);
+            if (end == s + 1)
+                return false;
+            s = end;
+        }
+        if (*s == ':') /* a step, "0-15:4" */
+        {
+            long step = strtol(s + 1, &end, 10);
+            s = end;
+            if (step > 0 && t >= lo && t <= hi && (t - lo) % step == 0)
+                return true;
+        } else if (t >= lo && t <= hi)
+            return true;
+        if (*s == ',')
+            s++;
+        else if (*s)
+            return false;
+    }
+    return false;
+}
+
+bool xs_slurm_state_active(const char *state)
+{
+    static const char *const ended[] = {
+        "COMPLETED", "FAILED",        "CANCELLED", "TIMEOUT",  "NODE_FAIL",
+        "PREEMPTED", "OUT_OF_MEMORY", "BOOT_FAIL", "DEADLINE", "SPECIAL_EXIT",
+        "REVOKED"};
+    for (size_t i = 0; i < sizeof ended / sizeof *ended; i++)
+        if (!strncmp(state, ended[i], strlen(ended[i])))
+            return false;
+    return true;
+}
+
+int xs_slurm_shell_quote(const char *s, xs_buf_t *out)
+{
+    if (xs_buf_append(out, "'", 1))
+        return -1;
+    for (; *s; s++) {
+        int rc = *s == '\'' ? xs_buf_append_str(out, "'\\''") : xs_buf_append(out, s, 1);
+        if (rc)
+            return -1;
+    }
+    return xs_buf_append(out, "'", 1);
+}
+
+int xs_slurm_split_args(const char *s, char ***argv)
+{
+    *argv = NULL;
+    size_t n = 0, cap = 4;
+    char **v = calloc(cap + 1, sizeof *v);
+    if (!v)
+        return -1;
+    while (s && *s) {
+        while (*s == ' ' || *s == '\t')
+            s++;
+        if (!*s)
+            break;
+        size_t len = strcspn(s, " \t");
+        if (n == cap) {
+            char **nv = realloc(v, (cap * 2 + 1) * sizeof *v);
+            if (!nv) {
+                xs_slurm_free_args(v);
+                return -1;
+            }
+            v = nv;
+            cap *= 2;
+        }
+        if (!(v[n] = strndup(s, len))) {
+            xs_slurm_free_args(v);
+            return -1;
+        }
+        v[++n] = NULL;
+        s += len;
+    }
+    *argv = v;
+    return (int)n;
+}
+
+void xs_slurm_free_args(char **argv)
+{
+    if (!argv)
+        return;
+    for (char **p = argv; *p; p++)
+        free(*p);
+    free(argv);
+}

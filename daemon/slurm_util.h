@@ -1,0 +1,49 @@
+/*
+ * Pure helpers of the Slurm backend (farm_slurm.c), kept apart so unit tests reach them:
+ * array index lists for `sbatch --array`, squeue's output lines, which job states are still
+ * running, shell quoting for the task script and splitting of the extra sbatch arguments.
+ * No I/O here.
+ */
+#ifndef XS_DAEMON_SLURM_UTIL_H
+#define XS_DAEMON_SLURM_UTIL_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "../proto/buf.h"
+
+/* The squeue format the backend asks for (`squeue -h -t all -o ...`). */
+#define XS_SLURM_SQUEUE_FORMAT "%F|%K|%T|%N"
+
+/* Appends idx (ascending, no duplicates) as an --array list, runs collapsed: "0-3,7,9-10".
+ * Returns 0 or -1 (out of memory, or idx not ascending). */
+int xs_slurm_ranges(const int *idx, size_t n, xs_buf_t *out);
+
+/* One line of squeue output in XS_SLURM_SQUEUE_FORMAT. */
+typedef struct xs_slurm_rec {
+    int64_t array;  /* the array's job id (%F) */
+    char tasks[256]; /* %K: "7", or a pending set "4-5,9%4"; the throttle after % is dropped */
+    char state[32];  /* %T: RUNNING, PENDING, COMPLETED, FAILED, ... */
+    char node[128];  /* %N: the node list, empty while pending */
+} xs_slurm_rec_t;
+
+/* Parses one line; 0, or -1 when it is not in the format (the line is then ignored). */
+int xs_slurm_parse_squeue(const char *line, xs_slurm_rec_t *rec);
+
+/* Whether task index t is in a %K set such as "3", "4-7" or "1,3-5". */
+bool xs_slurm_tasks_contain(const char *tasks, int t);
+
+/* Whether a job in this state may still run or write (pending, running, completing...):
+ * unknown states count as active, so a task is never given up on by mistake. */
+bool xs_slurm_state_active(const char *state);
+
+/* Appends s single-quoted for /bin/sh. */
+int xs_slurm_shell_quote(const char *s, xs_buf_t *out);
+
+/* Splits s at spaces and tabs into a NULL-terminated array of copies (*argv, freed with
+ * xs_slurm_free_args); no quoting rules. Returns the count or -1 (out of memory). */
+int xs_slurm_split_args(const char *s, char ***argv);
+void xs_slurm_free_args(char **argv);
+
+#endif

@@ -1,0 +1,67 @@
+/* The Slurm backend's pure helpers: --array lists, squeue lines, task sets, states, quoting. */
+#include "../../daemon/slurm_util.h"
+#include "xs_test.h"
+
+static void check_ranges(const int *idx, size_t n, const char *want)
+{
+    xs_buf_t b = XS_BUF_INIT;
+    XS_CHECK_INT(xs_slurm_ranges(idx, n, &b), 0);
+    XS_CHECK_STR(b.data ? b.data : "", want);
+    xs_buf_free(&b);
+}
+
+int main(void)
+{
+    check_ranges((int[]){0, 1, 2, 3, 7, 9, 10}, 7, "0-3,7,9-10");
+    check_ranges((int[]){5}, 1, "5");
+    check_ranges((int[]){1, 3, 5}, 3, "1,3,5");
+    check_ranges((int[]){0, 1}, 2, "0-1");
+    xs_buf_t b = XS_BUF_INIT;
+    XS_CHECK_INT(xs_slurm_ranges((int[]){3, 2}, 2, &b), -1);
+    xs_buf_free(&b);
+
+    xs_slurm_rec_t r;
+    XS_CHECK_INT(xs_slurm_parse_squeue("12|4-5%4|PENDING|\n", &r), 0);
+    XS_CHECK_INT(r.array, 12);
+    XS_CHECK_STR(r.tasks, "4-5");
+    XS_CHECK_STR(r.state, "PENDING");
+    XS_CHECK_STR(r.node, "");
+    XS_CHECK(xs_slurm_tasks_contain(r.tasks, 4));
+    XS_CHECK(xs_slurm_tasks_contain(r.tasks, 5));
+    XS_CHECK(!xs_slurm_tasks_contain(r.tasks, 6));
+    XS_CHECK_INT(xs_slurm_parse_squeue("7|3|FAILED|node17", &r), 0);
+    XS_CHECK_STR(r.node, "node17");
+    XS_CHECK(!xs_slurm_state_active(r.state));
+    XS_CHECK_INT(xs_slurm_parse_squeue("7|[1,3-5]|PENDING|", &r), 0);
+    XS_CHECK(xs_slurm_tasks_contain(r.tasks, 1) && xs_slurm_tasks_contain(r.tasks, 4));
+    XS_CHECK(!xs_slurm_tasks_contain(r.tasks, 2));
+    XS_CHECK(xs_slurm_tasks_contain("0-15:4", 8) && !xs_slurm_tasks_contain("0-15:4", 9));
+    XS_CHECK_INT(xs_slurm_parse_squeue("garbage", &r), -1);
+    XS_CHECK_INT(xs_slurm_parse_squeue("x|1|RUNNING|n", &r), -1);
+    XS_CHECK_INT(xs_slurm_parse_squeue("1|1||n", &r), -1);
+
+    XS_CHECK(xs_slurm_state_active("RUNNING"));
+    XS_CHECK(xs_slurm_state_active("PENDING"));
+    XS_CHECK(xs_slurm_state_active("COMPLETING"));
+    XS_CHECK(xs_slurm_state_active("SOMETHING_NEW"));
+    XS_CHECK(!xs_slurm_state_active("COMPLETED"));
+    XS_CHECK(!xs_slurm_state_active("CANCELLED"));
+    XS_CHECK(!xs_slurm_state_active("TIMEOUT"));
+    XS_CHECK(!xs_slurm_state_active("OUT_OF_MEMORY"));
+
+    xs_buf_t q = XS_BUF_INIT;
+    XS_CHECK_INT(xs_slurm_shell_quote("/a b/it's", &q), 0);
+    XS_CHECK_STR(q.data, "'/a b/it'\\''s'");
+    xs_buf_free(&q);
+
+    char **v;
+    XS_CHECK_INT(xs_slurm_split_args("  --mem=1G\t--qos=low ", &v), 2);
+    XS_CHECK_STR(v[0], "--mem=1G");
+    XS_CHECK_STR(v[1], "--qos=low");
+    XS_CHECK(v[2] == NULL);
+    xs_slurm_free_args(v);
+    XS_CHECK_INT(xs_slurm_split_args(NULL, &v), 0);
+    XS_CHECK(v && v[0] == NULL);
+    xs_slurm_free_args(v);
+    return xs_test_finish();
+}
