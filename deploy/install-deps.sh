@@ -10,6 +10,7 @@ packages=(
     libopenvdb-tools libnanovdb-tools
     clang libclang-rt-14-dev
     sqlite3 curl python3 gnuplot-nox wrk
+    slurm-wlm munge
 )
 
 if [ "$(id -u)" -ne 0 ]; then

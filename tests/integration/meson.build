@@ -22,3 +22,10 @@ foreach name : ['test_xsd_render', 'test_xsd_faults', 'test_xsd_restart', 'test_
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool])
 endforeach
+
+# The Slurm backend on a private single-node Slurm (deploy/slurm/slurm-up.sh); skipped (77)
+# when not root or when slurm-wlm/munge are missing.
+foreach name : ['test_slurm_render', 'test_slurm_faults']
+  test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
+    env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool], is_parallel : false)
+endforeach
