@@ -66,3 +66,9 @@ benchmark('farm', farm_sh, args : ['--scale', get_option('bench_scale').to_strin
 
 run_target('bench-farm', command : [farm_sh], env : farm_env,
   depends : [xsd, xsworker, bench_tiles, jsontool])
+
+# The Slurm backend against the local one (issue 5): slurm.sh brings up a private single-node
+# Slurm and times the same job through both (submission, polling, end to end). Needs root.
+slurm_sh = find_program('slurm.sh')
+run_target('bench-slurm', command : [slurm_sh],
+  env : farm_env + {'EXRTOOL' : exrtool.full_path()}, depends : [xsd, xsworker, exrtool])
