@@ -55,6 +55,7 @@ typedef struct slurm_farm {
     int stop_polls, done_polls, sbatch_failures;
     int n_nodes; /* nodes of the partition, 0 when unknown */
     int running; /* tasks running at the last poll */
+    int n_harvesting; /* task logs being read */
     uint64_t gen; /* counts sbatch answers: a squeue sees the arrays submitted before it */
     bool *present; /* tile files seen by the last scandir */
 } slurm_farm_t;
@@ -253,8 +254,17 @@ static void maybe_close(slurm_farm_t *f)
         return;
     if (!f->cancel_sent) {
         /* Nothing of ours is in flight: cancel whatever the cluster still runs for this job,
-         * then wait until squeue lists none of it. */
+         * then wait until squeue lists none of it. After all_done with every task seen ended
+         * there is nothing to cancel: close at once (jobs.c may start a new farm for the same
+         * job if stitching finds a bad tile, and its tasks carry the same name). */
         f->cancel_sent = true;
+        bool all_ended = f->released;
+        for (int t = 0; all_ended && t < f->o.n_tiles; t++)
+            all_ended = !f->st[t].array || f->st[t].ended;
+        if (all_ended) {
+            final_close(f);
+            return;
+        }
         uv_timer_stop(&f->timer);
         if (spawn_scancel(f, scancel_done)) {
             final_close(f);
@@ -364,6 +374,7 @@ static void harvest_after(uv_work_t *w, int status)
     harvest_t *h = w->data;
     slurm_farm_t *f = h->f;
     f->ops--;
+    f->n_harvesting--;
     stile_t *s = &f->st[h->tile];
     s->harvesting = false;
     if (!f->stopping && s->array == h->array) {
@@ -391,7 +402,8 @@ static void harvest_after(uv_work_t *w, int status)
     }
     free(h->text);
     free(h);
-    if (!f->stopping)
+    /* Tiles that failed in the same poll go back in one array: submit after the last read. */
+    if (!f->stopping && !f->n_harvesting)
         submit_queued(f);
     maybe_close(f);
 }
@@ -414,6 +426,7 @@ static void harvest(slurm_farm_t *f, int t, bool failure)
         return;
     }
     s->harvesting = true;
+    f->n_harvesting++;
     f->ops++;
 }
 
@@ -534,8 +547,10 @@ static void sbatch_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
         cmd_error(c, status, sig, e, sizeof e);
         snprintf(msg, sizeof msg, "sbatch refused the job's array: %s", e);
         fprintf(stderr, "xsd: job %s: %s\n", f->pub, msg);
+        if (f->stopping)
+            return; /* the joblog may be closed already (daemon shutdown) */
         tlogf(f, XS_JOBLOG_WORKERS, "xsd: %s\n", msg);
-        if (!f->stopping && ++f->sbatch_failures >= f->o.cfg->tile_attempts) {
+        if (++f->sbatch_failures >= f->o.cfg->tile_attempts) {
             if (f->cbs.broken)
                 f->cbs.broken(f->ctx, msg);
             xs_farm_stop(&f->base);
@@ -621,7 +636,6 @@ static int submit_group(slurm_farm_t *f, int first)
     argv[a++] = chdir_;
     argv[a++] = cpus;
     argv[a++] = tlim;
-    argv[a++] = "--kill-on-invalid-dep=yes";
     if (cfg->slurm_partition) {
         snprintf(part, sizeof part, "--partition=%s", cfg->slurm_partition);
         argv[a++] = part;
