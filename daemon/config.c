@@ -286,6 +286,29 @@ static int parse_args(xs_config_t *cfg, int argc, char **argv, bool config_only,
     return 0;
 }
 
+/* The slurm backend runs these through PATH: refuse to start without them. */
+static int find_slurm_commands(xs_error_t *err)
+{
+    const char *cmds[] = {"sbatch", "squeue", "scancel", "sinfo"};
+    const char *path = getenv("PATH");
+    for (size_t i = 0; i < sizeof cmds / sizeof *cmds; i++) {
+        bool found = false;
+        for (const char *p = path ? path : ""; !found && *p;) {
+            size_t n = strcspn(p, ":");
+            char buf[PATH_MAX];
+            snprintf(buf, sizeof buf, "%.*s/%s", (int)n, p, cmds[i]);
+            found = n && !access(buf, X_OK);
+            p += n + (p[n] == ':');
+        }
+        if (!found)
+            return xs_error_set(err, XS_EUSAGE, "--backend",
+                                "slurm needs sbatch, squeue, scancel and sinfo on PATH; %s "
+                                "is not found (install slurm-client)",
+                                cmds[i]);
+    }
+    return 0;
+}
+
 static int set_default(char **slot, const char *fmt, const char *a)
 {
     if (*slot)
@@ -487,6 +510,8 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
                                 strerror(errno));
         setenv("SLURM_CONF", cfg->slurm_conf, 1); /* read by sbatch, squeue, scancel */
     }
+    if (!strcmp(cfg->backend, "slurm") && (rc = find_slurm_commands(err)))
+        return rc;
     if (!cfg->workers) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);
         cfg->workers = n > 0 ? (int)(n > 1024 ? 1024 : n) : 1;

@@ -17,6 +17,7 @@
 
 #include "../proto/buf.h"
 #include "child.h"
+#include "slurm_files.h"
 #include "slurm_util.h"
 #include "stitch.h"
 #include "store.h"
@@ -294,24 +295,6 @@ static void fail_tile(slurm_farm_t *f, int t, const char *msg)
         xs_farm_stop(&f->base);
 }
 
-/* Remembers that tile t failed on node (once per node). */
-static void exclude_node(stile_t *s, const char *node)
-{
-    if (!node[0])
-        return;
-    size_t n = strlen(node);
-    for (const char *p = s->excluded; (p = strstr(p, node));) {
-        if ((p == s->excluded || p[-1] == ',') && (p[n] == ',' || !p[n]))
-            return;
-        p += n;
-    }
-    size_t len = strlen(s->excluded);
-    if (len + n + 2 > sizeof s->excluded)
-        return;
-    snprintf(s->excluded + len, sizeof s->excluded - len, "%s%s", len ? "," : "", node);
-    s->n_excluded++;
-}
-
 /* --- harvesting a task's log --- */
 
 typedef struct harvest {
@@ -329,44 +312,7 @@ typedef struct harvest {
 static void harvest_work(uv_work_t *w)
 {
     harvest_t *h = w->data;
-    int fd = open(h->path, O_RDONLY | O_CLOEXEC);
-    if (fd < 0) {
-        h->err = errno;
-        return;
-    }
-    struct stat sb;
-    off_t start = 0;
-    if (!fstat(fd, &sb) && (size_t)sb.st_size > LOG_READ_MAX)
-        start = sb.st_size - (off_t)LOG_READ_MAX;
-    h->text = malloc(LOG_READ_MAX + 1);
-    ssize_t n = h->text ? pread(fd, h->text, LOG_READ_MAX, start) : -1;
-    if (n < 0) {
-        h->err = errno ? errno : ENOMEM;
-        n = 0;
-    }
-    h->len = (size_t)n;
-    if (h->text)
-        h->text[h->len] = 0;
-    close(fd);
-}
-
-/* The last lines of a log, at most TAIL_MAX bytes, newlines as " | ". */
-static void log_tail(const char *text, size_t len, char *out, size_t n)
-{
-    while (len && (text[len - 1] == '\n' || text[len - 1] == ' '))
-        len--;
-    size_t from = len > TAIL_MAX ? len - TAIL_MAX : 0;
-    while (from && from < len && text[from - 1] != '\n')
-        from++;
-    size_t o = 0;
-    for (size_t i = from; i < len && o + 4 < n; i++) {
-        if (text[i] == '\n') {
-            memcpy(out + o, " | ", 3);
-            o += 3;
-        } else
-            out[o++] = text[i];
-    }
-    out[o] = 0;
+    h->err = xs_slurm_read_tail(h->path, LOG_READ_MAX, &h->text, &h->len);
 }
 
 static void harvest_after(uv_work_t *w, int status)
@@ -388,7 +334,7 @@ static void harvest_after(uv_work_t *w, int status)
         if (h->failure && !status && tile->state == XS_STORE_TILE_RENDERING && !s->checking &&
             !(f->present && f->present[h->tile])) {
             char tail[TAIL_MAX + 200], msg[1200];
-            log_tail(h->text ? h->text : "", h->len, tail, sizeof tail);
+            xs_slurm_log_tail(h->text ? h->text : "", h->len, TAIL_MAX, tail, sizeof tail);
             snprintf(msg, sizeof msg,
                      "tile %d: Slurm task %lld_%d ended %s%s%s without writing its tile%s%s",
                      h->tile, (long long)h->array, h->tile, s->end_state,
@@ -396,7 +342,7 @@ static void harvest_after(uv_work_t *w, int status)
                      tail);
             tlogf(f, h->tile, "xsd: %s\n", msg);
             fprintf(stderr, "xsd: job %s: %s\n", f->pub, msg);
-            exclude_node(s, s->node);
+            s->n_excluded += xs_slurm_add_node(s->excluded, sizeof s->excluded, s->node);
             fail_tile(f, h->tile, msg);
         }
     }
@@ -908,50 +854,10 @@ typedef struct prep {
     char error[4400];
 } prep_t;
 
-static int write_file(const char *path, const char *data, size_t len, mode_t mode, char *err,
-                      size_t n)
-{
-    char tmp[4300];
-    snprintf(tmp, sizeof tmp, "%s.tmp.%d", path, (int)getpid());
-    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, mode);
-    int rc = fd < 0 ? -1 : 0;
-    for (size_t off = 0; !rc && off < len;) {
-        ssize_t w = write(fd, data + off, len - off);
-        if (w < 0)
-            rc = -1;
-        else
-            off += (size_t)w;
-    }
-    if (!rc && fsync(fd))
-        rc = -1;
-    if (fd >= 0 && close(fd))
-        rc = -1;
-    if (!rc && (chmod(tmp, mode) || rename(tmp, path)))
-        rc = -1;
-    if (rc) {
-        snprintf(err, n, "cannot write %s: %s", path, strerror(errno));
-        unlink(tmp);
-    }
-    return rc;
-}
-
 static void prep_work(uv_work_t *w)
 {
     prep_t *p = w->data;
-    char path[4300];
-    const char *sub[] = {"slurm", "slurm/logs", "tiles"};
-    for (int i = 0; i < 3; i++) {
-        snprintf(path, sizeof path, "%s/%s", p->f->dir, sub[i]);
-        if (mkdir(path, 0755) && errno != EEXIST) {
-            snprintf(p->error, sizeof p->error, "cannot create %s: %s", path, strerror(errno));
-            return;
-        }
-    }
-    snprintf(path, sizeof path, "%s/slurm/tiles.tsv", p->f->dir);
-    if (write_file(path, p->tiles_tsv, strlen(p->tiles_tsv), 0644, p->error, sizeof p->error))
-        return;
-    snprintf(path, sizeof path, "%s/slurm/task.sh", p->f->dir);
-    write_file(path, p->script, strlen(p->script), 0755, p->error, sizeof p->error);
+    xs_slurm_write_job_files(p->f->dir, p->tiles_tsv, p->script, p->error, sizeof p->error);
 }
 
 static void prep_after(uv_work_t *w, int status)
@@ -981,51 +887,21 @@ static void prep_after(uv_work_t *w, int status)
     maybe_close(f);
 }
 
-/* The task script: the worker's one-shot mode on the array task's tile. */
-static char *task_script(const slurm_farm_t *f)
-{
-    const xs_config_t *cfg = f->o.cfg;
-    xs_buf_t b = XS_BUF_INIT;
-    char tsv[4300], threads[32];
-    snprintf(tsv, sizeof tsv, "%s/slurm/tiles.tsv", f->dir);
-    snprintf(threads, sizeof threads, "%d", cfg->slurm_cpus);
-    int rc = xs_buf_printf(&b, "#!/bin/sh\n# xsd: one tile of job %s per Slurm array task "
-                               "(deploy/slurm/README.md)\nexec ", f->pub);
-    const char *parts[] = {cfg->worker_path, "serve", "--job", f->dir, "--scene-root",
-                           cfg->scene_root, "--threads", threads, "--tiles", tsv};
-    for (size_t i = 0; !rc && i < sizeof parts / sizeof *parts; i++)
-        rc = xs_slurm_shell_quote(parts[i], &b) || xs_buf_append(&b, " ", 1);
-    if (!rc)
-        rc = xs_buf_append_str(&b, "--tile \"$SLURM_ARRAY_TASK_ID\"\n");
-    if (rc) {
-        xs_buf_free(&b);
-        return NULL;
-    }
-    return xs_buf_steal(&b);
-}
-
 static char *tiles_table(const slurm_farm_t *f)
 {
-    xs_buf_t b = XS_BUF_INIT;
-    int rc = xs_buf_append_str(&b, "# tile x0 y0 x1 y1 (written by xsd)\n");
-    for (int t = 0; !rc && t < f->o.n_tiles; t++) {
-        const xs_farm_tile_t *tile = &f->o.tiles[t];
-        rc = xs_buf_printf(&b, "%d %d %d %d %d\n", t, tile->x0, tile->y0, tile->x1, tile->y1);
-    }
-    if (rc) {
-        xs_buf_free(&b);
+    int(*rects)[4] = malloc((size_t)(f->o.n_tiles ? f->o.n_tiles : 1) * sizeof *rects);
+    if (!rects)
         return NULL;
+    for (int t = 0; t < f->o.n_tiles; t++) {
+        const xs_farm_tile_t *tile = &f->o.tiles[t];
+        rects[t][0] = tile->x0;
+        rects[t][1] = tile->y0;
+        rects[t][2] = tile->x1;
+        rects[t][3] = tile->y1;
     }
-    return xs_buf_steal(&b);
-}
-
-/* FNV-1a of the jobs folder: tells apart daemons sharing one cluster. */
-static unsigned hash_str(const char *s)
-{
-    unsigned h = 2166136261u;
-    for (; *s; s++)
-        h = (h ^ (unsigned char)*s) * 16777619u;
-    return h;
+    char *text = xs_slurm_tiles_table(rects, f->o.n_tiles);
+    free(rects);
+    return text;
 }
 
 static void slurm_stop(xs_farm_t *base);
@@ -1047,7 +923,7 @@ static int slurm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, voi
     if (slash)
         *slash = 0;
     snprintf(name, sizeof name, "xs-%s-%08x", opts->job_public_id ? opts->job_public_id : "job",
-             hash_str(parent));
+             xs_slurm_hash(parent));
     snprintf(uid, sizeof uid, "%u", (unsigned)getuid());
     size_t n = (size_t)(opts->n_tiles > 0 ? opts->n_tiles : 1);
     f->dir = strdup(opts->job_dir);
@@ -1061,7 +937,10 @@ static int slurm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, voi
         p->f = f;
         p->work.data = p;
         p->tiles_tsv = tiles_table(f);
-        p->script = f->dir ? task_script(f) : NULL;
+        p->script = f->dir ? xs_slurm_task_script(opts->cfg->worker_path, f->dir,
+                                                  opts->cfg->scene_root, opts->cfg->slurm_cpus,
+                                                  f->pub)
+                           : NULL;
     }
     if (!f->dir || !f->pub || !f->name || !f->uid || !f->st || !f->present || !p ||
         !p->tiles_tsv || !p->script) {

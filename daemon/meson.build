@@ -16,6 +16,7 @@ daemon_sources = files(
   'farm_local.c',
   'farm_slurm.c',
   'slurm_util.c',
+  'slurm_files.c',
   'jobs.c',
   'scheduler.c',
   'submit.c',

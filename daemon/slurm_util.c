@@ -164,3 +164,85 @@ void xs_slurm_free_args(char **argv)
         free(*p);
     free(argv);
 }
+
+int xs_slurm_add_node(char *list, size_t cap, const char *node)
+{
+    size_t n = strlen(node);
+    if (!n)
+        return 0;
+    for (const char *p = list; (p = strstr(p, node));) {
+        if ((p == list || p[-1] == ',') && (p[n] == ',' || !p[n]))
+            return 0;
+        p += n;
+    }
+    size_t len = strlen(list);
+    if (len + n + 2 > cap)
+        return 0;
+    snprintf(list + len, cap - len, "%s%s", len ? "," : "", node);
+    return 1;
+}
+
+void xs_slurm_log_tail(const char *text, size_t len, size_t max, char *out, size_t n)
+{
+    if (!n)
+        return;
+    while (len && (text[len - 1] == '\n' || text[len - 1] == ' '))
+        len--;
+    size_t from = len > max ? len - max : 0;
+    while (from && from < len && text[from - 1] != '\n')
+        from++;
+    size_t o = 0;
+    for (size_t i = from; i < len && o + 4 < n; i++) {
+        if (text[i] == '\n') {
+            memcpy(out + o, " | ", 3);
+            o += 3;
+        } else
+            out[o++] = text[i];
+    }
+    out[o] = 0;
+}
+
+unsigned xs_slurm_hash(const char *s)
+{
+    unsigned h = 2166136261u;
+    for (; *s; s++)
+        h = (h ^ (unsigned char)*s) * 16777619u;
+    return h;
+}
+
+char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root,
+                           int threads, const char *job)
+{
+    xs_buf_t b = XS_BUF_INIT, tsv = XS_BUF_INIT;
+    char nthreads[32];
+    snprintf(nthreads, sizeof nthreads, "%d", threads);
+    int rc = xs_buf_printf(&tsv, "%s/slurm/tiles.tsv", dir) ||
+             xs_buf_printf(&b, "#!/bin/sh\n# xsd: one tile of job %s per Slurm array task "
+                               "(deploy/slurm/README.md)\nexec ", job);
+    const char *parts[] = {worker, "serve", "--job", dir, "--scene-root", scene_root,
+                           "--threads", nthreads, "--tiles", tsv.data};
+    for (size_t i = 0; !rc && i < sizeof parts / sizeof *parts; i++)
+        rc = xs_slurm_shell_quote(parts[i], &b) || xs_buf_append(&b, " ", 1);
+    if (!rc)
+        rc = xs_buf_append_str(&b, "--tile \"$SLURM_ARRAY_TASK_ID\"\n");
+    xs_buf_free(&tsv);
+    if (rc) {
+        xs_buf_free(&b);
+        return NULL;
+    }
+    return xs_buf_steal(&b);
+}
+
+char *xs_slurm_tiles_table(const int (*rects)[4], int n)
+{
+    xs_buf_t b = XS_BUF_INIT;
+    int rc = xs_buf_append_str(&b, "# tile x0 y0 x1 y1 (written by xsd)\n");
+    for (int t = 0; !rc && t < n; t++)
+        rc = xs_buf_printf(&b, "%d %d %d %d %d\n", t, rects[t][0], rects[t][1], rects[t][2],
+                           rects[t][3]);
+    if (rc) {
+        xs_buf_free(&b);
+        return NULL;
+    }
+    return xs_buf_steal(&b);
+}

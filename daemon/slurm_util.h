@@ -46,4 +46,23 @@ int xs_slurm_shell_quote(const char *s, xs_buf_t *out);
 int xs_slurm_split_args(const char *s, char ***argv);
 void xs_slurm_free_args(char **argv);
 
+/* Adds node to the comma-separated list (capacity cap) unless it is in it already or empty;
+ * returns 1 when added, 0 otherwise (also when it does not fit). */
+int xs_slurm_add_node(char *list, size_t cap, const char *node);
+
+/* The last lines of a log, at most max bytes of it from a line start, newlines shown as
+ * " | ", into out (always NUL-terminated). */
+void xs_slurm_log_tail(const char *text, size_t len, size_t max, char *out, size_t n);
+
+/* FNV-1a of s: names a daemon's jobs folder in its Slurm job names. */
+unsigned xs_slurm_hash(const char *s);
+
+/* The task script (malloc'd): /bin/sh that execs `WORKER serve --job DIR --scene-root ROOT
+ * --threads T --tiles DIR/slurm/tiles.tsv --tile $SLURM_ARRAY_TASK_ID`, paths quoted. */
+char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root,
+                           int threads, const char *job);
+
+/* The tile table (malloc'd): a comment, then "N x0 y0 x1 y1" per tile. */
+char *xs_slurm_tiles_table(const int (*rects)[4], int n);
+
 #endif

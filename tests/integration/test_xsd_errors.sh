@@ -4,7 +4,8 @@
 # 0 or 100000, both or neither of scene and scene_path, scene_path with .. or absolute, a body
 # over the limit, a head over the limit, a slow-loris head, a full queue, a missing and a wrong
 # token on TCP, an unknown job id, an unknown route, a wrong method. Start-up refuses a
-# non-loopback address without a token, a token file others can read and the slurm backend.
+# non-loopback address without a token, a token file others can read, an unknown backend and
+# a slurm.conf that does not exist.
 . "$(dirname "$0")/xsd_lib.sh"
 
 # expect_error STATUS CODE FIELD WHAT METHOD PATH [CURL ARGS...]
@@ -33,9 +34,12 @@ chmod 600 "$TMP/token"
 "$XSD" --socket "$SOCK" --state "$STATE" --listen 0.0.0.0:0 >"$TMP/out" 2>&1
 check "a non-loopback address without a token is refused (exit 2)" test $? -eq 2
 check "... with a message saying so" grep -q "refusing to listen on the non-loopback address" "$TMP/out"
-"$XSD" --socket "$SOCK" --state "$STATE" --backend slurm >"$TMP/out" 2>&1
-check "the slurm backend is refused (exit 2)" test $? -eq 2
-check "... as not supported yet" grep -q "not supported yet" "$TMP/out"
+"$XSD" --socket "$SOCK" --state "$STATE" --backend pbs >"$TMP/out" 2>&1
+check "an unknown backend is refused (exit 2)" test $? -eq 2
+check "... naming the choices" grep -q -- "--backend: must be local or slurm, got 'pbs'" "$TMP/out"
+"$XSD" --socket "$SOCK" --state "$STATE" --backend slurm --slurm-conf "$TMP/none.conf" >"$TMP/out" 2>&1
+check "a missing slurm.conf is refused (exit 2)" test $? -eq 2
+check "... naming the flag and the file" grep -q -- "--slurm-conf: $TMP/none.conf" "$TMP/out"
 "$XSD" --socket "$SOCK" --state "$STATE" --workers 0 >"$TMP/out" 2>&1
 check "--workers 0 is refused" grep -q -- "--workers: must be an integer in 1..1024" "$TMP/out"
 printf 'workers = 2\nbogus = 1\n' >"$TMP/bad.conf"

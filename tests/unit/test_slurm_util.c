@@ -63,5 +63,40 @@ int main(void)
     XS_CHECK_INT(xs_slurm_split_args(NULL, &v), 0);
     XS_CHECK(v && v[0] == NULL);
     xs_slurm_free_args(v);
+
+    char list[16] = "";
+    XS_CHECK_INT(xs_slurm_add_node(list, sizeof list, "n1"), 1);
+    XS_CHECK_INT(xs_slurm_add_node(list, sizeof list, "n1"), 0);
+    XS_CHECK_INT(xs_slurm_add_node(list, sizeof list, "n"), 1); /* a prefix is another node */
+    XS_CHECK_INT(xs_slurm_add_node(list, sizeof list, ""), 0);
+    XS_CHECK_STR(list, "n1,n");
+    XS_CHECK_INT(xs_slurm_add_node(list, sizeof list, "a-very-long-node"), 0); /* no room */
+    XS_CHECK_STR(list, "n1,n");
+
+    char tail[64];
+    const char *log = "line one\nline two\nlast line\n\n";
+    xs_slurm_log_tail(log, strlen(log), 20, tail, sizeof tail);
+    XS_CHECK_STR(tail, "line two | last line"); /* from a line start, trailing newlines cut */
+    xs_slurm_log_tail(log, strlen(log), 1000, tail, sizeof tail);
+    XS_CHECK_STR(tail, "line one | line two | last line");
+    xs_slurm_log_tail("", 0, 100, tail, sizeof tail);
+    XS_CHECK_STR(tail, "");
+    xs_slurm_log_tail(log, strlen(log), 1000, tail, 10); /* bounded by the output size */
+    XS_CHECK(strlen(tail) < 10);
+
+    XS_CHECK(xs_slurm_hash("/a/jobs") != xs_slurm_hash("/b/jobs"));
+    XS_CHECK_INT(xs_slurm_hash(""), 2166136261u);
+
+    char *script = xs_slurm_task_script("/opt/xs worker", "/shared/j-1", "/scenes", 2, "j-1");
+    XS_CHECK(script && strstr(script, "#!/bin/sh\n") == script);
+    XS_CHECK(script && strstr(script, "exec '/opt/xs worker' 'serve' '--job' '/shared/j-1' "
+                                      "'--scene-root' '/scenes' '--threads' '2' '--tiles' "
+                                      "'/shared/j-1/slurm/tiles.tsv' --tile "
+                                      "\"$SLURM_ARRAY_TASK_ID\"\n"));
+    free(script);
+    int rects[2][4] = {{0, 0, 16, 8}, {16, 0, 32, 8}};
+    char *table = xs_slurm_tiles_table((const int(*)[4])rects, 2);
+    XS_CHECK_STR(table, "# tile x0 y0 x1 y1 (written by xsd)\n0 0 0 16 8\n1 16 0 32 8\n");
+    free(table);
     return xs_test_finish();
 }
