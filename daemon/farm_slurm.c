@@ -25,7 +25,8 @@
 #define LOG_READ_MAX ((size_t)1 << 20) /* bytes of a task's log imported (its tail) */
 #define TAIL_MAX 600                   /* bytes of the log's tail quoted in an error */
 #define DONE_WAIT_POLLS 10             /* polls to wait for done tiles' tasks to end */
-#define STOP_POLLS 20                  /* polls to wait for cancelled tasks to go */
+#define STOP_WAIT_MS 30000             /* how long to wait for cancelled tasks to go */
+#define RECANCEL_MS 5000               /* scancel again this often meanwhile */
 #define CMD_ERR_MAX 2048
 
 typedef struct stile {
@@ -54,6 +55,7 @@ typedef struct slurm_farm {
     bool ready, ticking, stopping, released, all_done_sent;
     bool cancel_sent, closing;
     int stop_polls, done_polls, sbatch_failures;
+    uint64_t t_cancel, t_recancel; /* uv_now of the first and the latest scancel */
     int n_nodes; /* nodes of the partition, 0 when unknown */
     int running; /* tasks running at the last poll */
     int n_harvesting; /* task logs being read */
@@ -75,6 +77,8 @@ struct cmd {
 static void tick(slurm_farm_t *f);
 static void maybe_close(slurm_farm_t *f);
 static void submit_queued(slurm_farm_t *f);
+static int spawn_scancel(slurm_farm_t *f, cmd_done_fn done);
+static void scancel_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig);
 
 /* --- logging --- */
 
@@ -203,12 +207,19 @@ static void stop_poll_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
             if (!xs_slurm_parse_squeue(line, &r) && xs_slurm_state_active(r.state))
                 active++;
         }
-    if ((status || sig) || !active || ++f->stop_polls >= STOP_POLLS) {
+    uint64_t now = uv_now(f->o.loop);
+    f->stop_polls++;
+    if ((status || sig) || !active || now - f->t_cancel >= STOP_WAIT_MS) {
         if (active)
-            fprintf(stderr, "xsd: job %s: %d Slurm tasks still listed after scancel\n", f->pub,
-                    active);
+            fprintf(stderr, "xsd: job %s: %d Slurm tasks still listed %.0f s after scancel\n",
+                    f->pub, active, (double)(now - f->t_cancel) / 1000);
         final_close(f);
         return;
+    }
+    /* Tasks being killed show COMPLETING until their processes are gone (KillWait). */
+    if (now - f->t_recancel >= RECANCEL_MS) {
+        f->t_recancel = now;
+        spawn_scancel(f, scancel_done);
     }
     uv_timer_start(&f->timer, on_stop_timer, (uint64_t)(f->o.cfg->slurm_poll * 1000), 0);
 }
@@ -267,9 +278,9 @@ static void maybe_close(slurm_farm_t *f)
             return;
         }
         uv_timer_stop(&f->timer);
-        if (spawn_scancel(f, scancel_done)) {
+        f->t_cancel = f->t_recancel = uv_now(f->o.loop);
+        if (spawn_scancel(f, scancel_done))
             final_close(f);
-        }
         return;
     }
     if (f->stop_polls == 0 && !uv_is_active((uv_handle_t *)&f->timer)) {
