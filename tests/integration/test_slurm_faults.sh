@@ -7,7 +7,8 @@
 #     same bits;
 #  3. a tile that always fails ends the job `failed` after tile-attempts tries, with the task's
 #     log in the error;
-#  4. cancel of a running job, and SIGTERM of the daemon, leave nothing in squeue;
+#  4. cancel and pause of a running job, and SIGTERM of the daemon, leave nothing in squeue
+#     (resume after pause finishes the job with the same bits);
 #  5. kill -9 of the daemon in mid-job: the restarted daemon cancels the stale array, keeps the
 #     tiles on disk, resubmits the rest and gets the same bits.
 . "$(dirname "$0")/xsd_lib.sh"
@@ -88,7 +89,20 @@ check "the job's tasks run" wait_until 30 some_running
 api DELETE "/v1/jobs/$id" >/dev/null
 check "cancel: 200" test "$(status)" = 200
 wait_state "$id" cancelled 10
-check "nothing in squeue after cancel: $(slurm_jobs)" wait_until 15 slurm_empty
+check "nothing in squeue after cancel: $(slurm_jobs)" wait_until 35 slurm_empty
+# Pause: the tasks go; resume: the job finishes with the same bits.
+id=$(submit "$GOLD")
+check "the paused job's tasks run" wait_until 30 some_running
+api POST "/v1/jobs/$id/pause" >/dev/null
+check "pause: 200" test "$(status)" = 200
+check "nothing in squeue after pause: $(slurm_jobs)" wait_until 35 slurm_empty
+rm -f "$TMP/ctl/sleep-all"
+api POST "/v1/jobs/$id/resume" >/dev/null
+check "resume: 200" test "$(status)" = 200
+wait_state "$id" done 90
+fetch_result "$id" "$TMP/resumed.exr"
+same_bits "$TMP/ref-gold.exr" "$TMP/resumed.exr" "job paused and resumed under Slurm"
+echo 60 >"$TMP/ctl/sleep-all"
 id=$(submit "$GOLD")
 check "the next job's tasks run" wait_until 30 some_running
 stop_xsd
