@@ -77,6 +77,7 @@ struct cmd {
 static void tick(slurm_farm_t *f);
 static void maybe_close(slurm_farm_t *f);
 static void submit_queued(slurm_farm_t *f);
+static void check_all_done(slurm_farm_t *f, bool from_poll);
 static int spawn_scancel(slurm_farm_t *f, cmd_done_fn done);
 static void scancel_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig);
 
@@ -362,6 +363,8 @@ static void harvest_after(uv_work_t *w, int status)
     /* Tiles that failed in the same poll go back in one array: submit after the last read. */
     if (!f->stopping && !f->n_harvesting)
         submit_queued(f);
+    if (!f->stopping && !f->released)
+        check_all_done(f, false);
     maybe_close(f);
 }
 
@@ -453,6 +456,8 @@ static void on_checked(void *ctx, const bool *sound, const int64_t *samples,
     free(k);
     if (!f->stopping)
         submit_queued(f);
+    if (!f->stopping && !f->released)
+        check_all_done(f, false);
     maybe_close(f);
 }
 
@@ -655,7 +660,9 @@ static void schedule_tick(slurm_farm_t *f)
         uv_timer_start(&f->timer, on_tick_timer, (uint64_t)(f->o.cfg->slurm_poll * 1000), 0);
 }
 
-static void check_all_done(slurm_farm_t *f)
+/* All tiles done and their logs in (or DONE_WAIT_POLLS polls waited for them): all_done.
+ * from_poll: called once per poll cycle, which counts the wait. */
+static void check_all_done(slurm_farm_t *f, bool from_poll)
 {
     for (int t = 0; t < f->o.n_tiles; t++)
         if (f->o.tiles[t].state != XS_STORE_TILE_DONE)
@@ -665,7 +672,7 @@ static void check_all_done(slurm_farm_t *f)
     for (int t = 0; t < f->o.n_tiles; t++)
         if (f->st[t].array && !f->st[t].harvested)
             logs = false;
-    if (!logs && ++f->done_polls < DONE_WAIT_POLLS)
+    if (!logs && (!from_poll || ++f->done_polls < DONE_WAIT_POLLS))
         return;
     f->released = true;
     uv_timer_stop(&f->timer);
@@ -723,7 +730,7 @@ static void on_scandir(uv_fs_t *req)
     }
     submit_queued(f);
     if (!f->stopping)
-        check_all_done(f);
+        check_all_done(f, true);
     schedule_tick(f);
     maybe_close(f);
 }
@@ -834,7 +841,7 @@ static void sinfo_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
     f->ready = true;
     submit_queued(f);
     if (!f->stopping) {
-        check_all_done(f);
+        check_all_done(f, false);
         schedule_tick(f);
     }
 }
