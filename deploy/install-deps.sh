@@ -11,6 +11,7 @@ packages=(
     clang libclang-rt-14-dev
     sqlite3 curl python3 gnuplot-nox wrk
     systemd
+    slurm-wlm munge
 )
 
 if [ "$(id -u)" -ne 0 ]; then
