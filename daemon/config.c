@@ -6,6 +6,7 @@
  * set, and the result is checked as a whole (token rules, paths).
  */
 #include "config.h"
+#include "web.h"
 
 #include <arpa/inet.h>
 #include <ctype.h>
@@ -58,6 +59,8 @@ static const opt_t opts[] = {
     {"max-queue", OPT_INT, OFF(max_queue), 1, 100000000, "unfinished jobs (10000)"},
     {"worker-nice", OPT_INT, OFF(worker_nice), 0, 19, "nice steps for workers (10)"},
     {"lag-ms", OPT_DOUBLE, OFF(lag_ms), 0, 1e6, "log loop turns over this (20; 0 = off)"},
+    {"web-root", OPT_STRING, OFF(web_root), 0, 0, "the web page's files (default: installed)"},
+    {"bench-dir", OPT_STRING, OFF(bench_dir), 0, 0, "benchmark CSVs the page may plot"},
     {"quiet", OPT_FLAG, OFF(quiet), 0, 0, "log only warnings and errors"},
 };
 
@@ -503,6 +506,8 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
     if (!cfg->socket_path && !cfg->listen)
         return xs_error_set(err, XS_EUSAGE, "--socket",
                             "with --socket none, --listen HOST:PORT is needed");
+    if ((rc = xs_web_config(&cfg->web_root, &cfg->bench_dir, err)))
+        return rc;
     return find_worker(cfg, err);
 }
 

@@ -33,6 +33,8 @@ typedef struct xs_config {
     int workers;  /* worker processes per job */
     int max_jobs; /* jobs rendering at once */
     char *backend;
+    char *web_root;  /* the page's static files (web.h); real path */
+    char *bench_dir; /* benchmark CSVs served to the page, or NULL */
 
     double tile_timeout;  /* seconds a tile may take before its worker is killed */
     int tile_attempts;    /* attempts of one tile before the job fails */

@@ -123,11 +123,12 @@ void xs_events_publish(xs_events_t *e, int64_t job_id, const char *line, bool fi
         return;
     for (stream_t *s = e->streams, *next; s; s = next) {
         next = s->next;
-        if (s->job != job_id)
+        bool all = s->job == XS_EVENTS_ALL && !s->is_log;
+        if (s->job != job_id && !all)
             continue;
         if (!s->is_log) {
             xs_conn_stream_write(s->conn, b.data, b.len);
-            if (final && !s->gone)
+            if (final && !all && !s->gone)
                 end_stream(s);
         } else if (final) {
             if (s->catching_up)

@@ -25,7 +25,10 @@ int xs_events_new(xs_events_t **out);
 /* Ends every stream and frees e. NULL is fine. */
 void xs_events_free(xs_events_t *e);
 
-/* Answers c with an event stream for job_id; first_line (a JSON object, no newline) is sent
+/* The job_id of a stream of every job's events (GET /v1/events): it never ends by itself. */
+#define XS_EVENTS_ALL INT64_C(0)
+
+/* Answers c with an event stream for job_id (or XS_EVENTS_ALL); first_line (a JSON object, no newline) is sent
  * at once; with final set the stream ends right after it. */
 int xs_events_subscribe(xs_events_t *e, xs_conn_t *c, int64_t job_id, const char *first_line,
                         bool final);

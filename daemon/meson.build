@@ -18,9 +18,22 @@ daemon_sources = files(
   'submit.c',
   'routes.c',
   'daemon.c',
+  'stats.c',
+  'reply.c',
+  'web.c',
+  'views.c',
+  'study.c',
 )
 
-daemon_lib = static_library('xsdaemon', daemon_sources,
+# Where the web page's files are (web.h): installed, or the source tree's for a build-tree xsd.
+web_install_dir = get_option('prefix') / get_option('datadir') / 'xsfarm' / 'web'
+daemon_c_args = [
+  '-DXS_WEB_INSTALL_DIR="' + web_install_dir + '"',
+  '-DXS_WEB_SOURCE_DIR="' + meson.project_source_root() / 'web' + '"',
+  '-DXS_BUILD_ROOT="' + meson.project_build_root() + '"',
+]
+
+daemon_lib = static_library('xsdaemon', daemon_sources, c_args : daemon_c_args,
   dependencies : [proto_dep, sqlite_dep, m_dep, uv_dep, thread_dep])
 
 daemon_dep = declare_dependency(link_with : daemon_lib,

@@ -188,6 +188,27 @@ static const char *const migrations[] = {
     "  CHECK (x0 >= 0 AND y0 >= 0 AND x1 > x0 AND y1 > y0)"
     ");"
     "CREATE INDEX tiles_by_state ON tiles (job_id, state);",
+    /* 1 -> 2: the user study of the web page (study.h); jobs and tiles are untouched. */
+    "CREATE TABLE study_sessions ("
+    "  id INTEGER PRIMARY KEY AUTOINCREMENT,"
+    "  participant TEXT NOT NULL,"
+    "  condition TEXT NOT NULL CHECK (condition IN ('no_reference', 'reference')),"
+    "  created REAL NOT NULL"
+    ");"
+    "CREATE TABLE study_trials ("
+    "  session_id INTEGER NOT NULL REFERENCES study_sessions (id) ON DELETE CASCADE,"
+    "  seq INTEGER NOT NULL CHECK (seq >= 0),"
+    "  scene TEXT NOT NULL,"
+    "  gold_job INTEGER NOT NULL,"
+    "  test_job INTEGER NOT NULL,"
+    "  gold_slot INTEGER NOT NULL CHECK (gold_slot IN (0, 1)),"
+    "  choice INTEGER CHECK (choice IN (0, 1)),"
+    "  correct INTEGER CHECK (correct IN (0, 1)),"
+    "  response_ms REAL,"
+    "  answered REAL,"
+    "  PRIMARY KEY (session_id, seq),"
+    "  UNIQUE (session_id, scene)"
+    ");",
 };
 #define SCHEMA_VERSION ((int)(sizeof migrations / sizeof migrations[0]))
 
@@ -583,6 +604,11 @@ void xs_store_set_clock(xs_store_t *store, double (*now)(void *ctx), void *ctx)
 {
     store->now = now ? now : real_now;
     store->now_ctx = now ? ctx : NULL;
+}
+
+sqlite3 *xs_store_sqlite(xs_store_t *store)
+{
+    return store->db;
 }
 
 int xs_store_schema_version(const xs_store_t *store)

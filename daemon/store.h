@@ -169,6 +169,11 @@ void xs_store_set_clock(xs_store_t *store, double (*now)(void *ctx), void *ctx);
 /* The schema version of the open database. */
 int xs_store_schema_version(const xs_store_t *store);
 
+/* The store's SQLite connection, for modules with tables of their own in the same database
+ * (study.c: schema version 2). Same threading rule as the store's calls. */
+struct sqlite3;
+struct sqlite3 *xs_store_sqlite(xs_store_t *store);
+
 /* Stores a new job in state queued and returns its id. max_queued > 0 bounds the number of
  * unfinished jobs (queued, prepass, rendering, stitching, paused): when that many exist the
  * job is refused with XS_EQUEUE_FULL, counted and inserted in the same transaction so the

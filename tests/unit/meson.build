@@ -24,6 +24,7 @@ unit_tests = {
   'test_metrics' : worker_dep,
   'test_store' : daemon_dep,
   'test_tiler' : daemon_dep,
+  'test_stats' : daemon_dep,
 }
 foreach name, dep : unit_tests
   if fs.exists(name + '.c')

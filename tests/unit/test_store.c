@@ -152,7 +152,7 @@ static void test_open_schema(void)
 {
     fresh_db();
     xs_store_t *s = open_store(NULL);
-    XS_CHECK_INT(xs_store_schema_version(s), 1);
+    XS_CHECK_INT(xs_store_schema_version(s), 2);
     xs_store_close(s);
 
     sqlite3 *db = raw_open();
@@ -160,11 +160,11 @@ static void test_open_schema(void)
     raw_text(db, "PRAGMA journal_mode", text, sizeof text);
     XS_CHECK_STR(text, "wal");
     raw_text(db, "SELECT version FROM schema_version", text, sizeof text);
-    XS_CHECK_STR(text, "1");
+    XS_CHECK_STR(text, "2");
 
     /* Reopening an up-to-date database changes nothing. */
     s = open_store(NULL);
-    XS_CHECK_INT(xs_store_schema_version(s), 1);
+    XS_CHECK_INT(xs_store_schema_version(s), 2);
     xs_store_close(s);
 
     /* A database from a newer xsd is refused, not touched. */
@@ -196,6 +196,39 @@ static void test_open_schema(void)
     XS_CHECK(s == NULL);
     XS_CHECK(err.message[0] != '\0');
     xs_store_close(NULL);
+}
+
+/* A version-1 database (jobs and tiles only, as the first xsd wrote it) is migrated to 2:
+ * its jobs are kept and the study tables appear. */
+static void test_migrate_v1(void)
+{
+    fresh_db();
+    xs_store_t *s = open_store(NULL);
+    int64_t id = insert(s, "old", 3);
+    xs_store_close(s);
+    sqlite3 *db = raw_open();
+    XS_CHECK_INT(sqlite3_exec(db,
+                              "DROP TABLE study_trials; DROP TABLE study_sessions;"
+                              "UPDATE schema_version SET version = 1",
+                              0, 0, 0),
+                 SQLITE_OK);
+    s = open_store(NULL);
+    XS_CHECK_INT(xs_store_schema_version(s), 2);
+    xs_store_job_t j = {0};
+    xs_error_t err = {0};
+    XS_CHECK_INT(xs_store_job_get(s, id, &j, &err), 0);
+    XS_CHECK_STR(j.name, "old");
+    XS_CHECK_INT(j.priority, 3);
+    xs_store_job_clear(&j);
+    xs_store_close(s);
+    char text[64];
+    raw_text(db, "SELECT count(*) FROM sqlite_master WHERE name LIKE 'study_%'", text,
+             sizeof text);
+    XS_CHECK_STR(text, "2");
+    raw_text(db, "SELECT version FROM schema_version", text, sizeof text);
+    XS_CHECK_STR(text, "2");
+    sqlite3_close(db);
+    remove_db();
 }
 
 static void test_insert_get(void)
@@ -913,6 +946,7 @@ int main(void)
 {
     XS_RUN(test_public_id);
     XS_RUN(test_open_schema);
+    XS_RUN(test_migrate_v1);
     XS_RUN(test_insert_get);
     XS_RUN(test_next_runnable);
     XS_RUN(test_states_timings);

@@ -1,0 +1,331 @@
+/* Map PNGs and comparisons for the web page (see views.h). */
+#include "views.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "../proto/buf.h"
+#include "../proto/exr.h"
+#include "../proto/png.h"
+#include "child.h"
+#include "daemon.h"
+#include "reply.h"
+#include "web.h"
+
+static atomic_uint tmp_seq;
+
+typedef struct map_spec {
+    const char *name, *channel, *source;
+    bool heat;
+} map_spec_t;
+
+static const map_spec_t maps[] = {
+    {"x", "xs.X", "maps.exr", false},       {"s", "xs.S", "maps.exr", true},
+    {"xs", "xs.XS", "maps.exr", true},      {"depth", "depth", "maps.exr", false},
+    {"spp", "spp", "result.exr", true},
+};
+
+typedef struct map_req {
+    uv_work_t work;
+    xs_conn_t *conn;
+    const map_spec_t *spec;
+    char dir[4200];
+    int max_spp;
+    char *png;
+    size_t len;
+    int rc;
+    char error[600];
+} map_req_t;
+
+static int slurp(const char *path, char **out, size_t *len)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return -errno;
+    xs_buf_t b = XS_BUF_INIT;
+    char buf[65536];
+    size_t n;
+    int rc = 0;
+    while (!rc && (n = fread(buf, 1, sizeof buf, f)) > 0)
+        rc = xs_buf_append(&b, buf, n);
+    fclose(f);
+    if (rc) {
+        xs_buf_free(&b);
+        return rc;
+    }
+    *len = b.len;
+    *out = xs_buf_steal(&b);
+    return *out ? 0 : XS_ENOMEM;
+}
+
+static void map_work(uv_work_t *w)
+{
+    map_req_t *m = w->data;
+    char src[4300], png[4300], tmp[4400];
+    snprintf(src, sizeof src, "%s/%s", m->dir, m->spec->source);
+    snprintf(png, sizeof png, "%s/map-%s.png", m->dir, m->spec->name);
+    struct stat s_src, s_png;
+    if (stat(src, &s_src)) {
+        m->rc = XS_ENOT_FOUND;
+        snprintf(m->error, sizeof m->error, "%s is not there (yet)", m->spec->source);
+        return;
+    }
+    if (!stat(png, &s_png) && s_png.st_mtime >= s_src.st_mtime && !slurp(png, &m->png, &m->len))
+        return;
+    xs_image_t *img = NULL;
+    xs_error_t err = {0};
+    if ((m->rc = xs_exr_read(src, &img, &err))) {
+        snprintf(m->error, sizeof m->error, "%s", err.message);
+        return;
+    }
+    int ch = xs_image_channel(img, m->spec->channel);
+    if (ch < 0) {
+        xs_image_free(img);
+        m->rc = XS_ENOT_FOUND;
+        snprintf(m->error, sizeof m->error, "%s has no channel %s", m->spec->source,
+                 m->spec->channel);
+        return;
+    }
+    double maxv = 1.0;
+    if (!strcmp(m->spec->name, "depth")) {
+        maxv = 0;
+        for (size_t k = 0; k < xs_image_pixels(img); k++)
+            if (isfinite(img->data[ch][k]) && img->data[ch][k] > maxv)
+                maxv = img->data[ch][k];
+        if (maxv <= 0)
+            maxv = 1;
+    } else if (!strcmp(m->spec->name, "spp")) {
+        maxv = m->max_spp > 0 ? m->max_spp : 1;
+    }
+    snprintf(tmp, sizeof tmp, "%s/.map-%s-%u.png", m->dir, m->spec->name,
+             atomic_fetch_add(&tmp_seq, 1));
+    m->rc = m->spec->heat ? xs_png_write_heat(tmp, img, ch, maxv, &err)
+                          : xs_png_write_grey(tmp, img, ch, maxv, &err);
+    xs_image_free(img);
+    if (m->rc) {
+        snprintf(m->error, sizeof m->error, "%s", err.message);
+        unlink(tmp);
+        return;
+    }
+    if ((m->rc = slurp(tmp, &m->png, &m->len)))
+        snprintf(m->error, sizeof m->error, "cannot read the map back");
+    if (rename(tmp, png))
+        unlink(tmp);
+}
+
+static void map_after(uv_work_t *w, int status)
+{
+    map_req_t *m = w->data;
+    int rc = status ? XS_EINTERNAL : m->rc;
+    if (rc)
+        xs_conn_fail(m->conn, rc, "name", "map %s: %s", m->spec->name,
+                     m->error[0] ? m->error : "cannot make it");
+    else
+        xs_conn_respond(m->conn, 200, "image/png", m->png, m->len, NULL);
+    xs_conn_unref(m->conn);
+    free(m->png);
+    free(m);
+}
+
+bool xs_views_map_png(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *idtext,
+                      const char *file)
+{
+    (void)req;
+    const map_spec_t *spec = NULL;
+    char name[32];
+    size_t n = strlen(file);
+    if (n > 4 && n < sizeof name + 4 && !strcmp(file + n - 4, ".png")) {
+        snprintf(name, sizeof name, "%.*s", (int)(n - 4), file);
+        for (size_t i = 0; i < sizeof maps / sizeof *maps; i++)
+            if (!strcmp(maps[i].name, name))
+                spec = &maps[i];
+    }
+    if (!spec) {
+        xs_conn_fail(c, XS_ENOT_FOUND, "name", "no map %s (x.png, s.png, xs.png, depth.png, spp.png)",
+                     file);
+        return false;
+    }
+    int64_t id;
+    xs_store_job_t j;
+    if (!xs_reply_get_job(d, c, idtext, "id", &id, &j))
+        return false;
+    bool gold = !strcmp(j.mode, "gold"), done = !strcmp(j.state, "done");
+    int max_spp = j.max_spp;
+    xs_store_job_clear(&j);
+    if (!strcmp(spec->source, "maps.exr") && gold) {
+        xs_conn_fail(c, XS_ENOT_FOUND, "mode", "job %s renders in gold mode, which has no maps",
+                     idtext);
+        return false;
+    }
+    if (!strcmp(spec->source, "result.exr") && !done) {
+        xs_conn_fail(c, XS_ECONFLICT, "state", "the spp map of %s exists once it is done",
+                     idtext);
+        return false;
+    }
+    map_req_t *m = calloc(1, sizeof *m);
+    if (!m) {
+        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
+        return false;
+    }
+    m->conn = c;
+    m->spec = spec;
+    m->max_spp = max_spp;
+    xs_daemon_job_dir(d, id, m->dir, sizeof m->dir);
+    m->work.data = m;
+    if (uv_queue_work(d->loop, &m->work, map_work, map_after)) {
+        free(m);
+        xs_conn_fail(c, XS_EINTERNAL, NULL, "cannot queue the map");
+        return false;
+    }
+    xs_conn_ref(c);
+    return false;
+}
+
+/* --- compare --- */
+
+typedef struct cmp_req {
+    xs_daemon_t *d;
+    xs_conn_t *conn;
+    char a[XS_STORE_PUBLIC_ID_MAX], b[XS_STORE_PUBLIC_ID_MAX];
+    xs_buf_t out;
+    char last_err[512];
+    double t0;
+} cmp_req_t;
+
+static void cmp_stdout(xs_child_t *ch, void *arg, const char *line, size_t len)
+{
+    (void)ch;
+    cmp_req_t *r = arg;
+    if (r->out.len < (1 << 20))
+        xs_buf_append(&r->out, line, len);
+}
+
+static void cmp_stderr(xs_child_t *ch, void *arg, const char *line, size_t len)
+{
+    (void)ch;
+    cmp_req_t *r = arg;
+    if (len)
+        snprintf(r->last_err, sizeof r->last_err, "%.*s", (int)len, line);
+}
+
+static void cmp_exit(xs_child_t *ch, void *arg, int64_t status, int sig)
+{
+    (void)ch;
+    cmp_req_t *r = arg;
+    cJSON *metrics = NULL;
+    if (!sig && status == 0 && r->out.len)
+        metrics = cJSON_ParseWithLength(r->out.data, r->out.len);
+    if (!metrics) {
+        xs_conn_fail(r->conn, XS_EINTERNAL, NULL, "xsworker compare %s",
+                     r->last_err[0] ? r->last_err : sig ? "was killed" : "gave no JSON");
+    } else {
+        cJSON *o = cJSON_CreateObject();
+        cJSON_AddStringToObject(o, "a", r->a);
+        cJSON_AddStringToObject(o, "b", r->b);
+        cJSON_AddItemToObject(o, "metrics", metrics);
+        cJSON_AddNumberToObject(o, "seconds", xs_now() - r->t0);
+        char url[128];
+        snprintf(url, sizeof url, "/v1/compare/map.png?a=%s&b=%s", r->a, r->b);
+        cJSON_AddStringToObject(o, "map", url);
+        xs_reply_json(r->conn, 200, o);
+    }
+    xs_conn_unref(r->conn);
+    xs_buf_free(&r->out);
+    free(r);
+}
+
+/* Reads ?a=&b= and checks both jobs are done with the same film; answers errors itself. */
+static bool compare_args(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, int64_t *ia,
+                         int64_t *ib)
+{
+    const char *a = NULL, *b = NULL;
+    for (size_t i = 0; i < req->n_query; i++) {
+        const xs_http_kv_t *q = &req->query[i];
+        if (!strcmp(q->key, "a"))
+            a = q->value;
+        else if (!strcmp(q->key, "b"))
+            b = q->value;
+        else {
+            xs_conn_fail(c, XS_EUNKNOWN_FIELD, q->key, "unknown query parameter (a, b)");
+            return false;
+        }
+    }
+    if (!a || !b) {
+        xs_conn_fail(c, XS_EMISSING_FIELD, a ? "b" : "a", "give ?a=REFERENCE_ID&b=TEST_ID");
+        return false;
+    }
+    xs_store_job_t ja, jb;
+    if (!xs_reply_get_job(d, c, a, "a", ia, &ja))
+        return false;
+    if (!xs_reply_get_job(d, c, b, "b", ib, &jb)) {
+        xs_store_job_clear(&ja);
+        return false;
+    }
+    bool ok = false;
+    if (strcmp(ja.state, "done") || strcmp(jb.state, "done"))
+        xs_conn_fail(c, XS_ECONFLICT, strcmp(ja.state, "done") ? "a" : "b",
+                     "both jobs must be done (%s is %s, %s is %s)", a, ja.state, b, jb.state);
+    else if (ja.width != jb.width || ja.height != jb.height)
+        xs_conn_fail(c, XS_EINVALID_FIELD, "b",
+                     "the films differ: %s is %dx%d, %s is %dx%d (compare renders of one scene)",
+                     a, ja.width, ja.height, b, jb.width, jb.height);
+    else
+        ok = true;
+    xs_store_job_clear(&ja);
+    xs_store_job_clear(&jb);
+    return ok;
+}
+
+bool xs_views_compare(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+{
+    int64_t ia, ib;
+    if (!compare_args(d, c, req, &ia, &ib))
+        return false;
+    cmp_req_t *r = calloc(1, sizeof *r);
+    if (!r) {
+        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
+        return false;
+    }
+    r->d = d;
+    r->conn = c;
+    r->t0 = xs_now();
+    r->out = (xs_buf_t)XS_BUF_INIT;
+    xs_store_public_id(ia, r->a);
+    xs_store_public_id(ib, r->b);
+    char pa[4300], pb[4300], map[4400];
+    xs_daemon_job_dir(d, ia, pa, sizeof pa);
+    xs_daemon_job_dir(d, ib, pb, sizeof pb);
+    snprintf(map, sizeof map, "%s/compare-%s.png", pb, r->a);
+    strcat(pa, "/result.exr");
+    strcat(pb, "/result.exr");
+    char *args[] = {"xsworker", "compare", pa, pb, "--json", "--map", map, NULL};
+    xs_child_cbs_t cbs = {cmp_stdout, cmp_stderr, cmp_exit};
+    xs_child_t *child;
+    int rc = xs_child_spawn(d->loop, d->cfg->worker_path, args, false, &cbs, r, &child);
+    if (rc) {
+        free(r);
+        xs_conn_fail(c, XS_EINTERNAL, NULL, "cannot start xsworker compare: %s", uv_strerror(rc));
+        return false;
+    }
+    xs_child_renice(child, d->cfg->worker_nice);
+    xs_conn_ref(c);
+    return false;
+}
+
+bool xs_views_compare_map(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+{
+    int64_t ia, ib;
+    if (!compare_args(d, c, req, &ia, &ib))
+        return false;
+    char pa[XS_STORE_PUBLIC_ID_MAX], pb[XS_STORE_PUBLIC_ID_MAX], rel[128];
+    xs_store_public_id(ia, pa);
+    xs_store_public_id(ib, pb);
+    snprintf(rel, sizeof rel, "%s/compare-%s.png", pb, pa);
+    return xs_web_send_confined(d, c, req, d->jobs_dir, rel, NULL);
+}
