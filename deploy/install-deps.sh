@@ -10,6 +10,7 @@ packages=(
     libopenvdb-tools libnanovdb-tools
     clang libclang-rt-14-dev
     sqlite3 curl python3 gnuplot-nox wrk
+    chromium nodejs
 )
 
 if [ "$(id -u)" -ne 0 ]; then
@@ -27,10 +28,16 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
     echo "install-deps: all ${#packages[@]} packages already installed"
-    exit 0
+else
+    echo "install-deps: installing ${missing[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    $sudo apt-get update -q
+    $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
-echo "install-deps: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-$sudo apt-get update -q
-$sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
+# The web page's browser tests drive Debian's chromium with playwright-core from npm, pinned by
+# tests/web/package-lock.json (never a browser download).
+web="$(dirname "$0")/../tests/web"
+if command -v npm >/dev/null && [ ! -d "$web/node_modules/playwright-core" ]; then
+    (cd "$web" && npm ci --no-audit --no-fund) || echo "install-deps: npm ci in tests/web failed"
+fi
