@@ -22,3 +22,8 @@ foreach name : ['test_xsd_render', 'test_xsd_faults', 'test_xsd_restart', 'test_
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool])
 endforeach
+
+# The web page in headless Chromium (skips when chromium or tests/web/node_modules is absent).
+test('test_web_browser', find_program('test_web_browser.sh'), suite : 'integration',
+  timeout : 400, env : xsd_env + {'XS_BUILD_DIR' : meson.current_build_dir()},
+  depends : [xsd, xsworker, jsontool])

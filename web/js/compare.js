@@ -87,7 +87,7 @@ export function compareView(root, params) {
   function setCSV(csv) {
     rows = parseCSV(csv);
     const scenes = [...new Set(rows.map((r) => r.scene))];
-    clear(sceneSel).append(scenes.map((s) => el('option', { value: s, text: s })));
+    clear(sceneSel).append(...scenes.map((s) => el('option', { value: s, text: s })));
     plot();
   }
 

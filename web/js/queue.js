@@ -76,7 +76,7 @@ export function queueView(root, params) {
       `No ${filter} jobs.` : 'No jobs yet: submit one with xsclient submit.' }));
     else body.append(el('div', { class: 'jhead', 'aria-hidden': 'true' },
       ['job', 'state', 'priority', 'progress', 'samples/s', 'ETA', ''].map((h) =>
-        el('span', { text: h }))), list.map(row));
+        el('span', { text: h }))), ...list.map(row));
   }
 
   function upsert(j) {

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The web page end to end in headless Debian Chromium (driven by playwright-core from
+# tests/web, never a downloaded browser) against a real xsd on loopback TCP with a token:
+# tests/web/e2e.mjs says what it checks. Screenshots of every view land in
+# $XS_BUILD_DIR/web-screenshots. Skips (77) only when chromium, node or playwright-core is
+# missing (deploy/install-deps.sh installs them).
+. "$(dirname "$0")/xsd_lib.sh"
+SRC=${XS_SOURCE_ROOT:?}
+CHROMIUM=${CHROMIUM:-/usr/bin/chromium}
+if [ ! -x "$CHROMIUM" ] || ! command -v node >/dev/null ||
+    [ ! -d "$SRC/tests/web/node_modules/playwright-core" ]; then
+    echo "SKIP: needs $CHROMIUM, node and tests/web/node_modules (bash deploy/install-deps.sh)"
+    exit 77
+fi
+OUT=${XS_BUILD_DIR:-$TMP}/web-screenshots
+rm -rf "$OUT"
+mkdir -p "$OUT"
+TOKEN=browser-token-8910
+printf '%s\n' "$TOKEN" >"$TMP/token"
+chmod 600 "$TMP/token"
+
+# A small benchmark CSV in the layout of tests/bench/paper.sh's curves.csv.
+mkdir -p "$TMP/bench/quick"
+{
+    echo 'scene,method,max_spp,wall_s,cpu_s,samples,mean_spp,mse,relmse,psnr,ssim,flip_ldr,flip_hdr,flip_px,sq_px,vdp_mean,vdp_px'
+    for m in gold:1.0 xs:0.45 xs-adaptive:0.5; do
+        name=${m%%:*} f=${m##*:}
+        for spp in 1 4 16 64; do
+            awk -v n="$name" -v f="$f" -v s="$spp" 'BEGIN { printf "balls_a,%s,%d,%.3f,%.3f,1,%d,%.6f,0.1,20,0.5,%.6f,0.3,0.5,0.2,0.9,0.8\n", n, s, s * f, s * f, s, 0.1 / s, 0.3 / sqrt(s) }'
+        done
+    done
+} >"$TMP/bench/quick/curves.csv"
+
+start_xsd --workers 2 --max-jobs 1 --listen 127.0.0.1:0 --token-file "$TMP/token" \
+    --bench-dir "$TMP/bench"
+PORT=$(sed -n 's/.*tcp 127\.0\.0\.1:\([0-9]*\).*/\1/p' "$XSD_LOG" | tail -1)
+
+# Through the API: a long gold job (the one to cancel), a small xs job and its gold twin.
+big=$(submit '{"scene_path": "scene.json", "name": "big-gold", "film": {"width": 192, "height": 144}, "render": {"mode": "gold", "max_spp": 256}}')
+small=$(submit '{"scene_path": "scene.json", "name": "small-xs", "film": {"width": 64, "height": 48}, "render": {"mode": "xs", "max_spp": 16}}')
+twin=$(submit '{"scene_path": "scene.json", "name": "small-gold", "film": {"width": 64, "height": 48}, "render": {"mode": "gold", "max_spp": 16}}')
+
+XS_URL="http://127.0.0.1:$PORT" XS_TOKEN="$TOKEN" XS_OUT="$OUT" XSD_PID="$XSD_PID" \
+    XS_BIG="$big" XS_SMALL="$small" XS_TWIN="$twin" CHROMIUM="$CHROMIUM" XS_PROFILE="$TMP/profile" \
+    timeout 330 node "$SRC/tests/web/e2e.mjs"
+rc=$?
+# e2e.mjs stops xsd itself (SIGTERM) to see the page's "unreachable" message.
+if [ -n "$XSD_PID" ]; then
+    if [ "$rc" -ne 0 ]; then
+        kill -TERM "$XSD_PID" 2>/dev/null # e2e.mjs may have failed before stopping it
+    fi
+    wait "$XSD_PID" 2>/dev/null
+    code=$?
+    XSD_PID=
+    CHECKS=$((CHECKS + 1))
+    [ "$code" -eq 0 ] || fail "xsd exited $code after the browser test's SIGTERM: $(tail -5 "$XSD_LOG")"
+fi
+[ "$rc" -eq 0 ] || fail "e2e.mjs failed (exit $rc)"
+ls "$OUT"
+finish

@@ -1,0 +1,383 @@
+// End-to-end test of xsd's web page in headless Debian Chromium (playwright-core, no
+// downloaded browser), against the real daemon that tests/integration/test_web_browser.sh
+// started on loopback TCP with a token and three jobs submitted through the API:
+// XS_BIG (a long gold render), XS_SMALL (xs) and XS_TWIN (gold, same film as XS_SMALL).
+//
+// It checks, through the page as a user sees it:
+//   - a missing and a wrong token give a clear message (not a blank page);
+//   - the queue lists the jobs, a progress bar advances while XS_BIG renders, the live job
+//     view shows its partial preview with every tile drawn and labelled by state;
+//   - Cancel on the page cancels XS_BIG (state shown, and in the API); a priority change and
+//     the state filter work;
+//   - the job view of XS_SMALL loads the preview and the five maps as images of the film's
+//     size with more than one pixel value, the exposure slider changes the final image, a
+//     click on a tile shows that tile's log;
+//   - the comparison view shows both images, the ꟻLIP map and the same metrics as the API, and
+//     plots the benchmark CSV;
+//   - a scripted participant runs one session per condition of the user study; the stored
+//     answers are its clicks, the display times are the paper's (4 s, 2 s grey, 4 s; 8 s), the
+//     background is 50% grey and the images are at 1:1 pixels; the results view's chi-square
+//     and p-value match values computed here by other means (p by numerical integration of the
+//     normal density, not erfc), also for the known table 20 of 24 (chi2 10.667, p 0.00109),
+//     and its CSV export downloads that table;
+//   - the page fits a phone's width; and once xsd is stopped, the page says it cannot reach it.
+// Screenshots of every view go to XS_OUT.
+import { chromium } from 'playwright-core';
+import fs from 'node:fs';
+import path from 'node:path';
+
+const URL0 = process.env.XS_URL, TOKEN = process.env.XS_TOKEN, OUT = process.env.XS_OUT;
+const BIG = process.env.XS_BIG, SMALL = process.env.XS_SMALL, TWIN = process.env.XS_TWIN;
+let checks = 0, failures = 0;
+function check(what, ok, detail = '') {
+  checks++;
+  if (!ok) { failures++; console.error(`FAIL: ${what}${detail ? ': ' + detail : ''}`); }
+  else console.log(`ok   ${what}`);
+  return ok;
+}
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+async function api(p, opts = {}) {
+  const res = await fetch(URL0 + p, { ...opts, headers: { Authorization: 'Bearer ' + TOKEN,
+    'Content-Type': 'application/json', ...(opts.headers || {}) } });
+  const body = await res.text();
+  if (!res.ok) throw new Error(`${opts.method || 'GET'} ${p}: ${res.status} ${body}`);
+  return body && body[0] === '{' ? JSON.parse(body) : body;
+}
+async function waitState(id, want, seconds = 180) {
+  for (let i = 0; i < seconds * 4; i++) {
+    const j = await api(`/v1/jobs/${id}`);
+    if (j.state === want) return j;
+    if (['done', 'failed', 'cancelled'].includes(j.state) && j.state !== want)
+      throw new Error(`${id} ended ${j.state}, wanted ${want}`);
+    await sleep(250);
+  }
+  throw new Error(`${id} not ${want} after ${seconds}s`);
+}
+async function shot(page, name) {
+  await page.screenshot({ path: path.join(OUT, name + '.png'), fullPage: true });
+}
+
+// p-value of chi-square(1) at x, as 2 (1 - Phi(sqrt x)) with Phi by Simpson's rule.
+function pChi2df1(x) {
+  const z = Math.sqrt(x), n = 20000, h = z / n;
+  let sum = 0;
+  for (let i = 0; i <= n; i++) {
+    const t = i * h, f = Math.exp(-t * t / 2) / Math.sqrt(2 * Math.PI);
+    sum += f * (i === 0 || i === n ? 1 : i % 2 ? 4 : 2);
+  }
+  return 2 * (0.5 - sum * h / 3);
+}
+
+// Image statistics in the page: natural size and the number of distinct RGB values.
+async function imgStats(page, selector) {
+  return page.$eval(selector, (im) => {
+    const c = document.createElement('canvas');
+    c.width = im.naturalWidth; c.height = im.naturalHeight;
+    if (!c.width) return { w: 0, h: 0, distinct: 0, mean: 0 };
+    const g = c.getContext('2d');
+    g.drawImage(im, 0, 0);
+    const d = g.getImageData(0, 0, c.width, c.height).data;
+    const seen = new Set();
+    let sum = 0;
+    for (let i = 0; i < d.length; i += 4) { seen.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]); sum += d[i] + d[i + 1] + d[i + 2]; }
+    return { w: im.naturalWidth, h: im.naturalHeight, distinct: seen.size, mean: sum / (d.length / 4) / 3 };
+  });
+}
+async function waitImage(page, selector, timeout = 30000) {
+  await page.waitForFunction((sel) => { const im = document.querySelector(sel); return im && im.complete && im.naturalWidth > 0; },
+    selector, { timeout });
+  return imgStats(page, selector);
+}
+
+// A persistent context on a fresh, empty profile folder is Chromium's --user-data-dir.
+const ctx = await chromium.launchPersistentContext(process.env.XS_PROFILE, {
+  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
+  headless: true,
+  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+    '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+  viewport: { width: 1280, height: 900 },
+  acceptDownloads: true,
+  timeout: 60000,
+});
+let exitCode = 1, page = null;
+const consoleLines = [];
+try {
+  const pageErrors = [];
+  ctx.on('weberror', (e) => pageErrors.push(String(e.error())));
+  page = ctx.pages()[0] || await ctx.newPage();
+  page.on('console', (m) => {
+    consoleLines.push(m.type() + ': ' + m.text()); if (m.type() === 'error' && !/401|Failed to load resource/.test(m.text())) pageErrors.push(m.text()); });
+
+  // --- no token, then a wrong token ---
+  await page.goto(URL0 + '/#/queue');
+  await page.waitForSelector('#banner:not([hidden])', { timeout: 15000 });
+  let banner = await page.textContent('#banner');
+  check('without a token the page says it needs one', /needs a token/.test(banner) && /401|token/i.test(banner), banner);
+  check('the page is not blank without a token', (await page.textContent('main')).trim().length > 0);
+  await shot(page, 'token-missing');
+  await page.fill('#token', 'wrong-token-000');
+  await page.click('#token-form button');
+  await page.waitForFunction(() => /refused this token/.test(document.getElementById('banner').textContent), null, { timeout: 15000 });
+  banner = await page.textContent('#banner');
+  check('a wrong token gives a clear message', /refused this token/.test(banner) && /wrong bearer token/.test(banner), banner);
+  await shot(page, 'token-wrong');
+
+  // --- the queue with the right token ---
+  await page.fill('#token', TOKEN);
+  await page.click('#token-form button');
+  await page.waitForSelector(`article.job[data-id="${BIG}"]`, { timeout: 15000 });
+  await page.waitForSelector(`article.job[data-id="${SMALL}"]`, { timeout: 15000 });
+  check('the banner is gone with the right token', await page.$eval('#banner', (b) => b.hidden));
+  check('both jobs are listed', (await page.$$(`article.job[data-id="${BIG}"], article.job[data-id="${SMALL}"]`)).length === 2);
+  check('the queue shows the names', (await page.textContent(`article.job[data-id="${BIG}"] .jname`)) === 'big-gold');
+  await page.waitForSelector('#live-state[data-state="open"]');
+
+  // the progress bar of BIG advances (live, without reloading)
+  const progressOf = () => page.$eval(`article.job[data-id="${BIG}"] .progress`, (p) => Number(p.dataset.value)).catch(() => -1);
+  await page.waitForFunction((id) => { const p = document.querySelector(`article.job[data-id="${id}"] .progress`); return p && Number(p.dataset.value) > 0; }, BIG, { timeout: 120000 });
+  const p1 = await progressOf();
+  await page.waitForFunction(([id, v]) => { const p = document.querySelector(`article.job[data-id="${id}"] .progress`); return p && Number(p.dataset.value) > v; }, [BIG, p1], { timeout: 120000 });
+  const p2 = await progressOf();
+  check(`the progress bar advances live (${p1} -> ${p2})`, p2 > p1 && p1 > 0 && p2 < 1);
+  await shot(page, 'queue');
+
+  // the live job view of BIG: the partial preview with every tile drawn by state
+  const live = await ctx.newPage();
+  await live.goto(`${URL0}/#/job/${BIG}`);
+  await live.waitForFunction(() => { const c = document.getElementById('tiles-canvas'); if (!c || !c.dataset.tiles) return false;
+    const t = JSON.parse(c.dataset.tiles); return t.some((x) => x[1] === 'done') && t.some((x) => x[1] !== 'done'); }, null, { timeout: 60000 });
+  const pv = await waitImage(live, '#preview-img');
+  check(`the live preview is the film's size (${pv.w}x${pv.h})`, pv.w === 192 && pv.h === 144);
+  const tilesApi = (await api(`/v1/jobs/${BIG}/tiles`)).tiles;
+  const drawn = JSON.parse(await live.$eval('#tiles-canvas', (c) => c.dataset.tiles));
+  check(`every tile is drawn (${drawn.length} of ${tilesApi.length})`, drawn.length === tilesApi.length);
+  const legend = await live.textContent('.legend');
+  check('the legend names every tile state', ['queued', 'rendering', 'done', 'failed', 'retried'].every((s) => legend.includes(s)), legend);
+  await shot(live, 'job-live');
+  await live.close();
+
+  // priority change from the page
+  await page.fill(`article.job[data-id="${SMALL}"] input.prio`, '5');
+  await page.click(`article.job[data-id="${SMALL}"] button.act-priority`);
+  await sleep(500);
+  check('the priority set on the page reaches the daemon', (await api(`/v1/jobs/${SMALL}`)).priority === 5);
+
+  // cancel BIG from the page
+  check('BIG is still rendering before the cancel', (await api(`/v1/jobs/${BIG}`)).state === 'rendering');
+  await page.click(`article.job[data-id="${BIG}"] button.act-cancel`);
+  await page.waitForSelector(`article.job[data-id="${BIG}"][data-state="cancelled"]`, { timeout: 15000 });
+  check('the page shows BIG cancelled', (await page.textContent(`article.job[data-id="${BIG}"] .badge`)).includes('cancelled'));
+  check('the daemon has BIG cancelled', (await api(`/v1/jobs/${BIG}`)).state === 'cancelled');
+  await page.selectOption('#state-filter', 'cancelled');
+  const shown = await page.$$eval('article.job', (a) => a.map((x) => x.dataset.id));
+  check(`the state filter shows only cancelled jobs (${shown})`, shown.length === 1 && shown[0] === BIG);
+  await shot(page, 'queue-filter-cancelled');
+  await page.selectOption('#state-filter', '');
+
+  // --- job view of SMALL once done ---
+  await waitState(SMALL, 'done');
+  await page.waitForSelector(`article.job[data-id="${SMALL}"][data-state="done"]`, { timeout: 15000 });
+  await page.goto(`${URL0}/#/job/${SMALL}`);
+  const prev = await waitImage(page, '#preview-img');
+  check(`the preview loads at the film's size (${prev.w}x${prev.h})`, prev.w === 64 && prev.h === 48);
+  check(`the preview is not empty (${prev.distinct} distinct colours)`, prev.distinct > 10);
+  for (const m of ['x', 's', 'xs', 'spp', 'depth']) {
+    const st = await waitImage(page, `#map-${m}`);
+    check(`map ${m} loads at the film's size (${st.w}x${st.h})`, st.w === 64 && st.h === 48);
+    check(`map ${m} is not empty (${st.distinct} values)`, st.distinct > 1);
+  }
+  await page.waitForFunction(() => { const c = document.getElementById('tiles-canvas'); return c && c.dataset.tiles && JSON.parse(c.dataset.tiles).every((t) => t[1] === 'done' || t[1] === 'retried'); });
+  check('every tile of the done job is drawn as done', true);
+  const rows = await page.$$eval('#timings tr', (r) => r.map((x) => x.textContent));
+  check(`the stage timings are shown (${rows.length} rows)`, rows.length >= 5 && rows.some((r) => r.startsWith('rendering')));
+  const f0 = await waitImage(page, '#final-img');
+  await page.$eval('#exposure', (e) => { e.value = '2'; e.dispatchEvent(new Event('change')); });
+  await page.waitForSelector('#final-img[data-exposure="2"]');
+  await sleep(300);
+  const f2 = await waitImage(page, '#final-img');
+  check(`+2 EV brightens the final image (${f0.mean.toFixed(1)} -> ${f2.mean.toFixed(1)})`, f2.mean > f0.mean + 5);
+  // a tile's log on click
+  const t0 = (await api(`/v1/jobs/${SMALL}/tiles`)).tiles[0];
+  const box = await page.$eval('#tiles-canvas', (c) => { const r = c.getBoundingClientRect(); return { x: r.left, y: r.top, sx: r.width / c.width }; });
+  const sc = await page.$eval('#tiles-canvas', (c) => c.width / 64);
+  await page.mouse.click(box.x + ((t0.rect[0] + t0.rect[2]) / 2) * sc * box.sx, box.y + ((t0.rect[1] + t0.rect[3]) / 2) * sc * box.sx);
+  await page.waitForSelector(`pre.log[data-tile="${t0.id}"]`, { timeout: 15000 });
+  const logText = await page.textContent('pre.log');
+  const apiLog = await api(`/v1/jobs/${SMALL}/log?tile=${t0.id}`);
+  check(`a click on tile ${t0.id} shows its log`, logText.length > 0 && logText === (apiLog || '(empty log)'));
+  await shot(page, 'job-done');
+
+  // --- comparison ---
+  await waitState(TWIN, 'done');
+  await page.goto(`${URL0}/#/compare?a=${TWIN}&b=${SMALL}`);
+  const cm = await waitImage(page, '#cmp-img-map');
+  check(`the ꟻLIP map loads (${cm.w}x${cm.h})`, cm.w === 64 && cm.h === 48 && cm.distinct > 1);
+  for (const s of ['#cmp-img-a', '#cmp-img-b']) { const st = await waitImage(page, s); check(`${s} loads`, st.w === 64); }
+  const flipShown = Number(await page.textContent('#cmp-metrics tr[data-metric="flip_ldr"] td'));
+  const cmpApi = await api(`/v1/compare?a=${TWIN}&b=${SMALL}`);
+  check(`the page's LDR-ꟻLIP is the API's (${flipShown} vs ${cmpApi.metrics.flip_ldr})`,
+    Math.abs(flipShown - cmpApi.metrics.flip_ldr) <= 1e-4 * Math.abs(cmpApi.metrics.flip_ldr) + 1e-9);
+  await page.waitForSelector('#plot-svg svg .series', { timeout: 15000 });
+  const series = await page.$$eval('#plot-svg svg .series', (g) => g.map((x) => x.dataset.method));
+  check(`the time-error plot has one curve per method (${series})`, series.length === 3 && series.includes('xs-adaptive'));
+  await shot(page, 'compare');
+
+  // --- the user study: a scripted participant ---
+  const record = []; // {scene, condition, correct}
+  async function runSession(condition, participant, plan) {
+    await page.goto(`${URL0}/#/study?participant=${participant}&condition=${condition}&pairs=sa:${TWIN}:${SMALL},sb:${TWIN}:${SMALL}`);
+    await page.waitForSelector('.pair .p-gold option', { state: 'attached' });
+    await page.click('#study-start');
+    await page.waitForSelector('#stage:not([hidden])');
+    const session = Number(await page.$eval('#stage', (s) => s.dataset.session || 0).catch(() => 0))
+      || Number(await page.waitForFunction(() => document.getElementById('stage').dataset.session).then((h) => h.jsonValue()));
+    const bg = await page.$eval('#stage', (s) => getComputedStyle(s).backgroundColor);
+    check(`the study background is 50% grey (${bg})`, bg === 'rgb(128, 128, 128)');
+    const clicks = [];
+    for (let k = 0; k < 2; k++) {
+      await page.waitForSelector('#stage[data-phase="ready"] #trial-go', { timeout: 30000 });
+      const seq = Number(await page.$eval('#stage', (s) => s.dataset.trial));
+      await page.click('#trial-go');
+      let shownJobs;
+      if (condition === 'no_reference') {
+        await page.waitForSelector('#stage[data-phase="first"] img.stim');
+        const a = await page.$eval('img.stim', (im) => ({ job: im.dataset.job, w: im.getBoundingClientRect().width, nw: im.naturalWidth, dpr: devicePixelRatio }));
+        check(`stimulus at 1:1 pixels (${a.w} css px for ${a.nw} px)`, Math.abs(a.w - a.nw / a.dpr) < 0.01);
+        if (k === 0) await shot(page, 'study-first');
+        await page.waitForSelector('#stage[data-phase="grey"]', { timeout: 10000 });
+        check('nothing but grey between the images', (await page.$$('#stage img')).length === 0);
+        await page.waitForSelector('#stage[data-phase="second"] img.stim', { timeout: 10000 });
+        const b = await page.$eval('img.stim', (im) => im.dataset.job);
+        shownJobs = [a.job, b];
+      } else {
+        await page.waitForSelector('#stage[data-phase="view"] img.stim');
+        const v = await page.$$eval('img.stim', (ims) => ims.map((im) => im.dataset.job));
+        const ref = await page.$eval('.reftop img', (im) => im.dataset.job);
+        check(`the reference on top is the gold image (${ref})`, ref === TWIN && v.length === 3);
+        shownJobs = [await page.$eval('.slot-left img', (im) => im.dataset.job), await page.$eval('.slot-right img', (im) => im.dataset.job)];
+        if (k === 0) await shot(page, 'study-reference');
+      }
+      await page.waitForSelector('#stage[data-phase="question"] button.answer', { timeout: 15000 });
+      if (k === 0) await shot(page, 'study-question');
+      // plan[k]: answer right or wrong on purpose. Right = the selective image is the worse
+      // one (no reference) / the gold image is the closer one (reference).
+      const target = condition === 'no_reference' ? SMALL : TWIN;
+      const right = shownJobs.indexOf(target);
+      const choice = plan[k] ? right : 1 - right;
+      await page.click(`button.answer[data-choice="${choice}"]`);
+      await page.waitForFunction((s) => window.__xsStudyLog.some((e) => e.phase === 'answered' && e.seq === s), seq);
+      clicks.push({ seq, choice, shownJobs });
+      const scene = (await api(`/v1/study/sessions/${session}`)).trials.find((t) => t.seq === seq).scene;
+      record.push({ scene, condition, correct: plan[k] });
+    }
+    await page.waitForSelector('#stage[data-phase="done"]', { timeout: 15000 });
+    // display times from the page's own log
+    const logs = await page.evaluate(() => window.__xsStudyLog);
+    const at = (ph, seq) => logs.find((e) => e.phase === ph && e.seq === seq).t;
+    for (const { seq } of clicks) {
+      if (condition === 'no_reference') {
+        const d1 = at('grey', seq) - at('first', seq), d2 = at('second', seq) - at('grey', seq), d3 = at('question', seq) - at('second', seq);
+        check(`trial ${seq}: 4 s, 2 s grey, 4 s (${d1.toFixed(0)}, ${d2.toFixed(0)}, ${d3.toFixed(0)} ms)`,
+          Math.abs(d1 - 4000) < 250 && Math.abs(d2 - 2000) < 250 && Math.abs(d3 - 4000) < 250);
+      } else {
+        const d = at('question', seq) - at('view', seq);
+        check(`trial ${seq}: 8 s with the reference (${d.toFixed(0)} ms)`, Math.abs(d - 8000) < 250);
+      }
+    }
+    // the stored answers are the clicks
+    const stored = await api(`/v1/study/sessions/${session}`);
+    for (const c of clicks) {
+      const t = stored.trials.find((x) => x.seq === c.seq);
+      const goldSlot = c.shownJobs.indexOf(TWIN);
+      check(`stored trial ${c.seq}: choice ${t.choice} = click ${c.choice}, gold slot ${t.gold_slot} = shown ${goldSlot}`,
+        t.choice === c.choice && t.gold_slot === goldSlot);
+      const want = condition === 'no_reference' ? c.choice !== goldSlot : c.choice === goldSlot;
+      check(`stored trial ${c.seq} scored ${t.correct}, expected ${want}`, t.correct === want);
+    }
+    return session;
+  }
+  await runSession('no_reference', 'w1', [true, false]);
+  await runSession('reference', 'w2', [true, true]);
+
+  // the known table: 24 participants, 20 choosing the gold image as closer
+  for (let p = 0; p < 24; p++) {
+    const s = await api('/v1/study/sessions', { method: 'POST', body: JSON.stringify({ participant: `k${p}`, condition: 'reference', pairs: [{ scene: 'table3', gold: TWIN, test: SMALL }] }) });
+    const gs = s.trials[0].images.indexOf(TWIN);
+    await api('/v1/study/answers', { method: 'POST', body: JSON.stringify({ session: s.session, seq: 0, choice: p < 20 ? gs : 1 - gs }) });
+    record.push({ scene: 'table3', condition: 'reference', correct: p < 20 });
+  }
+
+  // the results view against values computed here
+  await page.goto(`${URL0}/#/results`);
+  await page.waitForSelector('#results-table tbody tr');
+  const table = await page.$$eval('#results-table tbody tr', (trs) => trs.map((tr) => ({ ...tr.dataset,
+    cells: [...tr.children].map((td) => td.textContent) })));
+  const groups = {};
+  for (const r of record) {
+    const k = r.scene + '/' + r.condition;
+    groups[k] = groups[k] || { n: 0, c: 0 };
+    groups[k].n++;
+    if (r.correct) groups[k].c++;
+  }
+  check(`one results row per scene and condition (${table.length} vs ${Object.keys(groups).length})`, table.length === Object.keys(groups).length);
+  for (const [k, g] of Object.entries(groups)) {
+    const [scene, condition] = k.split('/');
+    const row = table.find((t) => t.scene === scene && t.condition === condition);
+    if (!check(`results row ${k}`, !!row)) continue;
+    const chi2 = (g.c - g.n / 2) ** 2 / (g.n / 2) + ((g.n - g.c) - g.n / 2) ** 2 / (g.n / 2);
+    const p = pChi2df1(chi2);
+    check(`${k}: ${g.c}/${g.n} shown (${row.cells[2]}, ${row.cells[3]})`, row.cells[2] === String(g.n) && row.cells[3] === String(g.c));
+    check(`${k}: chi2 ${row.chi2} = ${chi2.toFixed(6)}`, Math.abs(Number(row.chi2) - chi2) < 1e-9);
+    check(`${k}: p ${row.p} = ${p.toFixed(8)}`, Math.abs(Number(row.p) - p) < 1e-8 * Math.max(1, p) + 1e-10);
+    check(`${k}: % correct ${row.cells[4]}`, row.cells[4].startsWith((100 * g.c / g.n).toFixed(1)));
+  }
+  const t3 = table.find((t) => t.scene === 'table3');
+  check(`table3 (20 of 24) shows chi2 10.667 and p 0.00109 (${t3 && t3.cells[5]}, ${t3 && t3.cells[6]})`,
+    t3 && t3.cells[5] === '10.667' && t3.cells[6].startsWith('0.00109'));
+  check('the figure 8 chart has a bar per row', (await page.$$('#results-chart rect.bar[data-scene]')).length === table.length);
+  await shot(page, 'results');
+  const [dl] = await Promise.all([page.waitForEvent('download'), page.click('#csv-results')]);
+  const csv = fs.readFileSync(await dl.path(), 'utf8');
+  check('the CSV export has the table3 row', /^table3,reference,24,20,83\.3333,7\.6073,10\.666667,0\.00109/m.test(csv), csv);
+
+  // --- phone width ---
+  const phone = await ctx.newPage();
+  await phone.setViewportSize({ width: 390, height: 844 });
+  await phone.goto(URL0 + '/#/queue');
+  await phone.waitForSelector(`article.job[data-id="${SMALL}"]`);
+  const sw = await phone.evaluate(() => document.documentElement.scrollWidth);
+  check(`the queue fits a phone's width (${sw} px)`, sw <= 391);
+  await shot(phone, 'phone-queue');
+  await phone.goto(`${URL0}/#/job/${SMALL}`);
+  await waitImage(phone, '#map-xs');
+  const sw2 = await phone.evaluate(() => document.documentElement.scrollWidth);
+  check(`the job view fits a phone's width (${sw2} px)`, sw2 <= 391);
+  await shot(phone, 'phone-job');
+  await phone.close();
+
+  check(`no script errors on the page (${pageErrors.join(' | ')})`, pageErrors.length === 0);
+
+  // --- the daemon goes away ---
+  await page.goto(URL0 + '/#/queue');
+  await page.waitForSelector('#live-state[data-state="open"]');
+  process.kill(Number(process.env.XSD_PID), 'SIGTERM');
+  await page.waitForFunction(() => /Cannot reach the xsd daemon/.test(document.getElementById('banner').textContent), null, { timeout: 20000 });
+  const b2 = await page.textContent('#banner');
+  check('with xsd stopped the page says it cannot reach it', /Cannot reach the xsd daemon at 127\.0\.0\.1:\d+: is it running\?/.test(b2), b2);
+  check('and the queue is still on screen', (await page.$$('article.job')).length >= 2);
+  await shot(page, 'unreachable');
+  exitCode = failures ? 1 : 0;
+} catch (e) {
+  console.error('FAIL: ' + (e.stack || e));
+  failures++;
+  if (page) {
+    await shot(page, 'failure').catch(() => {});
+    console.error('page console:\n' + consoleLines.slice(-30).join('\n'));
+    console.error('page text: ' + (await page.textContent('body').catch(() => '?')).slice(0, 2000));
+  }
+} finally {
+  await ctx.close();
+}
+console.log(`${checks} browser checks, ${failures} failed`);
+process.exit(failures ? 1 : exitCode);
