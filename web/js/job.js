@@ -2,7 +2,7 @@
 // labelled by state; click a tile for its log), the final image with an exposure slider, and
 // the prepass maps side by side. Live from GET /v1/jobs/{id}/events.
 import { json, imageURL, text, keepStreaming, send } from './api.js';
-import { el, clear, badge, fmtSeconds, fmtRate, progressBar, progressOf, errorBox } from './ui.js';
+import { el, clear, put, badge, fmtSeconds, fmtRate, progressBar, progressOf, errorBox } from './ui.js';
 
 const MAPS = [
   ['x', 'X-map (light decay)'], ['s', 'S: saliency'], ['xs', 'XS-map'],
@@ -69,7 +69,7 @@ export function jobView(root, id) {
     add('Resume', st === 'paused', () => send('POST', `/v1/jobs/${id}/resume`));
     add('Retry', st === 'failed', () => send('POST', `/v1/jobs/${id}/retry`));
     add('Cancel', !['done', 'failed', 'cancelled'].includes(st), () => send('DELETE', `/v1/jobs/${id}`));
-    clear(head).append(
+    put(clear(head),
       el('h2', {}, job.name || job.id, ' ', el('span', { class: 'jid', text: job.id }), ' ', badge(job.state)),
       el('p', { class: 'jmeta', text: `${job.mode} · ${job.width}×${job.height} · spp ${job.min_spp}..${job.max_spp}` +
         (job.mode !== 'gold' ? ` · weights ${job.weights.join(', ')} (${job.op})` : '') }),
@@ -177,7 +177,7 @@ export function jobView(root, id) {
     const y = (ev.clientY - r.top) * (canvas.height / r.height) / scale;
     const t = tiles.find((t) => x >= t.rect[0] && x < t.rect[2] && y >= t.rect[1] && y < t.rect[3]);
     if (!t) return;
-    clear(tileInfo).append(el('h4', { text: `Tile ${t.id}: ${tileState(t)}, ${t.attempts} attempt(s), ` +
+    put(clear(tileInfo), el('h4', { text: `Tile ${t.id}: ${tileState(t)}, ${t.attempts} attempt(s), ` +
       `rect ${t.rect.join(', ')}` }), t.error ? el('p', { class: 'error-box', text: t.error }) : null);
     try {
       const log = await text(`/v1/jobs/${id}/log?tile=${t.id}`);

@@ -119,6 +119,10 @@ export function queueView(root, params) {
     }
   }
 
+  // samples/s and ETA move between events: re-read the rendering jobs every 3 s.
+  const poll = setInterval(() => {
+    for (const j of jobs.values()) if (j.state === 'rendering' || j.state === 'prepass') refreshJob(j.id);
+  }, 3000);
   const stop = keepStreaming('/v1/events', onEvent, (s) => {
     live.textContent = s === 'open' ? 'live' : 'reconnecting…';
     live.dataset.state = s;
@@ -126,6 +130,7 @@ export function queueView(root, params) {
   });
   return () => {
     stop();
+    clearInterval(poll);
     for (const t of refreshSoon.values()) clearTimeout(t);
   };
 }

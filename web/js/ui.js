@@ -17,6 +17,13 @@ export function el(tag, attrs = {}, ...kids) {
   return e;
 }
 
+// Appends kids (nested arrays flattened, null/false skipped) and returns node.
+export function put(node, ...kids) {
+  for (const kid of kids.flat(2))
+    if (kid !== null && kid !== undefined && kid !== false) node.append(kid);
+  return node;
+}
+
 export function clear(node) {
   while (node.firstChild) node.firstChild.remove();
   return node;
