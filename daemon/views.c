@@ -76,7 +76,11 @@ static void map_work(uv_work_t *w)
         snprintf(m->error, sizeof m->error, "%s is not there (yet)", m->spec->source);
         return;
     }
-    if (!stat(png, &s_png) && s_png.st_mtime >= s_src.st_mtime && !slurp(png, &m->png, &m->len))
+    bool fresh = !stat(png, &s_png) &&
+                 (s_png.st_mtim.tv_sec > s_src.st_mtim.tv_sec ||
+                  (s_png.st_mtim.tv_sec == s_src.st_mtim.tv_sec &&
+                   s_png.st_mtim.tv_nsec >= s_src.st_mtim.tv_nsec));
+    if (fresh && !slurp(png, &m->png, &m->len))
         return;
     xs_image_t *img = NULL;
     xs_error_t err = {0};
