@@ -36,7 +36,7 @@ start_xsd --workers 2 --max-jobs 1 --listen 127.0.0.1:0 --token-file "$TMP/token
 PORT=$(sed -n 's/.*tcp 127\.0\.0\.1:\([0-9]*\).*/\1/p' "$XSD_LOG" | tail -1)
 
 # Through the API: a long gold job (the one to cancel), a small xs job and its gold twin.
-big=$(submit '{"scene_path": "scene.json", "name": "big-gold", "film": {"width": 192, "height": 144}, "render": {"mode": "gold", "max_spp": 256}}')
+big=$(submit '{"scene_path": "scene.json", "name": "big-gold", "film": {"width": 192, "height": 144}, "render": {"mode": "gold", "max_spp": 384}}')
 small=$(submit '{"scene_path": "scene.json", "name": "small-xs", "film": {"width": 64, "height": 48}, "render": {"mode": "xs", "max_spp": 16}}')
 twin=$(submit '{"scene_path": "scene.json", "name": "small-gold", "film": {"width": 64, "height": 48}, "render": {"mode": "gold", "max_spp": 16}}')
 

@@ -152,6 +152,16 @@ try {
   const tilesApi = (await api(`/v1/jobs/${BIG}/tiles`)).tiles;
   const drawn = JSON.parse(await live.$eval('#tiles-canvas', (c) => c.dataset.tiles));
   check(`every tile is drawn (${drawn.length} of ${tilesApi.length})`, drawn.length === tilesApi.length);
+  // kill the worker of a rendering tile: the tile is retried and drawn as such
+  const victim = (await api(`/v1/jobs/${BIG}/tiles`)).tiles.find((t) => t.state === 'rendering' && t.pid);
+  if (check('a tile of BIG is rendering with a worker pid', !!victim)) {
+    process.kill(victim.pid, 'SIGKILL');
+    await live.waitForFunction((id) => JSON.parse(document.getElementById('tiles-canvas').dataset.tiles)
+      .some((x) => x[0] === id && x[1] === 'retried'), victim.id, { timeout: 60000 });
+    check(`tile ${victim.id} is drawn as retried after its worker was killed`, true);
+    check('the daemon counts the worker restart', (await api(`/v1/jobs/${BIG}`)).worker_restarts >= 1);
+    await shot(live, 'job-live-retried');
+  }
   const legend = await live.textContent('.legend');
   check('the legend names every tile state', ['queued', 'rendering', 'done', 'failed', 'retried'].every((s) => legend.includes(s)), legend);
   await shot(live, 'job-live');

@@ -9,9 +9,11 @@ const MAPS = [
   ['spp', 'samples per pixel'], ['depth', 'depth'],
 ];
 
-// A tile's display state: "retried" is a done tile that needed more than one attempt.
+// A tile's display state: "retried" is a tile that lost an attempt (its worker died, erred or
+// timed out) and was queued again or then finished; "failed" ran out of attempts.
 function tileState(t) {
   if (t.state === 'done' && t.attempts > 1) return 'retried';
+  if (t.state === 'queued' && t.error) return 'retried';
   return t.state;
 }
 
