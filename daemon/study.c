@@ -114,6 +114,43 @@ static bool parse_pairs(xs_daemon_t *d, xs_conn_t *c, const cJSON *arr, pair_t *
     return true;
 }
 
+/* One trial per scene per participant, across sessions: refuses a scene the participant has
+ * already answered (an unanswered trial of an abandoned session does not count). */
+static bool first_trials(xs_daemon_t *d, xs_conn_t *c, const char *who, const pair_t *p, int n)
+{
+    sqlite3 *db = xs_store_sqlite(d->store);
+    sqlite3_stmt *st = NULL;
+    if (sqlite3_prepare_v2(db,
+                           "SELECT s.id FROM study_trials t JOIN study_sessions s ON s.id = "
+                           "t.session_id WHERE s.participant = ? AND t.scene = ? AND t.choice "
+                           "IS NOT NULL LIMIT 1",
+                           -1, &st, NULL) != SQLITE_OK) {
+        db_fail(c, db, "checking the participant's trials");
+        return false;
+    }
+    bool ok = true;
+    for (int i = 0; ok && i < n; i++) {
+        sqlite3_reset(st);
+        sqlite3_bind_text(st, 1, who, -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 2, p[i].scene, -1, SQLITE_STATIC);
+        int rc = sqlite3_step(st);
+        if (rc == SQLITE_ROW) {
+            char field[48];
+            snprintf(field, sizeof field, "pairs[%d].scene", i);
+            xs_conn_fail(c, XS_ECONFLICT, field,
+                         "participant %s already judged scene %s (session %lld): one trial per "
+                         "scene per participant",
+                         who, p[i].scene, (long long)sqlite3_column_int64(st, 0));
+            ok = false;
+        } else if (rc != SQLITE_DONE) {
+            db_fail(c, db, "checking the participant's trials");
+            ok = false;
+        }
+    }
+    sqlite3_finalize(st);
+    return ok;
+}
+
 static cJSON *parse_body(xs_conn_t *c, xs_http_request_t *req)
 {
     cJSON *j = cJSON_ParseWithLength(req->body, req->body_len);
@@ -173,6 +210,10 @@ bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
         return false;
     }
     if (!parse_pairs(d, c, cJSON_GetObjectItemCaseSensitive(j, "pairs"), pairs, &n)) {
+        cJSON_Delete(j);
+        return false;
+    }
+    if (!first_trials(d, c, who->valuestring, pairs, n)) {
         cJSON_Delete(j);
         return false;
     }

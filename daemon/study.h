@@ -11,8 +11,9 @@
  *       -> 201 {"session": 5, "participant", "condition", "trials": [{"seq": 0, "scene",
  *               "images": [ID, ID], "reference": GOLD_ID (reference condition only)}, ...]}
  *       The daemon randomises the trial order and which slot (first/left = 0, second/right
- *       = 1) holds the gold image, so a page cannot bias them. One trial per scene: a scene
- *       named twice is refused. Both jobs of a pair must be done and of one film size.
+ *       = 1) holds the gold image, so a page cannot bias them. One trial per scene per
+ *       participant: a scene named twice is refused (400), and so is a scene the participant
+ *       has already answered in an earlier session (409). Both jobs of a pair must be done and of one film size.
  *   POST /v1/study/answers   {"session": 5, "seq": 0, "choice": 0 | 1, "response_ms": 812}
  *       -> 200 {"session", "seq", "recorded": true, "remaining": N}; a trial answers once
  *       (409 after). "no_reference" asks "which is worse?": correct when choice is the

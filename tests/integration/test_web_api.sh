@@ -157,6 +157,8 @@ done
 check "stored correct answers ($got) = images shown ($expect)" test "$got" = "$expect"
 new_session "{\"participant\": \"p2\", \"condition\": \"reference\", \"pairs\": [{\"scene\": \"a\", \"gold\": \"$gold\", \"test\": \"$xs\"}, {\"scene\": \"a\", \"gold\": \"$gold\", \"test\": \"$xs\"}]}" >/dev/null
 check "a scene twice: 400 (got $(status))" sh -c "test $(status) = 400 && grep -q 'one trial per scene' '$TMP/body'"
+new_session "{\"participant\": \"p1\", \"condition\": \"reference\", \"pairs\": [{\"scene\": \"d\", \"gold\": \"$gold\", \"test\": \"$xs\"}, {\"scene\": \"b\", \"gold\": \"$gold\", \"test\": \"$xs\"}]}" >/dev/null
+check "p1 judged b already: 409 naming the pair (got $(status))" sh -c "test $(status) = 409 && grep -q 'pairs\[1\].scene' '$TMP/body' && grep -q 'already judged scene b' '$TMP/body'"
 new_session "{\"participant\": \"p2\", \"condition\": \"sideways\", \"pairs\": [{\"scene\": \"a\", \"gold\": \"$gold\", \"test\": \"$xs\"}]}" >/dev/null
 check "an unknown condition: 400 naming it (got $(status))" sh -c "test $(status) = 400 && grep -q '\"field\":\"condition\"' '$TMP/body'"
 new_session "{\"participant\": \"p2\", \"condition\": \"reference\", \"pairs\": [{\"scene\": \"a\", \"gold\": \"$gold\", \"test\": \"$wide\"}]}" >/dev/null
