@@ -2,15 +2,21 @@
 # The web page end to end in headless Debian Chromium (driven by playwright-core from
 # tests/web, never a downloaded browser) against a real xsd on loopback TCP with a token:
 # tests/web/e2e.mjs says what it checks. Screenshots of every view land in
-# $XS_BUILD_DIR/web-screenshots. Skips (77) only when chromium, node or playwright-core is
-# missing (deploy/install-deps.sh installs them).
+# $XS_BUILD_DIR/web-screenshots. Skips (77) only when chromium or node is missing, or
+# playwright-core is and cannot be installed (deploy/install-deps.sh installs all three).
 . "$(dirname "$0")/xsd_lib.sh"
 SRC=${XS_SOURCE_ROOT:?}
 CHROMIUM=${CHROMIUM:-/usr/bin/chromium}
-if [ ! -x "$CHROMIUM" ] || ! command -v node >/dev/null ||
-    [ ! -d "$SRC/tests/web/node_modules/playwright-core" ]; then
-    echo "SKIP: needs $CHROMIUM, node and tests/web/node_modules (bash deploy/install-deps.sh)"
+if [ ! -x "$CHROMIUM" ] || ! command -v node >/dev/null; then
+    echo "SKIP: needs $CHROMIUM and node (bash deploy/install-deps.sh)"
     exit 77
+fi
+if [ ! -d "$SRC/tests/web/node_modules/playwright-core" ]; then
+    # What install-deps.sh does: playwright-core at the version package-lock.json pins.
+    (cd "$SRC/tests/web" && npm ci --no-audit --no-fund >"$TMP/npm.log" 2>&1) || {
+        echo "SKIP: playwright-core is missing and npm ci failed: $(tail -3 "$TMP/npm.log")"
+        exit 77
+    }
 fi
 OUT=${XS_BUILD_DIR:-$TMP}/web-screenshots
 rm -rf "$OUT"
