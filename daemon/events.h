@@ -28,8 +28,8 @@ void xs_events_free(xs_events_t *e);
 /* The job_id of a stream of every job's events (GET /v1/events): it never ends by itself. */
 #define XS_EVENTS_ALL INT64_C(0)
 
-/* Answers c with an event stream for job_id (or XS_EVENTS_ALL); first_line (a JSON object, no newline) is sent
- * at once; with final set the stream ends right after it. */
+/* Answers c with an event stream for job_id (or XS_EVENTS_ALL); first_line (a JSON object, no
+ * newline) is sent at once; with final set the stream ends right after it. */
 int xs_events_subscribe(xs_events_t *e, xs_conn_t *c, int64_t job_id, const char *first_line,
                         bool final);
 

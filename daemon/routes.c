@@ -676,83 +676,6 @@ static bool h_metrics(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps
     return false;
 }
 
-/* --- the web page's routes (web.h, views.h, study.h) --- */
-
-static bool h_all_events(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)req;
-    (void)caps;
-    char first[96];
-    snprintf(first, sizeof first, "{\"event\":\"hello\",\"time\":%.3f}", xs_now());
-    xs_events_subscribe(d->events, c, XS_EVENTS_ALL, first, false);
-    return false;
-}
-
-static bool h_map_png(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    return xs_views_map_png(d, c, req, caps[0], caps[1]);
-}
-
-static bool h_compare(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)caps;
-    return xs_views_compare(d, c, req);
-}
-
-static bool h_compare_map(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)caps;
-    return xs_views_compare_map(d, c, req);
-}
-
-static bool h_bench(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)caps;
-    return xs_web_bench_list(d, c, req);
-}
-
-static bool h_bench_file(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)caps;
-    return xs_web_bench_file(d, c, req);
-}
-
-static bool h_study_new(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)caps;
-    return xs_study_create(d, c, req);
-}
-
-static bool h_study_answer(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)caps;
-    return xs_study_answer(d, c, req);
-}
-
-static bool h_study_session(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    return xs_study_session(d, c, req, caps[0]);
-}
-
-static bool h_study_results(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)caps;
-    return xs_study_results(d, c, req);
-}
-
-static bool h_study_csv(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
-{
-    (void)caps;
-    return xs_study_results_csv(d, c, req);
-}
-
-static bool h_study_answers_csv(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
-                                caps_t caps)
-{
-    (void)caps;
-    return xs_study_answers_csv(d, c, req);
-}
-
 static const route_t routes[] = {
     {XS_HTTP_POST, "/v1/jobs", h_submit},
     {XS_HTTP_GET, "/v1/jobs", h_list},
@@ -770,18 +693,19 @@ static const route_t routes[] = {
     {XS_HTTP_GET, "/v1/jobs/{id}/preview.png", h_preview},
     {XS_HTTP_GET, "/v1/health", h_health},
     {XS_HTTP_GET, "/metrics", h_metrics},
-    {XS_HTTP_GET, "/v1/events", h_all_events},
-    {XS_HTTP_GET, "/v1/jobs/{id}/maps/{name}", h_map_png},
-    {XS_HTTP_GET, "/v1/compare", h_compare},
-    {XS_HTTP_GET, "/v1/compare/map.png", h_compare_map},
-    {XS_HTTP_GET, "/v1/bench", h_bench},
-    {XS_HTTP_GET, "/v1/bench/file", h_bench_file},
-    {XS_HTTP_POST, "/v1/study/sessions", h_study_new},
-    {XS_HTTP_GET, "/v1/study/sessions/{n}", h_study_session},
-    {XS_HTTP_POST, "/v1/study/answers", h_study_answer},
-    {XS_HTTP_GET, "/v1/study/answers.csv", h_study_answers_csv},
-    {XS_HTTP_GET, "/v1/study/results", h_study_results},
-    {XS_HTTP_GET, "/v1/study/results.csv", h_study_csv},
+    /* the web page's (web.h, views.h, study.h) */
+    {XS_HTTP_GET, "/v1/events", xs_web_all_events},
+    {XS_HTTP_GET, "/v1/jobs/{id}/maps/{name}", xs_views_map_png},
+    {XS_HTTP_GET, "/v1/compare", xs_views_compare},
+    {XS_HTTP_GET, "/v1/compare/map.png", xs_views_compare_map},
+    {XS_HTTP_GET, "/v1/bench", xs_web_bench_list},
+    {XS_HTTP_GET, "/v1/bench/file", xs_web_bench_file},
+    {XS_HTTP_POST, "/v1/study/sessions", xs_study_create},
+    {XS_HTTP_GET, "/v1/study/sessions/{n}", xs_study_session},
+    {XS_HTTP_POST, "/v1/study/answers", xs_study_answer},
+    {XS_HTTP_GET, "/v1/study/answers.csv", xs_study_answers_csv},
+    {XS_HTTP_GET, "/v1/study/results", xs_study_results},
+    {XS_HTTP_GET, "/v1/study/results.csv", xs_study_results_csv},
 };
 
 static const char *method_name(xs_http_method_t m)

@@ -177,8 +177,10 @@ static bool known_fields(xs_conn_t *c, const cJSON *j, const char *const names[]
     return true;
 }
 
-bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                     char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     cJSON *j = parse_body(c, req);
     if (!j)
         return false;
@@ -198,8 +200,7 @@ bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
     }
     if (!cJSON_IsString(who) || !valid_name(who->valuestring)) {
         xs_conn_fail(c, who ? XS_EINVALID_FIELD : XS_EMISSING_FIELD, "participant",
-                     "must be a name of 1..%d characters without commas or quotes",
-                     STUDY_NAME_MAX);
+                     "must be a name of 1..%d characters without commas or quotes", STUDY_NAME_MAX);
         cJSON_Delete(j);
         return false;
     }
@@ -312,8 +313,10 @@ static bool int_field(xs_conn_t *c, const cJSON *j, const char *name, double lo,
     return true;
 }
 
-bool xs_study_answer(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_study_answer(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                     char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     cJSON *j = parse_body(c, req);
     if (!j)
         return false;
@@ -400,8 +403,10 @@ bool xs_study_answer(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
     return false;
 }
 
-bool xs_study_session(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *text)
+bool xs_study_session(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                      char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    const char *text = caps[0];
     (void)req;
     char *end;
     errno = 0;
@@ -509,8 +514,10 @@ static void json_row(void *ctx, const char *scene, const char *condition, const 
     cJSON_AddItemToArray(ctx, e);
 }
 
-bool xs_study_results(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_study_results(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                      char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     (void)req;
     cJSON *o = cJSON_CreateObject();
     cJSON *rows = cJSON_AddArrayToObject(o, "rows");
@@ -531,8 +538,10 @@ static void csv_row(void *ctx, const char *scene, const char *condition, const x
                   r->percent, r->sd, r->chi2, r->p);
 }
 
-bool xs_study_results_csv(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_study_results_csv(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                          char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     (void)req;
     xs_buf_t b = XS_BUF_INIT;
     xs_buf_printf(&b, "scene,condition,n,correct,percent,sd,chi2,p\n");
@@ -548,8 +557,10 @@ bool xs_study_results_csv(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
     return false;
 }
 
-bool xs_study_answers_csv(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_study_answers_csv(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                          char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     (void)req;
     sqlite3 *db = xs_store_sqlite(d->store);
     sqlite3_stmt *st = NULL;

@@ -13,8 +13,9 @@
  *       The daemon randomises the trial order and which slot (first/left = 0, second/right
  *       = 1) holds the gold image, so a page cannot bias them. One trial per scene per
  *       participant: a scene named twice is refused (400), and so is a scene the participant
- *       has already answered in an earlier session (409). Both jobs of a pair must be done and of one film size.
- *   POST /v1/study/answers   {"session": 5, "seq": 0, "choice": 0 | 1, "response_ms": 812}
+ *       has already answered in an earlier session (409). Both jobs of a pair must be done and of
+ * one film size. POST /v1/study/answers   {"session": 5, "seq": 0, "choice": 0 | 1, "response_ms":
+ * 812}
  *       -> 200 {"session", "seq", "recorded": true, "remaining": N}; a trial answers once
  *       (409 after). "no_reference" asks "which is worse?": correct when choice is the
  *       selective image's slot; "reference" asks "which is closer to the reference?":
@@ -36,12 +37,18 @@
 struct xs_daemon;
 struct xs_conn;
 
-bool xs_study_create(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
-bool xs_study_answer(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
+/* Route handlers with routes.c's signature (caps: the path's captures). */
+bool xs_study_create(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                     char caps[][XS_HTTP_SEGMENT_MAX]);
+bool xs_study_answer(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                     char caps[][XS_HTTP_SEGMENT_MAX]);
 bool xs_study_session(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
-                      const char *n);
-bool xs_study_results(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
-bool xs_study_results_csv(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
-bool xs_study_answers_csv(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
+                      char caps[][XS_HTTP_SEGMENT_MAX]);
+bool xs_study_results(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                      char caps[][XS_HTTP_SEGMENT_MAX]);
+bool xs_study_results_csv(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                          char caps[][XS_HTTP_SEGMENT_MAX]);
+bool xs_study_answers_csv(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                          char caps[][XS_HTTP_SEGMENT_MAX]);
 
 #endif

@@ -26,8 +26,8 @@ typedef struct map_spec {
 } map_spec_t;
 
 static const map_spec_t maps[] = {
-    {"x", "xs.X", "maps.exr", false},       {"s", "xs.S", "maps.exr", true},
-    {"xs", "xs.XS", "maps.exr", true},      {"depth", "depth", "maps.exr", false},
+    {"x", "xs.X", "maps.exr", false},   {"s", "xs.S", "maps.exr", true},
+    {"xs", "xs.XS", "maps.exr", true},  {"depth", "depth", "maps.exr", false},
     {"spp", "spp", "result.exr", true},
 };
 
@@ -76,10 +76,9 @@ static void map_work(uv_work_t *w)
         snprintf(m->error, sizeof m->error, "%s is not there (yet)", m->spec->source);
         return;
     }
-    bool fresh = !stat(png, &s_png) &&
-                 (s_png.st_mtim.tv_sec > s_src.st_mtim.tv_sec ||
-                  (s_png.st_mtim.tv_sec == s_src.st_mtim.tv_sec &&
-                   s_png.st_mtim.tv_nsec >= s_src.st_mtim.tv_nsec));
+    bool fresh = !stat(png, &s_png) && (s_png.st_mtim.tv_sec > s_src.st_mtim.tv_sec ||
+                                        (s_png.st_mtim.tv_sec == s_src.st_mtim.tv_sec &&
+                                         s_png.st_mtim.tv_nsec >= s_src.st_mtim.tv_nsec));
     if (fresh && !slurp(png, &m->png, &m->len))
         return;
     xs_image_t *img = NULL;
@@ -137,10 +136,11 @@ static void map_after(uv_work_t *w, int status)
     free(m);
 }
 
-bool xs_views_map_png(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *idtext,
-                      const char *file)
+bool xs_views_map_png(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                      char caps[][XS_HTTP_SEGMENT_MAX])
 {
     (void)req;
+    const char *idtext = caps[0], *file = caps[1];
     const map_spec_t *spec = NULL;
     char name[32];
     size_t n = strlen(file);
@@ -151,8 +151,8 @@ bool xs_views_map_png(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, cons
                 spec = &maps[i];
     }
     if (!spec) {
-        xs_conn_fail(c, XS_ENOT_FOUND, "name", "no map %s (x.png, s.png, xs.png, depth.png, spp.png)",
-                     file);
+        xs_conn_fail(c, XS_ENOT_FOUND, "name",
+                     "no map %s (x.png, s.png, xs.png, depth.png, spp.png)", file);
         return false;
     }
     int64_t id;
@@ -168,8 +168,7 @@ bool xs_views_map_png(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, cons
         return false;
     }
     if (!strcmp(spec->source, "result.exr") && !done) {
-        xs_conn_fail(c, XS_ECONFLICT, "state", "the spp map of %s exists once it is done",
-                     idtext);
+        xs_conn_fail(c, XS_ECONFLICT, "state", "the spp map of %s exists once it is done", idtext);
         return false;
     }
     map_req_t *m = calloc(1, sizeof *m);
@@ -227,7 +226,9 @@ static void cmp_exit(xs_child_t *ch, void *arg, int64_t status, int sig)
         metrics = cJSON_ParseWithLength(r->out.data, r->out.len);
     if (!metrics) {
         xs_conn_fail(r->conn, XS_EINTERNAL, NULL, "xsworker compare %s",
-                     r->last_err[0] ? r->last_err : sig ? "was killed" : "gave no JSON");
+                     r->last_err[0] ? r->last_err
+                     : sig          ? "was killed"
+                                    : "gave no JSON");
     } else {
         cJSON *o = cJSON_CreateObject();
         cJSON_AddStringToObject(o, "a", r->a);
@@ -277,8 +278,8 @@ static bool compare_args(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, i
                      "both jobs must be done (%s is %s, %s is %s)", a, ja.state, b, jb.state);
     else if (ja.width != jb.width || ja.height != jb.height)
         xs_conn_fail(c, XS_EINVALID_FIELD, "b",
-                     "the films differ: %s is %dx%d, %s is %dx%d (compare renders of one scene)",
-                     a, ja.width, ja.height, b, jb.width, jb.height);
+                     "the films differ: %s is %dx%d, %s is %dx%d (compare renders of one scene)", a,
+                     ja.width, ja.height, b, jb.width, jb.height);
     else
         ok = true;
     xs_store_job_clear(&ja);
@@ -286,8 +287,10 @@ static bool compare_args(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, i
     return ok;
 }
 
-bool xs_views_compare(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_views_compare(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                      char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     int64_t ia, ib;
     if (!compare_args(d, c, req, &ia, &ib))
         return false;
@@ -322,8 +325,10 @@ bool xs_views_compare(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
     return false;
 }
 
-bool xs_views_compare_map(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_views_compare_map(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                          char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     int64_t ia, ib;
     if (!compare_args(d, c, req, &ia, &ib))
         return false;

@@ -26,9 +26,13 @@
 struct xs_daemon;
 struct xs_conn;
 
+/* Route handlers with routes.c's signature (caps: the path's captures; for map_png the job id
+ * and the file name). */
 bool xs_views_map_png(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
-                      const char *id, const char *name);
-bool xs_views_compare(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
-bool xs_views_compare_map(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
+                      char caps[][XS_HTTP_SEGMENT_MAX]);
+bool xs_views_compare(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                      char caps[][XS_HTTP_SEGMENT_MAX]);
+bool xs_views_compare_map(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                          char caps[][XS_HTTP_SEGMENT_MAX]);
 
 #endif

@@ -71,8 +71,8 @@ int xs_web_config(char **web_root, char **bench_dir, xs_error_t *err)
         return rc;
     if (*web_root)
         return real_dir(web_root, "--web-root", err);
-    const char *def = running_from_build_tree() && XS_WEB_SOURCE_DIR[0] ? XS_WEB_SOURCE_DIR
-                                                                       : XS_WEB_INSTALL_DIR;
+    const char *def =
+        running_from_build_tree() && XS_WEB_SOURCE_DIR[0] ? XS_WEB_SOURCE_DIR : XS_WEB_INSTALL_DIR;
     if (!(*web_root = strdup(def)))
         return xs_error_set(err, XS_ENOMEM, "--web-root", "out of memory");
     xs_error_t ignored = {0};
@@ -200,8 +200,7 @@ bool xs_web_send_confined(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, 
 }
 
 /* Joins decoded segments with "/" into out; false when too long. */
-static bool join_segments(char segs[][XS_HTTP_SEGMENT_MAX], int from, int n, char *out,
-                          size_t size)
+static bool join_segments(char segs[][XS_HTTP_SEGMENT_MAX], int from, int n, char *out, size_t size)
 {
     size_t len = 0;
     out[0] = 0;
@@ -251,6 +250,19 @@ bool xs_web_try(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
     if (!xs_web_send_confined(d, c, req, d->cfg->web_root, rel, WEB_HEADERS))
         xs_http_request_free(req);
     return true;
+}
+
+/* --- every job's events --- */
+
+bool xs_web_all_events(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                       char caps[][XS_HTTP_SEGMENT_MAX])
+{
+    (void)req;
+    (void)caps;
+    char first[96];
+    snprintf(first, sizeof first, "{\"event\":\"hello\",\"time\":%.3f}", xs_now());
+    xs_events_subscribe(d->events, c, XS_EVENTS_ALL, first, false);
+    return false;
 }
 
 /* --- benchmark CSVs --- */
@@ -333,8 +345,10 @@ static void list_after(uv_work_t *w, int status)
     free(l);
 }
 
-bool xs_web_bench_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_web_bench_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                       char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     (void)req;
     if (!d->cfg->bench_dir) {
         cJSON *o = cJSON_CreateObject();
@@ -364,8 +378,10 @@ bool xs_web_bench_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
     return false;
 }
 
-bool xs_web_bench_file(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
+bool xs_web_bench_file(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
+                       char caps[][XS_HTTP_SEGMENT_MAX])
 {
+    (void)caps;
     const char *path = NULL;
     for (size_t i = 0; i < req->n_query; i++) {
         if (!strcmp(req->query[i].key, "path")) {

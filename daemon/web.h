@@ -7,6 +7,7 @@
  *   GET /web/PATH             web-root/PATH (PATH of up to 4 segments)
  *   GET /v1/bench             {"files": ["quick/curves.csv", ...]}: the *.csv under bench-dir
  *   GET /v1/bench/file?path=P that CSV (text/csv)
+ *   GET /v1/events            every job's state and tile lines (one stream for the queue view)
  *
  * Token rule: the static files are answered without the bearer token (they hold no data; the
  * page itself asks the user for the token and sends it with every API call), everything under
@@ -40,9 +41,14 @@ int xs_web_config(char **web_root, char **bench_dir, xs_error_t *err);
  * nothing. */
 bool xs_web_try(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
 
-/* The /v1/bench routes (after the token check); same convention as routes.c's handlers. */
-bool xs_web_bench_list(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
-bool xs_web_bench_file(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req);
+/* Route handlers with routes.c's signature, after the token check: GET /v1/bench,
+ * GET /v1/bench/file, and GET /v1/events (every job's events: events.h XS_EVENTS_ALL). */
+bool xs_web_bench_list(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                       char caps[][XS_HTTP_SEGMENT_MAX]);
+bool xs_web_bench_file(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                       char caps[][XS_HTTP_SEGMENT_MAX]);
+bool xs_web_all_events(struct xs_daemon *d, struct xs_conn *c, xs_http_request_t *req,
+                       char caps[][XS_HTTP_SEGMENT_MAX]);
 
 /* Answers with root/rel read in the thread pool (rel confined to root, Content-Type by its
  * extension, extra headers as for xs_conn_respond); takes req. Returns true (the request is
