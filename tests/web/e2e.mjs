@@ -170,8 +170,10 @@ try {
   // priority change from the page
   await page.fill(`article.job[data-id="${SMALL}"] input.prio`, '5');
   await page.click(`article.job[data-id="${SMALL}"] button.act-priority`);
-  await sleep(500);
-  check('the priority set on the page reaches the daemon', (await api(`/v1/jobs/${SMALL}`)).priority === 5);
+  let prio = -1;
+  for (let i = 0; i < 40 && prio !== 5; i++) { await sleep(250); prio = (await api(`/v1/jobs/${SMALL}`)).priority; }
+  check(`the priority set on the page reaches the daemon (${prio})`, prio === 5);
+  await page.waitForFunction((id) => document.querySelector(`article.job[data-id="${id}"] input.prio`).value === '5', SMALL);
 
   // cancel BIG from the page
   check('BIG is still rendering before the cancel', (await api(`/v1/jobs/${BIG}`)).state === 'rendering');

@@ -17,6 +17,7 @@ export function queueView(root, params) {
   const jobs = new Map();
   let filter = params.get('state') || '';
   const refreshSoon = new Map(); // id -> timer, to re-read a job after tile events
+  const editing = new Map(); // id -> priority typed but not yet set
 
   const select = el('select', { id: 'state-filter', 'aria-label': 'filter by state' },
     el('option', { value: '', text: 'all states' }),
@@ -41,12 +42,18 @@ export function queueView(root, params) {
       });
       actions.append(b);
     }
-    const prio = el('input', { type: 'number', class: 'prio', value: String(j.priority),
+    // A value being typed survives the re-renders that live events cause.
+    const typed = editing.get(j.id);
+    const prio = el('input', { type: 'number', class: 'prio', value: typed ?? String(j.priority),
       'aria-label': `priority of ${j.id}`, min: '-1000', max: '1000', step: '1' });
+    prio.addEventListener('input', () => editing.set(j.id, prio.value));
     const setPrio = el('button', { type: 'button', class: 'act-priority', text: 'Set' });
     setPrio.addEventListener('click', async () => {
+      const v = editing.get(j.id) ?? prio.value;
       try {
-        upsert(await send('PATCH', `/v1/jobs/${j.id}`, { priority: Number(prio.value) }));
+        const updated = await send('PATCH', `/v1/jobs/${j.id}`, { priority: Number(v) });
+        editing.delete(j.id);
+        upsert(updated);
       } catch (e) { clear(msg).append(errorBox(e)); }
     });
     const t = j.tiles || {};
@@ -69,6 +76,8 @@ export function queueView(root, params) {
   }
 
   function render() {
+    const focused = document.activeElement && document.activeElement.classList.contains('prio')
+      ? document.activeElement.closest('article.job').dataset.id : null;
     const list = [...jobs.values()].sort((a, b) => (a.id < b.id ? 1 : -1))
       .filter((j) => !filter || j.state === filter);
     clear(body);
@@ -77,6 +86,10 @@ export function queueView(root, params) {
     else body.append(el('div', { class: 'jhead', 'aria-hidden': 'true' },
       ['job', 'state', 'priority', 'progress', 'samples/s', 'ETA', ''].map((h) =>
         el('span', { text: h }))), ...list.map(row));
+    if (focused) {
+      const input = body.querySelector(`article.job[data-id="${focused}"] input.prio`);
+      if (input) input.focus();
+    }
   }
 
   function upsert(j) {
