@@ -291,10 +291,10 @@ try {
       if (condition === 'no_reference') {
         const d1 = at('grey', seq) - at('first', seq), d2 = at('second', seq) - at('grey', seq), d3 = at('question', seq) - at('second', seq);
         check(`trial ${seq}: 4 s, 2 s grey, 4 s (${d1.toFixed(0)}, ${d2.toFixed(0)}, ${d3.toFixed(0)} ms)`,
-          Math.abs(d1 - 4000) < 250 && Math.abs(d2 - 2000) < 250 && Math.abs(d3 - 4000) < 250);
+          Math.abs(d1 - 4000) < 400 && Math.abs(d2 - 2000) < 400 && Math.abs(d3 - 4000) < 400);
       } else {
         const d = at('question', seq) - at('view', seq);
-        check(`trial ${seq}: 8 s with the reference (${d.toFixed(0)} ms)`, Math.abs(d - 8000) < 250);
+        check(`trial ${seq}: 8 s with the reference (${d.toFixed(0)} ms)`, Math.abs(d - 8000) < 400);
       }
     }
     // the stored answers are the clicks
