@@ -33,6 +33,8 @@ typedef struct xs_config {
     int workers;  /* worker processes per job */
     int max_jobs; /* jobs rendering at once */
     char *backend;
+    char *web_root;  /* the page's static files (web.h); real path */
+    char *bench_dir; /* benchmark CSVs served to the page, or NULL */
 
     /* backend = slurm (daemon/farm_slurm.h) */
     char *slurm_dir;        /* shared folder the job folders live in (default: STATE) */

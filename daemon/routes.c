@@ -19,7 +19,10 @@
 #include "jobs.h"
 #include "scheduler.h"
 #include "stitch.h"
+#include "study.h"
 #include "submit.h"
+#include "views.h"
+#include "web.h"
 
 typedef char caps_t[XS_ROUTE_MAX_CAPTURES][XS_HTTP_SEGMENT_MAX];
 typedef bool (*handler_fn)(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps);
@@ -717,6 +720,19 @@ static const route_t routes[] = {
     {XS_HTTP_DELETE, "/v1/batches/{id}", h_batch_cancel},
     {XS_HTTP_GET, "/v1/health", h_health},
     {XS_HTTP_GET, "/metrics", h_metrics},
+    /* the web page's (web.h, views.h, study.h) */
+    {XS_HTTP_GET, "/v1/events", xs_web_all_events},
+    {XS_HTTP_GET, "/v1/jobs/{id}/maps/{name}", xs_views_map_png},
+    {XS_HTTP_GET, "/v1/compare", xs_views_compare},
+    {XS_HTTP_GET, "/v1/compare/map.png", xs_views_compare_map},
+    {XS_HTTP_GET, "/v1/bench", xs_web_bench_list},
+    {XS_HTTP_GET, "/v1/bench/file", xs_web_bench_file},
+    {XS_HTTP_POST, "/v1/study/sessions", xs_study_create},
+    {XS_HTTP_GET, "/v1/study/sessions/{n}", xs_study_session},
+    {XS_HTTP_POST, "/v1/study/answers", xs_study_answer},
+    {XS_HTTP_GET, "/v1/study/answers.csv", xs_study_answers_csv},
+    {XS_HTTP_GET, "/v1/study/results", xs_study_results},
+    {XS_HTTP_GET, "/v1/study/results.csv", xs_study_results_csv},
 };
 
 static const char *method_name(xs_http_method_t m)
@@ -763,6 +779,8 @@ void xs_routes_dispatch(void *ctx, xs_conn_t *c, xs_http_request_t *req)
     bool kept = false;
     if (d->stopping) {
         xs_conn_fail(c, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    } else if (xs_web_try(d, c, req)) {
+        kept = true; /* static page files: no token needed (web.h) */
     } else if (authorised(d, c, req)) {
         xs_http_method_t m = req->method == XS_HTTP_HEAD ? XS_HTTP_GET : req->method;
         caps_t caps;

@@ -199,6 +199,27 @@ static const char *const migrations[] = {
     "ALTER TABLE jobs ADD COLUMN batch_id INTEGER REFERENCES batches (id);"
     "ALTER TABLE jobs ADD COLUMN batch_index INTEGER;"
     "CREATE INDEX jobs_by_batch ON jobs (batch_id, batch_index) WHERE batch_id IS NOT NULL;",
+    /* 2 -> 3: the user study of the web page (study.h); jobs and tiles are untouched. */
+    "CREATE TABLE study_sessions ("
+    "  id INTEGER PRIMARY KEY AUTOINCREMENT,"
+    "  participant TEXT NOT NULL,"
+    "  condition TEXT NOT NULL CHECK (condition IN ('no_reference', 'reference')),"
+    "  created REAL NOT NULL"
+    ");"
+    "CREATE TABLE study_trials ("
+    "  session_id INTEGER NOT NULL REFERENCES study_sessions (id) ON DELETE CASCADE,"
+    "  seq INTEGER NOT NULL CHECK (seq >= 0),"
+    "  scene TEXT NOT NULL,"
+    "  gold_job INTEGER NOT NULL,"
+    "  test_job INTEGER NOT NULL,"
+    "  gold_slot INTEGER NOT NULL CHECK (gold_slot IN (0, 1)),"
+    "  choice INTEGER CHECK (choice IN (0, 1)),"
+    "  correct INTEGER CHECK (correct IN (0, 1)),"
+    "  response_ms REAL,"
+    "  answered REAL,"
+    "  PRIMARY KEY (session_id, seq),"
+    "  UNIQUE (session_id, scene)"
+    ");",
 };
 #define SCHEMA_VERSION ((int)(sizeof migrations / sizeof migrations[0]))
 
@@ -609,6 +630,11 @@ void xs_store_set_clock(xs_store_t *store, double (*now)(void *ctx), void *ctx)
 {
     store->now = now ? now : real_now;
     store->now_ctx = now ? ctx : NULL;
+}
+
+sqlite3 *xs_store_sqlite(xs_store_t *store)
+{
+    return store->db;
 }
 
 int xs_store_schema_version(const xs_store_t *store)

@@ -18,7 +18,8 @@ test('test_client', find_program('test_client.sh'), suite : 'integration', timeo
 jsontool = executable('jsontool', 'jsontool.c', dependencies : [cjson_dep, m_dep])
 xsd_env = integration_env + {'XSD' : xsd.full_path(), 'JSONTOOL' : jsontool.full_path()}
 foreach name : ['test_xsd_render', 'test_xsd_faults', 'test_xsd_restart', 'test_xsd_control',
-                'test_xsd_errors', 'test_client_xsd', 'test_xsd_batch']
+                'test_xsd_errors', 'test_client_xsd', 'test_xsd_batch',
+                'test_web_api']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool])
 endforeach
@@ -33,3 +34,7 @@ foreach name : ['test_slurm_render', 'test_slurm_faults']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool], is_parallel : false)
 endforeach
+# The web page in headless Chromium (skips when chromium or tests/web/node_modules is absent).
+test('test_web_browser', find_program('test_web_browser.sh'), suite : 'integration',
+  timeout : 400, env : xsd_env + {'XS_BUILD_DIR' : meson.current_build_dir()},
+  depends : [xsd, xsworker, jsontool])

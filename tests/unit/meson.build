@@ -26,6 +26,7 @@ unit_tests = {
   'test_store' : daemon_dep,
   'test_tiler' : daemon_dep,
   'test_slurm_util' : daemon_dep,
+  'test_stats' : daemon_dep,
 }
 foreach name, dep : unit_tests
   if fs.exists(name + '.c')
