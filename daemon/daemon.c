@@ -144,8 +144,11 @@ int xs_daemon_run(const xs_config_t *cfg)
             fprintf(stderr, "%s tcp %s:%d%s", cfg->socket_path ? " and" : " on",
                     cfg->listen_host, xs_server_tcp_port(d->server),
                     cfg->token ? " (bearer token required)" : " (no token: loopback only)");
-        fprintf(stderr, "; state %s; %d workers per job (%s); scene root %s\n", cfg->state_dir,
+        fprintf(stderr, "; state %s; %d workers per job (%s); scene root %s", cfg->state_dir,
                 cfg->workers, cfg->worker_path, cfg->scene_root);
+        if (!strcmp(cfg->backend, "slurm"))
+            fprintf(stderr, "; backend slurm, job folders in %s", d->jobs_dir);
+        fputc('\n', stderr);
     }
     exit_code = 0;
 out_loop:
