@@ -32,8 +32,8 @@ for p in /proc/[0-9]*; do
     comm=$(cat "$p/comm" 2>/dev/null) || continue
     if [ "$comm" = slurmstepd ]; then
         ls -l "$p/fd" 2>/dev/null | grep -qF -- "$dir/" && kill -KILL "$pid" 2>/dev/null
-    elif tr '\0' '\n' <"$p/environ" 2>/dev/null | grep -qxF "SLURM_CONF=$dir/slurm.conf" &&
-        tr '\0' '\n' <"$p/environ" 2>/dev/null | grep -q '^SLURM_JOB_ID='; then
+    elif tr '\0' '\n' 2>/dev/null <"$p/environ" | grep -qxF "SLURM_CONF=$dir/slurm.conf" &&
+        tr '\0' '\n' 2>/dev/null <"$p/environ" | grep -q '^SLURM_JOB_ID='; then
         kill -KILL "$pid" 2>/dev/null
     fi
 done
