@@ -13,6 +13,7 @@
 #include "../proto/buf.h"
 #include "../proto/exr.h"
 #include "../proto/png.h"
+#include "../proto/tilesum.h"
 
 enum kind { CHECK, RUN, PREVIEW };
 
@@ -55,6 +56,11 @@ static bool read_sound(const task_t *k, size_t t, xs_image_t **out)
     tile_path(path, sizeof path, k->dir, t);
     if (access(path, F_OK))
         return false;
+    char why[600];
+    if (!xs_tilesum_verify(path, why, sizeof why)) {
+        fprintf(stderr, "xsd: tile %s is unsound: %s\n", path, why);
+        return false;
+    }
     xs_image_t *img = NULL;
     xs_error_t err = {0};
     if (xs_exr_read(path, &img, &err)) {

@@ -6,6 +6,7 @@ proto_sources = files(
   'exr.c',
   'png.c',
   'fsutil.c',
+  'tilesum.c',
   'buf.c',
   'http.c',
   'job.c',

@@ -1,5 +1,5 @@
 subdir('unit')
-subdir('stress')
 subdir('integration')
+subdir('stress')
 subdir('bench')
 subdir('fuzz')

@@ -8,7 +8,9 @@
  * on stdout, then reads one tile assignment per line on stdin,
  *     {"tile":N,"rect":[x0,y0,x1,y1],"attempt":A}
  * renders it exactly as `xsworker render --tile` would, writes DIR/tiles/tile-NNNN.exr (temp
- * file, fsync, rename: a crash never leaves a partial tile under the final name) and answers
+ * file, fsync, rename: a crash never leaves a partial tile under the final name), then its
+ * checksum DIR/tiles/tile-NNNN.exr.sum (proto/tilesum.h, which the daemon checks before it
+ * trusts the tile), and answers
  *     {"event":"done","tile":N,"samples":S,"seconds":T,"file":"tiles/tile-NNNN.exr"}
  * or {"event":"error","tile":N,"message":"..."}. Human-readable log lines go to stderr, which
  * the daemon keeps as the tile's log. End of input ends the process with status 0.
@@ -24,6 +26,7 @@
 #include <unistd.h>
 
 #include "../proto/exr.h"
+#include "../proto/tilesum.h"
 #include "cli.h"
 #include "cli_util.h"
 #include "serve_proto.h"
@@ -222,7 +225,7 @@ int xs_cli_serve(int argc, char **argv)
         snprintf(file, sizeof file, "tiles/tile-%04d.exr", tile);
         snprintf(path, sizeof path, "%s/%s", dir, file);
         if (xs_tile_render(&ctx, rect[0], rect[1], rect[2], rect[3], false, &img, &st, &terr) ||
-            xs_exr_write(path, img, &terr)) {
+            xs_exr_write(path, img, &terr) || xs_tilesum_write(path, &terr)) {
             fprintf(stderr, "xsworker[%d]: tile %d failed: %s\n", (int)getpid(), tile,
                     terr.message);
             emit_error(tile, terr.message);

@@ -2,7 +2,7 @@
 # stopping a real daemon on a Unix socket under $TMP (and TCP on loopback), API calls through
 # curl, JSON field extraction, and waiting for a job's state. Every daemon started here is
 # stopped on exit, by its own pid.
-. "$(dirname "$0")/lib.sh"
+. "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 SOCK="$TMP/xsd.sock"
 STATE="$TMP/state"
