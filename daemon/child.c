@@ -14,6 +14,7 @@
 #include <sys/resource.h>
 
 #include "../proto/buf.h"
+#include "isolation.h"
 
 #define LINE_MAX_BYTES 65536
 #define GRACE_MS 1000
@@ -174,9 +175,15 @@ int xs_child_spawn(uv_loop_t *loop, const char *file, char *const *args, bool wi
                    const xs_child_cbs_t *cbs, void *arg, xs_child_t **out)
 {
     *out = NULL;
-    xs_child_t *c = calloc(1, sizeof *c);
-    if (!c)
+    /* Through xsd's exec wrapper once isolation is set up (limits, user: isolation.h). */
+    char **wrapped = NULL;
+    if (xs_isolation_active() && !(wrapped = xs_isolation_wrap(file, args)))
         return UV_ENOMEM;
+    xs_child_t *c = calloc(1, sizeof *c);
+    if (!c) {
+        free(wrapped);
+        return UV_ENOMEM;
+    }
     c->cbs = *cbs;
     c->arg = arg;
     c->has_in = with_stdin;
@@ -210,7 +217,12 @@ int xs_child_spawn(uv_loop_t *loop, const char *file, char *const *args, bool wi
         .stdio_count = 3,
         .stdio = stdio,
     };
+    if (wrapped) {
+        opt.file = wrapped[0];
+        opt.args = wrapped;
+    }
     int rc = uv_spawn(loop, &c->proc, &opt);
+    free(wrapped);
     c->handles_open++; /* the process handle is initialised even when the spawn fails */
     if (rc) {
         c->finished = true; /* no callbacks from here on */

@@ -19,6 +19,19 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+/* AddressSanitizer reserves terabytes of address space for its shadow memory, so its builds
+ * cannot limit it. */
+#if defined(__SANITIZE_ADDRESS__)
+#define XS_DEFAULT_WORKER_AS 0
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define XS_DEFAULT_WORKER_AS 0
+#endif
+#endif
+#ifndef XS_DEFAULT_WORKER_AS
+#define XS_DEFAULT_WORKER_AS ((size_t)16 << 30)
+#endif
+
 typedef enum opt_type { OPT_STRING, OPT_INT, OPT_DOUBLE, OPT_SIZE, OPT_FLAG } opt_type_t;
 
 typedef struct opt {
@@ -57,6 +70,16 @@ static const opt_t opts[] = {
     {"max-spp", OPT_INT, OFF(max_spp), 1, 65535, "render.max_spp (65535)"},
     {"max-queue", OPT_INT, OFF(max_queue), 1, 100000000, "unfinished jobs (10000)"},
     {"worker-nice", OPT_INT, OFF(worker_nice), 0, 19, "nice steps for workers (10)"},
+    {"worker-max-memory", OPT_SIZE, OFF(worker_max_memory), 0, 1e15,
+     "address space per worker (16G; 0 = none)"},
+    {"worker-cpu-seconds", OPT_DOUBLE, OFF(worker_cpu_seconds), 0, 1e9,
+     "CPU seconds per worker (86400; 0 = none)"},
+    {"worker-max-files", OPT_INT, OFF(worker_max_files), 0, 1000000,
+     "open files per worker (256; 0 = none)"},
+    {"worker-max-file-size", OPT_SIZE, OFF(worker_max_file_size), 0, 1e15,
+     "bytes per file a worker writes (0 = none)"},
+    {"worker-user", OPT_STRING, OFF(worker_user), 0, 0,
+     "run workers as this user (xsd as root)"},
     {"lag-ms", OPT_DOUBLE, OFF(lag_ms), 0, 1e6, "log loop turns over this (20; 0 = off)"},
     {"quiet", OPT_FLAG, OFF(quiet), 0, 0, "log only warnings and errors"},
 };
@@ -430,6 +453,9 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
                          .max_spp = 65535,
                          .max_queue = 10000,
                          .worker_nice = 10,
+                         .worker_max_memory = XS_DEFAULT_WORKER_AS,
+                         .worker_cpu_seconds = 86400,
+                         .worker_max_files = 256,
                          .lag_ms = 20};
     *exit_now = false;
     int rc = parse_args(cfg, argc, argv, true, exit_now, err);

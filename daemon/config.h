@@ -50,6 +50,12 @@ typedef struct xs_config {
     int max_queue;
 
     int worker_nice; /* nice steps added to worker and prepass processes */
+    /* Limits of worker and prepass processes, 0 = none (isolation.h). */
+    size_t worker_max_memory;    /* bytes of address space */
+    size_t worker_max_file_size; /* bytes per file written */
+    double worker_cpu_seconds;
+    int worker_max_files;
+    char *worker_user; /* run workers as this account (xsd as root); NULL: as xsd */
     double lag_ms;   /* log loop turns longer than this; 0 = off */
     bool quiet;
 } xs_config_t;

@@ -12,6 +12,7 @@
 #include <sys/stat.h>
 #include <sys/time.h>
 
+#include "isolation.h"
 #include "routes.h"
 #include "scheduler.h"
 
@@ -103,6 +104,11 @@ int xs_daemon_run(const xs_config_t *cfg)
     if ((rc = mkdir_p(cfg->state_dir, 0700)) || (rc = mkdir_p(d->jobs_dir, 0755)) ||
         (rc = mkdir_p(d->cache_dir, 0755))) {
         fprintf(stderr, "xsd: --state: cannot create %s: %s\n", cfg->state_dir, strerror(-rc));
+        goto out;
+    }
+    if ((rc = xs_isolation_prepare_state(cfg->state_dir, d->jobs_dir))) {
+        fprintf(stderr, "xsd: --worker-user: cannot open %s to the workers: %s\n", cfg->state_dir,
+                strerror(-rc));
         goto out;
     }
     snprintf(path, sizeof path, "%s/xsd.db", cfg->state_dir);

@@ -21,6 +21,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "isolation.h"
 #include "scheduler.h"
 #include "stitch.h"
 #include "tiling.h"
@@ -585,6 +586,10 @@ static void prep_work(uv_work_t *w)
         snprintf(path, sizeof path, "%s/tiles", p->r->dir);
         mkdir(path, 0755);
     }
+    int own = p->rc ? 0 : xs_isolation_prepare_dir(p->r->dir);
+    if (own)
+        p->rc = xs_error_set(&p->err, own, NULL, "cannot give %s to worker-user: %s", p->r->dir,
+                             strerror(-own));
     snprintf(path, sizeof path, "%s/maps.exr", p->r->dir);
     p->maps_exist = !access(path, F_OK);
 }

@@ -7,13 +7,17 @@
 
 #include "config.h"
 #include "daemon.h"
+#include "isolation.h"
 
 int main(int argc, char **argv)
 {
+    if (xs_isolation_is_exec(argc, argv))
+        return xs_isolation_exec_main(argc, argv);
     xs_config_t cfg;
     xs_error_t err = {0};
     bool exit_now = false;
-    if (xs_config_load(&cfg, argc, argv, &exit_now, &err)) {
+    if (xs_config_load(&cfg, argc, argv, &exit_now, &err) ||
+        (!exit_now && xs_isolation_init(&cfg, &err))) {
         fprintf(stderr, "xsd: %s\n", err.message);
         xs_config_free(&cfg);
         return 2;
