@@ -13,6 +13,7 @@
 #include <sys/time.h>
 
 #include "isolation.h"
+#include "persist_retry.h"
 #include "routes.h"
 #include "scheduler.h"
 
@@ -59,6 +60,7 @@ void xs_daemon_shutdown(xs_daemon_t *d)
     if (d->stopping)
         return;
     d->stopping = true;
+    xs_persist_retry_close();
     fprintf(stderr, "xsd: shutting down: listeners closed, workers stopped (their tiles are "
                     "resumed by the next start)\n");
     xs_server_stop_listening(d->server);

@@ -22,6 +22,7 @@
 #include <unistd.h>
 
 #include "isolation.h"
+#include "persist_retry.h"
 #include "scheduler.h"
 #include "stitch.h"
 #include "tiling.h"
@@ -177,7 +178,9 @@ static void end_run(xs_run_t *r, int state, const char *error)
         if (r->tiles[t].stored_state == XS_STORE_TILE_RENDERING &&
             r->tiles[t].state == XS_STORE_TILE_QUEUED)
             set_tile(r, t, XS_STORE_TILE_QUEUED, NULL, 0);
-    set_state(r, state, error);
+    int rc = set_state(r, state, error);
+    if (rc && rc != XS_ECONFLICT) /* not stored (disk full?): keep trying */
+        xs_persist_retry_final(r->d, r->id, r->pub, state, error);
     xs_sched_run_ended(r->d, r);
     maybe_free(r);
 }

@@ -14,6 +14,7 @@ daemon_sources = files(
   'tiling.c',
   'stitch.c',
   'farm_local.c',
+  'persist_retry.c',
   'jobs.c',
   'scheduler.c',
   'submit.c',

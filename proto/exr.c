@@ -68,12 +68,18 @@ static int is_reserved_attr(const char *name)
     return 0;
 }
 
+/* The stream of the write or read this thread is doing. The error handler finds it here
+ * rather than through exr_get_user_data, which takes the context's lock: the core calls the
+ * handler with that lock held when a write fails inside exr_write_header (a full disk), and
+ * asking for the user data there deadlocks. */
+static _Thread_local exr_stream_t *tl_stream;
+
 static void on_exr_error(exr_const_context_t ctxt, exr_result_t code, const char *msg)
 {
+    (void)ctxt;
     (void)code;
-    void *ud = NULL;
-    if (ctxt && exr_get_user_data(ctxt, &ud) == EXR_ERR_SUCCESS && ud) {
-        exr_stream_t *st = ud;
+    exr_stream_t *st = tl_stream;
+    if (st) {
         pthread_mutex_lock(&st->lock);
         snprintf(st->msg, sizeof(st->msg), "%s", msg ? msg : "");
         pthread_mutex_unlock(&st->lock);
@@ -211,6 +217,7 @@ typedef struct enc_job {
     atomic_int failed;
     pthread_mutex_t lock;
     exr_result_t rv; /* first failure, under lock */
+    exr_stream_t *st; /* for the error handler of the encoding threads */
 } enc_job_t;
 
 /* Replaces the pipeline's final step: instead of writing the chunk (which must happen in
@@ -267,6 +274,8 @@ static exr_result_t encode_slot(enc_job_t *job, enc_slot_t *slot, exr_encode_pip
 static void *encode_worker(void *arg)
 {
     enc_job_t *job = arg;
+    exr_stream_t *prev_stream = tl_stream;
+    tl_stream = job->st;
     exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
     int have_pipe = 0;
     exr_result_t rv = EXR_ERR_SUCCESS;
@@ -287,6 +296,7 @@ static void *encode_worker(void *arg)
             job->rv = rv;
         pthread_mutex_unlock(&job->lock);
     }
+    tl_stream = prev_stream;
     return NULL;
 }
 
@@ -328,10 +338,12 @@ static int exr_encode(exr_stream_t *st, const char *path, const xs_image_t *img,
     init.write_fn = stream_write;
 
     exr_context_t ctx = NULL;
-    enc_job_t job = {.lock = PTHREAD_MUTEX_INITIALIZER};
+    enc_job_t job = {.lock = PTHREAD_MUTEX_INITIALIZER, .st = st};
     int part = 0;
     const char *what = "";
     exr_result_t rv;
+    exr_stream_t *prev_stream = tl_stream;
+    tl_stream = st;
 
     EXR_TRY("starting", exr_start_write(&ctx, path, EXR_WRITE_FILE_DIRECTLY, &init));
     if (needs_long_names(img))
@@ -403,6 +415,7 @@ done:
         free(job.slots[i].bytes);
     free(job.slots);
     pthread_mutex_destroy(&job.lock);
+    tl_stream = prev_stream;
     return rv == EXR_ERR_SUCCESS ? 0 : exr_fail(err, path, rv, st, what);
 }
 
@@ -536,7 +549,7 @@ static int chunk_fits(const exr_chunk_info_t *ci, const xs_image_t *img, int64_t
            px + ci->width <= img->x1 - img->x0 && py + ci->height <= img->y1 - img->y0;
 }
 
-static int exr_decode(exr_stream_t *st, const char *path, xs_image_t **out, xs_error_t *err)
+static int exr_decode_body(exr_stream_t *st, const char *path, xs_image_t **out, xs_error_t *err)
 {
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = on_exr_error;
@@ -717,6 +730,16 @@ done:
     }
     *out = img;
     return 0;
+}
+
+/* exr_decode_body with this thread's stream set for the error handler. */
+static int exr_decode(exr_stream_t *st, const char *path, xs_image_t **out, xs_error_t *err)
+{
+    exr_stream_t *prev_stream = tl_stream;
+    tl_stream = st;
+    int rc = exr_decode_body(st, path, out, err);
+    tl_stream = prev_stream;
+    return rc;
 }
 
 int xs_exr_read(const char *path, xs_image_t **out, xs_error_t *err)

@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# The disk filling up while tiles are written. As root where `mount -t tmpfs` works, the state
+# folder lives on a 6 MiB tmpfs that a filler file fills to the last block once the job's
+# first tiles are done; elsewhere the workers get a file-size limit (--worker-max-file-size,
+# RLIMIT_FSIZE) smaller than a tile. Either way the job must fail with an error that names the
+# tile file and the cause (no space left / file too large), the daemon must keep answering,
+# and once the space is back a retry of the job and a new job end done, bit-identical to
+# `xsworker render`. XS_DISK_NO_TMPFS=1 forces the file-size limit.
+. "$(dirname "$0")/stress_lib.sh"
+
+DISK="$TMP/disk"
+mounted=false
+mkdir -p "$DISK"
+if [ -z "${XS_DISK_NO_TMPFS:-}" ] && [ "$(id -u)" = 0 ] && mount -t tmpfs -o size=6m,mode=0700 xs-disk-full "$DISK" 2>/dev/null; then
+    mounted=true
+fi
+cleanup_disk() {
+    if [ -n "$XSD_PID" ] && kill -0 "$XSD_PID" 2>/dev/null; then
+        kill -KILL "$XSD_PID" 2>/dev/null
+        wait "$XSD_PID" 2>/dev/null
+    fi
+    XSD_PID=
+    $mounted && umount "$DISK"
+    xsd_cleanup
+}
+trap cleanup_disk EXIT
+STATE="$DISK/state"
+
+sed 's/"width": 16, "height": 12/"width": 48, "height": 32/' "$ROOT/tiny.json" >"$ROOT/small.json"
+reference "$ROOT/small.json" gold 256 "$TMP/ref.exr"
+JOB='{"scene_path": "small.json", "render": {"mode": "gold", "max_spp": 256}}'
+
+if $mounted; then
+    echo "disk full: a 6 MiB tmpfs"
+    start_xsd --workers 1 --tile-attempts 2 --lag-ms 0
+    id=$(submit "$JOB")
+    one_done() {
+        local n
+        n=$(api GET "/v1/jobs/$id" | jget tiles.done)
+        [ -n "$n" ] && [ "$n" -ge 1 ]
+    }
+    check "a first tile is written" wait_until 60 one_done
+    # Fill the disk to the last block.
+    dd if=/dev/zero of="$DISK/filler" bs=4k 2>/dev/null
+    check "the disk is full ($(df --output=avail "$DISK" | tail -1) KiB free)" \
+        test "$(df --output=avail "$DISK" | tail -1)" -le 4
+    want="No space left on device"
+    kind=enospc
+else
+    echo "disk full: no tmpfs here; a file-size limit of 600 bytes on the workers instead"
+    start_xsd --workers 1 --tile-attempts 2 --lag-ms 0 --worker-max-file-size 600
+    id=$(submit "$JOB")
+    want="File too large"
+    kind=efbig
+fi
+if $mounted; then
+    # With the state folder full the store may not take the failure yet: the daemon's log
+    # says it first, and the daemon must keep answering meanwhile.
+    failed_logged() { grep -q "job $id failed:" "$XSD_LOG"; }
+    check "the job fails while the disk is full" wait_until 120 failed_logged
+    h=$(api GET /v1/health)
+    check "the daemon keeps serving with the disk full: $h" test "$(printf '%s' "$h" | jget status)" = ok
+    api GET "/v1/jobs/$id" >/dev/null
+    check "job status still answers with the disk full: $(status)" test "$(status)" = 200
+    rm -f "$DISK/filler"
+    # Space is back: the failure reaches the store (daemon/persist_retry.h).
+    wait_state "$id" failed 30
+else
+    wait_state "$id" failed 120
+    h=$(api GET /v1/health)
+    check "the daemon keeps serving: $h" test "$(printf '%s' "$h" | jget status)" = ok
+fi
+err=$(api GET "/v1/jobs/$id" | jget error)
+check "the job's error names a tile file: $err" grep -q "tiles/tile-[0-9]*\.exr" <<<"$err"
+check "the job's error gives the cause ($want): $err" grep -q "$want" <<<"$err"
+count fault "disk_full_$kind" 1
+
+# The space comes back (for the file-size limit: a daemon without it).
+if ! $mounted; then
+    stop_xsd
+    start_xsd --workers 1 --tile-attempts 2 --lag-ms 0
+    check "after the restart the job is still failed" test "$(job_state "$id")" = failed
+fi
+api POST "/v1/jobs/$id/retry" >"$TMP/retry"
+check "retry once the space is back: 200 ($(cat "$TMP/retry"))" test "$(status)" = 200
+wait_state "$id" done 120
+fetch_result "$id" "$TMP/retried.exr"
+same_bits "$TMP/ref.exr" "$TMP/retried.exr" "job retried after the disk was full"
+id2=$(submit "$JOB")
+wait_state "$id2" done 120
+fetch_result "$id2" "$TMP/new.exr"
+same_bits "$TMP/ref.exr" "$TMP/new.exr" "new job after the disk was full"
+count jobs accepted 2
+lost=0
+for j in "$id" "$id2"; do [ "$(job_state "$j")" = done ] || lost=$((lost + 1)); done
+count jobs lost "$lost"
+stop_xsd
+finish
