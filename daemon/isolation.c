@@ -27,6 +27,26 @@ static struct {
     gid_t gid;
 } iso;
 
+/* xsd's own open-file limit must hold max-connections sockets plus its files and pipes:
+ * the soft limit goes up to what that needs, as far as the hard limit allows (the default
+ * soft limit of 1024 would make the 1000th connection fail with EMFILE). */
+static void raise_own_nofile(const xs_config_t *cfg)
+{
+    struct rlimit r;
+    if (getrlimit(RLIMIT_NOFILE, &r))
+        return;
+    rlim_t want = (rlim_t)cfg->max_connections + 64 + 8 * (rlim_t)cfg->workers;
+    if (r.rlim_cur != RLIM_INFINITY && r.rlim_cur < want) {
+        r.rlim_cur = r.rlim_max == RLIM_INFINITY || r.rlim_max > want ? want : r.rlim_max;
+        if (setrlimit(RLIMIT_NOFILE, &r) == 0 && r.rlim_cur < want)
+            fprintf(stderr,
+                    "xsd: warning: open-file limit %llu (hard) is below the %llu that "
+                    "max-connections %d needs\n",
+                    (unsigned long long)r.rlim_cur, (unsigned long long)want,
+                    cfg->max_connections);
+    }
+}
+
 int xs_isolation_init(const xs_config_t *cfg, xs_error_t *err)
 {
     ssize_t n = readlink("/proc/self/exe", iso.self, sizeof iso.self - 1);
@@ -60,6 +80,7 @@ int xs_isolation_init(const xs_config_t *cfg, xs_error_t *err)
         fprintf(stderr, "xsd: warning: running as root and workers run as root too; "
                         "set worker-user to an unprivileged account\n");
     }
+    raise_own_nofile(cfg);
     iso.on = true;
     return 0;
 }

@@ -52,6 +52,7 @@ struct xs_conn {
 };
 
 struct xs_server {
+    unsigned long long n_evicted; /* idle connections closed at the connection limit */
     uv_loop_t *loop;
     const xs_config_t *cfg;
     uv_pipe_t pipe;
@@ -532,6 +533,31 @@ void xs_conn_stream_end(xs_conn_t *c)
     after_answer(c);
 }
 
+/* At the connection limit, makes room for a new connection by closing the oldest one that is
+ * doing nothing: no request being answered or streamed, no unprocessed input and no answer
+ * still being written (idle keep-alive connections, and clients that opened a connection
+ * but sent no complete head: the header timeout would cut them later anyway). So a crowd of
+ * idle connections cannot keep a working client out. Returns false when every connection is
+ * busy. The list is newest first, so the last match is the oldest. */
+static bool evict_idle(xs_server_t *s, xs_conn_t *fresh)
+{
+    xs_conn_t *victim = NULL;
+    for (xs_conn_t *c = s->conns; c; c = c->next)
+        if (c != fresh && !c->closed && !c->busy && !c->streaming && !c->writes_pending &&
+            c->in.len == c->in_off)
+            victim = c;
+    if (!victim)
+        return false;
+    s->n_evicted++;
+    if (s->n_evicted == 1 || s->n_evicted % 1000 == 0)
+        fprintf(stderr,
+                "xsd: at the connection limit (%d): closing the longest idle connection to "
+                "admit a new one (%llu so far)\n",
+                s->cfg->max_connections, (unsigned long long)s->n_evicted);
+    conn_close(victim);
+    return true;
+}
+
 static void on_connection(uv_stream_t *listener, int status)
 {
     xs_server_t *s = listener->data;
@@ -561,9 +587,9 @@ static void on_connection(uv_stream_t *listener, int status)
         conn_close(c);
         return;
     }
-    if (s->n_conns > s->cfg->max_connections) {
-        fprintf(stderr, "xsd: refusing a connection: %d open (limit %d)\n", s->n_conns - 1,
-                s->cfg->max_connections);
+    if (s->n_conns > s->cfg->max_connections && !evict_idle(s, c)) {
+        fprintf(stderr, "xsd: refusing a connection: %d open (limit %d), none idle\n",
+                s->n_conns - 1, s->cfg->max_connections);
         conn_close(c);
         return;
     }
