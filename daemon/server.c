@@ -223,11 +223,19 @@ static void on_timer(uv_timer_t *t)
     xs_conn_t *c = t->data;
     if (c->closed || c->busy)
         return;
-    if (xs_http_conn_phase(&c->http) == XS_HTTP_HEADERS) {
-        /* Slow loris: the head did not arrive in time. Say so, then hang up. */
+    xs_http_phase_t phase = xs_http_conn_phase(&c->http);
+    if (phase == XS_HTTP_HEADERS || phase == XS_HTTP_BODY) {
+        /* Slow loris: the head did not arrive in time, or the body stopped coming for the
+         * idle time. Say so, then hang up. */
         xs_error_t err = {0};
-        xs_error_set(&err, XS_EINVALID_FIELD, "headers",
-                     "the request head was not complete within %g s", c->srv->cfg->header_timeout);
+        if (phase == XS_HTTP_HEADERS)
+            xs_error_set(&err, XS_EINVALID_FIELD, "headers",
+                         "the request head was not complete within %g s",
+                         c->srv->cfg->header_timeout);
+        else
+            xs_error_set(&err, XS_EINVALID_FIELD, "body",
+                         "the request body stalled: no byte for %g s",
+                         c->srv->cfg->idle_timeout);
         xs_buf_t body = XS_BUF_INIT, out = XS_BUF_INIT;
         if (!xs_http_error_json(&body, &err) &&
             !xs_http_response(&out, 408, "application/json", body.data, body.len, false, NULL)) {

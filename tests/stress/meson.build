@@ -9,7 +9,7 @@ endforeach
 stress_env = xsd_env + {'STRESS_COUNTS' : meson.project_build_root() / 'stress-counts'}
 foreach name : ['test_xsd_kill_loop', 'test_xsd_corrupt_tile', 'test_xsd_isolation',
               'test_xsd_worker_faults', 'test_xsd_disk_full',
-              'test_xsd_load']
+              'test_xsd_load', 'test_xsd_hostile']
   test(name, find_program(name + '.sh'), suite : 'stress', timeout : 400,
     env : stress_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool])
 endforeach
