@@ -11,6 +11,10 @@ mkdir -p "$STRESS_COUNTS"
 COUNTS_FILE="$STRESS_COUNTS/$(basename "$0" .sh).txt"
 : >"$COUNTS_FILE"
 
+# XS_STRESS_LIGHT (set by meson in sanitizer builds, where rendering is ~20x slower): scripts
+# use fewer samples per pixel. light N M: N normally, M when light.
+light() { if [ -n "${XS_STRESS_LIGHT:-}" ]; then echo "$2"; else echo "$1"; fi; }
+
 # count KIND NAME VALUE: one line of the report.
 count() { printf '%s %s %s\n' "$1" "$2" "$3" >>"$COUNTS_FILE"; }
 

@@ -8,9 +8,10 @@
 . "$(dirname "$0")/stress_lib.sh"
 
 sed 's/"width": 16, "height": 12/"width": 48, "height": 32/' "$ROOT/tiny.json" >"$ROOT/small.json"
-reference "$ROOT/small.json" gold 1024 "$TMP/ref.exr"
+spp=$(light 1024 128)
+reference "$ROOT/small.json" gold "$spp" "$TMP/ref.exr"
 start_xsd --workers 2 --lag-ms 0
-id=$(submit '{"scene_path": "small.json", "render": {"mode": "gold", "max_spp": 1024}}')
+id=$(submit '{"scene_path": "small.json", "render": {"mode": "gold", "max_spp": '"$spp"'}}')
 four_done() {
     local n
     n=$(api GET "/v1/jobs/$id" | jget tiles.done)

@@ -27,8 +27,9 @@ trap cleanup_disk EXIT
 STATE="$DISK/state"
 
 sed 's/"width": 16, "height": 12/"width": 48, "height": 32/' "$ROOT/tiny.json" >"$ROOT/small.json"
-reference "$ROOT/small.json" gold 256 "$TMP/ref.exr"
-JOB='{"scene_path": "small.json", "render": {"mode": "gold", "max_spp": 256}}'
+spp=$(light 256 64)
+reference "$ROOT/small.json" gold "$spp" "$TMP/ref.exr"
+JOB='{"scene_path": "small.json", "render": {"mode": "gold", "max_spp": '"$spp"'}}'
 
 if $mounted; then
     echo "disk full: a 6 MiB tmpfs"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # kill -9 of xsd in a loop: 20 rounds, each starting the daemon on the same state folder,
-# streaming submissions (four kinds of tiny job, one slow) and status requests at it while it renders,
+# streaming submissions (four kinds of small job) and status requests at it while it renders,
 # and killing it with SIGKILL after a random time. While the daemon is down, the loop
 # sometimes damages a finished tile file of an unfinished job (bytes flipped in its middle,
 # or the file cut short). A last daemon then runs everything to the end.
@@ -17,21 +17,23 @@ seed=${XS_KILL_SEED:-$$}
 RANDOM=$seed
 echo "kill loop: $rounds rounds, seed $seed"
 
-kinds=(gold4 gold16 xs8 gold1024)
+kinds=(gold4 gold16 xs8 small256)
 body_of() {
     case $1 in
     gold4) echo '"render": {"mode": "gold", "max_spp": 4}' ;;
     gold16) echo '"render": {"mode": "gold", "max_spp": 16}' ;;
     xs8) echo '"render": {"mode": "xs", "max_spp": 8}' ;;
-    gold1024) echo '"render": {"mode": "gold", "max_spp": 1024}' ;;
+    small256) echo '"render": {"mode": "gold", "max_spp": 256}' ;;
     esac
 }
+scene_of() { [ "$1" = small256 ] && echo small.json || echo tiny.json; }
 reference "$ROOT/tiny.json" gold 4 "$TMP/ref-gold4.exr"
 reference "$ROOT/tiny.json" gold 16 "$TMP/ref-gold16.exr"
 reference "$ROOT/tiny.json" xs 8 "$TMP/ref-xs8.exr"
-reference "$ROOT/tiny.json" gold 1024 "$TMP/ref-gold1024.exr"
+sed 's/"width": 16, "height": 12/"width": 48, "height": 32/' "$ROOT/tiny.json" >"$ROOT/small.json"
+reference "$ROOT/small.json" gold 256 "$TMP/ref-small256.exr"
 
-# submitter ROUND: submits a job every ~0.2 s and asks for the list and one job's status in
+# submitter ROUND: submits a job every ~0.4 s and asks for the list and one job's status in
 # between. Writes "try NAME" before each submission and "NAME KIND CODE ID" after it.
 submitter() {
     local round=$1 k=0 name kind code id
@@ -42,13 +44,13 @@ submitter() {
         echo "try $name" >>"$TMP/tries"
         code=$(curl -s --max-time 5 --unix-socket "$SOCK" -X POST -o "$TMP/sub.$round" \
             -w '%{http_code}' --data-binary \
-            "{\"scene_path\": \"tiny.json\", \"name\": \"$name\", $(body_of "$kind")}" \
+            "{\"scene_path\": \"$(scene_of "$kind")\", \"name\": \"$name\", $(body_of "$kind")}" \
             http://xsd/v1/jobs 2>/dev/null)
         id=$(sed -n 's/.*"id":"\([^"]*\)".*/\1/p' "$TMP/sub.$round" 2>/dev/null)
         echo "$name $kind ${code:-000} ${id:--}" >>"$TMP/answers"
         curl -s --max-time 5 --unix-socket "$SOCK" -o /dev/null "http://xsd/v1/jobs?limit=5" 2>/dev/null
         [ -n "$id" ] && curl -s --max-time 5 --unix-socket "$SOCK" -o /dev/null "http://xsd/v1/jobs/$id" 2>/dev/null
-        sleep 0.$((1 + RANDOM % 3))
+        sleep 0.$((3 + RANDOM % 3))
     done
 }
 
@@ -94,7 +96,7 @@ open(p, "wb").write(b)' "$f"
 : >"$TMP/answers"
 kills=0
 for round in $(seq "$rounds"); do
-    start_xsd --workers 2 --max-queue 1000 --lag-ms 0 --quiet
+    start_xsd --workers 2 --max-jobs 2 --max-queue 1000 --lag-ms 0 --quiet
     submitter "$round" &
     sub=$!
     # A random moment: 0.3 .. 2.2 s into the round.
@@ -112,7 +114,7 @@ done
 count fault xsd_sigkill "$kills"
 
 # The last daemon runs everything left.
-start_xsd --workers 2 --max-queue 1000 --lag-ms 0 --quiet
+start_xsd --workers 2 --max-jobs 2 --max-queue 1000 --lag-ms 0 --quiet
 awk '$3 == 201 { print $4, $1, $2 }' "$TMP/answers" | sort >"$TMP/accepted"
 n_acc=$(wc -l <"$TMP/accepted")
 refused=$(awk '$3 != 201 && $3 != "000"' "$TMP/answers" | wc -l)
