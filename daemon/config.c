@@ -73,7 +73,7 @@ static const opt_t opts[] = {
     {"worker-max-memory", OPT_SIZE, OFF(worker_max_memory), 0, 1e15,
      "address space per worker (16G; 0 = none)"},
     {"worker-cpu-seconds", OPT_DOUBLE, OFF(worker_cpu_seconds), 0, 1e9,
-     "CPU seconds per worker (86400; 0 = none)"},
+     "CPU seconds per worker (604800; 0 = none)"},
     {"worker-max-files", OPT_INT, OFF(worker_max_files), 0, 1000000,
      "open files per worker (256; 0 = none)"},
     {"worker-max-file-size", OPT_SIZE, OFF(worker_max_file_size), 0, 1e15,
@@ -454,7 +454,7 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
                          .max_queue = 10000,
                          .worker_nice = 10,
                          .worker_max_memory = XS_DEFAULT_WORKER_AS,
-                         .worker_cpu_seconds = 86400,
+                         .worker_cpu_seconds = 604800,
                          .worker_max_files = 256,
                          .lag_ms = 20};
     *exit_now = false;

@@ -14,8 +14,9 @@
  *
  * Limits (config.h, 0 = no limit): worker-max-memory (RLIMIT_AS; default 16 GiB, none in
  * AddressSanitizer builds, whose shadow memory is terabytes of address space),
- * worker-cpu-seconds (RLIMIT_CPU; SIGXCPU at the limit, SIGKILL 5 s later; default a day:
- * a worker lives for one job), worker-max-files (RLIMIT_NOFILE; 256), worker-max-file-size
+ * worker-cpu-seconds (RLIMIT_CPU; SIGXCPU at the limit, SIGKILL 5 s later; default a week:
+ * a worker lives for a whole job and a prepass sums its threads, so this is a backstop
+ * against runaways; a hung tile is the tile timeout's business), worker-max-files (RLIMIT_NOFILE; 256), worker-max-file-size
  * (RLIMIT_FSIZE; none; with it a write past the limit fails with EFBIG, named by the worker,
  * because SIGXFSZ is ignored). Core dumps are off (RLIMIT_CORE 0).
  *
