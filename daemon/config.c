@@ -20,6 +20,19 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+/* AddressSanitizer reserves terabytes of address space for its shadow memory, so its builds
+ * cannot limit it. */
+#if defined(__SANITIZE_ADDRESS__)
+#define XS_DEFAULT_WORKER_AS 0
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define XS_DEFAULT_WORKER_AS 0
+#endif
+#endif
+#ifndef XS_DEFAULT_WORKER_AS
+#define XS_DEFAULT_WORKER_AS ((size_t)16 << 30)
+#endif
+
 typedef enum opt_type { OPT_STRING, OPT_INT, OPT_DOUBLE, OPT_SIZE, OPT_FLAG } opt_type_t;
 
 typedef struct opt {
@@ -66,6 +79,16 @@ static const opt_t opts[] = {
     {"max-queue", OPT_INT, OFF(max_queue), 1, 100000000, "unfinished jobs (10000)"},
     {"max-batch-jobs", OPT_INT, OFF(max_batch_jobs), 1, 100000, "jobs in one batch (1000)"},
     {"worker-nice", OPT_INT, OFF(worker_nice), 0, 19, "nice steps for workers (10)"},
+    {"worker-max-memory", OPT_SIZE, OFF(worker_max_memory), 0, 1e15,
+     "address space per worker (16G; 0 = none)"},
+    {"worker-cpu-seconds", OPT_DOUBLE, OFF(worker_cpu_seconds), 0, 1e9,
+     "CPU seconds per worker (604800; 0 = none)"},
+    {"worker-max-files", OPT_INT, OFF(worker_max_files), 0, 1000000,
+     "open files per worker (256; 0 = none)"},
+    {"worker-max-file-size", OPT_SIZE, OFF(worker_max_file_size), 0, 1e15,
+     "bytes per file a worker writes (0 = none)"},
+    {"worker-user", OPT_STRING, OFF(worker_user), 0, 0,
+     "run workers as this user (xsd as root)"},
     {"lag-ms", OPT_DOUBLE, OFF(lag_ms), 0, 1e6, "log loop turns over this (20; 0 = off)"},
     {"web-root", OPT_STRING, OFF(web_root), 0, 0, "the web page's files (default: installed)"},
     {"bench-dir", OPT_STRING, OFF(bench_dir), 0, 0, "benchmark CSVs the page may plot"},
@@ -465,6 +488,9 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
                          .max_queue = 10000,
                          .max_batch_jobs = 1000,
                          .worker_nice = 10,
+                         .worker_max_memory = XS_DEFAULT_WORKER_AS,
+                         .worker_cpu_seconds = 604800,
+                         .worker_max_files = 256,
                          .lag_ms = 20,
                          .slurm_poll = 1,
                          .slurm_cpus = 1};

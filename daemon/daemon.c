@@ -12,6 +12,8 @@
 #include <sys/stat.h>
 #include <sys/time.h>
 
+#include "isolation.h"
+#include "persist_retry.h"
 #include "routes.h"
 #include "scheduler.h"
 
@@ -58,6 +60,7 @@ void xs_daemon_shutdown(xs_daemon_t *d)
     if (d->stopping)
         return;
     d->stopping = true;
+    xs_persist_retry_close();
     fprintf(stderr, "xsd: shutting down: listeners closed, workers stopped (their tiles are "
                     "resumed by the next start)\n");
     xs_server_stop_listening(d->server);
@@ -106,6 +109,11 @@ int xs_daemon_run(const xs_config_t *cfg)
     if ((rc = mkdir_p(cfg->state_dir, 0700)) || (rc = mkdir_p(d->jobs_dir, 0755)) ||
         (rc = mkdir_p(d->cache_dir, 0755))) {
         fprintf(stderr, "xsd: --state: cannot create %s: %s\n", cfg->state_dir, strerror(-rc));
+        goto out;
+    }
+    if ((rc = xs_isolation_prepare_state(cfg->state_dir, d->jobs_dir))) {
+        fprintf(stderr, "xsd: --worker-user: cannot open %s to the workers: %s\n", cfg->state_dir,
+                strerror(-rc));
         goto out;
     }
     snprintf(path, sizeof path, "%s/xsd.db", cfg->state_dir);

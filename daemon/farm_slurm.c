@@ -690,7 +690,10 @@ static void on_scandir(uv_fs_t *req)
     f->ops--;
     f->ticking = false;
     bool ok = req->result >= 0;
-    if (ok && f->present) {
+    /* A tile counts as present once both its EXR and the checksum its worker writes after it
+     * (proto/tilesum.h) are there: between the two renames the pair is not yet sound. */
+    unsigned char *seen = ok && f->present ? calloc((size_t)f->o.n_tiles, 1) : NULL;
+    if (seen) {
         memset(f->present, 0, (size_t)f->o.n_tiles * sizeof *f->present);
         uv_dirent_t ent;
         while (uv_fs_scandir_next(req, &ent) != UV_EOF) {
@@ -701,9 +704,17 @@ static void on_scandir(uv_fs_t *req)
                 char want[32];
                 snprintf(want, sizeof want, "tile-%04d.exr", t);
                 if (!strcmp(want, ent.name))
-                    f->present[t] = true;
+                    seen[t] |= 1;
+                snprintf(want, sizeof want, "tile-%04d.exr.sum", t);
+                if (!strcmp(want, ent.name))
+                    seen[t] |= 2;
             }
         }
+        for (int t = 0; t < f->o.n_tiles; t++)
+            f->present[t] = seen[t] == 3;
+        free(seen);
+    } else if (ok && f->present) {
+        ok = false; /* out of memory: try again at the next poll */
     }
     uv_fs_req_cleanup(req);
     free(req);

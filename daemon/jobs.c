@@ -21,6 +21,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "isolation.h"
+#include "persist_retry.h"
 #include "scheduler.h"
 #include "stitch.h"
 #include "tiling.h"
@@ -180,7 +182,9 @@ static void end_run(xs_run_t *r, int state, const char *error)
         if (r->tiles[t].stored_state == XS_STORE_TILE_RENDERING &&
             r->tiles[t].state == XS_STORE_TILE_QUEUED)
             set_tile(r, t, XS_STORE_TILE_QUEUED, NULL, 0);
-    set_state(r, state, error);
+    int rc = set_state(r, state, error);
+    if (rc && rc != XS_ECONFLICT) /* not stored (disk full?): keep trying */
+        xs_persist_retry_final(r->d, r->id, r->pub, state, error);
     xs_sched_run_ended(r->d, r);
     maybe_free(r);
 }
@@ -593,6 +597,10 @@ static void prep_work(uv_work_t *w)
         snprintf(path, sizeof path, "%s/tiles", p->r->dir);
         mkdir(path, 0755);
     }
+    int own = p->rc ? 0 : xs_isolation_prepare_dir(p->r->dir);
+    if (own)
+        p->rc = xs_error_set(&p->err, own, NULL, "cannot give %s to worker-user: %s", p->r->dir,
+                             strerror(-own));
     snprintf(path, sizeof path, "%s/maps.exr", p->r->dir);
     p->maps_exist = !access(path, F_OK);
 }

@@ -52,6 +52,7 @@ struct xs_conn {
 };
 
 struct xs_server {
+    unsigned long long n_evicted; /* idle connections closed at the connection limit */
     uv_loop_t *loop;
     const xs_config_t *cfg;
     uv_pipe_t pipe;
@@ -222,11 +223,19 @@ static void on_timer(uv_timer_t *t)
     xs_conn_t *c = t->data;
     if (c->closed || c->busy)
         return;
-    if (xs_http_conn_phase(&c->http) == XS_HTTP_HEADERS) {
-        /* Slow loris: the head did not arrive in time. Say so, then hang up. */
+    xs_http_phase_t phase = xs_http_conn_phase(&c->http);
+    if (phase == XS_HTTP_HEADERS || phase == XS_HTTP_BODY) {
+        /* Slow loris: the head did not arrive in time, or the body stopped coming for the
+         * idle time. Say so, then hang up. */
         xs_error_t err = {0};
-        xs_error_set(&err, XS_EINVALID_FIELD, "headers",
-                     "the request head was not complete within %g s", c->srv->cfg->header_timeout);
+        if (phase == XS_HTTP_HEADERS)
+            xs_error_set(&err, XS_EINVALID_FIELD, "headers",
+                         "the request head was not complete within %g s",
+                         c->srv->cfg->header_timeout);
+        else
+            xs_error_set(&err, XS_EINVALID_FIELD, "body",
+                         "the request body stalled: no byte for %g s",
+                         c->srv->cfg->idle_timeout);
         xs_buf_t body = XS_BUF_INIT, out = XS_BUF_INIT;
         if (!xs_http_error_json(&body, &err) &&
             !xs_http_response(&out, 408, "application/json", body.data, body.len, false, NULL)) {
@@ -532,6 +541,31 @@ void xs_conn_stream_end(xs_conn_t *c)
     after_answer(c);
 }
 
+/* At the connection limit, makes room for a new connection by closing the oldest one that is
+ * doing nothing: no request being answered or streamed, no unprocessed input and no answer
+ * still being written (idle keep-alive connections, and clients that opened a connection
+ * but sent no complete head: the header timeout would cut them later anyway). So a crowd of
+ * idle connections cannot keep a working client out. Returns false when every connection is
+ * busy. The list is newest first, so the last match is the oldest. */
+static bool evict_idle(xs_server_t *s, xs_conn_t *fresh)
+{
+    xs_conn_t *victim = NULL;
+    for (xs_conn_t *c = s->conns; c; c = c->next)
+        if (c != fresh && !c->closed && !c->busy && !c->streaming && !c->writes_pending &&
+            c->in.len == c->in_off)
+            victim = c;
+    if (!victim)
+        return false;
+    s->n_evicted++;
+    if (s->n_evicted == 1 || s->n_evicted % 1000 == 0)
+        fprintf(stderr,
+                "xsd: at the connection limit (%d): closing the longest idle connection to "
+                "admit a new one (%llu so far)\n",
+                s->cfg->max_connections, (unsigned long long)s->n_evicted);
+    conn_close(victim);
+    return true;
+}
+
 static void on_connection(uv_stream_t *listener, int status)
 {
     xs_server_t *s = listener->data;
@@ -561,9 +595,9 @@ static void on_connection(uv_stream_t *listener, int status)
         conn_close(c);
         return;
     }
-    if (s->n_conns > s->cfg->max_connections) {
-        fprintf(stderr, "xsd: refusing a connection: %d open (limit %d)\n", s->n_conns - 1,
-                s->cfg->max_connections);
+    if (s->n_conns > s->cfg->max_connections && !evict_idle(s, c)) {
+        fprintf(stderr, "xsd: refusing a connection: %d open (limit %d), none idle\n",
+                s->n_conns - 1, s->cfg->max_connections);
         conn_close(c);
         return;
     }
