@@ -199,6 +199,14 @@ int xs_cli_render(int argc, char **argv)
         xs_cli_fail("%s", err.message);
         goto done;
     }
+    if (!a.quiet && ctx.maps && !a.maps) {
+        /* The prepass (and pilot) ran in this process, before the render loop. */
+        const xs_image_attr_t *pt = xs_image_get_attr(ctx.maps, "xs.prepass_seconds");
+        const xs_image_attr_t *pp = xs_image_get_attr(ctx.maps, "xs.pilot_seconds");
+        fprintf(stderr, "xsworker: prepass %.3f s, pilot %.3f s (in process)\n",
+                pt && pt->type == XS_ATTR_DOUBLE ? pt->d : 0.0,
+                pp && pp->type == XS_ATTR_DOUBLE ? pp->d : 0.0);
+    }
     if (!a.quiet)
         fprintf(stderr, "xsworker: %dx%d px, %" PRIu64 " samples in %.2f s on %d threads "
                 "(%.2f Msamples/s)\n", x1 - x0, y1 - y0, st.samples, st.seconds, st.threads,

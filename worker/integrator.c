@@ -69,7 +69,8 @@ static xs_v3 shadow(const xs_world_t *w, xs_v3 x, const xs_light_sample_t *ls, x
 static xs_v3 nee_medium(const xs_world_t *w, const xs_flight_t *f, xs_v3 wo, const segment_t *seg,
                         xs_sampler_t *s, xs_path_stats_t *st)
 {
-    double u0 = xs_sample_1d(s), u1 = xs_sample_1d(s), u2 = xs_sample_1d(s);
+    double u0 = xs_sample_dim(s, XS_DIM_NEE_PICK), u1 = xs_sample_dim(s, XS_DIM_NEE_UV),
+           u2 = xs_sample_dim(s, XS_DIM_NEE_UV + 1);
     xs_light_sample_t ls;
     if (!xs_lights_sample(&w->lights, f->p, u0, u1, u2, &ls))
         return xs_v3_splat(0.0);
@@ -114,7 +115,7 @@ static xs_v3 nee_medium(const xs_world_t *w, const xs_flight_t *f, xs_v3 wo, con
 static xs_v3 equiangular(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_v3 beta,
                          xs_sampler_t *s, xs_path_stats_t *st)
 {
-    double u_pick = xs_sample_1d(s), u_t = xs_sample_1d(s);
+    double u_pick = xs_sample_dim(s, XS_DIM_EQUI), u_t = xs_sample_dim(s, XS_DIM_EQUI + 1);
     const xs_lights_t *L = &w->lights;
     const xs_media_t *M = &w->media;
     double a, b;
@@ -169,7 +170,8 @@ static xs_v3 equiangular(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_
 static xs_v3 nee_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3 wo,
                          xs_sampler_t *s, xs_path_stats_t *st)
 {
-    double u0 = xs_sample_1d(s), u1 = xs_sample_1d(s), u2 = xs_sample_1d(s);
+    double u0 = xs_sample_dim(s, XS_DIM_NEE_PICK), u1 = xs_sample_dim(s, XS_DIM_NEE_UV),
+           u2 = xs_sample_dim(s, XS_DIM_NEE_UV + 1);
     xs_light_sample_t ls;
     if (!xs_lights_sample(&w->lights, p, u0, u1, u2, &ls))
         return xs_v3_splat(0.0);
@@ -185,7 +187,7 @@ static xs_v3 nee_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3
 
 static bool roulette(xs_v3 *beta, int depth, int rr_depth, xs_sampler_t *s)
 {
-    double u = xs_sample_1d(s);
+    double u = xs_sample_dim(s, XS_DIM_RR);
     if (depth < rr_depth)
         return true;
     double q = fmin(0.95, xs_v3_maxc(*beta));
@@ -206,6 +208,10 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
 
     for (;;) {
         xs_hit_t hit;
+        /* This segment's decisions use the stratified dimensions of vertex `depth`: the
+         * equiangular and free-flight draws on the segment, then those of the vertex it
+         * ends at (rng.h). */
+        xs_sampler_at_vertex(s, depth);
         st->rays++;
         bool found = xs_geom_intersect(w->geom, o, d, 0.0, INFINITY, &hit);
         double tmax = found ? hit.t : INFINITY;
@@ -281,7 +287,8 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
             (void)xs_sample_1d(s); /* keep the dimension layout of non-delta vertices close */
         if (!roulette(&beta, depth, rr_depth, s))
             break;
-        double u1 = xs_sample_1d(s), u2 = xs_sample_1d(s), u3 = xs_sample_1d(s);
+        double u1 = xs_sample_dim(s, XS_DIM_DIR), u2 = xs_sample_dim(s, XS_DIM_DIR + 1),
+               u3 = xs_sample_dim(s, XS_DIM_LOBE);
         xs_bsdf_sample_t bs;
         if (!xs_bsdf_sample(&b, wo, u1, u2, u3, &bs))
             break;

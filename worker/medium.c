@@ -188,7 +188,8 @@ double xs_coeffs_phase_eval(const xs_coeffs_t *c, xs_v3 wo, xs_v3 wi)
 
 double xs_coeffs_phase_sample(const xs_coeffs_t *c, xs_v3 wo, xs_sampler_t *s, xs_v3 *wi)
 {
-    double u0 = xs_sample_1d(s), u1 = xs_sample_1d(s), u2 = xs_sample_1d(s);
+    double u0 = xs_sample_dim(s, XS_DIM_LOBE), u1 = xs_sample_dim(s, XS_DIM_DIR),
+           u2 = xs_sample_dim(s, XS_DIM_DIR + 1);
     if (c->n_phase <= 1)
         return xs_phase_sample(c->n_phase ? c->phase_g[0] : 0.0, wo, u1, u2, wi);
     int k = 0;
@@ -406,7 +407,8 @@ static xs_v3 segment_emission(xs_v3 tau, xs_v3 sigma_t, xs_v3 sigma_a_le, double
 static void pc_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_v3 *beta,
                            xs_v3 *L, xs_sampler_t *s, xs_flight_t *f)
 {
-    double u_channel = xs_sample_1d(s), u_dist = xs_sample_1d(s);
+    double u_channel = xs_sample_dim(s, XS_DIM_FLIGHT_CHANNEL),
+           u_dist = xs_sample_dim(s, XS_DIM_FLIGHT_DIST);
     pc_iter_t it;
     if (!pc_init(&it, M, o, d, tmax))
         return;
@@ -490,14 +492,16 @@ typedef struct collisions {
     double t, t1, mu, tau_left;
 } collisions_t;
 
+/* u: the uniform of the first collision's optical depth (drawn even when the ray misses the
+ * grid, so the draws that follow do not depend on it). */
 static bool collisions_init(collisions_t *c, const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax,
-                            xs_sampler_t *s)
+                            double u)
 {
     if (!xs_dda_init(&c->w, &M->grid, o, d, 0.0, tmax))
         return false;
     c->t = c->t1 = 0;
     c->mu = 0;
-    c->tau_left = -log1p(-xs_sample_1d(s));
+    c->tau_left = -log1p(-u);
     return true;
 }
 
@@ -527,7 +531,7 @@ static void track_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax
                               xs_v3 *L, xs_sampler_t *s, xs_flight_t *f)
 {
     collisions_t it;
-    if (!collisions_init(&it, M, o, d, tmax, s))
+    if (!collisions_init(&it, M, o, d, tmax, xs_sample_dim(s, XS_DIM_FLIGHT_DIST)))
         return;
     double t, mu;
     while (collisions_next(&it, s, &t, &mu)) {
@@ -566,7 +570,7 @@ static xs_v3 ratio_tracking(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, 
 {
     xs_v3 T = {1, 1, 1};
     collisions_t it;
-    if (!collisions_init(&it, M, o, d, tmax, s))
+    if (!collisions_init(&it, M, o, d, tmax, xs_sample_1d(s)))
         return T;
     double t, mu;
     while (collisions_next(&it, s, &t, &mu)) {

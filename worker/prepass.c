@@ -376,27 +376,27 @@ fail:
 typedef struct pilot {
     const xs_world_t *w;
     int n0, W;
-    float *var;
+    float *var, *mean[3];
 } pilot_t;
 
 static void row_pilot(void *arg, int y)
 {
     pilot_t *p = arg;
     xs_path_stats_t st = {0};
-    uint64_t seed = p->w->scene->film.seed;
     for (int x = 0; x < p->W; x++) {
-        double s1 = 0, s2 = 0;
+        double s1 = 0, s2 = 0, rgb[3] = {0, 0, 0};
         for (int i = 0; i < p->n0; i++) {
             /* The same samples the render will take first (stream 0, indices 0..n0-1). */
-            xs_sampler_t s;
-            xs_sampler_init(&s, xs_rng_key(seed, 0, (uint32_t)x, (uint32_t)y, (uint32_t)i));
-            double fx = x + xs_sample_1d(&s), fy = y + xs_sample_1d(&s);
-            xs_v3 L = xs_integrate(p->w, p->w->camera.eye, xs_camera_dir(&p->w->camera, fx, fy),
-                                   &s, &st);
+            xs_v3 L = xs_render_sample(p->w, x, y, i, 0, &st);
             double l = xs_luminance(L);
             s1 += l;
             s2 += l * l;
+            rgb[0] += L.x;
+            rgb[1] += L.y;
+            rgb[2] += L.z;
         }
+        for (int c = 0; c < 3; c++)
+            p->mean[c][(size_t)y * p->W + x] = (float)(rgb[c] / p->n0);
         double mean = s1 / p->n0;
         double var = p->n0 > 1 ? fmax(0.0, (s2 - p->n0 * mean * mean) / (p->n0 - 1)) : 0.0;
         p->var[(size_t)y * p->W + x] = (float)(var / (mean * mean + 1e-3));
@@ -410,7 +410,19 @@ int xs_prepass_pilot(const xs_world_t *w, xs_image_t *maps, int n0, int threads,
     float *raw = malloc(n * sizeof *raw);
     if (!raw)
         return xs_error_set(err, XS_ENOMEM, NULL, "out of memory for the pilot pass");
+    double t0 = now();
     pilot_t p = {.w = w, .n0 = n0, .W = W, .var = raw};
+    static const char *const mean_names[3] = {XS_CH_PILOT_R, XS_CH_PILOT_G, XS_CH_PILOT_B};
+    for (int k = 0; k < 3; k++) {
+        int cm = xs_image_channel(maps, mean_names[k]);
+        if (cm < 0)
+            cm = xs_image_add_channel(maps, mean_names[k]);
+        if (cm < 0) {
+            free(raw);
+            return xs_error_set(err, XS_ENOMEM, NULL, "cannot add channel %s", mean_names[k]);
+        }
+        p.mean[k] = maps->data[cm];
+    }
     xs_parallel_rows(H, threads, row_pilot, &p);
     int c = xs_image_channel(maps, XS_CH_VAR);
     if (c < 0)
@@ -436,5 +448,6 @@ int xs_prepass_pilot(const xs_world_t *w, xs_image_t *maps, int n0, int threads,
         }
     free(raw);
     xs_image_set_attr_int(maps, "xs.pilot_spp", n0);
+    xs_image_set_attr_double(maps, "xs.pilot_seconds", now() - t0);
     return 0;
 }

@@ -49,6 +49,9 @@
 #define XS_CH_O "xs.O"
 #define XS_CH_COST "xs.cost"
 #define XS_CH_VAR "xs.var"
+#define XS_CH_PILOT_R "xs.pilot.R"
+#define XS_CH_PILOT_G "xs.pilot.G"
+#define XS_CH_PILOT_B "xs.pilot.B"
 
 typedef struct xs_prepass_stats {
     /* seconds: depth and snapshot (one primary ray each pixel), X, saliency, estimate and XS */
@@ -70,8 +73,10 @@ int xs_prepass_run(const xs_world_t *w, const xs_image_t *reuse, int threads, xs
 int xs_prepass_check(const xs_scene_t *scene, const xs_image_t *maps, xs_error_t *err);
 
 /*
- * The pilot pass of xs-adaptive: n0 samples per pixel over the whole frame; adds channel
- * xs.var (relative variance, 3x3-smoothed) to maps.
+ * The pilot pass of xs-adaptive: n0 samples per pixel over the whole frame (samples 0..n0-1,
+ * the ones the render takes first); adds channel xs.var (relative variance, 3x3-smoothed) and
+ * xs.pilot.R/G/B, the mean of those samples, which the render then continues from instead of
+ * tracing them again (render.h: prefix).
  */
 int xs_prepass_pilot(const xs_world_t *w, xs_image_t *maps, int n0, int threads,
                      xs_error_t *err);

@@ -25,17 +25,22 @@ static double now_seconds(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-xs_v3 xs_render_pixel(const xs_world_t *w, int x, int y, int spp, uint32_t stream,
-                      xs_path_stats_t *st)
+xs_v3 xs_render_sample(const xs_world_t *w, int x, int y, int i, uint32_t stream,
+                       xs_path_stats_t *st)
 {
-    double sum[3] = {0, 0, 0};
-    uint64_t seed = w->scene->film.seed;
-    for (int i = 0; i < spp; i++) {
-        xs_sampler_t s;
-        xs_sampler_init(&s, xs_rng_key(seed, stream, (uint32_t)x, (uint32_t)y, (uint32_t)i));
-        double fx = x + xs_sample_1d(&s), fy = y + xs_sample_1d(&s);
-        xs_v3 d = xs_camera_dir(&w->camera, fx, fy);
-        xs_v3 L = xs_integrate(w, w->camera.eye, d, &s, st);
+    xs_sampler_t s;
+    xs_sampler_init_pixel(&s, w->scene->film.seed, stream, (uint32_t)x, (uint32_t)y, (uint32_t)i);
+    double fx = x + xs_sample_dim(&s, XS_DIM_PIXEL), fy = y + xs_sample_dim(&s, XS_DIM_PIXEL + 1);
+    xs_v3 d = xs_camera_dir(&w->camera, fx, fy);
+    return xs_integrate(w, w->camera.eye, d, &s, st);
+}
+
+xs_v3 xs_render_pixel_from(const xs_world_t *w, int x, int y, int first, const double rgb_sum[3],
+                           int spp, uint32_t stream, xs_path_stats_t *st)
+{
+    double sum[3] = {rgb_sum[0], rgb_sum[1], rgb_sum[2]};
+    for (int i = first; i < spp; i++) {
+        xs_v3 L = xs_render_sample(w, x, y, i, stream, st);
         sum[0] += L.x;
         sum[1] += L.y;
         sum[2] += L.z;
@@ -43,6 +48,13 @@ xs_v3 xs_render_pixel(const xs_world_t *w, int x, int y, int spp, uint32_t strea
     if (spp <= 0)
         return xs_v3_splat(0.0);
     return xs_v3_make(sum[0] / spp, sum[1] / spp, sum[2] / spp);
+}
+
+xs_v3 xs_render_pixel(const xs_world_t *w, int x, int y, int spp, uint32_t stream,
+                      xs_path_stats_t *st)
+{
+    static const double zero[3] = {0, 0, 0};
+    return xs_render_pixel_from(w, x, y, 0, zero, spp, stream, st);
 }
 
 typedef struct job {
@@ -67,8 +79,17 @@ static void *worker_main(void *arg)
         if (y >= o->y1)
             break;
         for (int x = o->x0; x < o->x1; x++) {
-            int spp = o->spp_map ? o->spp_map[(size_t)y * film_w + x] : o->spp;
-            xs_v3 L = xs_render_pixel(j->w, x, y, spp, o->stream, &st);
+            size_t idx = (size_t)y * film_w + x;
+            int spp = o->spp_map ? o->spp_map[idx] : o->spp;
+            xs_v3 L;
+            if (o->prefix_n > 0 && spp >= o->prefix_n) {
+                double pre[3];
+                for (int c = 0; c < 3; c++)
+                    pre[c] = (double)o->prefix[c][idx] * o->prefix_n;
+                L = xs_render_pixel_from(j->w, x, y, o->prefix_n, pre, spp, o->stream, &st);
+            } else {
+                L = xs_render_pixel(j->w, x, y, spp, o->stream, &st);
+            }
             *xs_image_at(j->img, j->cr, x, y) = (float)L.x;
             *xs_image_at(j->img, j->cg, x, y) = (float)L.y;
             *xs_image_at(j->img, j->cb, x, y) = (float)L.z;

@@ -24,6 +24,11 @@ typedef struct xs_render_opts {
     const uint16_t *spp_map; /* per pixel over the whole film (width * height), or NULL */
     bool progress;         /* draw a progress bar with ETA on stderr */
     uint32_t stream;       /* random stream: 0 for renders; other uses pick their own */
+    /* Optional whole-film means of each pixel's first prefix_n samples (the xs-adaptive
+     * pilot): a pixel of spp >= prefix_n starts from prefix_n * mean and traces only samples
+     * prefix_n..spp-1. The float means make that a deterministic function of the maps. */
+    const float *prefix[3];
+    int prefix_n;
 } xs_render_opts_t;
 
 typedef struct xs_render_stats {
@@ -43,9 +48,18 @@ typedef struct xs_render_stats {
 int xs_render(const xs_world_t *w, const xs_render_opts_t *o, xs_image_t *img,
               xs_render_stats_t *stats, xs_error_t *err);
 
+/* Sample i of pixel (x, y): the radiance of one camera path (rng.h says how its random
+ * numbers are drawn). */
+xs_v3 xs_render_sample(const xs_world_t *w, int x, int y, int i, uint32_t stream,
+                       xs_path_stats_t *st);
+
 /* One pixel, all its samples: the mean radiance (used by the loop and by tests). */
 xs_v3 xs_render_pixel(const xs_world_t *w, int x, int y, int spp, uint32_t stream,
                       xs_path_stats_t *st);
+
+/* The same, continuing from the sum of samples 0..first-1 (rgb_sum), tracing first..spp-1. */
+xs_v3 xs_render_pixel_from(const xs_world_t *w, int x, int y, int first, const double rgb_sum[3],
+                           int spp, uint32_t stream, xs_path_stats_t *st);
 
 /* Number of online CPUs (>= 1). */
 int xs_cpu_count(void);

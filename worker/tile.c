@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "prepass.h"
+#include "../proto/xsmap.h"
 
 static int check_maps(const xs_tile_ctx_t *ctx, xs_error_t *err)
 {
@@ -118,6 +119,18 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
         }
     xs_render_opts_t ro = {.x0 = x0, .y0 = y0, .x1 = x1, .y1 = y1, .threads = ctx->threads,
                            .spp = s->max_spp, .spp_map = ctx->spp, .progress = progress};
+    if (s->mode == XS_MODE_XS_ADAPTIVE) {
+        /* Continue from the pilot's samples rather than tracing them again (prepass.h). */
+        const char *pn[3] = {XS_CH_PILOT_R, XS_CH_PILOT_G, XS_CH_PILOT_B};
+        const xs_image_attr_t *pa = xs_image_get_attr(ctx->maps, "xs.pilot_spp");
+        int c[3] = {xs_image_channel(ctx->maps, pn[0]), xs_image_channel(ctx->maps, pn[1]),
+                    xs_image_channel(ctx->maps, pn[2])};
+        if (pa && pa->type == XS_ATTR_INT && pa->i > 0 && c[0] >= 0 && c[1] >= 0 && c[2] >= 0) {
+            for (int k = 0; k < 3; k++)
+                ro.prefix[k] = ctx->maps->data[c[k]];
+            ro.prefix_n = (int)pa->i;
+        }
+    }
     xs_render_stats_t st = {0};
     if ((rc = xs_render(ctx->world, &ro, img, &st, err))) {
         xs_image_free(img);

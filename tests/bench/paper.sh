@@ -16,10 +16,13 @@
 # run without rendering.
 #
 # Timing: every time is the wall clock of whole processes, so it includes loading the scene,
-# building the BVH and writing the EXR. The selective modes run `xsworker prepass` once per scene,
-# timed on its own, and then `xsworker render --maps`; their time is prepass + render. Gold needs
-# no prepass. The CPU column is user + system time of the same processes, which moves less than
-# the wall clock when other work shares the machine.
+# building the BVH and writing the EXR. The selective modes are one `xsworker render` each that
+# runs the prepass (and xs-adaptive's pilot, whose samples the render then keeps) in process
+# before rendering: their time includes it. Gold needs no prepass. The CPU column is user +
+# system time of the same processes (bash's `time`, i.e. getrusage of the child), which moves
+# less than the wall clock when other work shares the machine: the speedups are given both
+# ways. A separate `xsworker prepass` per scene (not part of any timed render) gives the maps'
+# statistics and the PNGs.
 #
 # Seeds: the reference is rendered from a copy of the scene whose film seed is offset by 1000,
 # so its noise is independent of every image it judges (a reference with the same seed would
@@ -43,13 +46,14 @@ out=
 fresh=0
 estimate_only=0
 tables_only=0
+xs_args= # extra `xsworker render` options of the selective modes (e.g. --op mul)
 table_spp=16 # the paper's 16 rays per pixel for gold and the ceiling of the selective modes
 
 usage() {
     cat <<'EOF'
 usage: paper.sh [--quick | --full] [--scale F] [--ref-spp N] [--points "1 2 4 ..."]
                 [--scenes "balls_a balls_b statue road"] [--threads N] [--out DIR]
-                [--fresh] [--estimate] [--tables-only]
+                [--xs-args "OPTIONS"] [--fresh] [--estimate] [--tables-only]
 
   --full       (default) the scenes at their own resolution, a 256-spp reference, curve
                points 1 2 4 8 16 32 64 spp
@@ -62,6 +66,9 @@ usage: paper.sh [--quick | --full] [--scale F] [--ref-spp N] [--points "1 2 4 ..
   --scenes L   scene names in scenes/ (sample is the quick extra one)
   --threads N  render and prepass threads (2)
   --out DIR    where results go (BUILD/bench-paper/quick, .../full or .../scale-F)
+  --xs-args O  extra xsworker render options for xs, x, s and xs-adaptive, e.g. "--op mul"
+               or "--weights 0.7,0.3" (default: none, the paper's XS(0.5, 0.5, +)); give
+               such a run its own --out
   --fresh      render the reference again even if one of the same scene copy and spp is
                cached in DIR (the cache does not know the renderer: use it after changing it)
   --estimate   probe each scene, print the expected duration and stop
@@ -91,7 +98,7 @@ while [ $# -gt 0 ]; do
     --estimate) estimate_only=1 ;;
     --tables-only) tables_only=1 ;;
     -h | --help) usage; exit 0 ;;
-    --scale | --ref-spp | --points | --scenes | --threads | --out)
+    --scale | --ref-spp | --points | --scenes | --threads | --out | --xs-args)
         [ $# -ge 2 ] || bad_usage "$opt needs a value"
         case $opt in
         --scale) scale=$2 ;;
@@ -100,6 +107,7 @@ while [ $# -gt 0 ]; do
         --scenes) scenes=$2 ;;
         --threads) threads=$2 ;;
         --out) out=$2 ;;
+        --xs-args) xs_args=$2 ;;
         esac
         shift
         ;;
@@ -216,25 +224,27 @@ film_size() {
 }
 
 # render DIR TAG SCENE_FILE MODE SPP [EXTRA...]: renders into DIR/r/TAG.exr unless done before in
-# this run, and writes DIR/r/TAG.info: "wall cpu render_loop_s samples mean_spp prepass_wall",
-# wall and cpu including the prepass for the selective modes.
+# this run, and writes DIR/r/TAG.info: "wall cpu render_loop_s samples mean_spp prepass_s".
+# The selective modes run their prepass (and xs-adaptive its pilot) inside the same process,
+# as `xsworker render --mode xs` does without --maps, so wall and cpu include them and the
+# one scene load; prepass_s is what the process reports for them.
 render() {
     local dir=$1 tag=$2 scene=$3 m=$4 spp=$5
     shift 5
     local base=$dir/r/$tag
     [ -f "$base.info" ] && return 0
-    local maps=()
-    [ "$m" = gold ] || maps=(--maps "$dir/maps.exr")
+    local sel=()
+    # shellcheck disable=SC2206 # word splitting of the user's option string is intended
+    [ "$m" = gold ] || sel=($xs_args)
     timed "$base" "$XSWORKER" render "$dir/$scene" --mode "$m" --max-spp "$spp" \
-        --threads "$threads" "${maps[@]}" -o "$base.exr" "$@"
-    local pre="0 0 0"
-    [ "$m" = gold ] || pre=$(cat "$dir/prepass.time")
-    awk -v t="$(cat "$base.time")" -v pre="$pre" -v px="$(cat "$dir/pixels")" '
+        --threads "$threads" "${sel[@]}" -o "$base.exr" "$@"
+    awk -v t="$(cat "$base.time")" -v px="$(cat "$dir/pixels")" '
         / samples in / { for (i = 1; i <= NF; i++) if ($i == "samples") { n = $(i - 1); s = $(i + 2) } }
+        / prepass .* pilot .* in process/ { for (i = 1; i <= NF; i++) { if ($i == "prepass") p += $(i + 1); if ($i == "pilot") p += $(i + 1) } }
         END {
-            split(t, a, " "); split(pre, p, " ")
+            split(t, a, " ")
             if (n == "") { print "no sample count in the render log" > "/dev/stderr"; exit 1 }
-            printf "%.3f %.3f %s %s %.4f %.3f\n", a[1] + p[1], a[2] + a[3] + p[2] + p[3], s, n, n / px, p[1]
+            printf "%.3f %.3f %s %s %.4f %.3f\n", a[1], a[2] + a[3], s, n, n / px, p + 0
         }' "$base.log" >"$base.info" || die "cannot read $base.log"
     printf '  %-8s %-12s %4s spp  %7.2f s\n' "${dir##*/}" "$m" "$spp" "$(cut -d' ' -f1 "$base.info")"
 }
@@ -447,7 +457,7 @@ done
 total_s=$(($(date +%s) - run_start))
 load_end=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null)
 rev=$(git -C "$SRC" rev-parse --short HEAD 2>/dev/null || echo unknown)
-for v in mode scale ref_spp points scenes threads table_spp load_start load_end total_s rev; do
+for v in mode scale ref_spp points scenes threads table_spp xs_args load_start load_end total_s rev; do
     printf '%s=%q\n' "$v" "${!v}"
 done >"$out/run.env"
 }
@@ -565,12 +575,13 @@ fi
     echo "# The paper's experiment: $mode run"
     echo
     echo "Film scale $scale, reference $ref_spp spp (seed offset 1000), gold and selective modes at" \
-        "max $table_spp spp, curve points $points, $threads threads; $(nproc) cores" \
+        "max $table_spp spp (selective options: ${xs_args:-none, the paper's XS(0.5, 0.5, +)}), curve points $points, $threads threads; $(nproc) cores" \
         "($(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | cut -d: -f2- | sed 's/^ //')), load average" \
         "$load_start at the start and $load_end at the end; source $rev; the run took $(fmt_time "$total_s")." \
         "Films: $(awk -F, 'NR > 1 { printf "%s%s %sx%s", (NR > 2 ? ", " : ""), $1, $2, $3 }' "$out/maps.csv")."
-    echo "Times are wall-clock seconds of whole processes; selective modes include the separately" \
-        "timed \`xsworker prepass\`. VDP is the percentage of pixels with detection probability" \
+    echo "Times are wall-clock seconds of whole processes (cpu: user + system of the child," \
+        "getrusage); selective modes run their prepass and pilot in the same process and include" \
+        "them. VDP is the percentage of pixels with detection probability" \
         "> 0.75; ꟻLIP is mean LDR-ꟻLIP; \"ꟻLIP px\" and \"sq px\" are the paper's table 2 percentages" \
         "of pixels in error (ꟻLIP > 0.1, squared error > 0.01; worker/metrics.h). gold2 is gold" \
         "with another seed."

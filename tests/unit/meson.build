@@ -15,6 +15,7 @@ unit_tests = {
   'test_mesh' : worker_dep,
   'test_ref' : worker_dep,
   'test_phase' : worker_dep,
+  'test_sampler' : worker_dep,
   'test_physics' : worker_dep,
   'test_render' : worker_dep,
   'test_saliency' : worker_dep,
