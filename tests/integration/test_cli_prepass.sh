@@ -76,6 +76,9 @@ expect_ok "prepass with pilot" "$W" prepass "$TMP/scene.json" -o "$TMP/maps_pilo
 expect_ok "xs-adaptive frame" R --mode xs-adaptive --maps "$TMP/maps_pilot.exr" -o "$TMP/adf.exr"
 expect_ok "xs-adaptive tile" R --mode xs-adaptive --maps "$TMP/maps_pilot.exr" --tile 5,3,30,20 -o "$TMP/adt.exr"
 expect_ok "xs-adaptive tile equals the frame" "$EXRTOOL" same "$TMP/adf.exr" "$TMP/adt.exr"
+# The in-process pilot (2 spp) and a separate prepass --pilot-spp 2 give the same bits: the
+# render continues from the pilot's stored means either way.
+expect_ok "xs-adaptive in process equals prepass + maps" "$EXRTOOL" same "$TMP/ad.exr" "$TMP/adf.exr"
 
 # --reuse-depth: a medium change is accepted and equals a fresh prepass; a camera change is not.
 expect_ok "fresh denser" "$W" prepass "$TMP/denser.json" -o "$TMP/dense_fresh.exr" --quiet

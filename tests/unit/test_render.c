@@ -108,8 +108,69 @@ static void test_tiles_and_threads(void)
     xs_tw_close(&t);
 }
 
+/* Continuing a pixel from the exact sum of its first samples is the same arithmetic as
+ * rendering it in one go (xs-adaptive's pilot reuse), and a prefix is the first samples:
+ * a render given the float means of samples 0..1 stays within float rounding of the fresh
+ * one and traces only the rest. */
+static void test_continue_from_prefix(void)
+{
+    xs_tw_t t;
+    XS_CHECK(xs_tw_open(&t, SCENE) == 0);
+    if (!t.world)
+        return;
+    const xs_scene_t *s = t.scene;
+    int W = s->film.width, H = s->film.height;
+    float *mean[3];
+    for (int c = 0; c < 3; c++)
+        mean[c] = calloc((size_t)W * H, sizeof(float));
+    long exact = 0, pixels = 0;
+    for (int y = 0; y < H; y += 3)
+        for (int x = 0; x < W; x += 2) {
+            xs_path_stats_t st = {0};
+            double sum[3] = {0, 0, 0};
+            for (int i = 0; i < 2; i++) {
+                xs_v3 L = xs_render_sample(t.world, x, y, i, 0, &st);
+                sum[0] += L.x, sum[1] += L.y, sum[2] += L.z;
+            }
+            for (int c = 0; c < 3; c++)
+                mean[c][(size_t)y * W + x] = (float)(sum[c] / 2);
+            xs_v3 a = xs_render_pixel(t.world, x, y, 6, 0, &st);
+            xs_v3 b = xs_render_pixel_from(t.world, x, y, 2, sum, 6, 0, &st);
+            exact += !memcmp(&a, &b, sizeof a);
+            pixels++;
+        }
+    XS_CHECK_INT(exact, pixels);
+
+    xs_image_t *fresh = new_target(s, 0, 0, W, H), *cont = new_target(s, 0, 0, W, H);
+    xs_render_opts_t o = {.x0 = 0, .y0 = 0, .x1 = W, .y1 = H, .threads = 2, .spp = 6};
+    xs_render_stats_t st_fresh = {0}, st_cont = {0};
+    xs_error_t err = {0};
+    XS_CHECK_INT(xs_render(t.world, &o, fresh, &st_fresh, &err), 0);
+    for (int c = 0; c < 3; c++)
+        o.prefix[c] = mean[c];
+    o.prefix_n = 2;
+    XS_CHECK_INT(xs_render(t.world, &o, cont, &st_cont, &err), 0);
+    double worst = 0;
+    for (int c = 0; c < 3; c++)
+        for (int y = 0; y < H; y += 3)
+            for (int x = 0; x < W; x += 2) {
+                double a = *xs_image_at(fresh, c, x, y), b = *xs_image_at(cont, c, x, y);
+                worst = fmax(worst, fabs(a - b) / (fabs(a) + 1e-6));
+            }
+    XS_CHECK(worst < 1e-5);
+    /* Fewer paths were traced: the pilot's were not traced again. */
+    XS_CHECK(st_cont.rays < st_fresh.rays);
+    XS_CHECK_INT(st_cont.samples, st_fresh.samples);
+    xs_image_free(fresh);
+    xs_image_free(cont);
+    for (int c = 0; c < 3; c++)
+        free(mean[c]);
+    xs_tw_close(&t);
+}
+
 int main(void)
 {
     XS_RUN(test_tiles_and_threads);
+    XS_RUN(test_continue_from_prefix);
     return xs_test_finish();
 }
