@@ -10,7 +10,10 @@
  *   Modes x and s are xs with weights (1, 0) and (0, 1).
  *
  * xs-adaptive (beyond the paper): a pilot pass of n0 = max(min_spp, 2) samples per pixel gives
- * each pixel's relative variance v(p) = var / (mean_lum^2 + 1e-3), smoothed over 3x3 pixels.
+ * each pixel's noise weight v(p) = c^(2/3), c the standard deviation one sample leaves on the
+ * display (luminance through the slope of a gamma-2.2 encoding of [0, 1]; worker/prepass.c),
+ * smoothed over 3x3 pixels: spp in proportion to c^(2/3) minimises the mean display error
+ * sum c / sqrt(spp) for a fixed total. The render keeps the pilot's samples.
  * The budget is the total that `xs` would spend, sum_p spp_xs(p), unless given. Every pixel
  * keeps its n0 pilot samples; the rest of the budget is shared in proportion to
  * w(p) = XS(p) * v(p), capped at max_spp per pixel (water-filling: what a capped pixel cannot
@@ -67,7 +70,7 @@ void xs_spp_map(const xs_sampling_t *s, const float *X, const float *S, size_t n
 
 /*
  * xs-adaptive allocation over a width x height image. XS: the XS-map; rel_var: per-pixel
- * relative variance from the pilot (already smoothed); n0 pilot samples per pixel. Writes the
+ * noise weight from the pilot (already smoothed); n0 pilot samples per pixel. Writes the
  * final sample count per pixel (including the pilot) and returns the total allocated.
  */
 uint64_t xs_adaptive_allocate(const xs_sampling_t *s, const float *XS, const float *rel_var,

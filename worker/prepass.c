@@ -379,6 +379,25 @@ typedef struct pilot {
     float *var, *mean[3];
 } pilot_t;
 
+/*
+ * The pilot's noise weight of a pixel from the mean and variance of its samples' luminance:
+ * c^(2/3), where c = sqrt(var) * g(mean) is the standard deviation one sample leaves on the
+ * display, g the slope of the display encoding the image metrics see (LDR-ꟻLIP clamps to
+ * [0, 1]; gamma 1/2.2 stands in for the perceptual encoding): g(m) = m^(1/2.2 - 1) / 2.2 for m
+ * in [0.01, 1], its value at 0.01 below, and fading as 1/m^2 above 1 where clamping hides noise.
+ * Spending n(p) samples in proportion to c^(2/3) is what minimises sum_p c(p) / sqrt(n(p)),
+ * the mean display error, for a fixed total (Lagrange); xs-adaptive multiplies it by XS.
+ */
+static double noise_weight(double mean, double var)
+{
+    double m = fmin(fmax(mean, 0.01), 1.0);
+    double g = pow(m, 1.0 / 2.2 - 1.0) / 2.2;
+    if (mean > 1.0)
+        g /= mean * mean;
+    double c = sqrt(var) * g;
+    return pow(c, 2.0 / 3.0);
+}
+
 static void row_pilot(void *arg, int y)
 {
     pilot_t *p = arg;
@@ -399,7 +418,7 @@ static void row_pilot(void *arg, int y)
             p->mean[c][(size_t)y * p->W + x] = (float)(rgb[c] / p->n0);
         double mean = s1 / p->n0;
         double var = p->n0 > 1 ? fmax(0.0, (s2 - p->n0 * mean * mean) / (p->n0 - 1)) : 0.0;
-        p->var[(size_t)y * p->W + x] = (float)(var / (mean * mean + 1e-3));
+        p->var[(size_t)y * p->W + x] = (float)noise_weight(mean, var);
     }
 }
 

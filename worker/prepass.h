@@ -74,7 +74,8 @@ int xs_prepass_check(const xs_scene_t *scene, const xs_image_t *maps, xs_error_t
 
 /*
  * The pilot pass of xs-adaptive: n0 samples per pixel over the whole frame (samples 0..n0-1,
- * the ones the render takes first); adds channel xs.var (relative variance, 3x3-smoothed) and
+ * the ones the render takes first); adds channel xs.var (the pixel's noise weight c^(2/3), c the
+ * display-domain standard deviation of one sample, 3x3-smoothed: prepass.c) and
  * xs.pilot.R/G/B, the mean of those samples, which the render then continues from instead of
  * tracing them again (render.h: prefix).
  */

@@ -240,7 +240,7 @@ render() {
         --threads "$threads" "${sel[@]}" -o "$base.exr" "$@"
     awk -v t="$(cat "$base.time")" -v px="$(cat "$dir/pixels")" '
         / samples in / { for (i = 1; i <= NF; i++) if ($i == "samples") { n = $(i - 1); s = $(i + 2) } }
-        / prepass .* pilot .* in process/ { for (i = 1; i <= NF; i++) { if ($i == "prepass") p += $(i + 1); if ($i == "pilot") p += $(i + 1) } }
+        / prepass .* pilot .*in process/ { for (i = 1; i <= NF; i++) { if ($i == "prepass") p += $(i + 1); if ($i == "pilot") p += $(i + 1) } }
         END {
             split(t, a, " ")
             if (n == "") { print "no sample count in the render log" > "/dev/stderr"; exit 1 }
@@ -575,7 +575,7 @@ fi
     echo "# The paper's experiment: $mode run"
     echo
     echo "Film scale $scale, reference $ref_spp spp (seed offset 1000), gold and selective modes at" \
-        "max $table_spp spp (selective options: ${xs_args:-none, the paper's XS(0.5, 0.5, +)}), curve points $points, $threads threads; $(nproc) cores" \
+        "max $table_spp spp (selective options: ${xs_args:-none, i.e. XS(0.5, 0.5, +) as in the paper}), curve points $points, $threads threads; $(nproc) cores" \
         "($(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | cut -d: -f2- | sed 's/^ //')), load average" \
         "$load_start at the start and $load_end at the end; source $rev; the run took $(fmt_time "$total_s")." \
         "Films: $(awk -F, 'NR > 1 { printf "%s%s %sx%s", (NR > 2 ? ", " : ""), $1, $2, $3 }' "$out/maps.csv")."
