@@ -80,7 +80,10 @@ void xs_spp_map(const xs_sampling_t *s, const float *X, const float *S, size_t n
         double v = xs_combine(X[i], S[i], wx, ws, s->op);
         if (xs_out)
             xs_out[i] = (float)v;
-        spp_out[i] = (uint16_t)xs_spp_from_xs((float)v, s->min_spp, s->max_spp);
+        double u = (float)v;
+        if (s->spp_gamma > 0 && s->spp_gamma != 1.0)
+            u = pow(u, s->spp_gamma);
+        spp_out[i] = (uint16_t)xs_spp_from_xs(u, s->min_spp, s->max_spp);
     }
 }
 

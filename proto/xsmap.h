@@ -7,6 +7,10 @@
  *                              X * S, "saliency modulated by the decay of light")
  *   both clamped to [0, 1].
  *   spp(p) = clamp(ceil(XS(p) * max_spp), min_spp, max_spp);  gold: max_spp everywhere.
+ *   That linear rule is the paper's ("the maximum number of rays per pixel ... weighted by the
+ *   corresponding value in the XS-map") and the default. Optionally spp_gamma g != 1 uses
+ *   XS(p)^g in its place (g > 1 spends less on mid-grey XS, g < 1 more); the XS map itself is
+ *   unchanged, and xs-adaptive's budget is what xs spends under the same rule.
  *   Modes x and s are xs with weights (1, 0) and (0, 1).
  *
  * xs-adaptive (beyond the paper): a pilot pass of n0 = max(min_spp, 2) samples per pixel gives
@@ -47,6 +51,7 @@ typedef struct xs_sampling {
     double wx, ws;
     xs_op_t op;
     uint64_t budget; /* xs-adaptive: total samples; 0 = what xs would spend */
+    double spp_gamma; /* spp from XS^spp_gamma; 0 or 1: the paper's linear rule */
 } xs_sampling_t;
 
 /* Parses a mode or op name; -1 if unknown. */

@@ -22,7 +22,7 @@
 typedef struct render_args {
     const char *scene, *out, *png, *maps, *mode, *op, *root;
     int max_spp, min_spp, threads;
-    double wx, ws, exposure;
+    double wx, ws, exposure, spp_gamma;
     bool have_tile;
     int tile[4];
     bool quiet;
@@ -33,15 +33,17 @@ static void render_usage(FILE *f)
     fprintf(f,
             "usage: xsworker render SCENE -o OUT.exr [--mode gold|xs|x|s|xs-adaptive]\n"
             "         [--max-spp N] [--min-spp N] [--weights WX,WS] [--op add|mul]\n"
+            "         [--spp-gamma G]\n"
             "         [--maps MAPS.exr] [--tile X0,Y0,X1,Y1] [--threads N] [--png P]\n"
             "         [--exposure E] [--scene-root DIR] [--quiet]\n"
-            "  --scene-root DIR: folder asset files must stay inside (default: the scene's)\n");
+            "  --scene-root DIR: folder asset files must stay inside (default: the scene's)\n"
+            "  --spp-gamma G: spp = ceil(max_spp * XS^G) (default 1, the paper's linear rule)\n");
 }
 
 static int parse_render_args(int argc, char **argv, render_args_t *a)
 {
     *a = (render_args_t){.mode = "xs", .op = "add", .max_spp = 16, .min_spp = 1, .wx = 0.5,
-                         .ws = 0.5};
+                         .ws = 0.5, .spp_gamma = 1.0};
     for (int i = 0; i < argc; i++) {
         const char *arg = argv[i];
         const char *val = i + 1 < argc ? argv[i + 1] : NULL;
@@ -92,6 +94,12 @@ static int parse_render_args(int argc, char **argv, render_args_t *a)
                                    "got \"%s\"", val);
             a->wx = w[0];
             a->ws = w[1];
+        } else if (!strcmp(arg, "--spp-gamma")) {
+            NEED_VALUE();
+            if (xs_cli_doubles(val, &a->spp_gamma, 1) || !(a->spp_gamma > 0) ||
+                a->spp_gamma > 16)
+                return xs_cli_fail("render: --spp-gamma must be a number in (0, 16], got \"%s\"",
+                                   val);
         } else if (!strcmp(arg, "--exposure")) {
             NEED_VALUE();
             if (xs_cli_doubles(val, &a->exposure, 1))
@@ -178,7 +186,8 @@ int xs_cli_render(int argc, char **argv)
         goto done;
     }
     xs_sampling_t smp = {.mode = mode, .max_spp = a.max_spp, .min_spp = a.min_spp, .wx = a.wx,
-                         .ws = a.ws, .op = (xs_op_t)xs_op_parse(a.op)};
+                         .ws = a.ws, .op = (xs_op_t)xs_op_parse(a.op),
+                         .spp_gamma = a.spp_gamma};
     code = xs_tile_ctx_init(&ctx, world, &smp, maps, !a.have_tile, a.threads, &err);
     maps = NULL; /* owned by ctx now, even on failure */
     if (code) {

@@ -161,6 +161,8 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
         snprintf(buf, sizeof buf, "%g,%g", wx, ws);
         xs_image_set_attr_string(img, "xs.weights", buf);
         xs_image_set_attr_string(img, "xs.op", s->op == XS_OP_MUL ? "mul" : "add");
+        if (s->spp_gamma > 0 && s->spp_gamma != 1.0)
+            xs_image_set_attr_double(img, "xs.spp_gamma", s->spp_gamma);
     }
     xs_image_set_attr_int(img, "xs.samples", (int64_t)st.samples);
     xs_image_set_attr_double(img, "xs.render_seconds", st.seconds);

@@ -51,6 +51,7 @@ expect_exit 2 "-o" "no output" "$XSWORKER" render "$TMP/ok.json" --mode gold
 expect_exit 2 "--frobnicate" "unknown flag" "$XSWORKER" render "$TMP/ok.json" -o "$TMP/x.exr" --frobnicate
 expect_exit 2 "--tile" "tile outside" "$XSWORKER" render "$TMP/ok.json" --mode gold -o "$TMP/x.exr" --tile 0,0,9,8
 expect_exit 2 "--max-spp" "bad spp" "$XSWORKER" render "$TMP/ok.json" -o "$TMP/x.exr" --max-spp 0
+expect_exit 2 "--spp-gamma" "bad spp gamma" "$XSWORKER" render "$TMP/ok.json" -o "$TMP/x.exr" --spp-gamma 0
 expect_exit 2 "--mode" "bad mode" "$XSWORKER" render "$TMP/ok.json" -o "$TMP/x.exr" --mode fast
 expect_exit 2 "nope.json" "missing scene" "$XSWORKER" render "$TMP/nope.json" --mode gold -o "$TMP/x.exr"
 expect_exit 2 "unknown command" "unknown command" "$XSWORKER" frobnicate

@@ -59,6 +59,10 @@ expect_ok "s" R --mode s --maps "$TMP/maps.exr" -o "$TMP/s.exr"
 expect_ok "xs 0,1" R --mode xs --weights 0,1 --maps "$TMP/maps.exr" -o "$TMP/s01.exr"
 expect_ok "s equals xs(0,1)" "$EXRTOOL" same "$TMP/s.exr" "$TMP/s01.exr"
 expect_ok "gold" R --mode gold -o "$TMP/gold.exr"
+# --spp-gamma 1 is the default rule, bit for bit; a larger gamma spends fewer samples.
+expect_ok "xs gamma 1" R --mode xs --spp-gamma 1 --maps "$TMP/maps.exr" -o "$TMP/xsg1.exr"
+expect_ok "gamma 1 is the default" "$EXRTOOL" same "$TMP/xsg1.exr" "$TMP/xs_maps.exr"
+expect_ok "xs gamma 2" R --mode xs --spp-gamma 2 --maps "$TMP/maps.exr" -o "$TMP/xsg2.exr"
 expect_ok "xs saturated" R --mode xs --weights 1000000,1000000 --maps "$TMP/maps.exr" -o "$TMP/xs22.exr"
 expect_ok "gold equals uniform max_spp" "$EXRTOOL" same "$TMP/xs22.exr" "$TMP/gold.exr"
 
@@ -67,6 +71,8 @@ spp_mean() { "$EXRTOOL" stat "$1" | awk '$1 == "channel" && $2 == "spp" {print $
 xs_spp=$(spp_mean "$TMP/xs_maps.exr")
 gold_spp=$(spp_mean "$TMP/gold.exr")
 awk -v a="$xs_spp" -v b="$gold_spp" 'BEGIN {exit !(a < b)}' || fail "xs spp $xs_spp not below gold $gold_spp"
+g2_spp=$(spp_mean "$TMP/xsg2.exr")
+awk -v a="$g2_spp" -v b="$xs_spp" 'BEGIN {exit !(a < b)}' || fail "--spp-gamma 2 spent $g2_spp spp, not below xs $xs_spp"
 expect_ok "xs-adaptive" R --mode xs-adaptive -o "$TMP/ad.exr"
 ad_spp=$(spp_mean "$TMP/ad.exr")
 awk -v a="$xs_spp" -v b="$ad_spp" 'BEGIN {exit !(a - b < 1e-6 && b - a < 1e-6)}' ||

@@ -106,8 +106,38 @@ static void test_adaptive_budget(void)
     XS_CHECK_INT(got, (uint64_t)N * 2);
 }
 
+/* spp_gamma: 0 and 1 are the paper's linear rule; g uses XS^g and keeps the XS map. */
+static void test_spp_gamma(void)
+{
+    enum { N = 64 };
+    float X[N], S[N], xs_a[N], xs_b[N];
+    uint16_t a[N], b[N], c[N];
+    for (int i = 0; i < N; i++) {
+        X[i] = (float)i / (N - 1);
+        S[i] = (float)((i * 37) % N) / N;
+    }
+    xs_sampling_t lin = {.mode = XS_MODE_XS, .max_spp = 16, .min_spp = 1, .wx = 0.5, .ws = 0.5};
+    xs_sampling_t one = lin, sq = lin;
+    one.spp_gamma = 1.0;
+    sq.spp_gamma = 2.0;
+    xs_spp_map(&lin, X, S, N, xs_a, a);
+    xs_spp_map(&one, X, S, N, NULL, b);
+    xs_spp_map(&sq, X, S, N, xs_b, c);
+    int fewer = 0;
+    for (int i = 0; i < N; i++) {
+        XS_CHECK_INT(a[i], b[i]);
+        XS_CHECK(xs_a[i] == xs_b[i]);
+        double u = (double)xs_a[i] * (double)xs_a[i];
+        XS_CHECK_INT(c[i], xs_spp_from_xs(u, 1, 16));
+        XS_CHECK(c[i] <= a[i]);
+        fewer += c[i] < a[i];
+    }
+    XS_CHECK(fewer > N / 4);
+}
+
 int main(void)
 {
+    XS_RUN(test_spp_gamma);
     XS_RUN(test_formula);
     XS_RUN(test_modes);
     XS_RUN(test_adaptive_budget);
