@@ -586,6 +586,37 @@ fi
         "of pixels in error (ꟻLIP > 0.1, squared error > 0.01; worker/metrics.h). gold2 is gold" \
         "with another seed."
     echo
+    echo "## Summary: the issue's targets, per scene"
+    echo
+    echo "xs at max $table_spp spp against gold ($table_spp spp everywhere). Speedup by wall clock and by" \
+        "CPU time (user + system of the process; less disturbed by other work on the machine)." \
+        "Sample bound: gold's samples over xs's, the speedup if time were samples alone." \
+        "Floor: ꟻLIP of gold2 (gold with another seed) against gold, how far two equally good" \
+        "renders are apart; ref vs gold: ꟻLIP of the $ref_spp-spp reference against gold, what" \
+        "a (nearly) converged image scores against gold. xs-adaptive against uniform at equal" \
+        "cost: geometric mean of the ꟻLIP ratios over the curve points inside the uniform curve's" \
+        "range (below 1: better) and the worst one."
+    echo
+    awk -F, '
+        FILENAME ~ /timing\.csv$/ && FNR > 1 { if (!($1 in seen)) { seen[$1] = 1; so[++ns] = $1 }
+            wall[$1, $2] = $4; cpu[$1, $2] = $5; smp[$1, $2] = $8 }
+        FILENAME ~ /metrics\.csv$/ && FNR > 1 { f[$1, $2, $3] = $8 }
+        FILENAME ~ /equal_time\.csv$/ && FNR > 1 && $2 == "xs-adaptive" && $3 == "flip_ldr" && $10 != "outside" {
+            k = $1 SUBSEP $4; n[k]++; lr[k] += log($9); if ($9 > wr[k]) wr[k] = $9; if ($9 <= 1) win[k]++ }
+        function eq(s, c,    k) { k = s SUBSEP c
+            return n[k] ? sprintf("%.3f (worst %.3f, %d/%d better)", exp(lr[k] / n[k]), wr[k], win[k], n[k]) : "-" }
+        END {
+            print "| scene | speedup wall | speedup cpu | sample bound | ꟻLIP xs vs gold | floor: gold2 vs gold | ref vs gold | ꟻLIP xs vs ref | xs-adaptive/uniform, equal cpu | equal wall | equal spp |"
+            print "|---|---:|---:|---:|---:|---:|---:|---:|---|---|---|"
+            for (i = 1; i <= ns; i++) {
+                s = so[i]
+                printf "| %s | %.2fx | %.2fx | %.2fx | %.4f | %.4f | %.4f | %.4f | %s | %s | %s |\n", s,
+                    wall[s, "gold"] / wall[s, "xs"], cpu[s, "gold"] / cpu[s, "xs"], smp[s, "gold"] / smp[s, "xs"],
+                    f[s, "xs", "gold"], f[s, "gold2", "gold"], f[s, "gold", "reference"], f[s, "xs", "reference"],
+                    eq(s, "cpu"), eq(s, "wall"), eq(s, "spp")
+            }
+        }' "$out/timing.csv" "$out/metrics.csv" "$out/equal_time.csv"
+    echo
     echo "## Figure 5: time and speedup over gold"
     echo
     awk -F, 'NR == 1 { next }
