@@ -621,7 +621,7 @@ fi
     echo
     awk -F, 'NR == 1 { next }
         $2 == "gold" { gc[$1] = $5 }
-        { if (!h++) { print "| scene | mode | max spp | mean spp | time s | cpu s | of it prepass s | render loop s | speedup | cpu speedup |"
+        { if (!h++) { print "| scene | mode | max spp | mean spp | time s | cpu s | of it prepass (+ pilot) s | render loop s | speedup | cpu speedup |"
                       print "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|" }
           row[++n] = $0 }
         END {
