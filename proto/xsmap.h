@@ -7,10 +7,17 @@
  *                              X * S, "saliency modulated by the decay of light")
  *   both clamped to [0, 1].
  *   spp(p) = clamp(ceil(XS(p) * max_spp), min_spp, max_spp);  gold: max_spp everywhere.
+ *   That linear rule is the paper's ("the maximum number of rays per pixel ... weighted by the
+ *   corresponding value in the XS-map") and the default. Optionally spp_gamma g != 1 uses
+ *   XS(p)^g in its place (g > 1 spends less on mid-grey XS, g < 1 more); the XS map itself is
+ *   unchanged, and xs-adaptive's budget is what xs spends under the same rule.
  *   Modes x and s are xs with weights (1, 0) and (0, 1).
  *
  * xs-adaptive (beyond the paper): a pilot pass of n0 = max(min_spp, 2) samples per pixel gives
- * each pixel's relative variance v(p) = var / (mean_lum^2 + 1e-3), smoothed over 3x3 pixels.
+ * each pixel's noise weight v(p) = c^(2/3), c the standard deviation one sample leaves on the
+ * display (luminance through the slope of a gamma-2.2 encoding of [0, 1]; worker/prepass.c),
+ * smoothed over 3x3 pixels: spp in proportion to c^(2/3) minimises the mean display error
+ * sum c / sqrt(spp) for a fixed total. The render keeps the pilot's samples.
  * The budget is the total that `xs` would spend, sum_p spp_xs(p), unless given. Every pixel
  * keeps its n0 pilot samples; the rest of the budget is shared in proportion to
  * w(p) = XS(p) * v(p), capped at max_spp per pixel (water-filling: what a capped pixel cannot
@@ -44,6 +51,7 @@ typedef struct xs_sampling {
     double wx, ws;
     xs_op_t op;
     uint64_t budget; /* xs-adaptive: total samples; 0 = what xs would spend */
+    double spp_gamma; /* spp from XS^spp_gamma; 0 or 1: the paper's linear rule */
 } xs_sampling_t;
 
 /* Parses a mode or op name; -1 if unknown. */
@@ -67,7 +75,7 @@ void xs_spp_map(const xs_sampling_t *s, const float *X, const float *S, size_t n
 
 /*
  * xs-adaptive allocation over a width x height image. XS: the XS-map; rel_var: per-pixel
- * relative variance from the pilot (already smoothed); n0 pilot samples per pixel. Writes the
+ * noise weight from the pilot (already smoothed); n0 pilot samples per pixel. Writes the
  * final sample count per pixel (including the pilot) and returns the total allocated.
  */
 uint64_t xs_adaptive_allocate(const xs_sampling_t *s, const float *XS, const float *rel_var,
