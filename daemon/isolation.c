@@ -242,7 +242,8 @@ int xs_isolation_exec_main(int argc, char **argv)
             return 127;
         }
     }
-    execv(file, child_argv);
+    /* A bare name (the Slurm client commands) is looked up in PATH, as uv_spawn would. */
+    execvp(file, child_argv);
     fprintf(stderr, "xsd: cannot run %s: %s\n", file, strerror(errno));
     return 127;
 }
