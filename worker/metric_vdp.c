@@ -42,6 +42,14 @@
  * highest band is a high-pass (1 - mesa(1/2)) so the spectrum's corners beyond Nyquist are not
  * dropped; the contrast gain calibration above; channel terms below 1e-12 are skipped (see
  * xs_metric_vdp). The model is achromatic, like Daly's.
+ *
+ * Calibration (tests/unit/test_vdp_calib.c, docs/VDP.md, with a table of every parameter and
+ * its source): a grating in a single channel at the CSF's threshold contrast 1/S reaches
+ * P = 1 - 1/e at its crests, as predicted by hand to 4 digits; masking matches Daly's threshold
+ * elevation; white noise on grey is flagged on half the pixels at an RMS contrast of about 3.5%
+ * (0% at 1.2%, 100% at 12%). Renders of 16 spp of the paper scenes have a median per-pixel
+ * relative error near 30%, so P > 0.75 on ~100% of their pixels is the model's honest answer,
+ * not saturation: see docs/VDP.md.
  */
 #include <assert.h>
 #include <fftw3.h>
