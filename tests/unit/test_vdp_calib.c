@@ -110,7 +110,7 @@ static calib_t calib_make(int w, int h)
 
 /* Hand-computed max and mean detection probability of an increment of k threshold contrasts
  * on a masker of mk threshold contrasts (0: a uniform field), over the 12 phases. */
-static void predict(const calib_t *c, double k, double mk, double *pmax, double *pmean)
+static void predict(double k, double mk, double *pmax, double *pmean)
 {
     *pmax = 0.0;
     *pmean = 0.0;
@@ -152,7 +152,7 @@ static void test_threshold_grating(void)
         img_t t = grating(ks[i] * ct / c.to_lum);
         double pmax, pmean, over, emax, emean;
         measure(&grey, &t, &pmax, &pmean, &over);
-        predict(&c, ks[i], 0.0, &emax, &emean);
+        predict(ks[i], 0.0, &emax, &emean);
         fprintf(stderr, "  %.1f x threshold: max P %.4f (predicted %.4f), mean P %.4f (%.4f), "
                         "P > 0.75 on %.1f%%\n", ks[i], pmax, emax, pmean, emean, 100 * over);
         XS_CHECK_NEAR(pmax, emax, 0.03 + 0.05 * emax * (1.0 - emax));
@@ -178,7 +178,7 @@ static void test_masking(void)
     img_t grey = grating(0.0), alone = grating(k * ct / c.to_lum);
     double pmax, pmean, over, emax, emean, gmax, gmean, gover;
     measure(&mask, &inc, &pmax, &pmean, &over);
-    predict(&c, k, mk, &emax, &emean);
+    predict(k, mk, &emax, &emean);
     measure(&grey, &alone, &gmax, &gmean, &gover);
     fprintf(stderr, "  increment of 4 thresholds: on grey max P %.4f, on a 12-threshold masker "
                     "max P %.4f (predicted %.4f), mean P %.4f (%.4f)\n",
