@@ -171,13 +171,13 @@ static void on_read(uv_stream_t *st, ssize_t n, const uv_buf_t *buf)
     }
 }
 
-int xs_child_spawn(uv_loop_t *loop, const char *file, char *const *args, bool with_stdin,
-                   const xs_child_cbs_t *cbs, void *arg, xs_child_t **out)
+static int spawn(uv_loop_t *loop, const char *file, char *const *args, bool with_stdin,
+                 bool isolate, const xs_child_cbs_t *cbs, void *arg, xs_child_t **out)
 {
     *out = NULL;
     /* Through xsd's exec wrapper once isolation is set up (limits, user: isolation.h). */
     char **wrapped = NULL;
-    if (xs_isolation_active() && !(wrapped = xs_isolation_wrap(file, args)))
+    if (isolate && xs_isolation_active() && !(wrapped = xs_isolation_wrap(file, args)))
         return UV_ENOMEM;
     xs_child_t *c = calloc(1, sizeof *c);
     if (!c) {
@@ -243,6 +243,18 @@ int xs_child_spawn(uv_loop_t *loop, const char *file, char *const *args, bool wi
     uv_read_start((uv_stream_t *)&c->err.pipe, on_alloc, on_read);
     *out = c;
     return 0;
+}
+
+int xs_child_spawn(uv_loop_t *loop, const char *file, char *const *args, bool with_stdin,
+                   const xs_child_cbs_t *cbs, void *arg, xs_child_t **out)
+{
+    return spawn(loop, file, args, with_stdin, true, cbs, arg, out);
+}
+
+int xs_child_spawn_tool(uv_loop_t *loop, const char *file, char *const *args,
+                        const xs_child_cbs_t *cbs, void *arg, xs_child_t **out)
+{
+    return spawn(loop, file, args, false, false, cbs, arg, out);
 }
 
 static void on_write(uv_write_t *req, int status)

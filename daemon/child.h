@@ -34,6 +34,11 @@ typedef struct xs_child_cbs {
 int xs_child_spawn(uv_loop_t *loop, const char *file, char *const *args, bool with_stdin,
                    const xs_child_cbs_t *cbs, void *arg, xs_child_t **out);
 
+/* The same for a tool of the daemon's own (sbatch, squeue...): never through the worker
+ * isolation wrapper (no worker limits, no worker-user, file looked up on PATH by libuv). */
+int xs_child_spawn_tool(uv_loop_t *loop, const char *file, char *const *args,
+                        const xs_child_cbs_t *cbs, void *arg, xs_child_t **out);
+
 /* Writes to the child's stdin (copied). Errors once stdin is closed or the child is gone. */
 int xs_child_write(xs_child_t *c, const char *data, size_t len);
 

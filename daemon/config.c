@@ -61,6 +61,8 @@ static const opt_t opts[] = {
      "slurm: extra sbatch arguments (space-split)"},
     {"slurm-poll", OPT_DOUBLE, OFF(slurm_poll), 0.05, 3600, "slurm: seconds between polls (1)"},
     {"slurm-cpus", OPT_INT, OFF(slurm_cpus), 1, 1024, "slurm: CPUs per array task (1)"},
+    {"slurm-max-array", OPT_INT, OFF(slurm_max_array), 1, 4000001,
+     "slurm: most tasks in one sbatch --array (1000; also capped by MaxArraySize)"},
     {"worker", OPT_STRING, OFF(worker_path), 0, 0, "the xsworker binary"},
     {"tile-timeout", OPT_DOUBLE, OFF(tile_timeout), 0.1, 1e7, "seconds per tile (600)"},
     {"tile-attempts", OPT_INT, OFF(tile_attempts), 1, 100, "attempts per tile (3)"},
@@ -493,7 +495,8 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
                          .worker_max_files = 256,
                          .lag_ms = 20,
                          .slurm_poll = 1,
-                         .slurm_cpus = 1};
+                         .slurm_cpus = 1,
+                         .slurm_max_array = 1000};
     *exit_now = false;
     int rc = parse_args(cfg, argc, argv, true, exit_now, err);
     if (!rc && cfg->config_file)

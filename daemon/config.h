@@ -43,6 +43,7 @@ typedef struct xs_config {
     char *slurm_sbatch_args; /* extra sbatch arguments, split at spaces, or NULL */
     double slurm_poll;      /* seconds between squeue polls */
     int slurm_cpus;         /* CPUs (and render threads) per array task */
+    int slurm_max_array;    /* most tasks in one array (also capped by Slurm's MaxArraySize) */
 
     double tile_timeout;  /* seconds a tile may take before its worker is killed */
     int tile_attempts;    /* attempts of one tile before the job fails */

@@ -31,6 +31,7 @@
 
 typedef struct stile {
     int64_t array;      /* the array of the current attempt, 0 when none */
+    int task;           /* the attempt's index in that array (SLURM_ARRAY_TASK_ID) */
     char node[128];     /* where the current attempt runs or ran */
     char excluded[512]; /* nodes this tile failed on, comma-separated */
     int n_excluded;
@@ -42,6 +43,13 @@ typedef struct stile {
     bool harvested;
     bool submitting; /* in an sbatch in flight */
 } stile_t;
+
+/* One submitted array: task i renders tiles[i]. */
+typedef struct sarray {
+    int64_t id;
+    int *tiles;
+    size_t n;
+} sarray_t;
 
 typedef struct slurm_farm {
     xs_farm_t base; /* first: farm.h's handle */
@@ -61,6 +69,10 @@ typedef struct slurm_farm {
     int n_harvesting; /* task logs being read */
     uint64_t gen; /* counts sbatch answers: a squeue sees the arrays submitted before it */
     bool *present; /* tile files seen by the last scandir */
+    sarray_t *arrays; /* every array submitted, in order: index -> tile */
+    size_t n_arrays, cap_arrays;
+    int max_array; /* most tasks in one array: slurm-max-array, capped by MaxArraySize */
+    bool cut;      /* some group did not fit in one array: pace further arrays */
 } slurm_farm_t;
 
 typedef struct cmd cmd_t;
@@ -147,7 +159,7 @@ static int run_cmd(slurm_farm_t *f, char **argv, cmd_t *c, cmd_done_fn done)
     xs_child_cbs_t cbs = {.on_stdout = cmd_on_stdout, .on_stderr = cmd_on_stderr,
                           .on_exit = cmd_on_exit};
     xs_child_t *ch;
-    int rc = xs_child_spawn(f->o.loop, argv[0], argv, false, &cbs, c, &ch);
+    int rc = xs_child_spawn_tool(f->o.loop, argv[0], argv, &cbs, c, &ch);
     if (rc) {
         fprintf(stderr, "xsd: job %s: cannot run %s: %s\n", f->pub, argv[0], uv_strerror(rc));
         cmd_free(c);
@@ -176,6 +188,9 @@ static void on_timer_closed(uv_handle_t *h)
     void *ctx = f->ctx;
     free(f->st);
     free(f->present);
+    for (size_t i = 0; i < f->n_arrays; i++)
+        free(f->arrays[i].tiles);
+    free(f->arrays);
     free(f->dir);
     free(f->pub);
     free(f->name);
@@ -349,7 +364,7 @@ static void harvest_after(uv_work_t *w, int status)
             xs_slurm_log_tail(h->text ? h->text : "", h->len, TAIL_MAX, tail, sizeof tail);
             snprintf(msg, sizeof msg,
                      "tile %d: Slurm task %lld_%d ended %s%s%s without writing its tile%s%s",
-                     h->tile, (long long)h->array, h->tile, s->end_state,
+                     h->tile, (long long)h->array, s->task, s->end_state,
                      s->node[0] ? " on " : "", s->node, tail[0] ? "; its log ends: " : "",
                      tail);
             tlogf(f, h->tile, "xsd: %s\n", msg);
@@ -380,7 +395,7 @@ static void harvest(slurm_farm_t *f, int t, bool failure)
     h->failure = failure;
     h->work.data = h;
     snprintf(h->path, sizeof h->path, "%s/slurm/logs/%lld_%d.log", f->dir, (long long)s->array,
-             t);
+             s->task);
     if (uv_queue_work(f->o.loop, &h->work, harvest_work, harvest_after)) {
         free(h);
         return;
@@ -432,7 +447,7 @@ static void on_checked(void *ctx, const bool *sound, const int64_t *samples,
             char msg[300];
             snprintf(msg, sizeof msg,
                      "tile %d: the file Slurm task %lld_%d wrote is unreadable or not its tile",
-                     t, (long long)s->array, t);
+                     t, (long long)s->array, s->task);
             tlogf(f, t, "xsd: %s\n", msg);
             uv_fs_t *req = malloc(sizeof *req);
             char path[4200];
@@ -523,18 +538,35 @@ static void sbatch_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
     f->gen++;
     if (f->stopping)
         return; /* maybe_close's scancel --name takes the new array too */
+    if (f->n_arrays == f->cap_arrays) {
+        size_t cap = f->cap_arrays ? 2 * f->cap_arrays : 16;
+        sarray_t *a = realloc(f->arrays, cap * sizeof *a);
+        if (!a) {
+            /* Without the index -> tile map its tasks cannot be followed: cancel, fail. */
+            if (f->cbs.broken)
+                f->cbs.broken(f->ctx, "out of memory recording a Slurm array");
+            xs_farm_stop(&f->base);
+            return;
+        }
+        f->arrays = a;
+        f->cap_arrays = cap;
+    }
+    f->arrays[f->n_arrays++] = (sarray_t){id, c->tiles, c->n_tiles};
+    c->tiles = NULL; /* the array's now; c->n_tiles still counts them */
+    const int *tiles = f->arrays[f->n_arrays - 1].tiles;
     for (size_t i = 0; i < c->n_tiles; i++) {
-        int t = c->tiles[i];
+        int t = tiles[i];
         xs_farm_tile_t *tile = &f->o.tiles[t];
         stile_t *s = &f->st[t];
         tile->attempts++;
         tile->state = XS_STORE_TILE_RENDERING;
         s->array = id;
+        s->task = (int)i;
         s->gen = f->gen;
         s->ended = s->harvested = s->harvesting = false;
         s->node[0] = s->end_state[0] = 0;
-        tlogf(f, t, "== tile %d (attempt %d) ==\nxsd: Slurm task %lld_%d, rect [%d,%d)x[%d,%d)\n",
-              t, tile->attempts, id, t, tile->x0, tile->x1, tile->y0, tile->y1);
+        tlogf(f, t, "== tile %d (attempt %d) ==\nxsd: Slurm task %lld_%zu, rect [%d,%d)x[%d,%d)\n",
+              t, tile->attempts, id, i, tile->x0, tile->x1, tile->y0, tile->y1);
         if (f->cbs.tile_started)
             f->cbs.tile_started(f->ctx, t, 0);
         if (f->stopping)
@@ -542,7 +574,9 @@ static void sbatch_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
     }
 }
 
-/* Submits one array of the queued tiles that share tile `first`'s excluded nodes. */
+/* Submits one array of the queued tiles that share tile `first`'s excluded nodes, at most
+ * max_array of them (the rest wait for a later array). Task i of the array renders tiles[i]:
+ * the tiles are the task script's arguments. */
 static int submit_group(slurm_farm_t *f, int first)
 {
     const xs_config_t *cfg = f->o.cfg;
@@ -560,12 +594,22 @@ static int submit_group(slurm_farm_t *f, int first)
         bool excl = s->n_excluded && f->n_nodes > s->n_excluded;
         if (excl != excl0 || (excl && strcmp(s->excluded, s0->excluded)))
             continue;
+        if (n == (size_t)f->max_array) {
+            f->cut = true;
+            break;
+        }
         tiles[n++] = t;
     }
+    if (!n) {
+        free(tiles);
+        return 0;
+    }
     xs_buf_t arr = XS_BUF_INIT;
-    xs_buf_append_str(&arr, "--array=");
-    if (xs_slurm_ranges(tiles, n, &arr) || xs_buf_printf(&arr, "%%%d", f->o.workers)) {
+    char *targs = malloc(n * 12);
+    int rc_arr = targs ? xs_buf_printf(&arr, "--array=0-%zu%%%d", n - 1, f->o.workers) : -1;
+    if (rc_arr) {
         xs_buf_free(&arr);
+        free(targs);
         free(tiles);
         return UV_ENOMEM;
     }
@@ -581,11 +625,12 @@ static int submit_group(slurm_farm_t *f, int first)
     snprintf(script, sizeof script, "%s/slurm/task.sh", f->dir);
     char **extra = NULL;
     int n_extra = xs_slurm_split_args(cfg->slurm_sbatch_args, &extra);
-    char **argv = calloc((size_t)(n_extra > 0 ? n_extra : 0) + 16, sizeof *argv);
+    char **argv = calloc((size_t)(n_extra > 0 ? n_extra : 0) + 16 + n, sizeof *argv);
     if (n_extra < 0 || !argv) {
         xs_slurm_free_args(extra);
         free(argv);
         xs_buf_free(&arr);
+        free(targs);
         free(tiles);
         return UV_ENOMEM;
     }
@@ -609,6 +654,10 @@ static int submit_group(slurm_farm_t *f, int first)
     for (int i = 0; i < n_extra; i++)
         argv[a++] = extra[i];
     argv[a++] = script;
+    for (size_t i = 0; i < n; i++) {
+        snprintf(targs + 12 * i, 12, "%d", tiles[i]);
+        argv[a++] = targs + 12 * i;
+    }
     argv[a] = NULL;
     cmd_t *c = calloc(1, sizeof *c);
     int rc = UV_ENOMEM;
@@ -621,10 +670,22 @@ static int submit_group(slurm_farm_t *f, int first)
     } else
         free(c);
     free(tiles);
+    free(targs);
     xs_slurm_free_args(extra);
     free(argv);
     xs_buf_free(&arr);
     return rc;
+}
+
+/* Tasks submitted whose end has not been seen yet (pending, running, or in an sbatch). */
+static int live_tasks(const slurm_farm_t *f)
+{
+    int live = 0;
+    for (int t = 0; t < f->o.n_tiles; t++) {
+        const stile_t *s = &f->st[t];
+        live += s->submitting || (s->array && !s->ended);
+    }
+    return live;
 }
 
 static void submit_queued(slurm_farm_t *f)
@@ -634,6 +695,11 @@ static void submit_queued(slurm_farm_t *f)
     for (int t = 0; t < f->o.n_tiles; t++) {
         if (f->o.tiles[t].state != XS_STORE_TILE_QUEUED || f->st[t].submitting)
             continue;
+        /* A job cut into several arrays keeps about `workers` tasks running: each array has
+         * its own %workers throttle, so the next one goes only once the live ones are fewer
+         * than workers (at the tail of the previous array). */
+        if (f->cut && live_tasks(f) >= f->o.workers)
+            return;
         int rc = submit_group(f, t);
         if (rc) {
             char msg[300];
@@ -769,14 +835,21 @@ static void squeue_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
             bool active = xs_slurm_state_active(r.state);
             if (!strcmp(r.state, "RUNNING"))
                 running++;
+            const sarray_t *arr = NULL; /* the latest arrays are the likeliest */
+            for (size_t i = f->n_arrays; i-- > 0 && !arr;)
+                if (f->arrays[i].id == r.array)
+                    arr = &f->arrays[i];
+            if (!arr)
+                continue;
             char *end;
             long one = strtol(r.tasks, &end, 10);
             bool single = end != r.tasks && !*end;
-            int lo = single ? (int)one : 0, hi = single ? (int)one + 1 : f->o.n_tiles;
-            for (int t = lo < 0 ? 0 : lo; t < hi && t < f->o.n_tiles; t++) {
+            long lo = single ? one : 0, hi = single ? one + 1 : (long)arr->n;
+            for (long i = lo < 0 ? 0 : lo; i < hi && i < (long)arr->n; i++) {
+                int t = arr->tiles[i];
                 stile_t *s = &f->st[t];
-                if (s->array != r.array || s->ended ||
-                    (!single && !xs_slurm_tasks_contain(r.tasks, t)))
+                if (s->array != r.array || s->task != i || s->ended ||
+                    (!single && !xs_slurm_tasks_contain(r.tasks, (int)i)))
                     continue;
                 if (seen)
                     seen[t] = true;
@@ -827,6 +900,9 @@ static void tick(slurm_farm_t *f)
 
 /* --- starting --- */
 
+static void scontrol_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig);
+static void become_ready(slurm_farm_t *f, const char *note);
+
 static void sinfo_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
 {
     int n = 0;
@@ -846,9 +922,34 @@ static void sinfo_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
     f->n_nodes = n;
     if (f->stopping)
         return;
-    tlogf(f, XS_JOBLOG_WORKERS, "xsd: Slurm backend: %d node%s in %s%s; job name %s\n", n,
-          n == 1 ? "" : "s", f->o.cfg->slurm_partition ? "partition " : "the default partition",
-          f->o.cfg->slurm_partition ? f->o.cfg->slurm_partition : "", f->name);
+    /* MaxArraySize next: no array may have more tasks than that. */
+    char *argv[] = {"scontrol", "show", "config", NULL};
+    cmd_t *k = calloc(1, sizeof *k);
+    if (!k || run_cmd(f, argv, k, scontrol_done))
+        become_ready(f, "cannot run scontrol");
+}
+
+static void scontrol_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
+{
+    int max = !status && !sig && c->out.data ? xs_slurm_parse_max_array(c->out.data) : -1;
+    char e[CMD_ERR_MAX + 64], note[CMD_ERR_MAX + 200] = "";
+    if (max < 0)
+        snprintf(note, sizeof note, "MaxArraySize unknown (scontrol show config: %s)",
+                 status || sig ? cmd_error(c, status, sig, e, sizeof e) : "no such line");
+    else if (max < f->max_array)
+        f->max_array = max > 0 ? max : 1; /* 0 disables arrays: sbatch then says so */
+    if (!f->stopping)
+        become_ready(f, note[0] ? note : NULL);
+}
+
+static void become_ready(slurm_farm_t *f, const char *note)
+{
+    int n = f->n_nodes;
+    tlogf(f, XS_JOBLOG_WORKERS,
+          "xsd: Slurm backend: %d node%s in %s%s; job name %s; at most %d tasks per array%s%s\n",
+          n, n == 1 ? "" : "s", f->o.cfg->slurm_partition ? "partition " : "the default partition",
+          f->o.cfg->slurm_partition ? f->o.cfg->slurm_partition : "", f->name, f->max_array,
+          note ? "; " : "", note ? note : "");
     f->ready = true;
     submit_queued(f);
     if (!f->stopping) {
@@ -991,6 +1092,7 @@ static int slurm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, voi
     f->o.job_public_id = f->pub;
     if (f->o.workers < 1)
         f->o.workers = 1;
+    f->max_array = opts->cfg->slurm_max_array > 0 ? opts->cfg->slurm_max_array : 1000;
     uv_timer_init(f->o.loop, &f->timer);
     f->timer.data = f;
     int rc = uv_queue_work(f->o.loop, &p->work, prep_work, prep_after);

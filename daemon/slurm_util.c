@@ -217,20 +217,49 @@ char *xs_slurm_task_script(const char *worker, const char *dir, const char *scen
     char nthreads[32];
     snprintf(nthreads, sizeof nthreads, "%d", threads);
     int rc = xs_buf_printf(&tsv, "%s/slurm/tiles.tsv", dir) ||
-             xs_buf_printf(&b, "#!/bin/sh\n# xsd: one tile of job %s per Slurm array task "
-                               "(deploy/slurm/README.md)\nexec ", job);
+             xs_buf_printf(&b,
+                           "#!/bin/sh\n# xsd: one tile of job %s per Slurm array task "
+                           "(deploy/slurm/README.md).\n# The arguments are the array's tiles: "
+                           "task I renders argument I+1.\n"
+                           "i=${SLURM_ARRAY_TASK_ID:?not a Slurm array task}\n"
+                           "if [ \"$i\" -ge \"$#\" ]; then\n"
+                           "    echo \"task.sh: array task $i but only $# tiles given\" >&2\n"
+                           "    exit 2\nfi\nshift \"$i\"\nXS_TILE=$1\nexport XS_TILE\nexec ",
+                           job);
     const char *parts[] = {worker, "serve", "--job", dir, "--scene-root", scene_root,
                            "--threads", nthreads, "--tiles", tsv.data};
     for (size_t i = 0; !rc && i < sizeof parts / sizeof *parts; i++)
         rc = xs_slurm_shell_quote(parts[i], &b) || xs_buf_append(&b, " ", 1);
     if (!rc)
-        rc = xs_buf_append_str(&b, "--tile \"$SLURM_ARRAY_TASK_ID\"\n");
+        rc = xs_buf_append_str(&b, "--tile \"$XS_TILE\"\n");
     xs_buf_free(&tsv);
     if (rc) {
         xs_buf_free(&b);
         return NULL;
     }
     return xs_buf_steal(&b);
+}
+
+int xs_slurm_parse_max_array(const char *text)
+{
+    static const char key[] = "MaxArraySize";
+    for (const char *p = text; p && *p; p = strchr(p, '\n') ? strchr(p, '\n') + 1 : NULL) {
+        while (*p == ' ' || *p == '\t')
+            p++;
+        if (strncmp(p, key, sizeof key - 1))
+            continue;
+        p += sizeof key - 1;
+        while (*p == ' ' || *p == '\t')
+            p++;
+        if (*p++ != '=')
+            continue;
+        char *end;
+        long v = strtol(p, &end, 10);
+        if (end == p || v < 0 || v > 100000000 || (*end && *end != '\n' && *end != ' '))
+            continue;
+        return (int)v;
+    }
+    return -1;
 }
 
 char *xs_slurm_tiles_table(const int (*rects)[4], int n)

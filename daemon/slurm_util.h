@@ -57,10 +57,16 @@ void xs_slurm_log_tail(const char *text, size_t len, size_t max, char *out, size
 /* FNV-1a of s: names a daemon's jobs folder in its Slurm job names. */
 unsigned xs_slurm_hash(const char *s);
 
-/* The task script (malloc'd): /bin/sh that execs `WORKER serve --job DIR --scene-root ROOT
- * --threads T --tiles DIR/slurm/tiles.tsv --tile $SLURM_ARRAY_TASK_ID`, paths quoted. */
+/* The task script (malloc'd): /bin/sh whose arguments are the tiles of its array; task I
+ * (SLURM_ARRAY_TASK_ID) takes argument I+1 as its tile, exports it as XS_TILE and execs
+ * `WORKER serve --job DIR --scene-root ROOT --threads T --tiles DIR/slurm/tiles.tsv --tile
+ * $XS_TILE`, paths quoted. An index past the arguments exits 2 with a message. */
 char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root,
                            int threads, const char *job);
+
+/* MaxArraySize from `scontrol show config` output ("MaxArraySize            = 1001"), or -1
+ * when no such line is there. */
+int xs_slurm_parse_max_array(const char *text);
 
 /* The tile table (malloc'd): a comment, then "N x0 y0 x1 y1" per tile. */
 char *xs_slurm_tiles_table(const int (*rects)[4], int n);

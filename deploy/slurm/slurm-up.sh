@@ -10,7 +10,8 @@
 #   slurm-down.sh DIR      stops what this script started, by the PIDs in DIR/pids.
 #
 # Environment: XS_SLURM_CPUS (CPUs of the node, default: nproc), XS_SLURM_MEM_PER_CPU (MiB
-# given to each task by default, 256), XS_SLURM_TIMEOUT (seconds to wait for an idle node, 30).
+# given to each task by default, 256), XS_SLURM_TIMEOUT (seconds to wait for an idle node, 30),
+# XS_SLURM_MAX_ARRAY (slurm.conf's MaxArraySize, default Slurm's own, 1001).
 set -euo pipefail
 
 die() { echo "slurm-up: $*" >&2; exit 1; }
@@ -82,6 +83,8 @@ for i in $(seq 100); do [ -S "$munge_sock" ] && break; sleep 0.02; done
 node=$(hostname -s)
 cpus=${XS_SLURM_CPUS:-$(nproc)}
 mem_per_cpu=${XS_SLURM_MEM_PER_CPU:-256}
+max_array=${XS_SLURM_MAX_ARRAY:-1001}
+case $max_array in '' | *[!0-9]*) die "XS_SLURM_MAX_ARRAY must be a number, got '$max_array'" ;; esac
 # RealMemory above what the machine has drains the node: take 90% of MemTotal.
 real_mem=$(awk '/^MemTotal:/ { printf "%d", $2 / 1024 * 0.9 }' /proc/meminfo)
 ctld_port=$(free_port)
@@ -124,6 +127,8 @@ MessageTimeout=10
 SlurmdTimeout=60
 InactiveLimit=0
 KillWait=5
+# Array task indices stay below this (sbatch --array refuses more).
+MaxArraySize=$max_array
 NodeName=$node NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=$real_mem State=UNKNOWN
 PartitionName=xs Nodes=$node Default=YES MaxTime=INFINITE State=UP
 CONF

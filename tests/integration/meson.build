@@ -30,7 +30,7 @@ test('test_deploy', find_program('test_deploy.sh'), suite : 'integration', timeo
   depends : [xsd, xsworker, xsclient, jsontool])
 # The Slurm backend on a private single-node Slurm (deploy/slurm/slurm-up.sh); skipped (77)
 # when not root or when slurm-wlm/munge are missing.
-foreach name : ['test_slurm_render', 'test_slurm_faults']
+foreach name : ['test_slurm_render', 'test_slurm_faults', 'test_slurm_arrays']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool], is_parallel : false)
 endforeach

@@ -23,7 +23,7 @@ GOLD='{"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 4}}'
 mkdir -p "$TMP/ctl"
 cat >"$TMP/wrap.sh" <<EOF
 #!/bin/sh
-t=\${SLURM_ARRAY_TASK_ID:-x}
+t=\${XS_TILE:-x}
 if [ -e "$TMP/ctl/crash-\$t" ]; then rm -f "$TMP/ctl/crash-\$t"; echo "wrap: simulated crash on tile \$t" >&2; exit 3; fi
 if [ -e "$TMP/ctl/always-\$t" ]; then echo "wrap: tile \$t always fails here" >&2; exit 3; fi
 if [ -e "$TMP/ctl/sleep-\$t" ]; then s=\$(cat "$TMP/ctl/sleep-\$t"); rm -f "$TMP/ctl/sleep-\$t"; sleep "\$s"; fi
@@ -73,7 +73,7 @@ id=$(submit "$GOLD")
 wait_state "$id" failed 120
 job=$(api GET "/v1/jobs/$id")
 err=$(printf '%s' "$job" | jget error)
-check "the error names tile 3: $err" grep -q "^tile 3: Slurm task [0-9]*_3 ended FAILED" <<<"$err"
+check "the error names tile 3: $err" grep -q "^tile 3: Slurm task [0-9]*_[0-9]* ended FAILED" <<<"$err"
 check "the error quotes the task's log: $err" grep -q "wrap: tile 3 always fails here" <<<"$err"
 check "the error counts the attempts: $err" grep -q "after 3 attempts" <<<"$err"
 tiles=$(api GET "/v1/jobs/$id/tiles")

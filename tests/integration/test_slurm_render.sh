@@ -44,7 +44,7 @@ check "xs job: samples done = total" \
 check "the job folder is on --slurm-dir" test -f "$TMP/shared/jobs/$x/result.exr"
 check "the job folder is not under --state" test ! -e "$STATE/jobs/$x"
 check "the task script runs the worker's one-shot mode" \
-    grep -q -- "--tile \"\$SLURM_ARRAY_TASK_ID\"" "$TMP/shared/jobs/$x/slurm/task.sh"
+    grep -q -- "--tile \"\$XS_TILE\"" "$TMP/shared/jobs/$x/slurm/task.sh"
 n_logs=$(find "$TMP/shared/jobs/$x/slurm/logs" -name '*_*.log' | wc -l)
 check "one Slurm task per tile: $n_logs task logs for $total tiles" test "$n_logs" -eq "$total"
 arrays=$(find "$TMP/shared/jobs/$x/slurm/logs" -name '*_*.log' -printf '%f\n' | sed 's/_.*//' | sort -u | wc -l)

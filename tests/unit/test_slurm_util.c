@@ -1,5 +1,11 @@
 /* The Slurm backend's pure helpers: --array lists, squeue lines, task sets, states, quoting. */
 #include "../../daemon/slurm_util.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
 #include "xs_test.h"
 
 static void check_ranges(const int *idx, size_t n, const char *want)
@@ -92,11 +98,45 @@ int main(void)
     XS_CHECK(script && strstr(script, "exec '/opt/xs worker' 'serve' '--job' '/shared/j-1' "
                                       "'--scene-root' '/scenes' '--threads' '2' '--tiles' "
                                       "'/shared/j-1/slurm/tiles.tsv' --tile "
-                                      "\"$SLURM_ARRAY_TASK_ID\"\n"));
+                                      "\"$XS_TILE\"\n"));
+    free(script);
+    /* The script itself under /bin/sh, with echo as the worker: task I gets argument I+1. */
+    char path[] = "/tmp/xs-test-task-XXXXXX";
+    int fd = mkstemp(path);
+    script = xs_slurm_task_script("echo", "/j", "/s", 1, "j");
+    XS_CHECK(fd >= 0 && script);
+    if (fd >= 0 && script) {
+        XS_CHECK(write(fd, script, strlen(script)) == (ssize_t)strlen(script));
+        close(fd);
+        const char *runs[][2] = {{"0", "serve --job /j --scene-root /s --threads 1 --tiles "
+                                       "/j/slurm/tiles.tsv --tile 5\nrc 0\n"},
+                                 {"2", "serve --job /j --scene-root /s --threads 1 --tiles "
+                                       "/j/slurm/tiles.tsv --tile 11\nrc 0\n"},
+                                 {"3", "rc 2\n"}, {"", "rc 2\n"}};
+        for (size_t i = 0; i < sizeof runs / sizeof *runs; i++) {
+            char cmd[200], out[300] = "";
+            snprintf(cmd, sizeof cmd,
+                     "SLURM_ARRAY_TASK_ID=%s sh %s 5 9 11 2>/dev/null; echo \"rc $?\"",
+                     runs[i][0], path);
+            FILE *p = popen(cmd, "r");
+            size_t got = p ? fread(out, 1, sizeof out - 1, p) : 0;
+            out[got] = 0;
+            if (p)
+                pclose(p);
+            XS_CHECK_STR(out, runs[i][1]);
+        }
+        unlink(path);
+    }
     free(script);
     int rects[2][4] = {{0, 0, 16, 8}, {16, 0, 32, 8}};
     char *table = xs_slurm_tiles_table((const int(*)[4])rects, 2);
     XS_CHECK_STR(table, "# tile x0 y0 x1 y1 (written by xsd)\n0 0 0 16 8\n1 16 0 32 8\n");
     free(table);
+    XS_CHECK_INT(xs_slurm_parse_max_array("Configuration data as of x\nMaxArraySize            = "
+                                          "1001\nMaxJobCount = 10000\n"), 1001);
+    XS_CHECK_INT(xs_slurm_parse_max_array("MaxArraySize=4"), 4);
+    XS_CHECK_INT(xs_slurm_parse_max_array("MaxArraySizeX = 4\nMaxJobCount = 9\n"), -1);
+    XS_CHECK_INT(xs_slurm_parse_max_array("MaxArraySize = lots\n"), -1);
+    XS_CHECK_INT(xs_slurm_parse_max_array(""), -1);
     return xs_test_finish();
 }
