@@ -1,14 +1,19 @@
 /*
- * The Slurm farm backend (`backend = slurm`, farm.h): one `sbatch --array` per render job,
- * one array task per tile, followed with squeue and the tile files, never `sbatch --wait`.
+ * The Slurm farm backend (`backend = slurm`, farm.h): `sbatch --array` with one array task
+ * per tile, followed with squeue and the tile files, never `sbatch --wait`.
  *
  * The job folder lives on slurm-dir, a folder every compute node mounts at the same path
  * (daemon.c puts the job folders there). The daemon runs the prepass and the tiler itself, as
  * with the local backend; then this farm writes DIR/slurm/tiles.tsv ("N x0 y0 x1 y1" per tile)
- * and DIR/slurm/task.sh, which runs `xsworker serve --job DIR --tile $SLURM_ARRAY_TASK_ID
- * --tiles DIR/slurm/tiles.tsv`: the worker's one-shot mode, the same render and atomic write as
- * the local workers, so the bits are the same. Each task's output goes to
- * DIR/slurm/logs/<array>_<tile>.log; when the task has ended the daemon reads that file and
+ * and DIR/slurm/task.sh. An array's tiles are the script's arguments (`sbatch ... task.sh T0
+ * T1 ...`): task I takes argument I+1 as its tile (exported as XS_TILE) and runs `xsworker
+ * serve --job DIR --tile $XS_TILE --tiles DIR/slurm/tiles.tsv`: the worker's one-shot mode,
+ * the same render and atomic write as the local workers, so the bits are the same. The farm
+ * keeps every array's index -> tile list (squeue and the logs speak in indices). An array has
+ * at most max_array tasks: slurm-max-array, lowered to Slurm's MaxArraySize (`scontrol show
+ * config`, read once at start); a bigger job is cut into several arrays, the next submitted
+ * once fewer than `workers` of the job's tasks are live. Each task's output goes to
+ * DIR/slurm/logs/<array>_<index>.log; when the task has ended the daemon reads that file and
  * appends it to the tile's log (logs/tile-NNNN.log, GET /v1/jobs/{id}/log).
  *
  * Every Slurm job of a render job is named xs-<public id>-<hash of the jobs folder>, so the
@@ -29,7 +34,8 @@
  * (killed tasks show COMPLETING for up to Slurm's KillWait; scancel is repeated every 5 s, and
  * the farm gives up after 30 s with a warning), then `closed`. Start: the same scancel first, so a daemon killed with
  * -9 leaves no stale array behind once it restarts; the tiles it left are checked on disk by
- * jobs.c and the unfinished ones submitted again. Each task gets
+ * jobs.c and the unfinished ones submitted again. The commands run as the daemon's own user,
+ * never through the worker isolation wrapper (child.h). Each task gets
  * `--time = worker-start-timeout + tile-timeout` and `--cpus-per-task = slurm-cpus`; at most
  * `workers` tasks of one array run at once (`--array=...%workers`).
  */
