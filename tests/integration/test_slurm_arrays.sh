@@ -4,7 +4,9 @@
 # `scontrol show config`, cuts the job into arrays of at most 4 tasks whose tasks take their
 # tile from the script's arguments, and the result equals `xsworker render` bit for bit. One
 # tile crashes once (the worker wrapper reads the tile the task script exports as XS_TILE):
-# its retry runs in a later array under another index, and its log follows it there.
+# its retry runs in a later array under another index, and its log follows it there. Then a
+# kill -9 of the daemon between arrays: the restarted one cancels the stale array, keeps the
+# tiles on disk and submits the rest, again in arrays of at most 4.
 . "$(dirname "$0")/xsd_lib.sh"
 . "$(dirname "$0")/slurm_lib.sh"
 export XS_SLURM_MAX_ARRAY=4
@@ -18,6 +20,7 @@ cat >"$TMP/wrap.sh" <<WRAP
 #!/bin/sh
 t=\${XS_TILE:-x}
 echo "wrap: array task \$SLURM_ARRAY_TASK_ID renders tile \$t" >&2
+if [ -e "$TMP/ctl/sleep-\$t" ]; then sleep "\$(cat "$TMP/ctl/sleep-\$t")"; fi
 if [ -e "$TMP/ctl/crash-\$t" ]; then rm -f "$TMP/ctl/crash-\$t"; echo "wrap: simulated crash on tile \$t" >&2; exit 3; fi
 exec "$XSWORKER" "\$@"
 WRAP
@@ -64,4 +67,38 @@ check "tile 9 took 2 attempts: $tiles" test "$(printf '%s' "$tiles" | jget tiles
 check "squeue lists no task any more: $(slurm_jobs)" wait_until 10 slurm_empty
 stop_xsd
 check "nothing in squeue after SIGTERM" slurm_empty
+
+# kill -9 with the first array's tiles (0-3) done and the next ones asleep.
+for t in $(seq 4 $((total - 1))); do echo 60 >"$TMP/ctl/sleep-$t"; done
+start_slurm_xsd --workers 3 --worker "$TMP/wrap.sh"
+id2=$(submit '{"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 4}}')
+four_done() { [ "$(api GET "/v1/jobs/$id2" | jget tiles.done)" -ge 4 ] 2>/dev/null; }
+check "four tiles are done before the kill" wait_until 60 four_done
+asleep() { [ -n "$(squeue -h -t R -o %i)" ]; }
+check "a later array's tasks run" wait_until 30 asleep
+kill -KILL "$XSD_PID"
+wait "$XSD_PID" 2>/dev/null
+XSD_PID=
+check "the killed daemon left its array behind" test -n "$(slurm_jobs)"
+rm -f "$TMP"/ctl/sleep-*
+start_slurm_xsd --workers 3 --worker "$TMP/wrap.sh"
+wait_state "$id2" done 100
+fetch_result "$id2" "$TMP/restart.exr"
+same_bits "$TMP/ref-gold.exr" "$TMP/restart.exr" "job resumed after kill -9 between arrays"
+api GET "/v1/jobs/$id2/log" >"$TMP/restart.log"
+check "the resumed job kept the finished tiles" \
+    grep -q "xsd: resuming: [4-9][0-9]* of $total tiles already on disk are kept" "$TMP/restart.log"
+tiles=$(api GET "/v1/jobs/$id2/tiles")
+check "tile 0 was not rendered again: $tiles" test "$(printf '%s' "$tiles" | jget tiles.0.attempts)" = 1
+logs="$TMP/shared/jobs/$id2/slurm/logs"
+big=$(find "$logs" -name '*_*.log' -printf '%f\n' | sed 's/^[0-9]*_\([0-9]*\)\.log$/\1/' | sort -n | tail -1)
+check "after the restart too, no array index above 3: highest $big" test "${big:-9}" -le 3
+for t in $(seq 0 $((total - 1))); do
+    api GET "/v1/jobs/$id2/log?tile=$t" >"$TMP/tile.log"
+    task=$(sed -n 's/^xsd: Slurm task [0-9]*_\([0-9]*\), rect.*/\1/p' "$TMP/tile.log" | tail -1)
+    check "resumed job, tile $t: its last task's log is its own ($task)" \
+        grep -q "wrap: array task $task renders tile $t\$" "$TMP/tile.log"
+done
+check "nothing in squeue at the end: $(slurm_jobs)" wait_until 15 slurm_empty
+stop_xsd
 finish
