@@ -61,7 +61,7 @@ static const opt_t opts[] = {
      "slurm: extra sbatch arguments (space-split)"},
     {"slurm-poll", OPT_DOUBLE, OFF(slurm_poll), 0.05, 3600, "slurm: seconds between polls (1)"},
     {"slurm-cpus", OPT_INT, OFF(slurm_cpus), 1, 1024, "slurm: CPUs per array task (1)"},
-    {"slurm-max-array", OPT_INT, OFF(slurm_max_array), 1, 4000001,
+    {"slurm-max-array", OPT_INT, OFF(slurm_max_array), 1, 100000,
      "slurm: most tasks in one sbatch --array (1000; also capped by MaxArraySize)"},
     {"worker", OPT_STRING, OFF(worker_path), 0, 0, "the xsworker binary"},
     {"tile-timeout", OPT_DOUBLE, OFF(tile_timeout), 0.1, 1e7, "seconds per tile (600)"},
