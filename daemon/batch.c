@@ -20,26 +20,13 @@
 
 #include "../proto/batch.h"
 #include "jobs.h"
+#include "reply.h"
 #include "scheduler.h"
 #include "submit.h"
 
 static void respond(xs_conn_t *c, int status, cJSON *o, const char *extra)
 {
-    char *s = o ? cJSON_PrintUnformatted(o) : NULL;
-    cJSON_Delete(o);
-    if (!s) {
-        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
-        return;
-    }
-    size_t n = strlen(s);
-    char *body = realloc(s, n + 2);
-    if (body) {
-        body[n++] = '\n';
-        body[n] = 0;
-        s = body;
-    }
-    xs_conn_respond(c, status, "application/json", s, n, extra);
-    free(s);
+    xs_reply_json_extra(c, status, o, extra);
 }
 
 /* ---- the batch object ---- */

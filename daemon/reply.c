@@ -6,7 +6,7 @@
 
 #include "daemon.h"
 
-void xs_reply_json(xs_conn_t *c, int status, cJSON *o)
+void xs_reply_json_extra(xs_conn_t *c, int status, cJSON *o, const char *extra)
 {
     char *s = o ? cJSON_PrintUnformatted(o) : NULL;
     cJSON_Delete(o);
@@ -21,8 +21,13 @@ void xs_reply_json(xs_conn_t *c, int status, cJSON *o)
         body[n] = 0;
         s = body;
     }
-    xs_conn_respond(c, status, "application/json", s, n, NULL);
+    xs_conn_respond(c, status, "application/json", s, n, extra);
     free(s);
+}
+
+void xs_reply_json(xs_conn_t *c, int status, cJSON *o)
+{
+    xs_reply_json_extra(c, status, o, NULL);
 }
 
 bool xs_reply_get_job(xs_daemon_t *d, xs_conn_t *c, const char *text, const char *field,

@@ -1,5 +1,5 @@
 /*
- * Small answer helpers shared by the page's modules (web.c, views.c, study.c): a cJSON object
+ * Small answer helpers shared by the routes (routes.c, batch.c, web.c, views.c, study.c): a cJSON object
  * as the JSON answer, and a job looked up by its public id with the API's 404.
  */
 #ifndef XS_DAEMON_REPLY_H
@@ -16,6 +16,9 @@ struct xs_daemon;
 
 /* Answers with o (printed unformatted, then deleted; NULL answers 500 out of memory). */
 void xs_reply_json(xs_conn_t *c, int status, cJSON *o);
+
+/* The same with extra header lines ("Name: value\r\n"..., or NULL). */
+void xs_reply_json_extra(xs_conn_t *c, int status, cJSON *o, const char *extra);
 
 /* Parses a public id and reads the job; on failure answers (404 naming `field`) and returns
  * false. A job filled here is freed with xs_store_job_clear. */

@@ -17,6 +17,7 @@
 #include "batch.h"
 #include "daemon.h"
 #include "jobs.h"
+#include "reply.h"
 #include "scheduler.h"
 #include "stitch.h"
 #include "study.h"
@@ -37,21 +38,7 @@ typedef struct route {
 
 static void respond_json(xs_conn_t *c, int status, cJSON *o, const char *extra)
 {
-    char *s = o ? cJSON_PrintUnformatted(o) : NULL;
-    cJSON_Delete(o);
-    if (!s) {
-        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
-        return;
-    }
-    size_t n = strlen(s);
-    char *body = realloc(s, n + 2);
-    if (body) {
-        body[n++] = '\n';
-        body[n] = 0;
-        s = body;
-    }
-    xs_conn_respond(c, status, "application/json", s, n, extra);
-    free(s);
+    xs_reply_json_extra(c, status, o, extra);
 }
 
 /* The id capture as a job id; answers 404 itself when it is not one. */

@@ -6,6 +6,7 @@
  */
 #include "buf.h"
 
+#include <errno.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -99,6 +100,31 @@ void xs_buf_reset(xs_buf_t *b)
     b->len = 0;
     if (b->data)
         b->data[0] = '\0';
+}
+
+int xs_buf_read_file(const char *path, char **out, size_t *len)
+{
+    *out = NULL;
+    *len = 0;
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return -errno;
+    xs_buf_t b = XS_BUF_INIT;
+    char chunk[65536];
+    size_t n;
+    int rc = 0;
+    while (!rc && (n = fread(chunk, 1, sizeof chunk, f)) > 0)
+        rc = xs_buf_append(&b, chunk, n);
+    if (!rc && ferror(f))
+        rc = -EIO;
+    fclose(f);
+    if (rc) {
+        xs_buf_free(&b);
+        return rc;
+    }
+    *len = b.len;
+    *out = xs_buf_steal(&b);
+    return *out ? 0 : XS_ENOMEM;
 }
 
 char *xs_buf_steal(xs_buf_t *b)

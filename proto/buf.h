@@ -46,6 +46,11 @@ void xs_buf_reset(xs_buf_t *b);
  * an empty buffer) and leaves b empty. Returns NULL only when out of memory. */
 char *xs_buf_steal(xs_buf_t *b);
 
+/* Reads the whole file at path into a malloc'd, NUL-terminated buffer (*out, *len bytes
+ * before the NUL): 0, a negative errno when the file cannot be opened or read, or XS_ENOMEM.
+ * The caller frees *out. */
+int xs_buf_read_file(const char *path, char **out, size_t *len);
+
 /* Releases the memory and leaves b empty. Accepts NULL. */
 void xs_buf_free(xs_buf_t *b);
 

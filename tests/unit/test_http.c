@@ -9,11 +9,13 @@
  * (0: everything at once) and re-feeds leftovers the way the daemon will.
  */
 #include <cjson/cJSON.h>
+#include <errno.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "buf.h"
 #include "error.h"
@@ -860,6 +862,25 @@ static void test_buf(void)
     free(s);
     xs_buf_free(&b);
     xs_buf_free(NULL);
+
+    /* A whole file, past one read chunk and with a NUL inside; a missing file gives -ENOENT. */
+    char path[] = "/tmp/xs_test_buf_XXXXXX";
+    int fd = mkstemp(path);
+    XS_CHECK(fd >= 0);
+    FILE *f = fd >= 0 ? fdopen(fd, "wb") : NULL;
+    for (int i = 0; f && i < 100000; i++)
+        fputc(i == 5 ? 0 : 'a' + i % 26, f);
+    if (f)
+        fclose(f);
+    char *data = NULL;
+    size_t len = 0;
+    XS_CHECK_INT(xs_buf_read_file(path, &data, &len), 0);
+    XS_CHECK_INT(len, 100000);
+    XS_CHECK(data && data[5] == 0 && data[99999] == 'a' + 99999 % 26 && data[len] == 0);
+    free(data);
+    remove(path);
+    XS_CHECK_INT(xs_buf_read_file(path, &data, &len), -ENOENT);
+    XS_CHECK(data == NULL && len == 0);
 }
 
 int main(void)
