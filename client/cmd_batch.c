@@ -14,7 +14,7 @@
  * daemon's answer). --wait polls GET /v1/batches/ID with progress on stderr and exits 0 when
  * every job is done, 1 when one failed or was cancelled; -o DIR (implies --wait) then writes
  * each job's result to DIR/NAME.exr. `status` and `cancel` of a batch id (b-...) come here
- * too (xsc_batch_op).
+ * too, and so do `pause`, `resume`, `retry` and `priority` of one (xsc_batch_op).
  */
 #include "internal.h"
 
@@ -314,13 +314,16 @@ int xsc_batch_follow(xsc_ctx_t *ctx, const char *id, const char *dir)
     return rc;
 }
 
-int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method)
+int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method, const char *suffix,
+                 const char *body)
 {
     char path[256] = "/v1/batches/", *raw = NULL, line[512];
-    if (xsc_http_escape(path + strlen(path), sizeof path - strlen(path), id))
+    if (xsc_http_escape(path + strlen(path), sizeof path - strlen(path), id) ||
+        strlen(path) + strlen(suffix) >= sizeof path)
         return xsc_usage_error("batch id too long");
+    strcat(path, suffix);
     cJSON *b = NULL;
-    xsc_call_t call = {.method = method, .path = path};
+    xsc_call_t call = {.method = method, .path = path, .body = body};
     int rc = xsc_api_json(ctx, &call, &b, &raw);
     if (rc)
         return rc;
@@ -328,7 +331,11 @@ int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method)
         xsc_print_raw(raw);
     } else {
         describe(b, line, sizeof line);
-        printf("%s\n", line);
+        const cJSON *changed = get(b, "changed");
+        if (cJSON_IsNumber(changed))
+            printf("%s (%.0f jobs changed)\n", line, changed->valuedouble);
+        else
+            printf("%s\n", line);
         const cJSON *j;
         cJSON_ArrayForEach(j, get(b, "jobs"))
         {

@@ -424,7 +424,7 @@ static int cmd_status(xsc_ctx_t *ctx, int argc, char **argv)
     cJSON *obj = NULL;
     int rc = xsc_args_parse(ctx, argc, argv, NULL, "ID", 1, 1, &pos, &npos);
     if (!rc && !strncmp(pos[0], "b-", 2)) {
-        rc = xsc_batch_op(ctx, pos[0], "GET");
+        rc = xsc_batch_op(ctx, pos[0], "GET", "", NULL);
         goto out;
     }
     if (rc || (rc = xsc_api_job_path(path, sizeof path, pos[0], "")))
@@ -562,8 +562,8 @@ static int simple_op(xsc_ctx_t *ctx, int argc, char **argv, const char *method, 
     char **pos = NULL;
     int npos;
     int rc = xsc_args_parse(ctx, argc, argv, NULL, "ID", 1, 1, &pos, &npos);
-    if (!rc && !strncmp(pos[0], "b-", 2) && !strcmp(method, "DELETE"))
-        rc = xsc_batch_op(ctx, pos[0], "DELETE"); /* cancel of a whole batch */
+    if (!rc && !strncmp(pos[0], "b-", 2))
+        rc = xsc_batch_op(ctx, pos[0], method, suffix, NULL); /* every job of a batch */
     else if (!rc)
         rc = job_op(ctx, pos[0], method, suffix, NULL, false);
     free(pos);
@@ -598,7 +598,10 @@ static int cmd_priority(xsc_ctx_t *ctx, int argc, char **argv)
     int rc = xsc_args_parse(ctx, argc, argv, NULL, "ID P", 2, 2, &pos, &npos);
     if (!rc && !(rc = xsc_parse_int("priority", pos[1], -2147483647L - 1, 2147483647L, &p))) {
         snprintf(body, sizeof body, "{\"priority\":%ld}", p);
-        rc = job_op(ctx, pos[0], "PATCH", "", body, true);
+        if (!strncmp(pos[0], "b-", 2))
+            rc = xsc_batch_op(ctx, pos[0], "PATCH", "", body);
+        else
+            rc = job_op(ctx, pos[0], "PATCH", "", body, true);
     }
     free(pos);
     return rc;
@@ -702,9 +705,9 @@ const xsc_command_t xsc_commands[] = {
      "submit scenes, jobs, sweeps and camera paths as one batch; prints its id, then the job "
      "ids"},
     {"logs", cmd_logs, "ID [-f] [--tile N]", "print the workers' logs (-f: follow them)"},
-    {"pause", cmd_pause, "ID", "pause a job"},
-    {"resume", cmd_resume, "ID", "resume a paused job"},
-    {"retry", cmd_retry, "ID", "re-queue a job's failed tiles"},
-    {"priority", cmd_priority, "ID P", "change a job's priority"},
+    {"pause", cmd_pause, "ID", "pause a job, or every pausable job of batch ID"},
+    {"resume", cmd_resume, "ID", "resume a paused job, or every paused job of batch ID"},
+    {"retry", cmd_retry, "ID", "re-queue a job's failed tiles, or every failed job's of batch ID"},
+    {"priority", cmd_priority, "ID P", "change a job's priority, or every unfinished job's of batch ID"},
     {NULL, NULL, NULL, NULL},
 };

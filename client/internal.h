@@ -261,7 +261,9 @@ int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv);
 /* Waits for batch id to end (progress on stderr); 0 when every job is done (then, with dir,
  * each result is written to DIR/NAME.exr), 1 naming each job that is not, or an exit code. */
 int xsc_batch_follow(xsc_ctx_t *ctx, const char *id, const char *dir);
-/* GET (status) or DELETE (cancel) of batch id: its summary and jobs, or the JSON. */
-int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method);
+/* method (GET: status, DELETE: cancel, POST with suffix /pause, /resume, /retry, PATCH with a
+ * priority body) on batch id, then its summary and jobs (or the JSON) printed. */
+int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method, const char *suffix,
+                 const char *body);
 
 #endif

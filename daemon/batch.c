@@ -209,17 +209,47 @@ bool xs_batch_route_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
     return false;
 }
 
-/* ---- cancel ---- */
+/* ---- cancel, pause, resume, retry and priority of every job ---- */
+
+/* What a batch operation does to each job, and which jobs it applies to. */
+typedef enum op_kind { OP_CANCEL, OP_PAUSE, OP_RESUME, OP_RETRY, OP_PRIORITY } op_kind_t;
+
+static const struct {
+    const char *verb, *which; /* for "batch %s has no %s job to %s" */
+} op_names[] = {
+    [OP_CANCEL] = {"cancel", "unfinished"},
+    [OP_PAUSE] = {"pause", "queued, prepass or rendering"},
+    [OP_RESUME] = {"resume", "paused"},
+    [OP_RETRY] = {"retry", "failed"},
+    [OP_PRIORITY] = {"change the priority of", "unfinished"},
+};
+
+/* Whether op applies to a job in state (a store state name). */
+static bool op_applies(op_kind_t op, const char *state)
+{
+    int st = xs_store_job_state_index(state);
+    switch (op) {
+    case OP_PAUSE:
+        return st == XS_STORE_JOB_QUEUED || st == XS_STORE_JOB_PREPASS ||
+               st == XS_STORE_JOB_RENDERING;
+    case OP_RESUME: return st == XS_STORE_JOB_PAUSED;
+    case OP_RETRY: return st == XS_STORE_JOB_FAILED;
+    case OP_CANCEL:
+    case OP_PRIORITY: return !xs_store_job_state_final(state);
+    }
+    return false;
+}
 
 typedef struct ids {
     int64_t *v;
     size_t n, cap;
+    op_kind_t op;
 } ids_t;
 
-static int collect_unfinished(const xs_store_job_t *j, void *arg)
+static int collect_matching(const xs_store_job_t *j, void *arg)
 {
     ids_t *ids = arg;
-    if (xs_store_job_state_final(j->state))
+    if (!op_applies(ids->op, j->state))
         return 0;
     if (ids->n == ids->cap) {
         size_t cap = ids->cap ? ids->cap * 2 : 16;
@@ -233,61 +263,94 @@ static int collect_unfinished(const xs_store_job_t *j, void *arg)
     return 0;
 }
 
-/* A cancel in progress: a few jobs per loop turn, so a batch of a thousand jobs does not
+/* An operation in progress: a few jobs per loop turn, so a batch of a thousand jobs does not
  * hold the loop for the ~0.4 s their state changes take together. */
-#define CANCEL_PER_TURN 32
+#define OPS_PER_TURN 32
 
-typedef struct cancel_req {
+typedef struct op_req {
     uv_idle_t idle; /* one step per loop iteration (a 0 ms timer re-armed from its own
                        callback runs again in the same iteration) */
     xs_daemon_t *d;
     xs_conn_t *conn;
     xs_store_batch_t b;
-    ids_t ids; /* unfinished jobs, cancelled from the last one back */
-    int rc;
-} cancel_req_t;
+    ids_t ids; /* the matching jobs, taken from the last one back */
+    int priority;
+    int64_t changed;
+} op_req_t;
 
-static void cancel_closed(uv_handle_t *h)
+static void op_closed(uv_handle_t *h)
 {
-    cancel_req_t *q = h->data;
+    op_req_t *q = h->data;
     free(q->ids.v);
     xs_store_batch_clear(&q->b);
     free(q);
 }
 
-static void cancel_step(uv_idle_t *h)
+static int op_one(op_req_t *q, int64_t id, xs_error_t *e)
 {
-    cancel_req_t *q = h->data;
+    switch (q->ids.op) {
+    case OP_CANCEL: return xs_sched_cancel(q->d, id, e);
+    case OP_PAUSE: return xs_sched_pause(q->d, id, e);
+    case OP_RESUME: return xs_sched_resume(q->d, id, e);
+    case OP_RETRY: return xs_sched_retry(q->d, id, e);
+    case OP_PRIORITY: {
+        /* A job that finished since it was collected keeps its priority. */
+        xs_store_job_t j = {0};
+        int rc = xs_store_job_get(q->d->store, id, &j, e);
+        bool final = !rc && xs_store_job_state_final(j.state);
+        xs_store_job_clear(&j);
+        if (rc)
+            return rc;
+        if (final)
+            return xs_error_set(e, XS_ECONFLICT, "state", "finished meanwhile");
+        return xs_sched_set_priority(q->d, id, q->priority, e);
+    }
+    }
+    return xs_error_set(e, XS_EINTERNAL, NULL, "unknown batch operation");
+}
+
+static void op_step(uv_idle_t *h)
+{
+    op_req_t *q = h->data;
     xs_daemon_t *d = q->d;
+    const char *verb = op_names[q->ids.op].verb;
     if (d->stopping) {
         xs_conn_fail(q->conn, XS_ESHUTTING_DOWN, NULL,
-                     "the daemon is shutting down; batch %s was partly cancelled",
-                     q->b.public_id);
+                     "the daemon is shutting down; %s batch %s was done for %lld jobs only",
+                     verb, q->b.public_id, (long long)q->changed);
     } else {
         /* From the end: the queued jobs go first, so the slots that the running ones free
-         * are not given to jobs of this batch. */
-        for (int k = 0; k < CANCEL_PER_TURN && q->ids.n > 0; k++) {
+         * (cancel, pause) are not given to jobs of this batch. */
+        for (int k = 0; k < OPS_PER_TURN && q->ids.n > 0; k++) {
             int64_t id = q->ids.v[--q->ids.n];
             xs_error_t e = {0};
-            /* A job that finished meanwhile answers XS_ECONFLICT: nothing to do for it. */
-            if (xs_sched_cancel(d, id, &e) && e.code != XS_ECONFLICT)
-                fprintf(stderr, "xsd: cancelling batch %s: %s\n", q->b.public_id, e.message);
+            /* A job that changed state meanwhile answers XS_ECONFLICT: nothing to do. */
+            if (!op_one(q, id, &e))
+                q->changed++;
+            else if (e.code != XS_ECONFLICT)
+                fprintf(stderr, "xsd: %s batch %s: %s\n", verb, q->b.public_id, e.message);
         }
         if (q->ids.n > 0)
             return; /* the idle handle calls again next iteration */
         /* Without the job list: the summary says what became of them, and a thousand job
          * objects would cost the loop 0.1 s. */
-        respond_batch(d, q->conn, &q->b, 200, false);
+        cJSON *o = NULL;
+        xs_error_t err = {0};
+        if (batch_json(d, &q->b, false, &o, &err)) {
+            xs_conn_respond_error(q->conn, &err);
+        } else {
+            cJSON_AddNumberToObject(o, "changed", (double)q->changed);
+            respond(q->conn, 200, o, NULL);
+        }
     }
     xs_conn_unref(q->conn);
     uv_idle_stop(&q->idle);
-    uv_close((uv_handle_t *)&q->idle, cancel_closed);
+    uv_close((uv_handle_t *)&q->idle, op_closed);
 }
 
-bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
+static bool op_start(xs_daemon_t *d, xs_conn_t *c, const char *id, op_kind_t op, int priority)
 {
-    (void)req;
-    cancel_req_t *q = calloc(1, sizeof *q);
+    op_req_t *q = calloc(1, sizeof *q);
     if (!q) {
         xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
         return false;
@@ -296,14 +359,16 @@ bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
         free(q);
         return false;
     }
+    q->ids.op = op;
+    q->priority = priority;
     xs_error_t err = {0};
-    int rc = xs_store_batch_jobs(d->store, q->b.id, collect_unfinished, &q->ids, &err);
+    int rc = xs_store_batch_jobs(d->store, q->b.id, collect_matching, &q->ids, &err);
     if (rc || q->ids.n == 0) {
         if (rc)
             xs_conn_respond_error(c, &err);
         else
-            xs_conn_fail(c, XS_ECONFLICT, "state", "batch %s has no unfinished job to cancel",
-                         id);
+            xs_conn_fail(c, XS_ECONFLICT, "state", "batch %s has no %s job to %s", id,
+                         op_names[op].which, op_names[op].verb);
         free(q->ids.v);
         xs_store_batch_clear(&q->b);
         free(q);
@@ -314,8 +379,37 @@ bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     xs_conn_ref(c);
     uv_idle_init(d->loop, &q->idle);
     q->idle.data = q;
-    uv_idle_start(&q->idle, cancel_step);
+    uv_idle_start(&q->idle, op_step);
     return false;
+}
+
+bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
+{
+    (void)req;
+    return op_start(d, c, id, OP_CANCEL, 0);
+}
+
+bool xs_batch_route_pause(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
+{
+    (void)req;
+    return op_start(d, c, id, OP_PAUSE, 0);
+}
+
+bool xs_batch_route_resume(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
+{
+    (void)req;
+    return op_start(d, c, id, OP_RESUME, 0);
+}
+
+bool xs_batch_route_retry(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
+{
+    (void)req;
+    return op_start(d, c, id, OP_RETRY, 0);
+}
+
+bool xs_batch_route_priority(xs_daemon_t *d, xs_conn_t *c, const char *id, int priority)
+{
+    return op_start(d, c, id, OP_PRIORITY, priority);
 }
 
 /* ---- submit ---- */

@@ -13,6 +13,9 @@
  * copy that could disagree): GET lists them in batch order on the loop thread, which is
  * why a batch is bounded. DELETE cancels each unfinished job as DELETE /v1/jobs/{id} would,
  * a few per loop turn (the loop stays responsive), and answers when the last one is.
+ * POST .../pause, .../resume, .../retry and PATCH {"priority": P} go the same way over the
+ * jobs they apply to (pausable, paused, failed, unfinished), answering the batch object with
+ * "changed", the number of jobs changed; 409 when no job of the batch applies.
  */
 #ifndef XS_DAEMON_BATCH_H
 #define XS_DAEMON_BATCH_H
@@ -28,5 +31,10 @@ bool xs_batch_route_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
 bool xs_batch_route_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req);
 bool xs_batch_route_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
 bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
+bool xs_batch_route_pause(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
+bool xs_batch_route_resume(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
+bool xs_batch_route_retry(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
+/* PATCH {"priority": P}, the body already checked by routes.c. */
+bool xs_batch_route_priority(xs_daemon_t *d, xs_conn_t *c, const char *id, int priority);
 
 #endif

@@ -340,11 +340,9 @@ static bool h_retry(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t
     return control(d, c, caps[0], xs_sched_retry);
 }
 
-static bool h_patch(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+/* The body of a PATCH: {"priority": P}; answers the error itself. */
+static bool parse_priority(xs_conn_t *c, const xs_http_request_t *req, int *out)
 {
-    int64_t id;
-    if (!parse_id(c, caps[0], &id))
-        return false;
     cJSON *j = cJSON_ParseWithLength(req->body, req->body_len);
     if (!j || !cJSON_IsObject(j)) {
         cJSON_Delete(j);
@@ -367,15 +365,24 @@ static bool h_patch(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t
         return false;
     }
     double v = cJSON_IsNumber(p) ? p->valuedouble : NAN;
+    cJSON_Delete(j);
     if (!isfinite(v) || v != floor(v) || v < XS_JOB_PRIORITY_MIN || v > XS_JOB_PRIORITY_MAX) {
-        cJSON_Delete(j);
         xs_conn_fail(c, XS_EINVALID_FIELD, "priority", "must be an integer in %d..%d",
                      XS_JOB_PRIORITY_MIN, XS_JOB_PRIORITY_MAX);
         return false;
     }
-    cJSON_Delete(j);
+    *out = (int)v;
+    return true;
+}
+
+static bool h_patch(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    int64_t id;
+    int v;
+    if (!parse_id(c, caps[0], &id) || !parse_priority(c, req, &v))
+        return false;
     xs_error_t err = {0};
-    if (xs_sched_set_priority(d, id, (int)v, &err)) {
+    if (xs_sched_set_priority(d, id, v, &err)) {
         if (err.code == XS_ENOT_FOUND)
             xs_conn_fail(c, XS_ENOT_FOUND, "id", "no job %s", caps[0]);
         else
@@ -699,6 +706,29 @@ static bool h_batch_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     return xs_batch_route_cancel(d, c, req, caps[0]);
 }
 
+static bool h_batch_pause(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    return xs_batch_route_pause(d, c, req, caps[0]);
+}
+
+static bool h_batch_resume(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    return xs_batch_route_resume(d, c, req, caps[0]);
+}
+
+static bool h_batch_retry(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    return xs_batch_route_retry(d, c, req, caps[0]);
+}
+
+static bool h_batch_patch(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
+{
+    int v;
+    if (!parse_priority(c, req, &v))
+        return false;
+    return xs_batch_route_priority(d, c, caps[0], v);
+}
+
 static const route_t routes[] = {
     {XS_HTTP_POST, "/v1/jobs", h_submit},
     {XS_HTTP_GET, "/v1/jobs", h_list},
@@ -718,6 +748,10 @@ static const route_t routes[] = {
     {XS_HTTP_GET, "/v1/batches", h_batch_list},
     {XS_HTTP_GET, "/v1/batches/{id}", h_batch_get},
     {XS_HTTP_DELETE, "/v1/batches/{id}", h_batch_cancel},
+    {XS_HTTP_PATCH, "/v1/batches/{id}", h_batch_patch},
+    {XS_HTTP_POST, "/v1/batches/{id}/pause", h_batch_pause},
+    {XS_HTTP_POST, "/v1/batches/{id}/resume", h_batch_resume},
+    {XS_HTTP_POST, "/v1/batches/{id}/retry", h_batch_retry},
     {XS_HTTP_GET, "/v1/health", h_health},
     {XS_HTTP_GET, "/metrics", h_metrics},
     /* the web page's (web.h, views.h, study.h) */
