@@ -708,6 +708,7 @@ const xsc_command_t xsc_commands[] = {
     {"pause", cmd_pause, "ID", "pause a job, or every pausable job of batch ID"},
     {"resume", cmd_resume, "ID", "resume a paused job, or every paused job of batch ID"},
     {"retry", cmd_retry, "ID", "re-queue a job's failed tiles, or every failed job's of batch ID"},
-    {"priority", cmd_priority, "ID P", "change a job's priority, or every unfinished job's of batch ID"},
+    {"priority", cmd_priority, "ID P",
+     "change a job's priority, or every unfinished job's of batch ID"},
     {NULL, NULL, NULL, NULL},
 };

@@ -232,10 +232,13 @@ static bool op_applies(op_kind_t op, const char *state)
     case OP_PAUSE:
         return st == XS_STORE_JOB_QUEUED || st == XS_STORE_JOB_PREPASS ||
                st == XS_STORE_JOB_RENDERING;
-    case OP_RESUME: return st == XS_STORE_JOB_PAUSED;
-    case OP_RETRY: return st == XS_STORE_JOB_FAILED;
+    case OP_RESUME:
+        return st == XS_STORE_JOB_PAUSED;
+    case OP_RETRY:
+        return st == XS_STORE_JOB_FAILED;
     case OP_CANCEL:
-    case OP_PRIORITY: return !xs_store_job_state_final(state);
+    case OP_PRIORITY:
+        return !xs_store_job_state_final(state);
     }
     return false;
 }
@@ -289,10 +292,14 @@ static void op_closed(uv_handle_t *h)
 static int op_one(op_req_t *q, int64_t id, xs_error_t *e)
 {
     switch (q->ids.op) {
-    case OP_CANCEL: return xs_sched_cancel(q->d, id, e);
-    case OP_PAUSE: return xs_sched_pause(q->d, id, e);
-    case OP_RESUME: return xs_sched_resume(q->d, id, e);
-    case OP_RETRY: return xs_sched_retry(q->d, id, e);
+    case OP_CANCEL:
+        return xs_sched_cancel(q->d, id, e);
+    case OP_PAUSE:
+        return xs_sched_pause(q->d, id, e);
+    case OP_RESUME:
+        return xs_sched_resume(q->d, id, e);
+    case OP_RETRY:
+        return xs_sched_retry(q->d, id, e);
     case OP_PRIORITY: {
         /* A job that finished since it was collected keeps its priority. */
         xs_store_job_t j = {0};
@@ -316,8 +323,8 @@ static void op_step(uv_idle_t *h)
     const char *verb = op_names[q->ids.op].verb;
     if (d->stopping) {
         xs_conn_fail(q->conn, XS_ESHUTTING_DOWN, NULL,
-                     "the daemon is shutting down; %s batch %s was done for %lld jobs only",
-                     verb, q->b.public_id, (long long)q->changed);
+                     "the daemon is shutting down; %s stopped after %lld jobs of batch %s", verb,
+                     (long long)q->changed, q->b.public_id);
     } else {
         /* From the end: the queued jobs go first, so the slots that the running ones free
          * (cancel, pause) are not given to jobs of this batch. */
