@@ -49,6 +49,7 @@ typedef struct xs_config {
     int tile_attempts;    /* attempts of one tile before the job fails */
     double prepass_timeout;
     double worker_start_timeout; /* seconds from spawn to the worker's ready line */
+    double compare_timeout;      /* seconds xsworker compare may take for GET /v1/compare */
 
     size_t max_body;      /* bytes */
     size_t max_header;    /* bytes */

@@ -3,6 +3,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <signal.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -199,7 +200,26 @@ typedef struct cmp_req {
     xs_buf_t out;
     char last_err[512];
     double t0;
+    xs_child_t *child;  /* NULL once it exited */
+    uv_timer_t timer;   /* compare-timeout: kills the child; closed (then r freed) on exit */
+    bool timed_out;
 } cmp_req_t;
+
+static void cmp_free(uv_handle_t *h)
+{
+    cmp_req_t *r = h->data;
+    xs_buf_free(&r->out);
+    free(r);
+}
+
+static void cmp_timeout(uv_timer_t *t)
+{
+    cmp_req_t *r = t->data;
+    if (r->child) {
+        r->timed_out = true;
+        xs_child_kill(r->child, SIGKILL);
+    }
+}
 
 static void cmp_stdout(xs_child_t *ch, void *arg, const char *line, size_t len)
 {
@@ -221,10 +241,17 @@ static void cmp_exit(xs_child_t *ch, void *arg, int64_t status, int sig)
 {
     (void)ch;
     cmp_req_t *r = arg;
+    r->child = NULL;
+    uv_timer_stop(&r->timer);
     cJSON *metrics = NULL;
-    if (!sig && status == 0 && r->out.len)
+    if (!r->timed_out && !sig && status == 0 && r->out.len)
         metrics = cJSON_ParseWithLength(r->out.data, r->out.len);
-    if (!metrics) {
+    if (r->timed_out) {
+        xs_conn_fail(r->conn, XS_ETIMEOUT, NULL,
+                     "xsworker compare %s %s did not finish within %g s (compare-timeout); it "
+                     "was killed",
+                     r->a, r->b, r->d->cfg->compare_timeout);
+    } else if (!metrics) {
         xs_conn_fail(r->conn, XS_EINTERNAL, NULL, "xsworker compare %s",
                      r->last_err[0] ? r->last_err
                      : sig          ? "was killed"
@@ -241,8 +268,7 @@ static void cmp_exit(xs_child_t *ch, void *arg, int64_t status, int sig)
         xs_reply_json(r->conn, 200, o);
     }
     xs_conn_unref(r->conn);
-    xs_buf_free(&r->out);
-    free(r);
+    uv_close((uv_handle_t *)&r->timer, cmp_free);
 }
 
 /* Reads ?a=&b= and checks both jobs are done with the same film; answers errors itself. */
@@ -313,14 +339,16 @@ bool xs_views_compare(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     strcat(pb, "/result.exr");
     char *args[] = {"xsworker", "compare", pa, pb, "--json", "--map", map, NULL};
     xs_child_cbs_t cbs = {cmp_stdout, cmp_stderr, cmp_exit};
-    xs_child_t *child;
-    int rc = xs_child_spawn(d->loop, d->cfg->worker_path, args, false, &cbs, r, &child);
+    int rc = xs_child_spawn(d->loop, d->cfg->worker_path, args, false, &cbs, r, &r->child);
     if (rc) {
         free(r);
         xs_conn_fail(c, XS_EINTERNAL, NULL, "cannot start xsworker compare: %s", uv_strerror(rc));
         return false;
     }
-    xs_child_renice(child, d->cfg->worker_nice);
+    xs_child_renice(r->child, d->cfg->worker_nice);
+    uv_timer_init(d->loop, &r->timer);
+    r->timer.data = r;
+    uv_timer_start(&r->timer, cmp_timeout, (uint64_t)(d->cfg->compare_timeout * 1000), 0);
     xs_conn_ref(c);
     return false;
 }

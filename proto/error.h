@@ -38,7 +38,8 @@
     XX(QUEUE_FULL, 17, "queue_full", 429, "the queue is full")                                 \
     XX(SHUTTING_DOWN, 18, "shutting_down", 503, "the daemon is shutting down")                 \
     XX(UNAUTHORIZED, 19, "unauthorized", 401, "a valid bearer token is required")              \
-    XX(METHOD, 20, "method_not_allowed", 405, "method not allowed")
+    XX(METHOD, 20, "method_not_allowed", 405, "method not allowed")                            \
+    XX(TIMEOUT, 21, "timeout", 504, "an operation did not finish in time")
 
 enum {
 #define XS_ERR_ENUM(name, off, wire, http, msg) XS_E##name = XS_ERR_BASE - (off),

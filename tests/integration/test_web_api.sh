@@ -6,7 +6,8 @@
 # gold), /v1/compare (the same metrics as xsworker compare run by hand, zero for a job against
 # itself), benchmark CSVs, the user study (answers scored by the rule of each condition, the
 # chi-square of a known table: 20 of 24 correct gives 10.667 and p = 0.00109), its CSV export,
-# and a version-2 database (before the study tables) opening with its jobs kept.
+# a version-2 database (before the study tables) opening with its jobs kept, and a hung compare
+# (a wrapper worker that sleeps) killed after --compare-timeout and answered 504 `timeout`.
 . "$(dirname "$0")/xsd_lib.sh"
 SRC=${XS_SOURCE_ROOT:?}
 TOKEN=web-token-4567
@@ -216,6 +217,30 @@ for bad in ../outside.csv ../outside.txt /etc/passwd q/../../outside.csv %2e%2e/
     tcp "/v1/bench/file?path=$bad" >/dev/null
     check "bench path $bad refused (got $(status))" sh -c "test $(status) -ge 400 && ! grep -q secret '$TMP/body'"
 done
+stop_xsd
+
+# --- a hung compare is killed after compare-timeout and answered 504 ---
+# The wrapper worker sleeps for `compare` (recording its pid) and is the real one otherwise.
+cat >"$TMP/slowworker" <<EOF
+#!/bin/sh
+if [ "\$1" = compare ]; then echo \$\$ >"$TMP/compare.pid"; exec sleep 300; fi
+exec "$XSWORKER" "\$@"
+EOF
+chmod +x "$TMP/slowworker"
+start_tcp --worker "$TMP/slowworker" --compare-timeout 1.5
+t0=$(date +%s.%N)
+tcp "/v1/compare?a=$gold&b=$xs" >/dev/null
+t1=$(date +%s.%N)
+check "a hung compare: 504 (got $(status): $(cat "$TMP/body"))" test "$(status)" = 504
+check "its error code is timeout" grep -q '"code":"timeout"' "$TMP/body"
+check "its message names compare-timeout and 1.5 s" grep -q 'within 1.5 s (compare-timeout)' "$TMP/body"
+check "answered after 1.5 s and well before the sleep's 300 s ($t0 .. $t1)" \
+    awk -v a="$t0" -v b="$t1" 'BEGIN { exit !(b - a >= 1.4 && b - a < 30) }'
+check "the slow worker started (its pid was recorded)" test -s "$TMP/compare.pid"
+sleep 0.2
+check "the slow worker was killed" sh -c "! kill -0 $(cat "$TMP/compare.pid" 2>/dev/null || echo 999999) 2>/dev/null"
+tcp "/v1/jobs/$gold" >/dev/null
+check "xsd still answers after the timeout (got $(status))" test "$(status)" = 200
 stop_xsd
 
 finish
