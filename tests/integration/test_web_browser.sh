@@ -37,7 +37,21 @@ mkdir -p "$TMP/bench/quick"
     done
 } >"$TMP/bench/quick/curves.csv"
 
-start_xsd --workers 2 --max-jobs 1 --listen 127.0.0.1:0 --token-file "$TMP/token" \
+# The worker: the real xsworker, except in the job named "doomed", where the worker dies whenever
+# it is given tile 0 (so that tile runs out of --tile-attempts and the job fails); every other
+# tile of that job is rendered by the real worker behind a filter of its assignments.
+cat >"$TMP/worker.sh" <<EOF
+#!/bin/bash
+if [ "\$1" != serve ] || ! grep -q '"doomed"' "\$3/job.json" 2>/dev/null; then exec "$XSWORKER" "\$@"; fi
+# \$\$ in the filter is this script's pid, which the exec makes the real worker's.
+exec "$XSWORKER" "\$@" < <(while IFS= read -r l; do
+    case "\$l" in *'"tile":0,'*) echo "doomed: this worker dies on tile 0" >&2; kill -KILL \$\$; exit ;; esac
+    printf '%s\n' "\$l"
+done)
+EOF
+chmod +x "$TMP/worker.sh"
+
+start_xsd --worker "$TMP/worker.sh" --tile-attempts 2 --workers 2 --max-jobs 1 --listen 127.0.0.1:0 --token-file "$TMP/token" \
     --bench-dir "$TMP/bench"
 PORT=$(sed -n 's/.*tcp 127\.0\.0\.1:\([0-9]*\).*/\1/p' "$XSD_LOG" | tail -1)
 
@@ -45,9 +59,10 @@ PORT=$(sed -n 's/.*tcp 127\.0\.0\.1:\([0-9]*\).*/\1/p' "$XSD_LOG" | tail -1)
 big=$(submit '{"scene_path": "scene.json", "name": "big-gold", "film": {"width": 192, "height": 144}, "render": {"mode": "gold", "max_spp": 384}}')
 small=$(submit '{"scene_path": "scene.json", "name": "small-xs", "film": {"width": 64, "height": 48}, "render": {"mode": "xs", "max_spp": 16}}')
 twin=$(submit '{"scene_path": "scene.json", "name": "small-gold", "film": {"width": 64, "height": 48}, "render": {"mode": "gold", "max_spp": 16}}')
+doomed=$(submit '{"scene_path": "scene.json", "name": "doomed", "film": {"width": 64, "height": 48}, "render": {"mode": "gold", "max_spp": 16}}')
 
 XS_URL="http://127.0.0.1:$PORT" XS_TOKEN="$TOKEN" XS_OUT="$OUT" XSD_PID="$XSD_PID" \
-    XS_BIG="$big" XS_SMALL="$small" XS_TWIN="$twin" CHROMIUM="$CHROMIUM" XS_PROFILE="$TMP/profile" \
+    XS_BIG="$big" XS_SMALL="$small" XS_TWIN="$twin" XS_DOOMED="$doomed" CHROMIUM="$CHROMIUM" XS_PROFILE="$TMP/profile" \
     timeout 330 node "$SRC/tests/web/e2e.mjs"
 rc=$?
 # e2e.mjs stops xsd itself (SIGTERM) to see the page's "unreachable" message.

@@ -1,7 +1,8 @@
 // End-to-end test of xsd's web page in headless Debian Chromium (playwright-core, no
 // downloaded browser), against the real daemon that tests/integration/test_web_browser.sh
 // started on loopback TCP with a token and three jobs submitted through the API:
-// XS_BIG (a long gold render), XS_SMALL (xs) and XS_TWIN (gold, same film as XS_SMALL).
+// XS_BIG (a long gold render), XS_SMALL (xs), XS_TWIN (gold, same film as XS_SMALL) and
+// XS_DOOMED (gold, whose worker dies on tile 0 until it is out of attempts).
 //
 // It checks, through the page as a user sees it:
 //   - a missing and a wrong token give a clear message (not a blank page);
@@ -12,6 +13,8 @@
 //   - the job view of XS_SMALL loads the preview and the five maps as images of the film's
 //     size with more than one pixel value, the exposure slider changes the final image, a
 //     click on a tile shows that tile's log;
+//   - the job view of XS_DOOMED draws tile 0 as failed (and says so on a click), the queue shows
+//     the job failed with its error;
 //   - the comparison view shows both images, the ꟻLIP map and the same metrics as the API, and
 //     plots the benchmark CSV;
 //   - a scripted participant runs one session per condition of the user study; the stored
@@ -28,6 +31,7 @@ import path from 'node:path';
 
 const URL0 = process.env.XS_URL, TOKEN = process.env.XS_TOKEN, OUT = process.env.XS_OUT;
 const BIG = process.env.XS_BIG, SMALL = process.env.XS_SMALL, TWIN = process.env.XS_TWIN;
+const DOOMED = process.env.XS_DOOMED;
 let checks = 0, failures = 0;
 function check(what, ok, detail = '') {
   checks++;
@@ -234,6 +238,31 @@ try {
   const series = await page.$$eval('#plot-svg svg .series', (g) => g.map((x) => x.dataset.method));
   check(`the time-error plot has one curve per method (${series})`, series.length === 3 && series.includes('xs-adaptive'));
   await shot(page, 'compare');
+
+  // --- a job whose tile 0 ran out of attempts ---
+  await waitState(DOOMED, 'failed');
+  const dj = await api(`/v1/jobs/${DOOMED}`);
+  const dt = (await api(`/v1/jobs/${DOOMED}/tiles`)).tiles.find((t) => t.id === 0);
+  check(`the API has DOOMED's tile 0 failed (${dt && dt.state}, ${dt && dt.attempts} attempts)`, dt && dt.state === 'failed' && dt.attempts === 2);
+  await page.goto(`${URL0}/#/job/${DOOMED}`);
+  await page.waitForFunction(() => { const c = document.getElementById('tiles-canvas'); return c && c.dataset.tiles && JSON.parse(c.dataset.tiles).length > 0; }, null, { timeout: 15000 });
+  const dd = JSON.parse(await page.$eval('#tiles-canvas', (c) => c.dataset.tiles));
+  check(`the job view draws tile 0 as failed (${JSON.stringify(dd.find((x) => x[0] === 0))})`, dd.some((x) => x[0] === 0 && x[1] === 'failed'));
+  check('and no other tile as failed', dd.filter((x) => x[1] === 'failed').length === 1);
+  const dbox = await page.$eval('#tiles-canvas', (c) => { const r = c.getBoundingClientRect(); return { x: r.left, y: r.top, sx: r.width / c.width }; });
+  const dsc = await page.$eval('#tiles-canvas', (c) => c.width / 64);
+  await page.mouse.click(dbox.x + ((dt.rect[0] + dt.rect[2]) / 2) * dsc * dbox.sx, dbox.y + ((dt.rect[1] + dt.rect[3]) / 2) * dsc * dbox.sx);
+  await page.waitForSelector('pre.log[data-tile="0"]', { timeout: 15000 });
+  const dinfo = await page.textContent('#tile-log h4');
+  check(`a click on tile 0 labels it failed (${dinfo})`, /Tile 0: failed, 2 attempt/.test(dinfo));
+  check('tile 0\'s log shows the worker dying', /doomed: this worker dies on tile 0/.test(await page.textContent('pre.log')));
+  await shot(page, 'job-failed-tile');
+  await page.goto(`${URL0}/#/queue`);
+  await page.waitForSelector(`article.job[data-id="${DOOMED}"][data-state="failed"]`, { timeout: 15000 });
+  check('the queue shows DOOMED failed', (await page.textContent(`article.job[data-id="${DOOMED}"] .badge`)).includes('failed'));
+  const qerr = await page.textContent(`article.job[data-id="${DOOMED}"] .c-error`).catch(() => '');
+  check(`the queue shows DOOMED's error (${qerr})`, !!dj.error && qerr === dj.error && /tile 0/.test(qerr));
+  await shot(page, 'queue-failed');
 
   // --- the user study: a scripted participant ---
   const record = []; // {scene, condition, correct}
