@@ -69,8 +69,7 @@ void xs_daemon_shutdown(xs_daemon_t *d)
     d->events = NULL;
     xs_server_close(d->server);
     d->server = NULL;
-    xs_joblog_close(d->log);
-    d->log = NULL;
+    xs_joblog_close(d->log); /* freed after the loop: workers may still be writing */
     xs_looplag_close(&d->lag);
     if (d->signals_open) {
         d->signals_open = false;
@@ -168,7 +167,6 @@ out_loop:
         xs_server_close(d->server);
         d->server = NULL;
         xs_joblog_close(d->log);
-        d->log = NULL;
     }
     uv_run(&loop, UV_RUN_DEFAULT);
     if (!exit_code)
@@ -180,6 +178,9 @@ out:
         xs_sched_shutdown(d);
         uv_run(&loop, UV_RUN_DEFAULT);
     }
+    xs_joblog_free(d->log);
+    d->log = NULL;
+    uv_run(&loop, UV_RUN_DEFAULT); /* nothing left but the log's own last writes, if any */
     xs_sched_free(d->sched);
     xs_store_close(d->store_insert);
     xs_store_close(d->store);

@@ -38,7 +38,7 @@ struct xs_joblog {
     void *tap_ctx;
     op_t *head, *tail;
     op_t *cur;
-    bool busy, closing, mkdir_tried;
+    bool busy, closing, freeing, mkdir_tried;
     uv_fs_t fs;
     uv_work_t work;
     uv_file fd;
@@ -57,7 +57,7 @@ static void op_free(op_t *o)
 
 static void maybe_free(xs_joblog_t *jl)
 {
-    if (jl->closing && !jl->busy && !jl->head) {
+    if (jl->freeing && !jl->busy && !jl->head) {
         xs_buf_free(&jl->wbuf);
         free(jl);
     }
@@ -317,5 +317,14 @@ void xs_joblog_close(xs_joblog_t *jl)
     if (!jl)
         return;
     jl->closing = true;
+    jl->tap = NULL; /* its target (the event streams) goes away with the daemon's shutdown */
+}
+
+void xs_joblog_free(xs_joblog_t *jl)
+{
+    if (!jl)
+        return;
+    jl->closing = jl->freeing = true;
+    jl->tap = NULL;
     maybe_free(jl);
 }

@@ -50,7 +50,13 @@ void xs_joblog_printf(xs_joblog_t *jl, int64_t job, const char *job_dir, int til
 void xs_joblog_read(xs_joblog_t *jl, const char *job_dir, int tile, xs_joblog_read_cb cb,
                     void *arg);
 
-/* Lets queued operations finish, then frees jl; reads queued later fail. NULL is fine. */
+/* Starts the shutdown: the tap is dropped and reads queued later fail, but jl stays valid and
+ * appends are still written (a stopping worker's last lines reach its tile log), because
+ * farms and prepasses may append until their processes are gone. NULL is fine. */
 void xs_joblog_close(xs_joblog_t *jl);
+
+/* Frees jl once its queued operations are done. Call it when nothing can append any more
+ * (after the loop has run dry). NULL is fine. */
+void xs_joblog_free(xs_joblog_t *jl);
 
 #endif
