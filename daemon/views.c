@@ -46,23 +46,7 @@ typedef struct map_req {
 
 static int slurp(const char *path, char **out, size_t *len)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return -errno;
-    xs_buf_t b = XS_BUF_INIT;
-    char buf[65536];
-    size_t n;
-    int rc = 0;
-    while (!rc && (n = fread(buf, 1, sizeof buf, f)) > 0)
-        rc = xs_buf_append(&b, buf, n);
-    fclose(f);
-    if (rc) {
-        xs_buf_free(&b);
-        return rc;
-    }
-    *len = b.len;
-    *out = xs_buf_steal(&b);
-    return *out ? 0 : XS_ENOMEM;
+    return xs_buf_read_file(path, out, len);
 }
 
 static void map_work(uv_work_t *w)
