@@ -36,6 +36,18 @@ print(t[0]) if t else sys.exit(1)' && return 0
     done
     return 1
 }
+# holds_tile PID: the worker has a tile in the rendering state now.
+holds_tile() {
+    local id
+    for id in "${ids[@]}"; do
+        api GET "/v1/jobs/$id/tiles" | python3 -c '
+import json, sys
+pid = int(sys.argv[1])
+sys.exit(0 if any(x["state"] == "rendering" and x.get("pid") == pid
+                  for x in json.load(sys.stdin)["tiles"]) else 1)' "$1" && return 0
+    done
+    return 1
+}
 unfinished() {
     api GET '/v1/jobs?state=queued&state=rendering&state=stitching&state=prepass&limit=100' |
         grep -o '"id":"' | wc -l
@@ -46,8 +58,16 @@ while [ "$(unfinished)" -gt 0 ] && [ $((n_kill + n_segv + n_stop)) -lt 24 ]; do
     sleep "0.$((2 + RANDOM % 6))"
     if [ $((RANDOM % 6)) = 0 ] && [ "$n_stop" -lt 3 ]; then
         v=$(rendering_worker) || continue
-        kill -STOP "$v" 2>/dev/null && n_stop=$((n_stop + 1)) && echo "SIGSTOP $v" &&
-            stopped+=" $v "
+        kill -STOP "$v" 2>/dev/null || continue
+        # The worker may have finished that tile between the look and the stop: it is a hung
+        # tile only if the worker still holds one now (stopped, it cannot finish it any more).
+        # The pause lets xsd read a "done" line the worker wrote just before it was stopped.
+        sleep 0.3
+        if holds_tile "$v"; then
+            n_stop=$((n_stop + 1)) && echo "SIGSTOP $v" && stopped+=" $v "
+        else
+            kill -CONT "$v" 2>/dev/null
+        fi
         continue
     fi
     # Stopped workers are left to the tile timeout.
