@@ -500,18 +500,15 @@ static void parse_work(uv_work_t *w)
 static void parse_after(uv_work_t *w, int status)
 {
     bsub_t *s = w->data;
-    xs_daemon_t *d = s->d;
-    if (status && !s->rc)
-        s->rc = xs_error_set(&s->err, XS_EINTERNAL, NULL, "the submission was cancelled");
-    if (!s->rc && d->stopping)
-        s->rc = xs_error_set(&s->err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    s->rc = xs_submit_parse_outcome(s->d, status, s->rc, &s->err);
     if (s->rc) {
         bsub_finish(s);
         return;
     }
+    /* Nothing of s may be written after this: the insert runs in the pool from here on. */
     s->task.run = insert_run;
     s->task.done = insert_done;
-    xs_submit_enqueue(d, &s->task);
+    xs_submit_enqueue(s->d, &s->task);
 }
 
 bool xs_batch_route_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)

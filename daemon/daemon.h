@@ -35,6 +35,7 @@ typedef struct xs_daemon {
     xs_store_t *store;        /* the loop thread's connection */
     xs_store_t *store_insert; /* the thread pool's, for job inserts (submit.c) */
     struct xs_insert_task *insert_queue; /* submit.c: work for store_insert, in order */
+    struct xs_insert_task **insert_tail; /* its last next pointer (NULL: empty) */
     bool insert_busy;
     xs_server_t *server;
     xs_joblog_t *log;

@@ -124,6 +124,8 @@ static void insert_next(xs_daemon_t *d)
     while (!d->insert_busy && d->insert_queue) {
         xs_insert_task_t *t = d->insert_queue;
         d->insert_queue = t->next;
+        if (!d->insert_queue)
+            d->insert_tail = NULL;
         if (d->stopping) {
             t->done(t, UV_ECANCELED);
             continue;
@@ -142,28 +144,33 @@ void xs_submit_enqueue(xs_daemon_t *d, xs_insert_task_t *t)
 {
     t->d = d;
     t->next = NULL;
-    xs_insert_task_t **tail = &d->insert_queue;
-    while (*tail)
-        tail = &(*tail)->next;
+    xs_insert_task_t **tail = d->insert_tail ? d->insert_tail : &d->insert_queue;
     *tail = t;
+    d->insert_tail = &t->next;
     insert_next(d);
+}
+
+int xs_submit_parse_outcome(const xs_daemon_t *d, int status, int rc, xs_error_t *err)
+{
+    if (status && !rc)
+        rc = xs_error_set(err, XS_EINTERNAL, NULL, "the submission was cancelled");
+    if (!rc && d->stopping)
+        rc = xs_error_set(err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    return rc;
 }
 
 static void parse_after(uv_work_t *w, int status)
 {
     sub_t *s = w->data;
-    xs_daemon_t *d = s->d;
-    if (status && !s->rc)
-        s->rc = xs_error_set(&s->err, XS_EINTERNAL, NULL, "the submission was cancelled");
-    if (!s->rc && d->stopping)
-        s->rc = xs_error_set(&s->err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    s->rc = xs_submit_parse_outcome(s->d, status, s->rc, &s->err);
     if (s->rc) {
         finish(s);
         return;
     }
+    /* Nothing of s may be written after this: the insert runs in the pool from here on. */
     s->task.run = insert_run;
     s->task.done = insert_done;
-    xs_submit_enqueue(d, &s->task);
+    xs_submit_enqueue(s->d, &s->task);
 }
 
 int xs_submit_start(xs_daemon_t *d, const char *body, size_t len, xs_submit_cb cb, void *ctx)

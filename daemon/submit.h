@@ -37,7 +37,13 @@ typedef struct xs_insert_task {
     void (*done)(struct xs_insert_task *t, int status);
 } xs_insert_task_t;
 
+/* Appends t to the queue (O(1)) and starts it when the store connection is free. */
 void xs_submit_enqueue(xs_daemon_t *d, xs_insert_task_t *t);
+
+/* After a parse in the pool (status from uv_after_work, rc and err from the parse): the error
+ * to answer with (the parse's, a cancelled work item, or the daemon stopping), or 0 when the
+ * insert may be queued. */
+int xs_submit_parse_outcome(const xs_daemon_t *d, int status, int rc, xs_error_t *err);
 
 /* The store row of a validated job (strings borrowed from job and job_json). */
 void xs_submit_store_row(const xs_job_t *job, const char *job_json, xs_store_job_t *row);
