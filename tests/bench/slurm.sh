@@ -71,21 +71,11 @@ export SLURM_CONF=$(printf '%s\n' "$out" | sed -n 's/^SLURM_CONF=//p')
 bringup=$(echo "$t1 - $t0" | bc -l)
 
 mkdir -p "$TMP/root"
-python3 - "$TMP/root/scene.json" "${size%x*}" "${size#*x}" <<'PY'
+python3 - "$(dirname "$0")/../data/fog_sphere.json" "$TMP/root/scene.json" "${size%x*}" "${size#*x}" <<'PY'
 import json, sys
-scene = {"film": {"width": int(sys.argv[2]), "height": int(sys.argv[3]), "seed": 8},
- "camera": {"eye": [0, 1.3, 5], "look_at": [0, 0.9, 0], "fov_deg": 45},
- "materials": {"floor": {"type": "diffuse", "albedo": [0.5, 0.5, 0.5]},
-   "red": {"type": "plastic", "albedo": [0.8, 0.1, 0.1], "roughness": 0.3}},
- "shapes": [{"type": "quad", "origin": [-4, 0, -4], "edge_u": [8, 0, 0], "edge_v": [0, 0, 8], "material": "floor"},
-   {"type": "sphere", "center": [-0.5, 0.6, 0], "radius": 0.6, "material": "red"}],
- "lights": [{"type": "point", "position": [1, 3, 2], "intensity": [30, 30, 30]},
-   {"type": "environment", "radiance": [0.05, 0.05, 0.08]}],
- "media": [{"bounds": {"min": [-4, 0, -3], "max": [4, 3, 4]},
-   "sigma_a": [0.01, 0.01, 0.01], "sigma_s": [0.2, 0.2, 0.2], "g": 0.2,
-   "density": {"type": "height_exp", "base": 1, "falloff": 0.8, "y0": 0}}],
- "integrator": {"max_depth": 3}}
-json.dump(scene, open(sys.argv[1], "w"))
+scene = json.load(open(sys.argv[1]))
+scene["film"].update(width=int(sys.argv[3]), height=int(sys.argv[4]))
+json.dump(scene, open(sys.argv[2], "w"))
 PY
 
 # The job's client: POSTs the job and follows its /events over the Unix socket, stamping every

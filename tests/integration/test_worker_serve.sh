@@ -7,20 +7,13 @@
 
 J="$TMP/job"
 mkdir -p "$J"
-cat >"$J/scene.json" <<'JSON'
-{"film": {"width": 30, "height": 20, "seed": 8},
- "camera": {"eye": [0, 1.3, 5], "look_at": [0, 0.9, 0], "fov_deg": 45},
- "materials": {"floor": {"type": "diffuse", "albedo": [0.5, 0.5, 0.5]},
-   "red": {"type": "plastic", "albedo": [0.8, 0.1, 0.1], "roughness": 0.3}},
- "shapes": [{"type": "quad", "origin": [-4, 0, -4], "edge_u": [8, 0, 0], "edge_v": [0, 0, 8], "material": "floor"},
-   {"type": "sphere", "center": [-0.5, 0.6, 0], "radius": 0.6, "material": "red"}],
- "lights": [{"type": "point", "position": [1, 3, 2], "intensity": [30, 30, 30]},
-   {"type": "environment", "radiance": [0.05, 0.05, 0.08]}],
- "media": [{"bounds": {"min": [-4, 0, -3], "max": [4, 3, 4]},
-   "sigma_a": [0.01, 0.01, 0.01], "sigma_s": [0.2, 0.2, 0.2], "g": 0.2,
-   "density": {"type": "height_exp", "base": 1, "falloff": 0.8, "y0": 0}}],
- "integrator": {"max_depth": 3}}
-JSON
+# tests/data/fog_sphere.json at 30x20.
+python3 - "$(dirname "$0")/../data/fog_sphere.json" "$J/scene.json" <<'PY'
+import json, sys
+scene = json.load(open(sys.argv[1]))
+scene["film"].update(width=30, height=20)
+json.dump(scene, open(sys.argv[2], "w"))
+PY
 echo '{"mode": "xs", "max_spp": 4, "min_spp": 1, "weights": [0.5, 0.5], "op": "add"}' >"$J/render.json"
 expect_ok "prepass" "$XSWORKER" prepass "$J/scene.json" -o "$J/maps.exr" --quiet
 

@@ -20,22 +20,10 @@ xsd_cleanup() {
 }
 trap xsd_cleanup EXIT
 
-# The test scene: 32x24, a sphere on a floor in height fog. Film overrides change its cost.
+# The test scene (tests/data/fog_sphere.json): 32x24, a sphere on a floor in height fog. Film
+# overrides change its cost.
 write_scene() {
-    cat >"$ROOT/${1:-scene}.json" <<'JSON'
-{"film": {"width": 32, "height": 24, "seed": 8},
- "camera": {"eye": [0, 1.3, 5], "look_at": [0, 0.9, 0], "fov_deg": 45},
- "materials": {"floor": {"type": "diffuse", "albedo": [0.5, 0.5, 0.5]},
-   "red": {"type": "plastic", "albedo": [0.8, 0.1, 0.1], "roughness": 0.3}},
- "shapes": [{"type": "quad", "origin": [-4, 0, -4], "edge_u": [8, 0, 0], "edge_v": [0, 0, 8], "material": "floor"},
-   {"type": "sphere", "center": [-0.5, 0.6, 0], "radius": 0.6, "material": "red"}],
- "lights": [{"type": "point", "position": [1, 3, 2], "intensity": [30, 30, 30]},
-   {"type": "environment", "radiance": [0.05, 0.05, 0.08]}],
- "media": [{"bounds": {"min": [-4, 0, -3], "max": [4, 3, 4]},
-   "sigma_a": [0.01, 0.01, 0.01], "sigma_s": [0.2, 0.2, 0.2], "g": 0.2,
-   "density": {"type": "height_exp", "base": 1, "falloff": 0.8, "y0": 0}}],
- "integrator": {"max_depth": 3}}
-JSON
+    cp "$(dirname "${BASH_SOURCE[0]}")/../data/fog_sphere.json" "$ROOT/${1:-scene}.json"
 }
 write_scene scene
 
