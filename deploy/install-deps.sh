@@ -40,6 +40,11 @@ fi
 # The web page's browser tests drive Debian's chromium with playwright-core from npm, pinned by
 # tests/web/package-lock.json (never a browser download).
 web="$(dirname "$0")/../tests/web"
+# Debian's nodejs comes without npm (a separate package); a Node.js that bundles its own npm
+# (nodesource) conflicts with Debian's npm package, so it is installed only when missing.
+if ! command -v npm >/dev/null && [ "$(id -u)" -eq 0 ]; then
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q npm || echo "install-deps: npm could not be installed"
+fi
 if command -v npm >/dev/null && [ ! -d "$web/node_modules/playwright-core" ]; then
     (cd "$web" && npm ci --no-audit --no-fund) || echo "install-deps: npm ci in tests/web failed"
 fi

@@ -23,7 +23,8 @@ if command -v systemd-analyze >/dev/null; then
     check "the copy runs the built xsd" grep -q "^ExecStart=$XSD --config /etc/xsfarm/xsd.conf$" \
         "$TMP/unit/xsd.service"
     verify "$TMP/unit/xsd.service"
-    check "systemd-analyze verify xsd.service: $(cat "$TMP/verify.out")" test $? -eq 0
+    rc=$? # kept before the message's $(cat ...) runs and resets $?
+    check "systemd-analyze verify xsd.service: $(cat "$TMP/verify.out")" test "$rc" -eq 0
     for want in 'User=xsfarm' 'ProtectSystem=strict' 'ProtectHome=yes' 'PrivateTmp=yes' \
         'NoNewPrivileges=yes' 'StateDirectory=xsfarm' 'RuntimeDirectory=xsfarm' \
         'Restart=on-failure' 'WantedBy=multi-user.target'; do
@@ -77,7 +78,8 @@ check "a bad value stops xsd with the file and line: $(cat "$TMP/bad.out")" \
 # meson install into a DESTDIR.
 if [ -n "${XS_BUILD_ROOT:-}" ] && command -v meson >/dev/null; then
     meson install -C "$XS_BUILD_ROOT" --no-rebuild --quiet --destdir "$TMP/dest" >"$TMP/inst" 2>&1
-    check "meson install: $(tail -3 "$TMP/inst")" test $? -eq 0
+    rc=$?
+    check "meson install: $(tail -3 "$TMP/inst")" test "$rc" -eq 0
     prefix=$(meson introspect --buildoptions "$XS_BUILD_ROOT" |
         sed -n 's/.*"name": "prefix", "value": "\([^"]*\)".*/\1/p')
     [ -n "$prefix" ] || prefix=/usr/local
