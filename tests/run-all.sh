@@ -17,6 +17,7 @@ export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0"
 
 passed=0
 failed=0
+skipped=0
 status=0
 
 # run_suite BUILD_DIR MESON_SETUP_ARGS... -- SUITES...
@@ -40,6 +41,13 @@ run_suite() {
         local ok bad
         ok=$(grep -c '"result": "OK"' "$log" || true)
         bad=$(grep -c -E '"result": "(FAIL|TIMEOUT|ERROR|UNEXPECTEDPASS)"' "$log" || true)
+        skip=$(grep -c '"result": "SKIP"' "$log" || true)
+        skipped=$((skipped + skip))
+        [ "$skip" -eq 0 ] || python3 -c 'import json, sys
+for line in open(sys.argv[1]):
+    t = json.loads(line)
+    if t.get("result") == "SKIP":
+        print("tests: skipped in " + sys.argv[2] + ": " + t["name"])' "$log" "$dir"
         passed=$((passed + ok))
         failed=$((failed + bad))
     fi
@@ -63,5 +71,8 @@ else
     status=1
 fi
 
+# Skipped tests (exit 77: Slurm, Chromium or root missing) are named above and counted here, so
+# a machine that silently lacks a dependency shows it.
+echo "tests: $skipped skipped"
 echo "tests: $passed passed, $failed failed"
 exit $status
