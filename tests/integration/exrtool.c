@@ -2,9 +2,11 @@
  * A test helper for the integration scripts (not installed):
  *   exrtool same FULL.exr PART.exr   exit 0 iff every channel of PART equals FULL bit for bit
  *                                    over PART's data window (FULL must cover it)
- *   exrtool stat FILE.exr            prints "NAME mean min max" for each channel and the
- *                                    data window, and the header attributes
+ *   exrtool stat FILE.exr            prints "channel NAME mean min max sd" for each channel
+ *                                    (sd: standard deviation over pixels), the data window
+ *                                    and the header attributes
  */
+#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -59,15 +61,19 @@ static int cmd_stat(const char *path)
     printf("window %d %d %d %d display %d %d\n", img->x0, img->y0, img->x1, img->y1, img->width,
            img->height);
     for (int c = 0; c < img->n_channels; c++) {
-        double sum = 0, lo = 1e300, hi = -1e300;
+        double sum = 0, sum2 = 0, lo = 1e300, hi = -1e300;
         size_t n = xs_image_pixels(img);
         for (size_t i = 0; i < n; i++) {
             double v = img->data[c][i];
             sum += v;
+            sum2 += v * v;
             lo = v < lo ? v : lo;
             hi = v > hi ? v : hi;
         }
-        printf("channel %s %.9g %.9g %.9g\n", img->names[c], sum / (double)n, lo, hi);
+        double mean = sum / (double)n;
+        double var = n > 1 ? (sum2 - (double)n * mean * mean) / (double)(n - 1) : 0.0;
+        printf("channel %s %.9g %.9g %.9g %.9g\n", img->names[c], mean, lo, hi,
+               var > 0 ? sqrt(var) : 0.0);
     }
     for (int i = 0; i < img->n_attrs; i++) {
         const xs_image_attr_t *at = &img->attrs[i];

@@ -6,7 +6,8 @@ integration_env = {
   'XSCLIENT' : xsclient.full_path(),
   'XS_SOURCE_ROOT' : meson.project_source_root(),
 }
-foreach name : ['test_cli_render', 'test_cli_errors', 'test_cli_prepass', 'test_worker_serve', 'test_cli_assets']
+foreach name : ['test_cli_render', 'test_cli_errors', 'test_cli_prepass', 'test_worker_serve', 'test_cli_assets',
+              'test_validation_scenes']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 600,
     env : integration_env, depends : [xsworker, exrtool])
 endforeach
