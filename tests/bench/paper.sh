@@ -47,13 +47,14 @@ fresh=0
 estimate_only=0
 tables_only=0
 xs_args= # extra `xsworker render` options of the selective modes (e.g. --op mul)
+max_depth= # override of every scene's integrator.max_depth (empty: the scene's own)
 table_spp=16 # the paper's 16 rays per pixel for gold and the ceiling of the selective modes
 
 usage() {
     cat <<'EOF'
 usage: paper.sh [--quick | --full] [--scale F] [--ref-spp N] [--points "1 2 4 ..."]
                 [--scenes "balls_a balls_b statue road"] [--threads N] [--out DIR]
-                [--xs-args "OPTIONS"] [--fresh] [--estimate] [--tables-only]
+                [--xs-args "OPTIONS"] [--max-depth N] [--fresh] [--estimate] [--tables-only]
 
   --full       (default) the scenes at their own resolution, a 256-spp reference, curve
                points 1 2 4 8 16 32 64 spp
@@ -69,6 +70,8 @@ usage: paper.sh [--quick | --full] [--scale F] [--ref-spp N] [--points "1 2 4 ..
   --xs-args O  extra xsworker render options for xs, x, s and xs-adaptive, e.g. "--op mul"
                or "--weights 0.7,0.3" (default: none, the paper's XS(0.5, 0.5, +)); give
                such a run its own --out
+  --max-depth N  set every scene copy's integrator.max_depth to N (1: direct light and
+               single scattering only), for all renders including the reference; own --out
   --fresh      render the reference again even if one of the same scene copy and spp is
                cached in DIR (the cache does not know the renderer: use it after changing it)
   --estimate   probe each scene, print the expected duration and stop
@@ -98,7 +101,7 @@ while [ $# -gt 0 ]; do
     --estimate) estimate_only=1 ;;
     --tables-only) tables_only=1 ;;
     -h | --help) usage; exit 0 ;;
-    --scale | --ref-spp | --points | --scenes | --threads | --out | --xs-args)
+    --scale | --ref-spp | --points | --scenes | --threads | --out | --xs-args | --max-depth)
         [ $# -ge 2 ] || bad_usage "$opt needs a value"
         case $opt in
         --scale) scale=$2 ;;
@@ -108,6 +111,7 @@ while [ $# -gt 0 ]; do
         --threads) threads=$2 ;;
         --out) out=$2 ;;
         --xs-args) xs_args=$2 ;;
+        --max-depth) max_depth=$2 ;;
         esac
         shift
         ;;
@@ -128,6 +132,8 @@ echo "$scale" | grep -Eq '^[0-9]*\.?[0-9]+$' &&
     bad_usage "--scale must be a number in (0, 4], got \"$scale\""
 is_uint "$ref_spp" || bad_usage "--ref-spp must be a positive integer, got \"$ref_spp\""
 is_uint "$threads" || bad_usage "--threads must be a positive integer, got \"$threads\""
+[ -z "$max_depth" ] || is_uint "$max_depth" ||
+    bad_usage "--max-depth must be a positive integer, got \"$max_depth\""
 for p in $points; do
     is_uint "$p" || bad_usage "--points must be positive integers, got \"$p\""
 done
@@ -209,6 +215,38 @@ film_copy() {
         body = edit(body, "seed", "seed")
         printf "%s%s%s", substr(buf, 1, i + o - 1), body, substr(rest, c)
     }' "$1" >"$2.tmp" && mv "$2.tmp" "$2" || die "cannot rewrite the film of $1"
+}
+
+# depth_copy FILE DEPTH: sets integrator.max_depth of the scene FILE to DEPTH in place, on the
+# JSON text like film_copy ("integrator" is an object without nested braces; SCENE.md), adding
+# the key or the whole object when the scene has none.
+depth_copy() {
+    awk -v depth="$2" '
+    { buf = buf $0 "\n" }
+    END {
+        i = index(buf, "\"integrator\"")
+        if (i == 0) {
+            c = 0
+            for (k = length(buf); k > 0; k--)
+                if (substr(buf, k, 1) == "}") { c = k; break }
+            if (c == 0) { print "not a JSON object" > "/dev/stderr"; exit 1 }
+            printf "%s, \"integrator\": {\"max_depth\": %d}\n}\n", substr(buf, 1, c - 1), depth
+            exit 0
+        }
+        rest = substr(buf, i)
+        o = index(rest, "{")
+        c = index(rest, "}")
+        body = substr(rest, o + 1, c - o - 1)
+        j = index(body, "\"max_depth\"")
+        if (j == 0)
+            body = "\"max_depth\": " depth (body ~ /[^ \t\n]/ ? ", " : "") body
+        else {
+            tail = substr(body, j)
+            if (!match(tail, /[0-9]+/)) { print "max_depth is not a number" > "/dev/stderr"; exit 1 }
+            body = substr(body, 1, j - 1) substr(tail, 1, RSTART - 1) depth substr(tail, RSTART + RLENGTH)
+        }
+        printf "%s%s%s", substr(buf, 1, i + o - 1), body, substr(rest, c)
+    }' "$1" >"$1.tmp" && mv "$1.tmp" "$1" || die "cannot set the max_depth of $1"
 }
 
 # film_size SCENE: prints "width height" of a scene's film.
@@ -310,6 +348,9 @@ for s in $scenes; do
     film_copy "$SRC/scenes/$s.json" "$dir/scene.json" "$scale" 0
     film_copy "$SRC/scenes/$s.json" "$dir/gold2.json" "$scale" 1
     film_copy "$SRC/scenes/$s.json" "$dir/ref.json" "$scale" 1000
+    if [ -n "$max_depth" ]; then
+        for f in scene gold2 ref; do depth_copy "$dir/$f.json" "$max_depth"; done
+    fi
     set -- $(film_size "$dir/scene.json")
     echo $(($1 * $2)) >"$dir/pixels"
     echo "$1x$2" >"$dir/size"
@@ -457,7 +498,7 @@ done
 total_s=$(($(date +%s) - run_start))
 load_end=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null)
 rev=$(git -C "$SRC" rev-parse --short HEAD 2>/dev/null || echo unknown)
-for v in mode scale ref_spp points scenes threads table_spp xs_args load_start load_end total_s rev; do
+for v in mode scale ref_spp points scenes threads table_spp xs_args max_depth load_start load_end total_s rev; do
     printf '%s=%q\n' "$v" "${!v}"
 done >"$out/run.env"
 }
@@ -575,7 +616,7 @@ fi
     echo "# The paper's experiment: $mode run"
     echo
     echo "Film scale $scale, reference $ref_spp spp (seed offset 1000), gold and selective modes at" \
-        "max $table_spp spp (selective options: ${xs_args:-none, i.e. XS(0.5, 0.5, +) as in the paper}), curve points $points, $threads threads; $(nproc) cores" \
+        "max $table_spp spp (selective options: ${xs_args:-none, i.e. XS(0.5, 0.5, +) as in the paper})${max_depth:+, every scene's integrator.max_depth set to $max_depth}, curve points $points, $threads threads; $(nproc) cores" \
         "($(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | cut -d: -f2- | sed 's/^ //')), load average" \
         "$load_start at the start and $load_end at the end; source $rev; the run took $(fmt_time "$total_s")." \
         "Films: $(awk -F, 'NR > 1 { printf "%s%s %sx%s", (NR > 2 ? ", " : ""), $1, $2, $3 }' "$out/maps.csv")."
