@@ -1067,9 +1067,13 @@ static int slurm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, voi
         p->f = f;
         p->work.data = p;
         p->tiles_tsv = tiles_table(f);
-        p->script = f->dir ? xs_slurm_task_script(opts->cfg->worker_path, f->dir,
-                                                  opts->cfg->scene_root, opts->cfg->slurm_cpus,
-                                                  f->pub)
+        const xs_config_t *cfg = opts->cfg;
+        xs_slurm_limits_t lim = {.as_bytes = cfg->worker_max_memory,
+                                 .fsize_bytes = cfg->worker_max_file_size,
+                                 .cpu_seconds = cfg->worker_cpu_seconds,
+                                 .nofile = cfg->worker_max_files};
+        p->script = f->dir ? xs_slurm_task_script(cfg->worker_path, f->dir, cfg->scene_root,
+                                                  cfg->slurm_cpus, f->pub, &lim)
                            : NULL;
     }
     if (!f->dir || !f->pub || !f->name || !f->uid || !f->st || !f->present || !p ||

@@ -210,8 +210,35 @@ unsigned xs_slurm_hash(const char *s)
     return h;
 }
 
+/* The ulimit lines of lim. dash and bash (as sh, in POSIX mode) take -v in KiB, -f in 512-byte
+ * blocks and -t in seconds. Setting both limits fails when the node's hard limit is already
+ * lower; the soft one alone is then tried, and if that fails too the node's stricter limit
+ * stands, which is as safe. */
+static int limit_lines(const xs_slurm_limits_t *lim, xs_buf_t *b)
+{
+    int rc = xs_buf_append_str(b, "# The local workers' limits (xsd's isolation.h).\n"
+                                  "ulimit -c 0 2>/dev/null || :\ntrap '' XFSZ\n");
+    if (!lim)
+        return rc;
+    unsigned long long as_kib = lim->as_bytes / 1024, fs_blk = lim->fsize_bytes / 512;
+    unsigned long long cpu = lim->cpu_seconds > 0 ? (unsigned long long)lim->cpu_seconds : 0;
+    if (!rc && lim->as_bytes)
+        rc = xs_buf_printf(b, "ulimit -v %llu 2>/dev/null || ulimit -S -v %llu 2>/dev/null || :\n",
+                           as_kib ? as_kib : 1, as_kib ? as_kib : 1);
+    if (!rc && cpu)
+        rc = xs_buf_printf(b, "ulimit -t %llu 2>/dev/null; ulimit -S -t %llu 2>/dev/null || :\n",
+                           cpu + 5, cpu);
+    if (!rc && lim->nofile > 0)
+        rc = xs_buf_printf(b, "ulimit -n %d 2>/dev/null || ulimit -S -n %d 2>/dev/null || :\n",
+                           lim->nofile, lim->nofile);
+    if (!rc && lim->fsize_bytes)
+        rc = xs_buf_printf(b, "ulimit -f %llu 2>/dev/null || ulimit -S -f %llu 2>/dev/null || :\n",
+                           fs_blk ? fs_blk : 1, fs_blk ? fs_blk : 1);
+    return rc;
+}
+
 char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root,
-                           int threads, const char *job)
+                           int threads, const char *job, const xs_slurm_limits_t *lim)
 {
     xs_buf_t b = XS_BUF_INIT, tsv = XS_BUF_INIT;
     char nthreads[32];
@@ -224,8 +251,9 @@ char *xs_slurm_task_script(const char *worker, const char *dir, const char *scen
                            "i=${SLURM_ARRAY_TASK_ID:?not a Slurm array task}\n"
                            "if [ \"$i\" -ge \"$#\" ]; then\n"
                            "    echo \"task.sh: array task $i but only $# tiles given\" >&2\n"
-                           "    exit 2\nfi\nshift \"$i\"\nXS_TILE=$1\nexport XS_TILE\nexec ",
-                           job);
+                           "    exit 2\nfi\nshift \"$i\"\nXS_TILE=$1\nexport XS_TILE\n",
+                           job) ||
+             limit_lines(lim, &b) || xs_buf_append_str(&b, "exec ");
     const char *parts[] = {worker, "serve", "--job", dir, "--scene-root", scene_root,
                            "--threads", nthreads, "--tiles", tsv.data};
     for (size_t i = 0; !rc && i < sizeof parts / sizeof *parts; i++)

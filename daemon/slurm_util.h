@@ -57,12 +57,23 @@ void xs_slurm_log_tail(const char *text, size_t len, size_t max, char *out, size
 /* FNV-1a of s: names a daemon's jobs folder in its Slurm job names. */
 unsigned xs_slurm_hash(const char *s);
 
+/* The resource limits a task puts on its worker: the local workers' (isolation.h), 0 = none. */
+typedef struct xs_slurm_limits {
+    size_t as_bytes;    /* RLIMIT_AS (worker-max-memory) */
+    size_t fsize_bytes; /* RLIMIT_FSIZE (worker-max-file-size) */
+    double cpu_seconds; /* RLIMIT_CPU (worker-cpu-seconds): soft; hard 5 s later */
+    int nofile;         /* RLIMIT_NOFILE (worker-max-files) */
+} xs_slurm_limits_t;
+
 /* The task script (malloc'd): /bin/sh whose arguments are the tiles of its array; task I
- * (SLURM_ARRAY_TASK_ID) takes argument I+1 as its tile, exports it as XS_TILE and execs
+ * (SLURM_ARRAY_TASK_ID) takes argument I+1 as its tile, exports it as XS_TILE, sets the
+ * limits of lim (NULL: none) with the shell's ulimit, no core dumps, SIGXFSZ ignored (a write
+ * past the file-size limit then fails with EFBIG, which the worker names) and execs
  * `WORKER serve --job DIR --scene-root ROOT --threads T --tiles DIR/slurm/tiles.tsv --tile
- * $XS_TILE`, paths quoted. An index past the arguments exits 2 with a message. */
+ * $XS_TILE`, paths quoted. A limit above a hard limit the node already has keeps the node's.
+ * An index past the arguments exits 2 with a message. */
 char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root,
-                           int threads, const char *job);
+                           int threads, const char *job, const xs_slurm_limits_t *lim);
 
 /* MaxArraySize from `scontrol show config` output ("MaxArraySize            = 1001"), or -1
  * when no such line is there. */

@@ -2,7 +2,8 @@
 # Faults under the Slurm backend, on a private single-node Slurm:
 #  1. a task that crashes on a chosen tile (a wrapper given as --worker) is resubmitted in a new
 #     array and the job still equals `xsworker render` bit for bit; the tile's log shows both
-#     attempts and the first one's own last words;
+#     attempts and the first one's own last words; the task's worker runs under the local
+#     workers' limits (worker-max-memory etc.);
 #  2. `scancel` of one running array task: the tile is resubmitted, the job completes with the
 #     same bits;
 #  3. a tile that always fails ends the job `failed` after tile-attempts tries, with the task's
@@ -24,6 +25,7 @@ mkdir -p "$TMP/ctl"
 cat >"$TMP/wrap.sh" <<EOF
 #!/bin/sh
 t=\${XS_TILE:-x}
+[ -e "$TMP/ctl/limits-\$t" ] || cat /proc/self/limits >"$TMP/ctl/limits-\$t"
 if [ -e "$TMP/ctl/crash-\$t" ]; then rm -f "$TMP/ctl/crash-\$t"; echo "wrap: simulated crash on tile \$t" >&2; exit 3; fi
 if [ -e "$TMP/ctl/always-\$t" ]; then echo "wrap: tile \$t always fails here" >&2; exit 3; fi
 if [ -e "$TMP/ctl/sleep-\$t" ]; then s=\$(cat "$TMP/ctl/sleep-\$t"); rm -f "$TMP/ctl/sleep-\$t"; sleep "\$s"; fi
@@ -32,7 +34,8 @@ exec "$XSWORKER" "\$@"
 EOF
 chmod +x "$TMP/wrap.sh"
 
-start_slurm_xsd --workers 2 --worker "$TMP/wrap.sh"
+start_slurm_xsd --workers 2 --worker "$TMP/wrap.sh" --worker-max-memory 6G --worker-cpu-seconds 3000 \
+    --worker-max-files 300 --worker-max-file-size 900M
 
 # 1. A crash on tile 1, once.
 touch "$TMP/ctl/crash-1"
@@ -51,6 +54,19 @@ arrays=$(find "$TMP/shared/jobs/$id/slurm/logs" -name '*_*.log' -printf '%f\n' |
 check "the retry went in a second array: $arrays arrays" test "$arrays" -eq 2
 job=$(api GET "/v1/jobs/$id")
 check "the failed task counts as a restart: $job" test "$(printf '%s' "$job" | jget worker_restarts)" -ge 1
+
+# The task put the local workers' limits on its worker (what the wrapper saw, as the worker).
+lim_of() { awk -v n="$1" 'index($0, n) == 1 { sub(n, ""); print $1, $2 }' "$TMP/ctl/limits-0"; }
+check "a task's worker has the address-space limit: $(lim_of 'Max address space')" \
+    test "$(lim_of 'Max address space')" = "6442450944 6442450944"
+check "a task's worker has the CPU limit: $(lim_of 'Max cpu time')" \
+    test "$(lim_of 'Max cpu time')" = "3000 3005"
+check "a task's worker has the open-files limit: $(lim_of 'Max open files')" \
+    test "$(lim_of 'Max open files')" = "300 300"
+check "a task's worker has the file-size limit: $(lim_of 'Max file size')" \
+    test "$(lim_of 'Max file size')" = "943718400 943718400"
+check "a task's worker writes no core: $(lim_of 'Max core file size')" \
+    test "$(lim_of 'Max core file size')" = "0 0"
 
 # 2. scancel of one running task (tile 2 sleeps on its first attempt).
 echo 30 >"$TMP/ctl/sleep-2"

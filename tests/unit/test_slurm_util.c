@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "xs_test.h"
@@ -14,6 +15,77 @@ static void check_ranges(const int *idx, size_t n, const char *want)
     XS_CHECK_INT(xs_slurm_ranges(idx, n, &b), 0);
     XS_CHECK_STR(b.data ? b.data : "", want);
     xs_buf_free(&b);
+}
+
+/* Reads "Max NAME  soft  hard  units" of /proc/self/limits as printed by a child. */
+static void limits_of(const char *text, const char *name, char *soft, char *hard)
+{
+    soft[0] = hard[0] = 0;
+    const char *p = strstr(text, name);
+    if (p)
+        sscanf(p + strlen(name), " %31s %31s", soft, hard);
+}
+
+/* The task script's limits as its worker sees them: the script runs under /bin/sh with a
+ * "worker" that prints its own /proc/self/limits. */
+static void test_task_limits(void)
+{
+    char dir[] = "/tmp/xs-test-lim-XXXXXX";
+    if (!mkdtemp(dir)) {
+        XS_CHECK(!"mkdtemp");
+        return;
+    }
+    char worker[256], task[256];
+    snprintf(worker, sizeof worker, "%s/worker.sh", dir);
+    snprintf(task, sizeof task, "%s/task.sh", dir);
+    FILE *w = fopen(worker, "w");
+    XS_CHECK(w != NULL);
+    if (!w)
+        return;
+    fputs("#!/bin/sh\ncat /proc/self/limits\ntrap -p XFSZ 2>/dev/null\n", w);
+    fclose(w);
+    chmod(worker, 0755);
+    xs_slurm_limits_t lim = {.as_bytes = (size_t)3 << 30, .fsize_bytes = 5u << 20,
+                             .cpu_seconds = 600.7, .nofile = 77};
+    char *script = xs_slurm_task_script(worker, "/j", "/s", 1, "j", &lim);
+    XS_CHECK(script != NULL);
+    FILE *t = script ? fopen(task, "w") : NULL;
+    if (t) {
+        fputs(script, t);
+        fclose(t);
+        char cmd[600], out[8192] = "";
+        snprintf(cmd, sizeof cmd, "SLURM_ARRAY_TASK_ID=0 sh %s 4", task);
+        FILE *p = popen(cmd, "r");
+        size_t got = p ? fread(out, 1, sizeof out - 1, p) : 0;
+        out[got] = 0;
+        if (p)
+            pclose(p);
+        char soft[32], hard[32];
+        limits_of(out, "Max address space", soft, hard);
+        XS_CHECK_STR(soft, "3221225472");
+        XS_CHECK_STR(hard, "3221225472");
+        limits_of(out, "Max cpu time", soft, hard);
+        XS_CHECK_STR(soft, "600");
+        XS_CHECK_STR(hard, "605");
+        limits_of(out, "Max open files", soft, hard);
+        XS_CHECK_STR(soft, "77");
+        XS_CHECK_STR(hard, "77");
+        limits_of(out, "Max file size", soft, hard);
+        XS_CHECK_STR(soft, "5242880");
+        XS_CHECK_STR(hard, "5242880");
+        limits_of(out, "Max core file size", soft, hard);
+        XS_CHECK_STR(soft, "0");
+        if (!strstr(out, "Max address space"))
+            fprintf(stderr, "the task printed: %s\n", out);
+    }
+    free(script);
+    /* No limits given: only the core size, and the worker line is unchanged. */
+    script = xs_slurm_task_script("w", "/j", "/s", 1, "j", NULL);
+    XS_CHECK(script && !strstr(script, "ulimit -v") && strstr(script, "ulimit -c 0"));
+    free(script);
+    unlink(task);
+    unlink(worker);
+    rmdir(dir);
 }
 
 int main(void)
@@ -93,7 +165,7 @@ int main(void)
     XS_CHECK(xs_slurm_hash("/a/jobs") != xs_slurm_hash("/b/jobs"));
     XS_CHECK_INT(xs_slurm_hash(""), 2166136261u);
 
-    char *script = xs_slurm_task_script("/opt/xs worker", "/shared/j-1", "/scenes", 2, "j-1");
+    char *script = xs_slurm_task_script("/opt/xs worker", "/shared/j-1", "/scenes", 2, "j-1", NULL);
     XS_CHECK(script && strstr(script, "#!/bin/sh\n") == script);
     XS_CHECK(script && strstr(script, "exec '/opt/xs worker' 'serve' '--job' '/shared/j-1' "
                                       "'--scene-root' '/scenes' '--threads' '2' '--tiles' "
@@ -103,7 +175,7 @@ int main(void)
     /* The script itself under /bin/sh, with echo as the worker: task I gets argument I+1. */
     char path[] = "/tmp/xs-test-task-XXXXXX";
     int fd = mkstemp(path);
-    script = xs_slurm_task_script("echo", "/j", "/s", 1, "j");
+    script = xs_slurm_task_script("echo", "/j", "/s", 1, "j", NULL);
     XS_CHECK(fd >= 0 && script);
     if (fd >= 0 && script) {
         XS_CHECK(write(fd, script, strlen(script)) == (ssize_t)strlen(script));
@@ -128,6 +200,7 @@ int main(void)
         unlink(path);
     }
     free(script);
+    test_task_limits();
     int rects[2][4] = {{0, 0, 16, 8}, {16, 0, 32, 8}};
     char *table = xs_slurm_tiles_table((const int(*)[4])rects, 2);
     XS_CHECK_STR(table, "# tile x0 y0 x1 y1 (written by xsd)\n0 0 0 16 8\n1 16 0 32 8\n");
