@@ -1,14 +1,7 @@
 /*
  * The batch routes (see batch.h): a submission carried through parse (pool), insert (pool,
- * the insert queue) and answer (loop), and the batch object built from the batch's jobs.
- *
- * A batch's numbers come from two aggregate queries (xs_store_batch_summary), so listing
- * batches costs the same whatever their size; only GET of one batch lists its jobs.
- *
- * The batch's state, from its jobs' states: done when every job is done; failed when every
- * job is final and one failed; cancelled when every job is final, none failed and one was
- * cancelled; running while a job is in prepass, rendering or stitching, or when some are
- * queued and others already ran; paused when every unfinished job is paused; else queued.
+ * the insert queue) and answer (loop); the reads of a batch and its jobs go to the pool's
+ * read connection (readq.h), the batch object is batch_view.c's.
  */
 #include "batch.h"
 
@@ -19,7 +12,9 @@
 #include <string.h>
 
 #include "../proto/batch.h"
+#include "batch_view.h"
 #include "jobs.h"
+#include "readq.h"
 #include "reply.h"
 #include "scheduler.h"
 #include "submit.h"
@@ -29,131 +24,21 @@ static void respond(xs_conn_t *c, int status, cJSON *o, const char *extra)
     xs_reply_json_extra(c, status, o, extra);
 }
 
-/* ---- the batch object ---- */
-
-typedef struct jobs_ctx {
-    xs_daemon_t *d;
-    cJSON *arr;
-} jobs_ctx_t;
-
-/* Adds each job's object to the array in ctx. */
-static int add_job_json(const xs_store_job_t *j, void *arg)
+/* The id capture as a batch id; answers the 404 itself. */
+static bool parse_batch(xs_conn_t *c, const char *text, int64_t *id)
 {
-    jobs_ctx_t *a = arg;
-    cJSON *o = xs_job_json(j, xs_sched_find(a->d, j->id), NULL);
-    if (!o)
-        return XS_ENOMEM;
-    cJSON_AddItemToArray(a->arr, o);
-    return 0;
-}
-
-static const char *batch_state(const xs_store_batch_summary_t *a)
-{
-    int64_t done = a->counts[XS_STORE_JOB_DONE], failed = a->counts[XS_STORE_JOB_FAILED];
-    int64_t cancelled = a->counts[XS_STORE_JOB_CANCELLED];
-    int64_t queued = a->counts[XS_STORE_JOB_QUEUED], paused = a->counts[XS_STORE_JOB_PAUSED];
-    int64_t running = a->counts[XS_STORE_JOB_PREPASS] + a->counts[XS_STORE_JOB_RENDERING] +
-                      a->counts[XS_STORE_JOB_STITCHING];
-    if (done + failed + cancelled == a->n)
-        return done == a->n ? "done" : failed ? "failed" : "cancelled";
-    if (running)
-        return "running";
-    if (paused && !queued)
-        return "paused";
-    return a->started > 0 || a->finished > 0 ? "running" : "queued";
-}
-
-static void add_time(cJSON *o, const char *key, double t)
-{
-    if (t > 0)
-        cJSON_AddNumberToObject(o, key, t);
-    else
-        cJSON_AddNullToObject(o, key);
-}
-
-/* The batch object of docs/API.md; with_jobs adds every job object. */
-static int batch_json(xs_daemon_t *d, const xs_store_batch_t *b, bool with_jobs, cJSON **out,
-                      xs_error_t *err)
-{
-    *out = NULL;
-    xs_store_batch_summary_t a;
-    int rc = xs_store_batch_summary(d->store, b->id, &a, err);
-    if (rc)
-        return rc;
-    cJSON *o = cJSON_CreateObject(), *jobs = NULL;
-    if (!o || (with_jobs && !(jobs = cJSON_CreateArray()))) {
-        cJSON_Delete(o);
-        return xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
-    }
-    if (with_jobs) {
-        jobs_ctx_t ctx = {d, jobs};
-        if ((rc = xs_store_batch_jobs(d->store, b->id, add_job_json, &ctx, err))) {
-            cJSON_Delete(o);
-            cJSON_Delete(jobs);
-            return rc;
-        }
-    }
-    const char *state = batch_state(&a);
-    cJSON_AddStringToObject(o, "id", b->public_id);
-    cJSON_AddStringToObject(o, "name", b->name);
-    cJSON_AddStringToObject(o, "state", state);
-    cJSON_AddNumberToObject(o, "progress", a.n ? a.progress_sum / (double)a.n : 0);
-    cJSON *counts = cJSON_AddObjectToObject(o, "counts");
-    cJSON_AddNumberToObject(counts, "total", (double)a.n);
-    for (int s = 0; s < XS_STORE_JOB_N_STATES; s++)
-        cJSON_AddNumberToObject(counts, xs_store_job_state_name(s), (double)a.counts[s]);
-    cJSON *tiles = cJSON_AddObjectToObject(o, "tiles");
-    cJSON_AddNumberToObject(tiles, "total", (double)a.tiles_total);
-    cJSON_AddNumberToObject(tiles, "done", (double)a.tiles_done);
-    cJSON *samples = cJSON_AddObjectToObject(o, "samples");
-    cJSON_AddNumberToObject(samples, "total", (double)a.samples_total);
-    cJSON_AddNumberToObject(samples, "done", (double)a.samples_done);
-    add_time(o, "created", b->created);
-    add_time(o, "started", a.started);
-    add_time(o, "finished", xs_store_job_state_final(state) ? a.finished : 0);
-    if (jobs)
-        cJSON_AddItemToObject(o, "jobs", jobs);
-    *out = o;
-    return 0;
-}
-
-/* The id capture as a batch; answers the error itself. */
-static bool get_batch(xs_daemon_t *d, xs_conn_t *c, const char *text, xs_store_batch_t *b)
-{
-    int64_t id;
-    if (xs_store_parse_batch_id(text, &id)) {
-        xs_conn_fail(c, XS_ENOT_FOUND, "id", "no batch %s (ids look like b-000003)", text);
-        return false;
-    }
-    xs_error_t err = {0};
-    if (!xs_store_batch_get(d->store, id, b, &err))
+    if (!xs_store_parse_batch_id(text, id))
         return true;
-    xs_store_batch_clear(b);
-    if (err.code == XS_ENOT_FOUND)
-        xs_conn_fail(c, XS_ENOT_FOUND, "id", "no batch %s", text);
-    else
-        xs_conn_respond_error(c, &err);
+    xs_conn_fail(c, XS_ENOT_FOUND, "id", "no batch %s (ids look like b-000003)", text);
     return false;
-}
-
-static void respond_batch(xs_daemon_t *d, xs_conn_t *c, const xs_store_batch_t *b, int status,
-                          bool with_jobs)
-{
-    cJSON *o = NULL;
-    xs_error_t err = {0};
-    if (batch_json(d, b, with_jobs, &o, &err))
-        xs_conn_respond_error(c, &err);
-    else
-        respond(c, status, o, NULL);
 }
 
 bool xs_batch_route_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
 {
     (void)req;
-    xs_store_batch_t b = {0};
-    if (get_batch(d, c, id, &b))
-        respond_batch(d, c, &b, 200, true);
-    xs_store_batch_clear(&b);
+    int64_t bid;
+    if (parse_batch(c, id, &bid))
+        xs_batch_view_get(d, c, id, bid);
     return false;
 }
 
@@ -175,24 +60,7 @@ bool xs_batch_route_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
             return false;
         }
     }
-    xs_store_batch_t *v = NULL;
-    size_t n = 0;
-    xs_error_t err = {0};
-    cJSON *o = cJSON_CreateObject(), *arr = o ? cJSON_AddArrayToObject(o, "batches") : NULL;
-    int rc = arr ? xs_store_batch_list(d->store, (int)limit, &v, &n, &err)
-                 : xs_error_set(&err, XS_ENOMEM, NULL, "out of memory");
-    for (size_t i = 0; !rc && i < n; i++) {
-        cJSON *b = NULL;
-        if (!(rc = batch_json(d, &v[i], false, &b, &err)))
-            cJSON_AddItemToArray(arr, b);
-    }
-    xs_store_batches_free(v, n);
-    if (rc) {
-        cJSON_Delete(o);
-        xs_conn_respond_error(c, &err);
-        return false;
-    }
-    respond(c, 200, o, NULL);
+    xs_batch_view_list(d, c, (int)limit);
     return false;
 }
 
@@ -258,22 +126,31 @@ static int collect_matching(const xs_store_job_t *j, void *arg)
 #define OPS_PER_TURN 32
 
 typedef struct op_req {
-    uv_idle_t idle; /* one step per loop iteration (a 0 ms timer re-armed from its own
-                       callback runs again in the same iteration) */
+    xs_read_task_t task; /* first: reading the batch and its jobs in the pool (readq.h) */
+    uv_idle_t idle;      /* then one step per loop iteration (a 0 ms timer re-armed from its
+                            own callback runs again in the same iteration) */
     xs_daemon_t *d;
     xs_conn_t *conn;
+    char text[XS_STORE_PUBLIC_ID_MAX]; /* the batch id as parsed */
     xs_store_batch_t b;
     ids_t ids; /* the matching jobs, taken from the last one back */
     int priority;
     int64_t changed;
+    int rc;
+    xs_error_t err;
 } op_req_t;
 
-static void op_closed(uv_handle_t *h)
+static void op_free(op_req_t *q)
 {
-    op_req_t *q = h->data;
+    xs_conn_unref(q->conn);
     free(q->ids.v);
     xs_store_batch_clear(&q->b);
     free(q);
+}
+
+static void op_closed(uv_handle_t *h)
+{
+    op_free(h->data);
 }
 
 static int op_one(op_req_t *q, int64_t id, xs_error_t *e)
@@ -326,54 +203,76 @@ static void op_step(uv_idle_t *h)
         }
         if (q->ids.n > 0)
             return; /* the idle handle calls again next iteration */
-        /* Without the job list: the summary says what became of them, and a thousand job
-         * objects would cost the loop 0.1 s. */
-        cJSON *o = NULL;
-        xs_error_t err = {0};
-        if (batch_json(d, &q->b, false, &o, &err)) {
-            xs_conn_respond_error(q->conn, &err);
-        } else {
-            cJSON_AddNumberToObject(o, "changed", (double)q->changed);
-            respond(q->conn, 200, o, NULL);
-        }
+        /* Without the job list: the summary says what became of them. It is read in the
+         * pool, after every change above was committed. */
+        xs_batch_view_answer(d, q->conn, &q->b, q->changed);
     }
-    xs_conn_unref(q->conn);
     uv_idle_stop(&q->idle);
     uv_close((uv_handle_t *)&q->idle, op_closed);
 }
 
+/* In the pool: the batch and its jobs the operation applies to. */
+static void op_read(xs_read_task_t *t, xs_store_t *st)
+{
+    op_req_t *q = (op_req_t *)t;
+    xs_error_t e = {0};
+    q->rc = xs_store_batch_get(st, q->b.id, &q->b, &e);
+    if (q->rc == XS_ENOT_FOUND) {
+        q->rc = xs_error_set(&q->err, XS_ENOT_FOUND, "id", "no batch %s", q->text);
+        return;
+    }
+    if (q->rc) {
+        q->err = e;
+        return;
+    }
+    q->rc = xs_store_batch_jobs(st, q->b.id, collect_matching, &q->ids, &q->err);
+    if (q->rc && !q->err.code)
+        xs_error_set(&q->err, q->rc, NULL, "out of memory");
+}
+
+static void op_read_done(xs_read_task_t *t, int status)
+{
+    op_req_t *q = (op_req_t *)t;
+    xs_daemon_t *d = q->d;
+    op_kind_t op = q->ids.op;
+    if (status == UV_ECANCELED && d->stopping)
+        xs_conn_fail(q->conn, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    else if (status)
+        xs_conn_fail(q->conn, XS_EINTERNAL, NULL, "the batch read was cancelled");
+    else if (q->rc)
+        xs_conn_respond_error(q->conn, &q->err);
+    else if (q->ids.n == 0)
+        xs_conn_fail(q->conn, XS_ECONFLICT, "state", "batch %s has no %s job to %s", q->text,
+                     op_names[op].which, op_names[op].verb);
+    if (status || q->rc || q->ids.n == 0) {
+        op_free(q);
+        return;
+    }
+    uv_idle_init(d->loop, &q->idle);
+    q->idle.data = q;
+    uv_idle_start(&q->idle, op_step);
+}
+
 static bool op_start(xs_daemon_t *d, xs_conn_t *c, const char *id, op_kind_t op, int priority)
 {
+    int64_t bid;
+    if (!parse_batch(c, id, &bid))
+        return false;
     op_req_t *q = calloc(1, sizeof *q);
     if (!q) {
         xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
         return false;
     }
-    if (!get_batch(d, c, id, &q->b)) {
-        free(q);
-        return false;
-    }
-    q->ids.op = op;
-    q->priority = priority;
-    xs_error_t err = {0};
-    int rc = xs_store_batch_jobs(d->store, q->b.id, collect_matching, &q->ids, &err);
-    if (rc || q->ids.n == 0) {
-        if (rc)
-            xs_conn_respond_error(c, &err);
-        else
-            xs_conn_fail(c, XS_ECONFLICT, "state", "batch %s has no %s job to %s", id,
-                         op_names[op].which, op_names[op].verb);
-        free(q->ids.v);
-        xs_store_batch_clear(&q->b);
-        free(q);
-        return false;
-    }
     q->d = d;
     q->conn = c;
     xs_conn_ref(c);
-    uv_idle_init(d->loop, &q->idle);
-    q->idle.data = q;
-    uv_idle_start(&q->idle, op_step);
+    snprintf(q->text, sizeof q->text, "%s", id);
+    q->b.id = bid;
+    q->ids.op = op;
+    q->priority = priority;
+    q->task.run = op_read;
+    q->task.done = op_read_done;
+    xs_readq_enqueue(d, &q->task);
     return false;
 }
 

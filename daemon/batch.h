@@ -10,9 +10,10 @@
  * was refused left nothing behind. Each job's folder is laid out when the job starts.
  *
  * A batch's state and progress are read from its jobs on each request (the store keeps no
- * copy that could disagree): GET lists them in batch order on the loop thread, which is
- * why a batch is bounded. DELETE cancels each unfinished job as DELETE /v1/jobs/{id} would,
- * a few per loop turn (the loop stays responsive), and answers when the last one is.
+ * copy that could disagree): GET lists them in batch order, read and printed in the thread
+ * pool on the read connection (batch_view.h), never on the loop thread. DELETE reads the
+ * batch's jobs there too, then cancels each unfinished job as DELETE /v1/jobs/{id} would, a
+ * few per loop turn (the loop stays responsive), and answers when the last one is.
  * POST .../pause, .../resume, .../retry and PATCH {"priority": P} go the same way over the
  * jobs they apply to (pausable, paused, failed, unfinished), answering the batch object with
  * "changed", the number of jobs changed; 409 when no job of the batch applies.

@@ -14,6 +14,7 @@
 
 #include "isolation.h"
 #include "persist_retry.h"
+#include "readq.h"
 #include "routes.h"
 #include "scheduler.h"
 
@@ -116,7 +117,8 @@ int xs_daemon_run(const xs_config_t *cfg)
         goto out;
     }
     snprintf(path, sizeof path, "%s/xsd.db", cfg->state_dir);
-    if (xs_store_open(path, &d->store, &err) || xs_store_open(path, &d->store_insert, &err)) {
+    if (xs_store_open(path, &d->store, &err) || xs_store_open(path, &d->store_insert, &err) ||
+        xs_readq_open(d, path, &err)) {
         fprintf(stderr, "xsd: --state: %s\n", err.message);
         goto out;
     }
@@ -182,6 +184,7 @@ out:
     d->log = NULL;
     uv_run(&loop, UV_RUN_DEFAULT); /* nothing left but the log's own last writes, if any */
     xs_sched_free(d->sched);
+    xs_readq_free(d);
     xs_store_close(d->store_insert);
     xs_store_close(d->store);
     if (uv_loop_close(&loop) == UV_EBUSY)

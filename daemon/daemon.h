@@ -34,6 +34,7 @@ typedef struct xs_daemon {
     const xs_config_t *cfg;
     xs_store_t *store;        /* the loop thread's connection */
     xs_store_t *store_insert; /* the thread pool's, for job inserts (submit.c) */
+    struct xs_readq *readq;   /* the thread pool's read-only connection (readq.h) */
     struct xs_insert_task *insert_queue; /* submit.c: work for store_insert, in order */
     struct xs_insert_task **insert_tail; /* its last next pointer (NULL: empty) */
     bool insert_busy;

@@ -756,7 +756,24 @@ static void add_time(cJSON *o, const char *key, double t)
         cJSON_AddNullToObject(o, key);
 }
 
+void xs_job_live(const xs_run_t *run, double now, xs_job_live_t *out)
+{
+    *out = (xs_job_live_t){.workers = xs_run_workers(run)};
+    if (run && run->phase == XS_RUN_RENDERING && !run->halted && !run->ended) {
+        double dt = now - run->t_render;
+        if (dt > 0.05)
+            out->samples_per_second = (double)(run->samples_done - run->samples_at_render) / dt;
+    }
+}
+
 cJSON *xs_job_json(const xs_store_job_t *j, const xs_run_t *run, const char *event)
+{
+    xs_job_live_t live;
+    xs_job_live(run, xs_now(), &live);
+    return xs_job_json_live(j, &live, event);
+}
+
+cJSON *xs_job_json_live(const xs_store_job_t *j, const xs_job_live_t *live, const char *event)
 {
     cJSON *o = cJSON_CreateObject();
     if (!o)
@@ -795,20 +812,15 @@ cJSON *xs_job_json(const xs_store_job_t *j, const xs_run_t *run, const char *eve
     cJSON *samples = cJSON_AddObjectToObject(o, "samples");
     cJSON_AddNumberToObject(samples, "total", (double)j->samples_total);
     cJSON_AddNumberToObject(samples, "done", (double)j->samples_done);
-    double rate = 0, eta = -1;
-    if (run && run->phase == XS_RUN_RENDERING && !run->halted && !run->ended) {
-        double dt = xs_now() - run->t_render;
-        if (dt > 0.05)
-            rate = (double)(run->samples_done - run->samples_at_render) / dt;
-        if (rate > 0 && j->samples_total >= j->samples_done)
-            eta = (double)(j->samples_total - j->samples_done) / rate;
-    }
+    double rate = live ? live->samples_per_second : 0, eta = -1;
+    if (rate > 0 && j->samples_total >= j->samples_done)
+        eta = (double)(j->samples_total - j->samples_done) / rate;
     cJSON_AddNumberToObject(o, "samples_per_second", rate);
     if (eta >= 0)
         cJSON_AddNumberToObject(o, "eta_seconds", eta);
     else
         cJSON_AddNullToObject(o, "eta_seconds");
-    cJSON_AddNumberToObject(o, "workers", xs_run_workers(run));
+    cJSON_AddNumberToObject(o, "workers", live ? live->workers : 0);
     cJSON_AddNumberToObject(o, "worker_restarts", j->worker_restarts);
     add_time(o, "created", j->created);
     add_time(o, "started", j->started);

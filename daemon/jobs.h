@@ -76,6 +76,16 @@ int xs_run_workers(const xs_run_t *r);
  * is put first as "event" (the form of /events lines). */
 cJSON *xs_job_json(const xs_store_job_t *j, const xs_run_t *run, const char *event);
 
+/* The live fields of a job object, taken from its run on the loop thread (run NULL: none), so
+ * that the object itself can be built later in the thread pool with xs_job_json_live. */
+typedef struct xs_job_live {
+    double samples_per_second; /* 0 unless rendering */
+    int workers;
+} xs_job_live_t;
+void xs_job_live(const xs_run_t *run, double now, xs_job_live_t *out);
+/* xs_job_json from a snapshot (live NULL: no run); thread-pool safe. */
+cJSON *xs_job_json_live(const xs_store_job_t *j, const xs_job_live_t *live, const char *event);
+
 /* Publishes the job's current state to its event subscribers (reads the store). */
 void xs_jobs_publish_state(xs_daemon_t *d, int64_t id);
 

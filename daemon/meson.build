@@ -23,6 +23,8 @@ daemon_sources = files(
   'scheduler.c',
   'submit.c',
   'batch.c',
+  'batch_view.c',
+  'readq.c',
   'routes.c',
   'daemon.c',
   'stats.c',

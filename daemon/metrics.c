@@ -116,6 +116,10 @@ int xs_metrics_render(const xs_metrics_t *m, const xs_metrics_gauges_t *g, doubl
                  "Prepasses answered whole from the job folder or the cache (nothing ran).");
     rc |= xs_buf_printf(out, "xsfarm_prepass_cached_total %llu\n",
                         (unsigned long long)m->prepass_cached_total);
+    rc |= family(out, "xsfarm_store_pool_reads_total", "counter",
+                 "Store reads done in the thread pool on the read connection (batch answers).");
+    rc |= xs_buf_printf(out, "xsfarm_store_pool_reads_total %llu\n",
+                        (unsigned long long)m->store_pool_reads_total);
     rc |= family(out, "xsfarm_workers", "gauge", "Live worker processes.");
     rc |= xs_buf_printf(out, "xsfarm_workers %d\n", g->workers);
     rc |= family(out, "xsfarm_http_connections", "gauge", "Open HTTP connections.");

@@ -32,6 +32,7 @@ typedef struct xs_metrics {
     uint64_t prepass_depth_traced_total; /* prepass runs that intersected the geometry */
     uint64_t prepass_depth_reused_total; /* prepass runs on a cached depth buffer */
     uint64_t prepass_cached_total;       /* maps taken whole from the folder or the cache */
+    uint64_t store_pool_reads_total;     /* reads done on the pool's read connection (readq.c) */
     struct {
         const char *route; /* static string */
         int status;

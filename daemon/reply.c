@@ -6,20 +6,31 @@
 
 #include "daemon.h"
 
-void xs_reply_json_extra(xs_conn_t *c, int status, cJSON *o, const char *extra)
+char *xs_reply_json_text(cJSON *o, size_t *len)
 {
     char *s = o ? cJSON_PrintUnformatted(o) : NULL;
     cJSON_Delete(o);
-    if (!s) {
-        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
-        return;
-    }
+    *len = 0;
+    if (!s)
+        return NULL;
     size_t n = strlen(s);
     char *body = realloc(s, n + 2);
     if (body) {
         body[n++] = '\n';
         body[n] = 0;
         s = body;
+    }
+    *len = n;
+    return s;
+}
+
+void xs_reply_json_extra(xs_conn_t *c, int status, cJSON *o, const char *extra)
+{
+    size_t n;
+    char *s = xs_reply_json_text(o, &n);
+    if (!s) {
+        xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
+        return;
     }
     xs_conn_respond(c, status, "application/json", s, n, extra);
     free(s);

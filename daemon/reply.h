@@ -17,6 +17,10 @@ struct xs_daemon;
 /* Answers with o (printed unformatted, then deleted; NULL answers 500 out of memory). */
 void xs_reply_json(xs_conn_t *c, int status, cJSON *o);
 
+/* The body xs_reply_json answers for o (deleted here), heap, *len bytes; NULL when out of
+ * memory. Thread-pool safe, for answers built off the loop. */
+char *xs_reply_json_text(cJSON *o, size_t *len);
+
 /* The same with extra header lines ("Name: value\r\n"..., or NULL). */
 void xs_reply_json_extra(xs_conn_t *c, int status, cJSON *o, const char *extra);
 

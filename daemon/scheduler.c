@@ -58,6 +58,11 @@ xs_run_t *xs_sched_find(xs_daemon_t *d, int64_t id)
     return NULL;
 }
 
+const xs_run_t *xs_sched_runs(xs_daemon_t *d)
+{
+    return d->sched ? d->sched->runs : NULL;
+}
+
 static void waiting_remove(xs_sched_t *s, int64_t id)
 {
     for (size_t i = 0; i < s->n_waiting; i++)

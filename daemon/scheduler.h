@@ -32,6 +32,9 @@ void xs_sched_kick(xs_daemon_t *d);
 /* The job's active run, or NULL. */
 xs_run_t *xs_sched_find(xs_daemon_t *d, int64_t id);
 
+/* Every run object (linked by next), halted and ended ones too; loop thread only. */
+const xs_run_t *xs_sched_runs(xs_daemon_t *d);
+
 /* From jobs.c: the run reached done or failed; its slot is free. */
 void xs_sched_run_ended(xs_daemon_t *d, xs_run_t *r);
 /* From jobs.c: the run is about to be freed; forget it. */

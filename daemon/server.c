@@ -773,6 +773,11 @@ void xs_server_close(xs_server_t *s)
         if (c->streaming) {
             c->keep_alive = false;
             xs_conn_stream_end(c);
+        } else if (!c->busy && !c->closed && c->writes_pending) {
+            /* An answer still being written is finished first (a reader that stopped reading
+             * is cut at its idle timeout): closing now would truncate it. */
+            c->keep_alive = false;
+            c->close_after_write = true;
         } else if (!c->busy || c->closed) {
             conn_close(c);
         } else {

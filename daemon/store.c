@@ -615,6 +615,16 @@ fail:
     return rc;
 }
 
+int xs_store_open_reader(const char *path, xs_store_t **store_out, xs_error_t *err)
+{
+    int rc = xs_store_open(path, store_out, err);
+    if (rc == 0 && (rc = exec(*store_out, "PRAGMA query_only = ON", err, path)) < 0) {
+        xs_store_close(*store_out);
+        *store_out = NULL;
+    }
+    return rc;
+}
+
 void xs_store_close(xs_store_t *store)
 {
     if (!store)

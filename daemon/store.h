@@ -161,6 +161,10 @@ void xs_store_tiles_free(xs_store_tile_t *tiles, size_t n);
  * database: XS_EBAD_FILE; file-system failures: negative errno or XS_EIO. */
 int xs_store_open(const char *path, xs_store_t **store_out, xs_error_t *err);
 
+/* The same, then the connection refuses every write (PRAGMA query_only): the thread pool's
+ * reader (readq.h), which WAL lets read while the loop thread's connection writes. */
+int xs_store_open_reader(const char *path, xs_store_t **store_out, xs_error_t *err);
+
 /* Closes the connection (SQLite checkpoints the WAL into the database). NULL is fine. */
 void xs_store_close(xs_store_t *store);
 

@@ -19,7 +19,7 @@ jsontool = executable('jsontool', 'jsontool.c', dependencies : [cjson_dep, m_dep
 xsd_env = integration_env + {'XSD' : xsd.full_path(), 'JSONTOOL' : jsontool.full_path()}
 foreach name : ['test_xsd_render', 'test_xsd_faults', 'test_xsd_restart', 'test_xsd_control',
                 'test_xsd_errors', 'test_client_xsd', 'test_xsd_batch', 'test_xsd_batch_control',
-                'test_web_api']
+                'test_web_api', 'test_xsd_batch_loop']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool])
 endforeach

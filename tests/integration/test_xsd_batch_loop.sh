@@ -1,0 +1,120 @@
+#!/usr/bin/env bash
+# The batch reads stay off the daemon's loop: with a 1000-job batch stored (paused, so nothing
+# renders), GET /v1/batches/{id} (every job's object), GET /v1/batches (the summaries) and
+# the batch controls are read in the thread pool on the store's read connection. Checked
+# three ways while those requests are hammered: (1) the loop-lag watchdog (--lag-ms) counts
+# almost no slow loop turns (the old loop-thread reads cost 17-145 ms per GET of such a
+# batch, each one a slow turn); (2) a cheap GET /v1/health sent meanwhile is answered fast;
+# (3) the pool-read counter on /metrics grew by one per batch request. The answers are still
+# whole: 1000 jobs in batch order, the counts, and a SIGTERM with reads in flight exits 0.
+. "$(dirname "$0")/xsd_lib.sh"
+
+N=1000
+GETS=${GETS:-24}
+LAG_MS=${LAG_MS:-40}
+
+metric() { api GET /metrics | sed -n "s/^$1 \\([0-9]*\\)$/\\1/p"; }
+
+start_xsd --workers 1 --max-jobs 1 --lag-ms "$LAG_MS" --max-batch-jobs "$N" || exit 1
+
+seeds=$(seq -s, 1 "$N")
+printf '{"name": "big", "base": {"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 1}, "film": {"width": 4, "height": 4}}, "sweep": {"field": "film.seed", "values": [%s]}}' \
+    "$seeds" >"$TMP/big.json"
+api POST /v1/batches -H 'Content-Type: application/json' --data-binary "@$TMP/big.json" >"$TMP/sub.json"
+check "a $N-job batch: 201 $(head -c 200 "$TMP/sub.json")" test "$(status)" = 201
+B=$(jget id <"$TMP/sub.json")
+api POST "/v1/batches/$B/pause" >"$TMP/p.json"
+check "pause: 200 $(head -c 300 "$TMP/p.json")" test "$(status)" = 200
+paused_ok() {
+    local b
+    b=$(api GET "/v1/batches?limit=1")
+    test "$(printf '%s' "$b" | jget batches.0.counts.paused)" -ge $((N - 20))
+}
+check "the batch is paused: $(api GET "/v1/batches?limit=1" | head -c 400)" wait_until 60 paused_ok
+
+# The answers are whole.
+api GET "/v1/batches/$B" >"$TMP/b.json"
+check "GET /v1/batches/$B: 200" test "$(status)" = 200
+check "... $N jobs" test "$(jget jobs.$((N - 1)).batch_index <"$TMP/b.json")" = $((N - 1))
+check "... in batch order" test "$(jget jobs.500.name <"$TMP/b.json")" = "big-0500"
+check "... counts total $N" test "$(jget counts.total <"$TMP/b.json")" = "$N"
+
+# ---- hammer the batch reads, probe the loop ----
+lag0=$(metric xsfarm_loop_lag_turns_total)
+reads0=$(metric xsfarm_store_pool_reads_total)
+lag_lines0=$(grep -c "loop lag" "$XSD_LOG")
+(
+    for i in $(seq "$GETS"); do
+        curl -s --max-time 60 --unix-socket "$SOCK" -o /dev/null "http://xsd/v1/batches/$B"
+        curl -s --max-time 60 --unix-socket "$SOCK" -o /dev/null "http://xsd/v1/batches"
+    done
+) &
+hammer=$!
+worst=0
+probes=0
+while kill -0 "$hammer" 2>/dev/null; do
+    t=$(curl -s --max-time 60 --unix-socket "$SOCK" -o /dev/null -w '%{time_total}' http://xsd/v1/health)
+    ms=$(awk -v t="$t" 'BEGIN { printf "%d", t * 1000 }')
+    [ "$ms" -gt "$worst" ] && worst=$ms
+    probes=$((probes + 1))
+    sleep 0.01
+done
+wait "$hammer"
+lag=$(($(metric xsfarm_loop_lag_turns_total) - lag0))
+reads=$(($(metric xsfarm_store_pool_reads_total) - reads0))
+echo "# $((2 * GETS)) batch reads: $lag loop turns over ${LAG_MS} ms, worst health latency ${worst} ms over $probes probes, $reads pool reads"
+grep "loop lag" "$XSD_LOG" | tail -n +$((lag_lines0 + 1)) | head -5 | sed 's/^/# /'
+# Allowed: a few slow turns that the loaded machine makes by preempting the loop thread.
+check "at most 3 loop turns over ${LAG_MS} ms during $((2 * GETS)) batch reads (got $lag)" test "$lag" -le 3
+check "health answered within 250 ms while batches were read (worst ${worst} ms)" test "$worst" -le 250
+check "every batch read ran in the pool ($reads of $((2 * GETS)))" test "${reads:-0}" -ge $((2 * GETS))
+
+# ---- a batch control reads the job rows in the pool too ----
+reads0=$(metric xsfarm_store_pool_reads_total)
+api PATCH "/v1/batches/$B" --data-binary '{"priority": 3}' >"$TMP/p.json"
+check "PATCH priority: 200 $(head -c 300 "$TMP/p.json")" test "$(status)" = 200
+check "... changed the unfinished jobs" test "$(jget changed <"$TMP/p.json")" -ge $((N - 20))
+reads=$(($(metric xsfarm_store_pool_reads_total) - reads0))
+check "the control read its jobs and the summary in the pool (pool reads: $reads)" test "${reads:-0}" -ge 2
+
+# ---- SIGTERM with reads in flight ----
+# Each read in flight is answered whole (200, the batch) or refused (503, shutting down), and
+# the daemon exits 0; none is cut off mid-answer (curl exit 18: the server used to close a
+# connection whose answer was still being written). A read that connected only after the
+# listener closed (curl exit 7) was never in flight.
+for i in $(seq 12); do
+    (
+        curl -s --max-time 60 --unix-socket "$SOCK" -o "$TMP/late-$i.json" -w '%{http_code}' \
+            "http://xsd/v1/batches/$B" >"$TMP/late-$i.code"
+        echo $? >"$TMP/late-$i.rc"
+    ) &
+done
+# SIGTERM once the first reads have connected: the rest queue up behind them in the pool.
+in_flight() { test "$(metric xsfarm_http_connections)" -ge 3; }
+check "reads connected" wait_until 10 in_flight
+stop_xsd
+wait
+whole=0
+refused=0
+late=0
+for i in $(seq 12); do
+    CHECKS=$((CHECKS + 1))
+    rc=$(cat "$TMP/late-$i.rc")
+    code=$(cat "$TMP/late-$i.code")
+    if [ "$rc" = 0 ] && [ "$code" = 200 ]; then
+        check "late read $i: the whole batch" test "$(jget jobs.$((N - 1)).batch_index <"$TMP/late-$i.json")" = $((N - 1))
+        whole=$((whole + 1))
+    elif [ "$rc" = 0 ] && [ "$code" = 503 ]; then
+        check "late read $i: 503 says shutting down: $(cat "$TMP/late-$i.json")" \
+            test "$(jget error.code <"$TMP/late-$i.json")" = shutting_down
+        refused=$((refused + 1))
+    elif [ "$rc" = 7 ]; then
+        late=$((late + 1))
+    else
+        fail "late read $i: curl exit $rc, status $code, $(wc -c <"$TMP/late-$i.json" 2>/dev/null) bytes"
+    fi
+done
+echo "# reads in flight at SIGTERM: $whole whole, $refused refused (503), $late not connected"
+check "reads were in flight at SIGTERM ($whole whole, $refused refused)" test $((whole + refused)) -ge 1
+check "no sanitizer report in the daemon's log" sh -c "! grep -q 'Sanitizer' '$XSD_LOG'"
+finish
