@@ -1,6 +1,6 @@
 /*
- * Retried final states (see persist_retry.h): one timer per job, in a list so that shutdown
- * can close them.
+ * Retried final states (see persist_retry.h): a list of stuck jobs, oldest first, and one
+ * timer with exponential backoff.
  */
 #include "persist_retry.h"
 
@@ -11,10 +11,10 @@
 #include "jobs.h"
 #include "store.h"
 
-#define RETRY_MS 1000
+#define BASE_MS 1000
+#define CAP_MS 30000
 
 typedef struct pending {
-    uv_timer_t timer;
     xs_daemon_t *d;
     int64_t id;
     int state;
@@ -24,48 +24,88 @@ typedef struct pending {
     struct pending *next;
 } pending_t;
 
-static pending_t *pendings;
+static struct {
+    pending_t *head, **tail; /* tail: the last next pointer (NULL: empty) */
+    int n;
+    uv_timer_t timer;
+    bool timer_open;
+    uint64_t base_ms, cap_ms, delay_ms; /* delay_ms: the wait of the round scheduled */
+    uint64_t attempts;
+} rq;
 
-static void unlink_pending(pending_t *p)
+static uint64_t base_ms(void)
 {
-    for (pending_t **pp = &pendings; *pp; pp = &(*pp)->next)
-        if (*pp == p) {
-            *pp = p->next;
-            return;
-        }
+    return rq.base_ms ? rq.base_ms : BASE_MS;
 }
 
-static void on_closed(uv_handle_t *h)
+static uint64_t cap_ms(void)
 {
-    pending_t *p = h->data;
+    return rq.cap_ms ? rq.cap_ms : CAP_MS;
+}
+
+static void pending_free(pending_t *p)
+{
     free(p->error);
     free(p);
 }
 
-static void on_retry(uv_timer_t *t)
+/* The head of the list went through (or conflicted): drop it. */
+static void pop_head(void)
 {
-    pending_t *p = t->data;
-    xs_error_t err = {0};
-    p->tries++;
-    int rc = xs_store_job_set_state(p->d->store, p->id, xs_store_job_state_name(p->state),
-                                    p->error, &err);
-    if (rc && rc != XS_ECONFLICT)
-        return; /* still no room: the timer repeats */
-    if (rc)
-        fprintf(stderr, "xsd: job %s: not stored as %s after all: %s\n", p->pub,
-                xs_store_job_state_name(p->state), err.message);
-    else
-        fprintf(stderr, "xsd: job %s: stored as %s at retry %d\n", p->pub,
-                xs_store_job_state_name(p->state), p->tries);
-    xs_jobs_publish_state(p->d, p->id);
-    uv_timer_stop(t);
-    unlink_pending(p);
-    uv_close((uv_handle_t *)t, on_closed);
+    pending_t *p = rq.head;
+    rq.head = p->next;
+    if (!rq.head)
+        rq.tail = NULL;
+    rq.n--;
+    pending_free(p);
+}
+
+static void on_round(uv_timer_t *t);
+
+static void schedule(uint64_t ms)
+{
+    rq.delay_ms = ms;
+    uv_timer_start(&rq.timer, on_round, ms, 0);
+}
+
+static void on_round(uv_timer_t *t)
+{
+    (void)t;
+    bool stored = false;
+    while (rq.head) {
+        pending_t *p = rq.head;
+        xs_error_t err = {0};
+        p->tries++;
+        rq.attempts++;
+        int rc = xs_store_job_set_state(p->d->store, p->id, xs_store_job_state_name(p->state),
+                                        p->error, &err);
+        if (rc && rc != XS_ECONFLICT)
+            break; /* still refused: the rest would be too */
+        if (rc)
+            fprintf(stderr, "xsd: job %s: not stored as %s after all: %s\n", p->pub,
+                    xs_store_job_state_name(p->state), err.message);
+        else
+            fprintf(stderr, "xsd: job %s: stored as %s at retry %d\n", p->pub,
+                    xs_store_job_state_name(p->state), p->tries);
+        stored = true;
+        xs_daemon_t *d = p->d;
+        int64_t id = p->id;
+        pop_head();
+        xs_jobs_publish_state(d, id);
+    }
+    if (!rq.head) {
+        rq.delay_ms = 0;
+        return;
+    }
+    uint64_t next = stored ? base_ms() : rq.delay_ms * 2;
+    schedule(next < cap_ms() ? next : cap_ms());
 }
 
 void xs_persist_retry_final(xs_daemon_t *d, int64_t id, const char *pub, int state,
                             const char *error)
 {
+    if (d->stopping)
+        return; /* the next start resumes the job from the store */
     pending_t *p = calloc(1, sizeof *p);
     if (!p)
         return;
@@ -74,22 +114,55 @@ void xs_persist_retry_final(xs_daemon_t *d, int64_t id, const char *pub, int sta
     p->state = state;
     snprintf(p->pub, sizeof p->pub, "%s", pub);
     p->error = error ? strdup(error) : NULL;
-    uv_timer_init(d->loop, &p->timer);
-    p->timer.data = p;
-    uv_unref((uv_handle_t *)&p->timer);
-    uv_timer_start(&p->timer, on_retry, RETRY_MS, RETRY_MS);
-    p->next = pendings;
-    pendings = p;
+    if (!rq.timer_open) {
+        uv_timer_init(d->loop, &rq.timer);
+        uv_unref((uv_handle_t *)&rq.timer);
+        rq.timer_open = true;
+    }
+    *(rq.tail ? rq.tail : &rq.head) = p;
+    rq.tail = &p->next;
+    rq.n++;
+    /* A round already scheduled keeps its wait: the store refused a write just now. */
+    if (!uv_is_active((uv_handle_t *)&rq.timer))
+        schedule(base_ms());
     fprintf(stderr, "xsd: job %s: will keep trying to store it as %s\n", pub,
             xs_store_job_state_name(state));
 }
 
+static void on_timer_closed(uv_handle_t *h)
+{
+    (void)h;
+    rq.timer_open = false;
+}
+
 void xs_persist_retry_close(void)
 {
-    while (pendings) {
-        pending_t *p = pendings;
-        pendings = p->next;
-        uv_timer_stop(&p->timer);
-        uv_close((uv_handle_t *)&p->timer, on_closed);
+    while (rq.head)
+        pop_head();
+    rq.delay_ms = 0;
+    if (rq.timer_open && !uv_is_closing((uv_handle_t *)&rq.timer)) {
+        uv_timer_stop(&rq.timer);
+        uv_close((uv_handle_t *)&rq.timer, on_timer_closed);
     }
+}
+
+void xs_persist_retry_set_timing(uint64_t base, uint64_t cap)
+{
+    rq.base_ms = base;
+    rq.cap_ms = cap;
+}
+
+int xs_persist_retry_pending(void)
+{
+    return rq.n;
+}
+
+uint64_t xs_persist_retry_attempts(void)
+{
+    return rq.attempts;
+}
+
+uint64_t xs_persist_retry_delay_ms(void)
+{
+    return rq.delay_ms;
 }

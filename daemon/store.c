@@ -220,6 +220,9 @@ static const char *const migrations[] = {
     "  PRIMARY KEY (session_id, seq),"
     "  UNIQUE (session_id, scene)"
     ");",
+    /* 3 -> 4: the study's lookups by participant (study.c: one trial per scene per
+     * participant, checked at each new session) read this index instead of every session. */
+    "CREATE INDEX study_sessions_by_participant ON study_sessions (participant);",
 };
 #define SCHEMA_VERSION ((int)(sizeof migrations / sizeof migrations[0]))
 

@@ -202,7 +202,7 @@ ln -s "$TMP/outside.txt" "$TMP/webroot/leak.txt"
 start_tcp --web-root "$TMP/webroot" --bench-dir "$TMP/bench"
 tcp "/v1/jobs/$gold" >/dev/null
 check "the old database's job is still there (got $(status))" test "$(status)" = 200
-check "schema version 3" test "$(sqlite3 "$STATE/xsd.db" 'SELECT version FROM schema_version')" = 3
+check "schema version 4" test "$(sqlite3 "$STATE/xsd.db" 'SELECT version FROM schema_version')" = 4
 tcp /v1/study/results >/dev/null
 check "the study tables are new and empty ($(cat "$TMP/body"))" grep -q '"answers":0' "$TMP/body"
 anon /web/leak.txt

@@ -29,6 +29,7 @@ unit_tests = {
   'test_tiler' : daemon_dep,
   'test_slurm_util' : daemon_dep,
   'test_stats' : daemon_dep,
+  'test_persist_retry' : daemon_dep,
 }
 foreach name, dep : unit_tests
   if fs.exists(name + '.c')

@@ -19,6 +19,10 @@
 #include "store.h"
 #include "xs_test.h"
 
+/* The schema version this xsd writes (store.c's migrations). */
+#define SCHEMA_NOW 4
+#define SCHEMA_NOW_TEXT "4"
+
 static char tmp_dir[256];
 static char db_path[300];
 
@@ -152,7 +156,7 @@ static void test_open_schema(void)
 {
     fresh_db();
     xs_store_t *s = open_store(NULL);
-    XS_CHECK_INT(xs_store_schema_version(s), 3);
+    XS_CHECK_INT(xs_store_schema_version(s), SCHEMA_NOW);
     xs_store_close(s);
 
     sqlite3 *db = raw_open();
@@ -160,11 +164,11 @@ static void test_open_schema(void)
     raw_text(db, "PRAGMA journal_mode", text, sizeof text);
     XS_CHECK_STR(text, "wal");
     raw_text(db, "SELECT version FROM schema_version", text, sizeof text);
-    XS_CHECK_STR(text, "3");
+    XS_CHECK_STR(text, SCHEMA_NOW_TEXT);
 
     /* Reopening an up-to-date database changes nothing. */
     s = open_store(NULL);
-    XS_CHECK_INT(xs_store_schema_version(s), 3);
+    XS_CHECK_INT(xs_store_schema_version(s), SCHEMA_NOW);
     xs_store_close(s);
 
     /* A database from a newer xsd is refused, not touched. */
@@ -198,8 +202,8 @@ static void test_open_schema(void)
     xs_store_close(NULL);
 }
 
-/* A version-2 database (jobs, tiles and batches, before the user study) is migrated to 3:
- * its jobs are kept and the study tables appear. */
+/* A version-2 database (jobs, tiles and batches, before the user study) is migrated to the
+ * current version: its jobs are kept and the study tables appear. */
 static void test_migrate_v2(void)
 {
     fresh_db();
@@ -213,7 +217,7 @@ static void test_migrate_v2(void)
                               0, 0, 0),
                  SQLITE_OK);
     s = open_store(NULL);
-    XS_CHECK_INT(xs_store_schema_version(s), 3);
+    XS_CHECK_INT(xs_store_schema_version(s), SCHEMA_NOW);
     xs_store_job_t j = {0};
     xs_error_t err = {0};
     XS_CHECK_INT(xs_store_job_get(s, id, &j, &err), 0);
@@ -222,12 +226,125 @@ static void test_migrate_v2(void)
     xs_store_job_clear(&j);
     xs_store_close(s);
     char text[64];
-    raw_text(db, "SELECT count(*) FROM sqlite_master WHERE name LIKE 'study_%'", text,
-             sizeof text);
+    raw_text(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name LIKE 'study_%'",
+             text, sizeof text);
     XS_CHECK_STR(text, "2");
+    raw_text(db, "SELECT count(*) FROM sqlite_master WHERE name = 'study_sessions_by_participant'",
+             text, sizeof text);
+    XS_CHECK_STR(text, "1");
     raw_text(db, "SELECT version FROM schema_version", text, sizeof text);
-    XS_CHECK_STR(text, "3");
+    XS_CHECK_STR(text, SCHEMA_NOW_TEXT);
     sqlite3_close(db);
+    remove_db();
+}
+
+/* The study's lookup of a participant's answered trials (study.c, first_trials). */
+static const char participant_lookup[] =
+    "SELECT s.id FROM study_trials t JOIN study_sessions s ON s.id = t.session_id "
+    "WHERE s.participant = 'p7' AND t.scene = 'fog' AND t.choice IS NOT NULL LIMIT 1";
+
+/* Whether SQLite's plan for sql names the index. */
+static int plan_uses(sqlite3 *db, const char *sql, const char *index)
+{
+    char q[600];
+    snprintf(q, sizeof q, "EXPLAIN QUERY PLAN %s", sql);
+    sqlite3_stmt *st = NULL;
+    int found = 0;
+    if (sqlite3_prepare_v2(db, q, -1, &st, NULL) != SQLITE_OK)
+        return -1;
+    while (sqlite3_step(st) == SQLITE_ROW) {
+        const char *detail = (const char *)sqlite3_column_text(st, 3);
+        if (detail && strstr(detail, index))
+            found = 1;
+    }
+    sqlite3_finalize(st);
+    return found;
+}
+
+/* A version-3 database (the study tables, no index on participant) is migrated to 4: its
+ * jobs and study sessions stay, the index appears, and the participant lookup reads it. */
+static void test_migrate_v3(void)
+{
+    fresh_db();
+    xs_store_t *s = open_store(NULL);
+    int64_t id = insert(s, "v3job", 1);
+    xs_store_close(s);
+    sqlite3 *db = raw_open();
+    XS_CHECK_INT(plan_uses(db, participant_lookup, "study_sessions_by_participant"), 1);
+    XS_CHECK_INT(sqlite3_exec(db,
+                              "DROP INDEX study_sessions_by_participant;"
+                              "INSERT INTO study_sessions (participant, condition, created) "
+                              "VALUES ('p7', 'reference', 1), ('p8', 'no_reference', 2);"
+                              "INSERT INTO study_trials (session_id, seq, scene, gold_job, "
+                              "test_job, gold_slot, choice, correct) VALUES (1, 0, 'fog', 1, 2, "
+                              "0, 1, 0);"
+                              "UPDATE schema_version SET version = 3",
+                              0, 0, 0),
+                 SQLITE_OK);
+    /* Without the index the lookup scans the sessions. */
+    XS_CHECK_INT(plan_uses(db, participant_lookup, "study_sessions_by_participant"), 0);
+    s = open_store(NULL);
+    XS_CHECK_INT(xs_store_schema_version(s), 4);
+    xs_store_job_t j = {0};
+    XS_CHECK_INT(xs_store_job_get(s, id, &j, NULL), 0);
+    XS_CHECK_STR(j.name, "v3job");
+    xs_store_job_clear(&j);
+    xs_store_close(s);
+    char text[64];
+    raw_text(db, "SELECT version FROM schema_version", text, sizeof text);
+    XS_CHECK_STR(text, "4");
+    raw_text(db,
+             "SELECT count(*) FROM sqlite_master WHERE type = 'index' AND "
+             "name = 'study_sessions_by_participant'",
+             text, sizeof text);
+    XS_CHECK_STR(text, "1");
+    raw_text(db, "SELECT group_concat(participant) FROM study_sessions", text, sizeof text);
+    XS_CHECK_STR(text, "p7,p8");
+    raw_text(db, participant_lookup, text, sizeof text);
+    XS_CHECK_STR(text, "1");
+    XS_CHECK_INT(plan_uses(db, participant_lookup, "study_sessions_by_participant"), 1);
+    sqlite3_close(db);
+    remove_db();
+}
+
+/* The read connection (xs_store_open_reader) sees what the writer commits and refuses to
+ * write itself. */
+static void test_reader(void)
+{
+    fresh_db();
+    xs_store_t *w = open_store(NULL), *r = NULL;
+    xs_error_t err = {0};
+    XS_CHECK_INT(xs_store_open_reader(db_path, &r, &err), 0);
+    if (!r) {
+        xs_store_close(w);
+        remove_db();
+        return;
+    }
+    int64_t id = insert(w, "seen", 2);
+    xs_store_job_t j = {0};
+    XS_CHECK_INT(xs_store_job_get(r, id, &j, NULL), 0);
+    XS_CHECK_STR(j.name, "seen");
+    XS_CHECK_STR(j.state, "queued");
+    xs_store_job_clear(&j);
+    XS_CHECK_INT(set_state(w, id, "paused"), 0);
+    XS_CHECK_INT(xs_store_job_get(r, id, &j, NULL), 0);
+    XS_CHECK_STR(j.state, "paused");
+    xs_store_job_clear(&j);
+    xs_error_clear(&err);
+    XS_CHECK(xs_store_job_set_priority(r, id, 9, &err) != 0);
+    XS_CHECK(err.message[0] != '\0');
+    xs_store_job_t in = job_in("nope", 0, NULL);
+    int64_t id2 = 0;
+    XS_CHECK(xs_store_job_insert(r, &in, 0, &id2, NULL) != 0);
+    XS_CHECK_INT(xs_store_job_get(w, id, &j, NULL), 0);
+    XS_CHECK_INT(j.priority, 2);
+    xs_store_job_clear(&j);
+    int64_t counts[XS_STORE_JOB_N_STATES];
+    XS_CHECK_INT(xs_store_counts(w, counts, NULL), 0);
+    XS_CHECK_INT(counts[XS_STORE_JOB_PAUSED], 1);
+    XS_CHECK_INT(counts[XS_STORE_JOB_QUEUED], 0);
+    xs_store_close(r);
+    xs_store_close(w);
     remove_db();
 }
 
@@ -1075,7 +1192,7 @@ static void test_migrate_v1(void)
     XS_CHECK(s != NULL);
     if (!s)
         return;
-    XS_CHECK_INT(xs_store_schema_version(s), 3);
+    XS_CHECK_INT(xs_store_schema_version(s), SCHEMA_NOW);
     xs_store_job_t j = {0};
     XS_CHECK_INT(xs_store_job_get(s, 1, &j, NULL), 0);
     XS_CHECK_STR(j.name, "old");
@@ -1096,6 +1213,8 @@ int main(void)
     XS_RUN(test_public_id);
     XS_RUN(test_open_schema);
     XS_RUN(test_migrate_v2);
+    XS_RUN(test_migrate_v3);
+    XS_RUN(test_reader);
     XS_RUN(test_insert_get);
     XS_RUN(test_next_runnable);
     XS_RUN(test_states_timings);
