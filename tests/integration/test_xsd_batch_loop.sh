@@ -2,11 +2,12 @@
 # The batch reads stay off the daemon's loop: with a 1000-job batch stored (paused, so nothing
 # renders), GET /v1/batches/{id} (every job's object), GET /v1/batches (the summaries) and
 # the batch controls are read in the thread pool on the store's read connection. Checked
-# three ways while those requests are hammered: (1) the loop-lag watchdog (--lag-ms) counts
-# almost no slow loop turns (the old loop-thread reads cost 17-145 ms per GET of such a
-# batch, each one a slow turn); (2) a cheap GET /v1/health sent meanwhile is answered fast;
-# (3) the pool-read counter on /metrics grew by one per batch request. The answers are still
-# whole: 1000 jobs in batch order, the counts, and a SIGTERM with reads in flight exits 0.
+# three ways while 48 such requests are hammered: (1) the loop-lag watchdog (--lag-ms 40)
+# counts at most 3 slow loop turns (reads on the loop thread made 23-25 turns of 56-276 ms
+# here; the pool version 0-1); (2) a GET /v1/health sent meanwhile is answered within 250 ms
+# (loop reads: 187-344 ms worst; pool: 10-133 ms); (3) the pool-read counter on /metrics grew
+# by one per batch request. The answers are still whole: 1000 jobs in batch order, the
+# counts; a SIGTERM with reads in flight answers each whole or 503 and exits 0.
 . "$(dirname "$0")/xsd_lib.sh"
 
 N=1000
