@@ -3,9 +3,10 @@
 # renders), GET /v1/batches/{id} (every job's object), GET /v1/batches (the summaries) and
 # the batch controls are read in the thread pool on the store's read connection. Checked
 # three ways while 48 such requests are hammered: (1) the loop-lag watchdog (--lag-ms 40)
-# counts at most 3 slow loop turns (reads on the loop thread made 23-25 turns of 56-276 ms
-# here; the pool version 0-1); (2) a GET /v1/health sent meanwhile is answered within 250 ms
-# (loop reads: 187-344 ms worst; pool: 10-133 ms); (3) the pool-read counter on /metrics grew
+# counts at most 8 slow loop turns (reads on the loop thread made 23-25 turns of 56-276 ms
+# here; the pool version 0-2, preempted by the loaded machine); (2) a GET /v1/health sent meanwhile is answered within 1 s
+# (worst with loop reads: 187-344 ms; pool: 10-133 ms, 273 under ASan: too noisy for a tight
+# bound); (3) the pool-read counter on /metrics grew
 # by one per batch request. The answers are still whole: 1000 jobs in batch order, the
 # counts; a SIGTERM with reads in flight answers each whole or 503 and exits 0.
 . "$(dirname "$0")/xsd_lib.sh"
@@ -66,8 +67,10 @@ reads=$(($(metric xsfarm_store_pool_reads_total) - reads0))
 echo "# $((2 * GETS)) batch reads: $lag loop turns over ${LAG_MS} ms, worst health latency ${worst} ms over $probes probes, $reads pool reads"
 grep "loop lag" "$XSD_LOG" | tail -n +$((lag_lines0 + 1)) | head -5 | sed 's/^/# /'
 # Allowed: a few slow turns that the loaded machine makes by preempting the loop thread.
-check "at most 3 loop turns over ${LAG_MS} ms during $((2 * GETS)) batch reads (got $lag)" test "$lag" -le 3
-check "health answered within 250 ms while batches were read (worst ${worst} ms)" test "$worst" -le 250
+check "at most 8 loop turns over ${LAG_MS} ms during $((2 * GETS)) batch reads (got $lag)" test "$lag" -le 8
+# curl's own start-up on the loaded machine dominates this figure (it overlaps between the
+# old and the new code), so the bound only catches a gross stall; the lag count decides.
+check "health answered within 1000 ms while batches were read (worst ${worst} ms)" test "$worst" -le 1000
 check "every batch read ran in the pool ($reads of $((2 * GETS)))" test "${reads:-0}" -ge $((2 * GETS))
 
 # ---- a batch control reads the job rows in the pool too ----
@@ -117,5 +120,5 @@ for i in $(seq 12); do
 done
 echo "# reads in flight at SIGTERM: $whole whole, $refused refused (503), $late not connected"
 check "reads were in flight at SIGTERM ($whole whole, $refused refused)" test $((whole + refused)) -ge 1
-check "no sanitizer report in the daemon's log" sh -c "! grep -q 'Sanitizer' '$XSD_LOG'"
+check "no sanitizer report in the daemon's log" sh -c "! grep -qE 'Sanitizer|runtime error' '$XSD_LOG'"
 finish
