@@ -115,7 +115,8 @@ static bool parse_pairs(xs_daemon_t *d, xs_conn_t *c, const cJSON *arr, pair_t *
 }
 
 /* One trial per scene per participant, across sessions: refuses a scene the participant has
- * already answered (an unanswered trial of an abandoned session does not count). */
+ * already answered (an unanswered trial of an abandoned session does not count). The
+ * sessions are found through study_sessions_by_participant (schema 4), not a scan. */
 static bool first_trials(xs_daemon_t *d, xs_conn_t *c, const char *who, const pair_t *p, int n)
 {
     sqlite3 *db = xs_store_sqlite(d->store);
