@@ -220,6 +220,9 @@ static const char *const migrations[] = {
     "  PRIMARY KEY (session_id, seq),"
     "  UNIQUE (session_id, scene)"
     ");",
+    /* 3 -> 4: the study's lookups by participant (study.c: one trial per scene per
+     * participant, checked at each new session) read this index instead of every session. */
+    "CREATE INDEX study_sessions_by_participant ON study_sessions (participant);",
 };
 #define SCHEMA_VERSION ((int)(sizeof migrations / sizeof migrations[0]))
 
@@ -612,6 +615,16 @@ int xs_store_open(const char *path, xs_store_t **store_out, xs_error_t *err)
 
 fail:
     xs_store_close(s);
+    return rc;
+}
+
+int xs_store_open_reader(const char *path, xs_store_t **store_out, xs_error_t *err)
+{
+    int rc = xs_store_open(path, store_out, err);
+    if (rc == 0 && (rc = exec(*store_out, "PRAGMA query_only = ON", err, path)) < 0) {
+        xs_store_close(*store_out);
+        *store_out = NULL;
+    }
     return rc;
 }
 
