@@ -616,7 +616,7 @@ fi
     echo "# The paper's experiment: $mode run"
     echo
     echo "Film scale $scale, reference $ref_spp spp (seed offset 1000), gold and selective modes at" \
-        "max $table_spp spp (selective options: ${xs_args:-none, i.e. XS(0.5, 0.5, +) as in the paper})${max_depth:+, every scene's integrator.max_depth set to $max_depth}, curve points $points, $threads threads; $(nproc) cores" \
+        "max $table_spp spp (selective options: ${xs_args:-none, i.e. XS(0.5, 0.5, +) as in the paper})${max_depth:+, integrator.max_depth of every scene set to $max_depth}, curve points $points, $threads threads; $(nproc) cores" \
         "($(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | cut -d: -f2- | sed 's/^ //')), load average" \
         "$load_start at the start and $load_end at the end; source $rev; the run took $(fmt_time "$total_s")." \
         "Films: $(awk -F, 'NR > 1 { printf "%s%s %sx%s", (NR > 2 ? ", " : ""), $1, $2, $3 }' "$out/maps.csv")."
