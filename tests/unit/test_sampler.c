@@ -21,7 +21,21 @@ static void test_pure_function(void)
 {
     for (uint32_t i = 0; i < 8; i++) {
         double a = dim_value(3, 10, 20, i, 1, XS_DIM_DIR);
-        XS_CHECK(a == dim_value(3, 10, 20, i, 1, XS_DIM_DIR));
+        /* The same absolute dimension addressed from vertex 0 (vertex 1 starts
+         * XS_DIM_PER_VERTEX dimensions later): the value depends on the dimension alone. */
+        XS_CHECK(a == dim_value(3, 10, 20, i, 0, XS_DIM_DIR + XS_DIM_PER_VERTEX));
+        /* A sampler reused from another pixel, sample and vertex, with counter draws in
+         * between, carries nothing over once initialised for this one. */
+        xs_sampler_t r;
+        xs_sampler_init_pixel(&r, 9, 1, 7, 7, i + 40);
+        xs_sampler_at_vertex(&r, 5);
+        (void)xs_sample_dim(&r, XS_DIM_NEE_UV);
+        for (int k = 0; k < 3; k++)
+            (void)xs_sample_1d(&r);
+        xs_sampler_init_pixel(&r, 3, 0, 10, 20, i);
+        XS_CHECK(xs_sample_dim(&r, XS_DIM_PIXEL + 1) == dim_value(3, 10, 20, i, -1, 1));
+        xs_sampler_at_vertex(&r, 1);
+        XS_CHECK(a == xs_sample_dim(&r, XS_DIM_DIR));
         XS_CHECK(a >= 0.0 && a < 1.0);
         XS_CHECK(a != dim_value(3, 11, 20, i, 1, XS_DIM_DIR));
         XS_CHECK(a != dim_value(4, 10, 20, i, 1, XS_DIM_DIR));
