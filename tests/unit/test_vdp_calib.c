@@ -2,8 +2,8 @@
  * Calibration tests of Daly's VDP (worker/metric_vdp.c) against numbers computed here by hand
  * from the published model, not from the implementation:
  *
- *  - Threshold: a vertical sine grating at 1/12 cycle per pixel (3.31 cpd at the default
- *    39.76 pixels per degree) lies where exactly one cortex channel has gain 1 (the dom band of
+ *  - Threshold: a vertical sine grating at 1/12 cycle per pixel (3.31 cpd at the paper's
+ *    39.75 pixels per degree) lies where exactly one cortex channel has gain 1 (the dom band of
  *    level 2 at 2/3 of its mesa radius, fan 0) and every other channel 0. Its contrast in that
  *    channel is the luminance contrast c times Daly's CSF S (restated below from [D93]), so the
  *    detection probability at a pixel of phase x is 1 - exp(-(c S |sin(2 pi x / 12)|)^beta):
@@ -54,6 +54,15 @@ static double daly_csf(double rho, double l, double i2, double d)
 #define DALY_BETA 3.5
 #define DALY_MASK_SLOPE 0.7
 
+/* The viewing condition of docs/VDP.md, likewise written out (the predictions use these, the
+ * metric its defaults): the paper's 17" 1280x1024 monitor (0.2634 mm pixels) seen from 60 cm
+ * gives 1 / (2 atan(0.1317 mm / 600 mm)) = 39.75 pixels per degree; 100 cd/m^2 for linear 1
+ * and 0.5 cd/m^2 for linear 0. */
+#define PAPER_PPD 39.75
+#define PAPER_DISTANCE_M 0.60
+#define DISPLAY_PEAK 100.0
+#define DISPLAY_BLACK 0.5
+
 /* Te(m) = (1 + (k1 (k2 m)^s)^b)^(1/b), k1 = 0.0153, k2 = 392.498, b = 4. */
 static double daly_te(double m, double s)
 {
@@ -91,7 +100,7 @@ static img_t grating(double a)
 }
 
 typedef struct calib {
-    xs_vdp_params_t p;
+    double ppd;
     double lum;     /* display luminance of linear 0.5 */
     double to_lum;  /* luminance contrast per unit of linear amplitude a */
     double s;       /* Daly's CSF at the grating's frequency */
@@ -99,12 +108,11 @@ typedef struct calib {
 
 static calib_t calib_make(int w, int h)
 {
-    calib_t c;
-    xs_vdp_params_default(&c.p);
-    c.lum = c.p.black_luminance + 0.5 * (c.p.peak_luminance - c.p.black_luminance);
-    c.to_lum = 0.5 * (c.p.peak_luminance - c.p.black_luminance) / c.lum;
-    double i2 = (w / c.p.ppd) * (h / c.p.ppd);
-    c.s = daly_csf(c.p.ppd / PERIOD, c.lum, i2, c.p.distance_m);
+    calib_t c = {.ppd = PAPER_PPD};
+    c.lum = DISPLAY_BLACK + 0.5 * (DISPLAY_PEAK - DISPLAY_BLACK);
+    c.to_lum = 0.5 * (DISPLAY_PEAK - DISPLAY_BLACK) / c.lum;
+    double i2 = (w / c.ppd) * (h / c.ppd);
+    c.s = daly_csf(c.ppd / PERIOD, c.lum, i2, PAPER_DISTANCE_M);
     return c;
 }
 
@@ -143,7 +151,7 @@ static void test_threshold_grating(void)
     calib_t c = calib_make(GW, GH);
     double ct = 1.0 / c.s; /* luminance contrast at threshold */
     fprintf(stderr, "  %.2f cpd, %.1f cd/m^2: S = %.1f, threshold contrast %.5f\n",
-            c.p.ppd / PERIOD, c.lum, c.s, ct);
+            c.ppd / PERIOD, c.lum, c.s, ct);
     /* Daly's CSF near its peak at ~50 cd/m^2 is a little above 200 (P = 250 times S1's peak). */
     XS_CHECK(c.s > 180.0 && c.s < 260.0);
     img_t grey = grating(0.0);
@@ -229,8 +237,6 @@ static void test_white_noise(void)
     img_t grey = img_make(192, 192);
     for (size_t i = 0; i < 192 * 192; i++)
         grey.c[i] = 0.5f;
-    XS_CHECK_NEAR(c.p.beta, DALY_BETA, 0.0);
-    XS_CHECK_NEAR(c.p.mask_slope, DALY_MASK_SLOPE, 0.0);
     /* Far below threshold: no pixel flagged, and the mean probability small too (a per-channel
      * probability floor summed over 31 channels would show here before it shows in the
      * fraction over 0.75). */
@@ -248,8 +254,27 @@ static void test_white_noise(void)
     free(grey.c);
 }
 
+/* The defaults xs_metric_vdp uses when given no parameters are the documented ones. */
+static void test_defaults(void)
+{
+    xs_vdp_params_t p;
+    xs_vdp_params_default(&p);
+    XS_CHECK_NEAR(p.ppd, PAPER_PPD, 0.01);
+    XS_CHECK_NEAR(p.distance_m, PAPER_DISTANCE_M, 1e-12);
+    XS_CHECK_NEAR(p.peak_luminance, DISPLAY_PEAK, 1e-12);
+    XS_CHECK_NEAR(p.black_luminance, DISPLAY_BLACK, 1e-12);
+    XS_CHECK_NEAR(p.beta, DALY_BETA, 0.0);
+    XS_CHECK_NEAR(p.mask_slope, DALY_MASK_SLOPE, 0.0);
+    /* The paper's geometry through xs_vdp_ppd, and one number computed another way: a 19"
+     * 1600x1200 (4:3) display has 0.2413 mm pixels; from 50 cm one degree spans
+     * 2 * 500 tan(0.5 deg) = 8.7267 mm, 36.17 pixels. */
+    XS_CHECK_NEAR(xs_vdp_ppd(17.0, 1280, 1024, 0.60), PAPER_PPD, 0.01);
+    XS_CHECK_NEAR(xs_vdp_ppd(19.0, 1600, 1200, 0.50), 36.17, 0.01);
+}
+
 int main(void)
 {
+    XS_RUN(test_defaults);
     XS_RUN(test_threshold_grating);
     XS_RUN(test_masking);
     XS_RUN(test_white_noise);
