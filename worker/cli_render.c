@@ -37,6 +37,7 @@ static void render_usage(FILE *f)
             "         [--maps MAPS.exr] [--tile X0,Y0,X1,Y1] [--threads N] [--png P]\n"
             "         [--exposure E] [--scene-root DIR] [--quiet]\n"
             "  --scene-root DIR: folder asset files must stay inside (default: the scene's)\n"
+            "  --exposure E: the --png preview shows 2^E times the linear image (default 0)\n"
             "  --spp-gamma G: spp = ceil(max_spp * XS^G) (default 1, the paper's linear rule)\n");
 }
 

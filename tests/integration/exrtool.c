@@ -4,8 +4,21 @@
  *                                    over PART's data window (FULL must cover it)
  *   exrtool stat FILE.exr            prints "NAME mean min max" for each channel and the
  *                                    data window, and the header attributes
+ *   exrtool image FILE.exr           exit 0 iff R, G and B exist and every value is finite
+ *                                    and >= 0 and some value is > 0; prints the counts
+ *   exrtool preview FILE.exr FILE.png E
+ *                                    exit 0 iff the 8-bit RGB PNG is the EXR's R, G, B tone
+ *                                    mapped as README/png.h promise: each value times 2^E,
+ *                                    clamped to [0, 1], through the sRGB curve (written out
+ *                                    here, not the project's), rounded; one level of slack
+ *                                    for float rounding at a step. Prints the largest error
+ *                                    and how many values are neither black nor white.
  */
+#include <math.h>
+#include <libpng16/png.h>
+#include <stdbool.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "../../proto/exr.h"
@@ -82,12 +95,136 @@ static int cmd_stat(const char *path)
     return 0;
 }
 
+static int rgb_channels(const xs_image_t *img, const char *path, int ch[3])
+{
+    const char *names[3] = {"R", "G", "B"};
+    for (int k = 0; k < 3; k++)
+        if ((ch[k] = xs_image_channel(img, names[k])) < 0) {
+            fprintf(stderr, "exrtool: %s has no channel %s\n", path, names[k]);
+            return 1;
+        }
+    return 0;
+}
+
+static int cmd_image(const char *path)
+{
+    xs_error_t err = {0};
+    xs_image_t *img = NULL;
+    if (xs_exr_read(path, &img, &err)) {
+        fprintf(stderr, "exrtool: %s\n", err.message);
+        return 1;
+    }
+    int ch[3];
+    if (rgb_channels(img, path, ch)) {
+        xs_image_free(img);
+        return 1;
+    }
+    size_t n = xs_image_pixels(img), nonfinite = 0, negative = 0, positive = 0;
+    double sum = 0.0;
+    for (int k = 0; k < 3; k++)
+        for (size_t i = 0; i < n; i++) {
+            float v = img->data[ch[k]][i];
+            if (!isfinite(v))
+                nonfinite++;
+            else if (v < 0.0f)
+                negative++;
+            else if (v > 0.0f)
+                positive++;
+            if (isfinite(v))
+                sum += v;
+        }
+    printf("values %zu nonfinite %zu negative %zu positive %zu mean %.6g\n", 3 * n, nonfinite,
+           negative, positive, sum / (3.0 * (double)n));
+    xs_image_free(img);
+    if (nonfinite || negative || !positive) {
+        fprintf(stderr, "exrtool: %s: %zu non-finite, %zu negative, %zu positive of %zu values\n",
+                path, nonfinite, negative, positive, 3 * n);
+        return 1;
+    }
+    return 0;
+}
+
+/* IEC 61966-2-1, on [0, 1]. */
+static double srgb(double v)
+{
+    return v <= 0.0031308 ? 12.92 * v : 1.055 * pow(v, 1.0 / 2.4) - 0.055;
+}
+
+static int cmd_preview(const char *exr, const char *png, const char *exposure)
+{
+    char *end;
+    double e = strtod(exposure, &end);
+    if (end == exposure || *end || !isfinite(e)) {
+        fprintf(stderr, "exrtool: exposure must be a number, got '%s'\n", exposure);
+        return 2;
+    }
+    xs_error_t err = {0};
+    xs_image_t *img = NULL;
+    if (xs_exr_read(exr, &img, &err)) {
+        fprintf(stderr, "exrtool: %s\n", err.message);
+        return 1;
+    }
+    int ch[3], rc = 1;
+    png_image pi = {.version = PNG_IMAGE_VERSION};
+    unsigned char *px = NULL;
+    if (rgb_channels(img, exr, ch))
+        goto done;
+    if (!png_image_begin_read_from_file(&pi, png)) {
+        fprintf(stderr, "exrtool: %s: %s\n", png, pi.message);
+        goto done;
+    }
+    /* The file's own 8-bit samples, no colour conversion: it must be 8-bit RGB. */
+    if (pi.format != PNG_FORMAT_RGB || (int)pi.width != img->width ||
+        (int)pi.height != img->height) {
+        fprintf(stderr, "exrtool: %s: format %u, %ux%u; wanted 8-bit RGB %dx%d\n", png,
+                (unsigned)pi.format, (unsigned)pi.width, (unsigned)pi.height, img->width,
+                img->height);
+        goto done;
+    }
+    px = malloc(PNG_IMAGE_SIZE(pi));
+    if (!px || !png_image_finish_read(&pi, NULL, px, 0, NULL)) {
+        fprintf(stderr, "exrtool: %s: %s\n", png, px ? pi.message : "out of memory");
+        goto done;
+    }
+    double scale = exp2(e);
+    int worst = 0;
+    size_t mid = 0, bad = 0;
+    for (int y = 0; y < img->height; y++)
+        for (int x = 0; x < img->width; x++)
+            for (int k = 0; k < 3; k++) {
+                bool inside = x >= img->x0 && x < img->x1 && y >= img->y0 && y < img->y1;
+                double l = inside ? scale * (double)*xs_image_at(img, ch[k], x, y) : 0.0;
+                l = l > 0.0 ? (l < 1.0 ? l : 1.0) : 0.0;
+                int want = (int)floor(255.0 * srgb(l) + 0.5);
+                int got = px[((size_t)y * (size_t)img->width + (size_t)x) * 3 + (size_t)k];
+                int d = abs(want - got);
+                worst = d > worst ? d : worst;
+                bad += d > 1;
+                mid += want > 0 && want < 255;
+            }
+    printf("worst %d bad %zu mid %zu of %zu\n", worst, bad, mid,
+           (size_t)img->width * (size_t)img->height * 3);
+    if (bad)
+        fprintf(stderr, "exrtool: %s: %zu values off by more than one level (worst %d) from "
+                        "sRGB(2^%g x %s)\n", png, bad, worst, e, exr);
+    rc = bad ? 1 : 0;
+done:
+    free(px);
+    png_image_free(&pi);
+    xs_image_free(img);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
+    if (argc == 3 && !strcmp(argv[1], "image"))
+        return cmd_image(argv[2]);
+    if (argc == 5 && !strcmp(argv[1], "preview"))
+        return cmd_preview(argv[2], argv[3], argv[4]);
     if (argc == 4 && !strcmp(argv[1], "same"))
         return cmd_same(argv[2], argv[3]);
     if (argc == 3 && !strcmp(argv[1], "stat"))
         return cmd_stat(argv[2]);
-    fprintf(stderr, "usage: exrtool same FULL PART | exrtool stat FILE\n");
+    fprintf(stderr, "usage: exrtool same FULL PART | stat FILE | image FILE | preview EXR PNG E\n");
     return 2;
 }

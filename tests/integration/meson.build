@@ -17,6 +17,11 @@ test('test_client', find_program('test_client.sh'), suite : 'integration', timeo
 # xsd with real workers on loopback (a Unix socket and TCP on 127.0.0.1).
 jsontool = executable('jsontool', 'jsontool.c', dependencies : [cjson_dep, m_dep])
 xsd_env = integration_env + {'XSD' : xsd.full_path(), 'JSONTOOL' : jsontool.full_path()}
+# Every shipped scene in every mode, and the PNG preview's --exposure, through xsworker render.
+foreach name : ['test_cli_scenes', 'test_cli_exposure']
+  test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
+    env : xsd_env, depends : [xsworker, exrtool, jsontool])
+endforeach
 foreach name : ['test_xsd_render', 'test_xsd_faults', 'test_xsd_restart', 'test_xsd_control',
                 'test_xsd_errors', 'test_client_xsd', 'test_xsd_batch', 'test_xsd_batch_control',
                 'test_web_api']
