@@ -6,6 +6,7 @@ daemon_sources = files(
   'looplag.c',
   'metrics.c',
   'server.c',
+  'sockdir.c',
   'isolation.c',
   'child.c',
   'joblog.c',

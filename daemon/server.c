@@ -10,6 +10,7 @@
  * handles; the struct goes when both close callbacks have run and no reference is left.
  */
 #include "server.h"
+#include "sockdir.h"
 
 #include <errno.h>
 #include <stdarg.h>
@@ -660,6 +661,8 @@ static int start_unix(xs_server_t *s, xs_error_t *err)
         return xs_error_set(err, XS_EUSAGE, "--socket", "%s is longer than %zu bytes", path,
                             sizeof probe.sun_path - 1);
     int rc = mkdir_parents(path, err);
+    if (!rc)
+        rc = xs_sockdir_check(path, err);
     if (rc)
         return rc;
     struct stat st;

@@ -1,0 +1,19 @@
+/*
+ * The folder of xsd's Unix socket must be one no other user can write to: whoever can write
+ * the folder can unlink the socket and bind their own in its place, and xsclient would then
+ * send its jobs (and tokens) to them. That matters most for the default without
+ * XDG_RUNTIME_DIR, /tmp/xsfarm-$UID, a name anyone can create first.
+ *
+ * xs_sockdir_check accepts the socket path's folder when it is a real folder (not a symlink)
+ * owned by xsd's user or by root, and not writable by group or others unless sticky (as /tmp
+ * is: there only a file's owner can remove it). Otherwise XS_EUSAGE naming --socket, the
+ * folder, its owner and mode, and what to do. Call it after creating the folder.
+ */
+#ifndef XS_DAEMON_SOCKDIR_H
+#define XS_DAEMON_SOCKDIR_H
+
+#include "../proto/error.h"
+
+int xs_sockdir_check(const char *socket_path, xs_error_t *err);
+
+#endif
