@@ -662,7 +662,7 @@ static int start_unix(xs_server_t *s, xs_error_t *err)
                             sizeof probe.sun_path - 1);
     int rc = mkdir_parents(path, err);
     if (!rc)
-        rc = xs_sockdir_check(path, err);
+        rc = xs_sockdir_check(path, "--socket", err);
     if (rc)
         return rc;
     struct stat st;

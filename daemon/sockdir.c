@@ -8,7 +8,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-int xs_sockdir_check(const char *socket_path, xs_error_t *err)
+int xs_sockdir_check(const char *socket_path, const char *field, xs_error_t *err)
 {
     char dir[PATH_MAX];
     snprintf(dir, sizeof dir, "%s", socket_path);
@@ -21,21 +21,21 @@ int xs_sockdir_check(const char *socket_path, xs_error_t *err)
         *slash = 0;
     struct stat st;
     if (lstat(dir, &st))
-        return xs_error_set(err, -errno, "--socket", "%s: %s", dir, strerror(errno));
+        return xs_error_set(err, -errno, field, "%s: %s", dir, strerror(errno));
     if (!S_ISDIR(st.st_mode))
-        return xs_error_set(err, XS_EUSAGE, "--socket",
+        return xs_error_set(err, XS_EUSAGE, field,
                             "%s, the socket's folder, is not a folder (a symlink?); remove it "
-                            "or choose another --socket",
+                            "or choose another socket",
                             dir);
     uid_t me = geteuid();
     if (st.st_uid != me && st.st_uid != 0)
-        return xs_error_set(err, XS_EUSAGE, "--socket",
-                            "%s, the socket's folder, belongs to uid %u, not to xsd's user %u: "
+        return xs_error_set(err, XS_EUSAGE, field,
+                            "%s, the socket's folder, belongs to uid %u, not to this user %u: "
                             "that user could put their own socket in its place; remove it or "
-                            "set XDG_RUNTIME_DIR or --socket",
+                            "choose another socket (XDG_RUNTIME_DIR)",
                             dir, (unsigned)st.st_uid, (unsigned)me);
     if ((st.st_mode & 022) && !(st.st_mode & S_ISVTX))
-        return xs_error_set(err, XS_EUSAGE, "--socket",
+        return xs_error_set(err, XS_EUSAGE, field,
                             "%s, the socket's folder, is writable by %s (mode %03o): they "
                             "could replace the socket; run chmod go-w %s",
                             dir, (st.st_mode & 002) ? "everyone" : "its group",

@@ -5,15 +5,16 @@
  * XDG_RUNTIME_DIR, /tmp/xsfarm-$UID, a name anyone can create first.
  *
  * xs_sockdir_check accepts the socket path's folder when it is a real folder (not a symlink)
- * owned by xsd's user or by root, and not writable by group or others unless sticky (as /tmp
- * is: there only a file's owner can remove it). Otherwise XS_EUSAGE naming --socket, the
- * folder, its owner and mode, and what to do. Call it after creating the folder.
+ * owned by the calling user or by root, and not writable by group or others unless sticky (as
+ * /tmp is: there only a file's owner can remove it). Otherwise XS_EUSAGE naming `field`, the
+ * folder, its owner and mode, and what to do; a missing folder is -ENOENT (xsd calls this
+ * after creating it).
  */
 #ifndef XS_DAEMON_SOCKDIR_H
 #define XS_DAEMON_SOCKDIR_H
 
 #include "../proto/error.h"
 
-int xs_sockdir_check(const char *socket_path, xs_error_t *err);
+int xs_sockdir_check(const char *socket_path, const char *field, xs_error_t *err);
 
 #endif
