@@ -91,12 +91,18 @@ demo_pid=$!
 new_demo() { ls -d "$OUT"/xsd-demo.* 2>/dev/null | grep -vxF -- "$before" | head -1; }
 rendering() {
     local d
+    kill -0 "$demo_pid" 2>/dev/null || return 0 # finished (or failed) already
     d=$(new_demo)
     [ -n "$d" ] && [ -S "$d/run/xsfarm/xsd.sock" ] &&
         curl -s --max-time 2 --unix-socket "$d/run/xsfarm/xsd.sock" http://xsd/v1/jobs |
         grep -q '"state":"rendering"'
 }
-if wait_until 60 rendering; then
+wait_until 60 rendering
+caught=$?
+if ! kill -0 "$demo_pid" 2>/dev/null; then
+    wait "$demo_pid"
+    echo "note: the full-size demo ended (exit $?) before it could be interrupted; not tested"
+elif [ "$caught" = 0 ]; then
     demo=$(new_demo)
     kill -INT -- "-$demo_pid"
     wait "$demo_pid"
