@@ -37,7 +37,7 @@ export XDG_STATE_HOME="$demo/state"
 export XDG_RUNTIME_DIR="$demo/run"
 run_tmp=
 # A Unix socket path holds at most 107 bytes: under a deep OUT the runtime folder goes to /tmp.
-if [ $((${#XDG_RUNTIME_DIR} + 15)) -gt 107 ]; then
+if [ $((${#XDG_RUNTIME_DIR} + 16)) -gt 107 ]; then
     run_tmp=$(mktemp -d "${TMPDIR:-/tmp}/xsd-demo.XXXXXX")
     XDG_RUNTIME_DIR=$run_tmp
 fi
