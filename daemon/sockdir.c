@@ -34,11 +34,11 @@ int xs_sockdir_check(const char *socket_path, const char *field, xs_error_t *err
                             "that user could put their own socket in its place; remove it or "
                             "choose another socket (XDG_RUNTIME_DIR)",
                             dir, (unsigned)st.st_uid, (unsigned)me);
-    if ((st.st_mode & 022) && !(st.st_mode & S_ISVTX))
+    /* A group-writable folder passes: with user private groups (umask 002) every folder is. */
+    if ((st.st_mode & 002) && !(st.st_mode & S_ISVTX))
         return xs_error_set(err, XS_EUSAGE, field,
-                            "%s, the socket's folder, is writable by %s (mode %03o): they "
-                            "could replace the socket; run chmod go-w %s",
-                            dir, (st.st_mode & 002) ? "everyone" : "its group",
-                            (unsigned)(st.st_mode & 0777), dir);
+                            "%s, the socket's folder, is writable by everyone (mode %03o): "
+                            "anyone could replace the socket; run chmod o-w %s",
+                            dir, (unsigned)(st.st_mode & 0777), dir);
     return 0;
 }

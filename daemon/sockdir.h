@@ -5,8 +5,9 @@
  * XDG_RUNTIME_DIR, /tmp/xsfarm-$UID, a name anyone can create first.
  *
  * xs_sockdir_check accepts the socket path's folder when it is a real folder (not a symlink)
- * owned by the calling user or by root, and not writable by group or others unless sticky (as
- * /tmp is: there only a file's owner can remove it). Otherwise XS_EUSAGE naming `field`, the
+ * owned by the calling user or by root, and not writable by everyone unless sticky (as /tmp
+ * is: there only a file's owner can remove it). Group-writable folders pass: with user private
+ * groups (umask 002) every folder a user makes is one. Otherwise XS_EUSAGE naming `field`, the
  * folder, its owner and mode, and what to do; a missing folder is -ENOENT (xsd calls this
  * after creating it).
  */

@@ -90,19 +90,22 @@ check "the job's folder is under the default state ($XSTATE_T/xsfarm/jobs/$id)" 
 stop_xsd
 check "socket removed at exit" test ! -e "$sock"
 
-# A socket folder others may write is refused whatever the path; a sticky one (as /tmp) is not.
-mkdir -m 0775 "$TMP/shared"
-chmod 0775 "$TMP/shared"
-expect_exit 1 "is writable by its group (mode 775)" "--socket in a group-writable folder is refused" \
+# A socket folder everyone may write is refused whatever the path; a sticky one (as /tmp) is
+# not, nor a group-writable one (user private groups, umask 002).
+mkdir "$TMP/shared"
+chmod 0777 "$TMP/shared"
+expect_exit 1 "is writable by everyone (mode 777)" "--socket in a world-writable folder is refused" \
     as -- timeout 10 "$XSD" --socket "$TMP/shared/xsd.sock"
 chmod 1777 "$TMP/shared"
 start_xsd_sticky() {
     as_exec -- "$XSD" --socket "$TMP/shared/xsd.sock" >>"$XSD_LOG" 2>&1 &
     XSD_PID=$!
-    check "xsd accepts a socket in a sticky folder (mode 1777)" \
+    check "xsd accepts a socket in a folder of mode $(mode_of "$TMP/shared")" \
         wait_until 10 test -S "$TMP/shared/xsd.sock"
     stop_xsd
 }
+start_xsd_sticky
+chmod 0775 "$TMP/shared"
 start_xsd_sticky
 
 # ---- no XDG_STATE_HOME: $HOME/.local/state/xsfarm, a queue of its own ----
