@@ -38,14 +38,17 @@ mkdir -p "$TMP/bench/quick"
 } >"$TMP/bench/quick/curves.csv"
 
 # The worker: the real xsworker, except in the job named "doomed", where the worker dies whenever
-# it is given tile 0 (so that tile runs out of --tile-attempts and the job fails); every other
-# tile of that job is rendered by the real worker behind a filter of its assignments.
+# it is given tile 0 while $TMP/doom exists (so that tile runs out of --tile-attempts and the
+# job fails; e2e.mjs removes the file, "fixing" the fault, before it retries the job from the
+# page); every other tile of that job is rendered by the real worker behind a filter of its
+# assignments.
+touch "$TMP/doom"
 cat >"$TMP/worker.sh" <<EOF
 #!/bin/bash
 if [ "\$1" != serve ] || ! grep -q '"doomed"' "\$3/job.json" 2>/dev/null; then exec "$XSWORKER" "\$@"; fi
 # \$\$ in the filter is this script's pid, which the exec makes the real worker's.
 exec "$XSWORKER" "\$@" < <(while IFS= read -r l; do
-    case "\$l" in *'"tile":0,'*) echo "doomed: this worker dies on tile 0" >&2; kill -KILL \$\$; exit ;; esac
+    case "\$l" in *'"tile":0,'*) if [ -e "$TMP/doom" ]; then echo "doomed: this worker dies on tile 0" >&2; kill -KILL \$\$; exit; fi ;; esac
     printf '%s\n' "\$l"
 done)
 EOF
@@ -62,7 +65,7 @@ twin=$(submit '{"scene_path": "scene.json", "name": "small-gold", "film": {"widt
 doomed=$(submit '{"scene_path": "scene.json", "name": "doomed", "film": {"width": 64, "height": 48}, "render": {"mode": "gold", "max_spp": 16}}')
 
 XS_URL="http://127.0.0.1:$PORT" XS_TOKEN="$TOKEN" XS_OUT="$OUT" XSD_PID="$XSD_PID" \
-    XS_BIG="$big" XS_SMALL="$small" XS_TWIN="$twin" XS_DOOMED="$doomed" CHROMIUM="$CHROMIUM" XS_PROFILE="$TMP/profile" \
+    XS_BIG="$big" XS_SMALL="$small" XS_TWIN="$twin" XS_DOOMED="$doomed" XS_DOOM_FLAG="$TMP/doom" CHROMIUM="$CHROMIUM" XS_PROFILE="$TMP/profile" \
     timeout 330 node "$SRC/tests/web/e2e.mjs"
 rc=$?
 # e2e.mjs stops xsd itself (SIGTERM) to see the page's "unreachable" message.

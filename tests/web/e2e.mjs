@@ -1,6 +1,6 @@
 // End-to-end test of xsd's web page in headless Debian Chromium (playwright-core, no
 // downloaded browser), against the real daemon that tests/integration/test_web_browser.sh
-// started on loopback TCP with a token and three jobs submitted through the API:
+// started on loopback TCP with a token and four jobs submitted through the API:
 // XS_BIG (a long gold render), XS_SMALL (xs), XS_TWIN (gold, same film as XS_SMALL) and
 // XS_DOOMED (gold, whose worker dies on tile 0 until it is out of attempts).
 //
@@ -23,7 +23,15 @@
 //     and p-value match values computed here by other means (p by numerical integration of the
 //     normal density, not erfc), also for the known table 20 of 24 (chi2 10.667, p 0.00109),
 //     and its CSV export downloads that table;
-//   - the page fits a phone's width; and once xsd is stopped, the page says it cannot reach it.
+//   - samples/s and ETA of a rendering job (queue and job view) are numbers > 0, their text is
+//     the number rounded, the number is what the page's GET /v1/jobs answered, and the API's
+//     numbers agree with its sample counts (done + ETA x rate = total);
+//   - Pause on the queue pauses a job it submits while it renders (API paused, no samples/s or
+//     ETA, nothing renders for 2 s), Resume puts it back and it ends done with the tiles done
+//     before the pause kept; Retry on the job view of XS_DOOMED (its fault removed) ends it done;
+//   - the page fits a phone's width; and once xsd is stopped, the page says it cannot reach it;
+//   - no script error, and every "Failed to load resource" is a named case the test provokes
+//     (EXPECTED_LOAD_ERRORS), in its phase.
 // Screenshots of every view go to XS_OUT.
 import { chromium } from 'playwright-core';
 import fs from 'node:fs';
@@ -32,6 +40,9 @@ import path from 'node:path';
 const URL0 = process.env.XS_URL, TOKEN = process.env.XS_TOKEN, OUT = process.env.XS_OUT;
 const BIG = process.env.XS_BIG, SMALL = process.env.XS_SMALL, TWIN = process.env.XS_TWIN;
 const DOOMED = process.env.XS_DOOMED;
+// The job paused and resumed from the page (submitted by this script): gold, long enough to
+// be paused while it renders on this loaded machine.
+const MID_W = 128, MID_H = 96, MID_SPP = 96;
 let checks = 0, failures = 0;
 function check(what, ok, detail = '') {
   checks++;
@@ -94,6 +105,67 @@ async function waitImage(page, selector, timeout = 30000) {
   return imgStats(page, selector);
 }
 
+// The page's samples/s and ETA texts back to numbers: "12.3 k/s", "850 /s", "1.20 M/s";
+// "850 ms", "12.3 s", "4.5 min", "1.2 h". NaN for anything else. Also the rounding step of the
+// text, so that text and number can be compared.
+function parseRate(t) {
+  const m = /^(\d+(?:\.\d+)?) (M\/s|k\/s|\/s)$/.exec(t.trim());
+  if (!m) return { v: NaN, step: 0 };
+  const unit = { 'M/s': 1e6, 'k/s': 1e3, '/s': 1 }[m[2]];
+  const decimals = (m[1].split('.')[1] || '').length;
+  return { v: Number(m[1]) * unit, step: unit * 10 ** -decimals };
+}
+function parseSeconds(t) {
+  const m = /^(\d+(?:\.\d+)?) (ms|s|min|h)$/.exec(t.trim());
+  if (!m) return { v: NaN, step: 0 };
+  const unit = { ms: 1e-3, s: 1, min: 60, h: 3600 }[m[2]];
+  const decimals = (m[1].split('.')[1] || '').length;
+  return { v: Number(m[1]) * unit, step: unit * 10 ** -decimals };
+}
+
+// samples/s and ETA of a rendering job as shown at rate/eta (page, selector of the element with
+// the number in data-value / data-rate, and its text): numbers, > 0, finite, the text the
+// number rounded, both exactly what a GET /v1/jobs/{id} the page made answered; and the API's
+// own numbers consistent (samples done + ETA x rate = samples total; ETA within the test's
+// time budget).
+async function checkRateEta(pg, id, where, read) {
+  await pg.waitForFunction(read.ready, id, { timeout: 60000 });
+  // The page may still show a number from an event line (not seen here) until its next poll.
+  let shown, rate, eta, from, answers;
+  for (let i = 0; i < 40; i++) {
+    shown = await pg.evaluate(read.get, id);
+    rate = Number(shown.rate); eta = Number(shown.eta);
+    answers = jobAnswers[id] || [];
+    from = answers.find((j) => j.samples_per_second === rate && j.eta_seconds === eta);
+    if (from && rate > 0) break;
+    await sleep(250);
+  }
+  check(`${where}: samples/s is a number > 0 (${shown.rate}, "${shown.rateText}")`, shown.rate !== '' && isFinite(rate) && rate > 0);
+  check(`${where}: ETA is a finite number > 0 (${shown.eta}, "${shown.etaText}")`, shown.eta !== '' && isFinite(eta) && eta > 0);
+  const pr = parseRate(shown.rateText), pe = parseSeconds(shown.etaText);
+  check(`${where}: "${shown.rateText}" is ${rate.toFixed(1)} samples/s rounded`, Math.abs(pr.v - rate) <= pr.step / 2 + 1e-9 * rate);
+  check(`${where}: "${shown.etaText}" is ${eta.toFixed(2)} s rounded`, Math.abs(pe.v - eta) <= pe.step / 2 + 1e-9 * eta);
+  check(`${where}: the page shows what a GET of /v1/jobs answered it (one of ${answers.length} answers)`, !!from);
+  const j = await api(`/v1/jobs/${id}`);
+  const r = j.samples_per_second, e = j.eta_seconds;
+  check(`${where}: the API's samples/s ${r} and ETA ${e} are > 0 while ${j.state}`, j.state === 'rendering' && r > 0 && e > 0 && isFinite(e));
+  const predicted = j.samples.done + r * e;
+  check(`${where}: samples done ${j.samples.done} + ETA x rate = ${predicted.toFixed(1)} = samples total ${j.samples.total}`,
+    Math.abs(predicted - j.samples.total) <= 1e-6 * j.samples.total);
+  check(`${where}: the ETA ${e.toFixed(1)} s is within the test's budget (< 300 s)`, e < 300);
+  return { rate, eta, api: j };
+}
+const QUEUE_RATE = {
+  ready: (id) => { const r = document.querySelector(`article.job[data-id="${id}"] .c-rate`); return r && Number(r.dataset.value) > 0; },
+  get: (id) => { const q = (c) => document.querySelector(`article.job[data-id="${id}"] ${c}`);
+    return { rate: q('.c-rate').dataset.value, eta: q('.c-eta').dataset.value, rateText: q('.c-rate .v').textContent, etaText: q('.c-eta .v').textContent }; },
+};
+const JOB_RATE = {
+  ready: () => { const r = document.getElementById('job-rate'); return r && Number(r.dataset.rate) > 0; },
+  get: () => { const r = document.getElementById('job-rate'); const m = /rate (.*) · ETA (.*)$/.exec(r.textContent) || [];
+    return { rate: r.dataset.rate, eta: r.dataset.eta, rateText: m[1] || '', etaText: m[2] || '' }; },
+};
+
 // A persistent context on a fresh, empty profile folder is Chromium's --user-data-dir.
 const ctx = await chromium.launchPersistentContext(process.env.XS_PROFILE, {
   executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
@@ -106,20 +178,48 @@ const ctx = await chromium.launchPersistentContext(process.env.XS_PROFILE, {
 });
 let exitCode = 1, page = null;
 const consoleLines = [];
+// Chromium logs "Failed to load resource: ..." for every answer >= 400 and every broken
+// connection. Each one must be a case the test provokes on purpose, named here and allowed only
+// in its phase of the test (phase below); any other is a failure, listed with its URL.
+let phase = 'start';
+const EXPECTED_LOAD_ERRORS = [
+  { name: 'no token yet: 401', phase: 'no-token', text: /status of 401/, url: /\/v1\// },
+  { name: 'a wrong token: 401', phase: 'wrong-token', text: /status of 401/, url: /\/v1\// },
+  { name: 'xsd stopped: 503 while it shuts down, then no connection', phase: 'stopped',
+    text: /status of 503|net::ERR_(CONNECTION_REFUSED|CONNECTION_RESET|EMPTY_RESPONSE|INCOMPLETE_CHUNKED_ENCODING)/, url: /./ },
+];
+const loadErrors = { expected: {}, unexpected: [] };
+// Every job object the page was given by GET /v1/jobs/{id}, per job: what samples/s and ETA on
+// screen are compared with.
+const jobAnswers = {};
 try {
   const pageErrors = [];
   ctx.on('weberror', (e) => pageErrors.push(String(e.error())));
+  ctx.on('console', (m) => {
+    const where = (m.location() && m.location().url) || '?';
+    consoleLines.push(`${m.type()}: ${m.text()} (${where})`);
+    if (m.type() !== 'error') return;
+    if (!/^Failed to load resource/.test(m.text())) { pageErrors.push(m.text()); return; }
+    const known = EXPECTED_LOAD_ERRORS.find((e) => e.phase === phase && e.text.test(m.text()) && e.url.test(where));
+    if (known) loadErrors.expected[known.name] = (loadErrors.expected[known.name] || 0) + 1;
+    else loadErrors.unexpected.push(`[${phase}] ${m.text()} ${where}`);
+  });
+  ctx.on('response', (r) => {
+    const path = new URL(r.url()).pathname;
+    if (r.request().method() !== 'GET' || r.status() !== 200 || !/^\/v1\/jobs(\/j-\d+)?$/.test(path)) return;
+    r.json().then((a) => { for (const j of a.jobs || [a]) (jobAnswers[j.id] = jobAnswers[j.id] || []).push(j); }, () => {});
+  });
   page = ctx.pages()[0] || await ctx.newPage();
-  page.on('console', (m) => {
-    consoleLines.push(m.type() + ': ' + m.text()); if (m.type() === 'error' && !/401|Failed to load resource/.test(m.text())) pageErrors.push(m.text()); });
 
   // --- no token, then a wrong token ---
+  phase = 'no-token';
   await page.goto(URL0 + '/#/queue');
   await page.waitForSelector('#banner:not([hidden])', { timeout: 15000 });
   let banner = await page.textContent('#banner');
   check('without a token the page says it needs one', /needs a token/.test(banner) && /401|token/i.test(banner), banner);
   check('the page is not blank without a token', (await page.textContent('main')).trim().length > 0);
   await shot(page, 'token-missing');
+  phase = 'wrong-token';
   await page.fill('#token', 'wrong-token-000');
   await page.click('#token-form button');
   await page.waitForFunction(() => /refused this token/.test(document.getElementById('banner').textContent), null, { timeout: 15000 });
@@ -133,6 +233,7 @@ try {
   await page.waitForSelector(`article.job[data-id="${BIG}"]`, { timeout: 15000 });
   await page.waitForSelector(`article.job[data-id="${SMALL}"]`, { timeout: 15000 });
   check('the banner is gone with the right token', await page.$eval('#banner', (b) => b.hidden));
+  phase = 'main';
   check('both jobs are listed', (await page.$$(`article.job[data-id="${BIG}"], article.job[data-id="${SMALL}"]`)).length === 2);
   check('the queue shows the names', (await page.textContent(`article.job[data-id="${BIG}"] .jname`)) === 'big-gold');
   await page.waitForSelector('#live-state[data-state="open"]');
@@ -144,6 +245,12 @@ try {
   await page.waitForFunction(([id, v]) => { const p = document.querySelector(`article.job[data-id="${id}"] .progress`); return p && Number(p.dataset.value) > v; }, [BIG, p1], { timeout: 120000 });
   const p2 = await progressOf();
   check(`the progress bar advances live (${p1} -> ${p2})`, p2 > p1 && p1 > 0 && p2 < 1);
+  // samples/s and ETA of BIG on the queue, twice: the page re-reads them while it renders
+  const q1 = await checkRateEta(page, BIG, 'queue, BIG', QUEUE_RATE);
+  await page.waitForFunction(([id, r]) => { const e = document.querySelector(`article.job[data-id="${id}"] .c-rate`);
+    return e && Number(e.dataset.value) > 0 && Number(e.dataset.value) !== r; }, [BIG, q1.rate], { timeout: 30000 });
+  const q2 = await checkRateEta(page, BIG, 'queue, BIG later', QUEUE_RATE);
+  check(`the queue's samples/s moves while BIG renders (${q1.rate.toFixed(0)} -> ${q2.rate.toFixed(0)})`, q2.rate !== q1.rate);
   await shot(page, 'queue');
 
   // the live job view of BIG: the partial preview with every tile drawn by state
@@ -166,6 +273,7 @@ try {
     check('the daemon counts the worker restart', (await api(`/v1/jobs/${BIG}`)).worker_restarts >= 1);
     await shot(live, 'job-live-retried');
   }
+  await checkRateEta(live, BIG, 'job view, BIG', JOB_RATE);
   const legend = await live.textContent('.legend');
   check('the legend names every tile state', ['queued', 'rendering', 'done', 'failed', 'retried'].every((s) => legend.includes(s)), legend);
   await shot(live, 'job-live');
@@ -263,6 +371,62 @@ try {
   const qerr = await page.textContent(`article.job[data-id="${DOOMED}"] .c-error`).catch(() => '');
   check(`the queue shows DOOMED's error (${qerr})`, !!dj.error && qerr === dj.error && /tile 0/.test(qerr));
   await shot(page, 'queue-failed');
+
+  // --- pause and resume from the queue: a job submitted now, so that it renders alone ---
+  const MID = (await api('/v1/jobs', { method: 'POST', body: JSON.stringify({ scene_path: 'scene.json', name: 'mid-gold',
+    film: { width: MID_W, height: MID_H }, render: { mode: 'gold', max_spp: MID_SPP } }) })).id;
+  await page.waitForSelector(`article.job[data-id="${MID}"]`, { timeout: 15000 });
+  await waitState(MID, 'rendering', 60);
+  await checkRateEta(page, MID, 'queue, MID', QUEUE_RATE);
+  check('MID is still rendering before the pause', (await api(`/v1/jobs/${MID}`)).state === 'rendering');
+  await page.click(`article.job[data-id="${MID}"] button.act-pause`);
+  await page.waitForSelector(`article.job[data-id="${MID}"][data-state="paused"]`, { timeout: 15000 });
+  const pj = await api(`/v1/jobs/${MID}`);
+  const pausedTiles = (await api(`/v1/jobs/${MID}/tiles`)).tiles;
+  check(`the daemon has MID paused from rendering (${pj.state}, from ${pj.paused_from})`, pj.state === 'paused' && pj.paused_from === 'rendering');
+  check(`the paused job has no samples/s and no ETA in the API (${pj.samples_per_second}, ${pj.eta_seconds})`,
+    pj.samples_per_second === 0 && pj.eta_seconds === null);
+  check(`and no tile rendering, no worker (${JSON.stringify(pj.tiles)}, ${pj.workers} workers)`, pj.tiles.rendering === 0 && pj.workers === 0);
+  const pshown = await page.evaluate(QUEUE_RATE.get, MID);
+  check(`the queue shows no samples/s and ETA for the paused job ("${pshown.rateText}", "${pshown.etaText}")`,
+    pshown.rateText === '–' && pshown.etaText === '–');
+  const btn = (sel) => page.$eval(`article.job[data-id="${MID}"] ${sel}`, (b) => !b.disabled);
+  check('on the paused job Resume is enabled and Pause is not', (await btn('button.act-resume')) && !(await btn('button.act-pause')));
+  await shot(page, 'queue-paused');
+  await sleep(2000);
+  const pj2 = await api(`/v1/jobs/${MID}`);
+  check(`nothing renders while paused (tiles done ${pj.tiles.done} -> ${pj2.tiles.done}, samples ${pj.samples.done} -> ${pj2.samples.done})`,
+    pj2.state === 'paused' && pj2.tiles.done === pj.tiles.done && pj2.samples.done === pj.samples.done);
+  await page.click(`article.job[data-id="${MID}"] button.act-resume`);
+  await page.waitForFunction((id) => { const a = document.querySelector(`article.job[data-id="${id}"]`); return a && a.dataset.state !== 'paused'; }, MID, { timeout: 15000 });
+  const rj = await api(`/v1/jobs/${MID}`);
+  check(`the daemon has MID back in its state after Resume (${rj.state})`, ['rendering', 'stitching', 'done'].includes(rj.state) && !('paused_from' in rj));
+  const mdone = await waitState(MID, 'done', 150);
+  await page.waitForSelector(`article.job[data-id="${MID}"][data-state="done"]`, { timeout: 15000 });
+  check(`the page shows MID done after the resume (${mdone.tiles.done}/${mdone.tiles.total} tiles)`, mdone.tiles.done === mdone.tiles.total);
+  check(`MID's time paused counts the 2 s wait (${mdone.timings.paused.toFixed(2)} s)`, mdone.timings.paused >= 2);
+  const mtiles = (await api(`/v1/jobs/${MID}/tiles`)).tiles;
+  const kept = pausedTiles.filter((t) => t.state === 'done');
+  check(`the ${kept.length} tiles done before the pause were kept, not rendered again`,
+    kept.length >= 1 && kept.every((t) => { const n = mtiles.find((x) => x.id === t.id); return n.state === 'done' && n.attempts === t.attempts; }));
+
+  // --- retry from the job view: the fault "fixed", DOOMED's failed tile renders and it ends done ---
+  fs.unlinkSync(process.env.XS_DOOM_FLAG);
+  await page.goto(`${URL0}/#/job/${DOOMED}`);
+  await page.waitForSelector('.jobhead button.act-retry:not([disabled])', { timeout: 15000 });
+  await page.click('.jobhead button.act-retry');
+  await page.waitForSelector('.jobhead .badge[data-state="done"]', { timeout: 120000 });
+  const rd = await api(`/v1/jobs/${DOOMED}`);
+  check(`the daemon has DOOMED done after Retry on the page (${rd.state}, error ${rd.error})`, rd.state === 'done' && rd.tiles.done === rd.tiles.total);
+  const rt0 = (await api(`/v1/jobs/${DOOMED}/tiles`)).tiles.find((t) => t.id === 0);
+  check(`its tile 0 is done now (${rt0.state}, ${rt0.attempts} attempts)`, rt0.state === 'done');
+  await page.waitForFunction(() => { const c = document.getElementById('tiles-canvas'); return c && c.dataset.tiles &&
+    JSON.parse(c.dataset.tiles).every((t) => t[1] === 'done' || t[1] === 'retried'); }, null, { timeout: 15000 });
+  check('the job view draws no tile failed any more', true);
+  await shot(page, 'job-retried-done');
+  await page.goto(`${URL0}/#/queue`);
+  await page.waitForSelector(`article.job[data-id="${DOOMED}"][data-state="done"]`, { timeout: 15000 });
+  check('the queue shows DOOMED done, without an error', !(await page.$(`article.job[data-id="${DOOMED}"] .c-error`)));
 
   // --- the user study: a scripted participant ---
   const record = []; // {scene, condition, correct}
@@ -397,17 +561,23 @@ try {
   await shot(phone, 'phone-job');
   await phone.close();
 
-  check(`no script errors on the page (${pageErrors.join(' | ')})`, pageErrors.length === 0);
-
   // --- the daemon goes away ---
   await page.goto(URL0 + '/#/queue');
   await page.waitForSelector('#live-state[data-state="open"]');
+  phase = 'stopped';
   process.kill(Number(process.env.XSD_PID), 'SIGTERM');
   await page.waitForFunction(() => /Cannot reach the xsd daemon/.test(document.getElementById('banner').textContent), null, { timeout: 20000 });
   const b2 = await page.textContent('#banner');
   check('with xsd stopped the page says it cannot reach it', /Cannot reach the xsd daemon at 127\.0\.0\.1:\d+: is it running\?/.test(b2), b2);
   check('and the queue is still on screen', (await page.$$('article.job')).length >= 2);
   await shot(page, 'unreachable');
+
+  check(`no script errors on the page (${pageErrors.join(' | ')})`, pageErrors.length === 0);
+  const seen = Object.entries(loadErrors.expected).map(([k, n]) => `${k}: ${n}`).join('; ');
+  check(`every failed load is an expected case (${seen || 'none'})`, loadErrors.unexpected.length === 0,
+    `${loadErrors.unexpected.length} not expected:\n  ${loadErrors.unexpected.join('\n  ')}`);
+  check('the 401s provoked without and with a wrong token were seen',
+    loadErrors.expected['no token yet: 401'] > 0 && loadErrors.expected['a wrong token: 401'] > 0, seen);
   exitCode = failures ? 1 : 0;
 } catch (e) {
   console.error('FAIL: ' + (e.stack || e));

@@ -62,7 +62,7 @@ export function jobView(root, id) {
     const add = (label, ok, fn) => {
       const b = el('button', { type: 'button', class: 'act-' + label.toLowerCase(), disabled: !ok, text: label });
       b.addEventListener('click', async () => {
-        try { job = await fn(); renderAll(); } catch (e) { clear(msg).append(errorBox(e)); }
+        try { job = await fn(); renderAll(); follow(); } catch (e) { clear(msg).append(errorBox(e)); }
       });
       controls.append(b);
     };
@@ -76,7 +76,8 @@ export function jobView(root, id) {
       el('p', { class: 'jmeta', text: `${job.mode} · ${job.width}×${job.height} · spp ${job.min_spp}..${job.max_spp}` +
         (job.mode !== 'gold' ? ` · weights ${job.weights.join(', ')} (${job.op})` : '') }),
       progressBar(progressOf(job), t.total ? `${t.done}/${t.total} tiles` : job.state),
-      el('p', { class: 'jmeta', text: `rate ${fmtRate(job.samples_per_second)} · ETA ${fmtSeconds(job.eta_seconds)}` }),
+      el('p', { class: 'jmeta', id: 'job-rate', dataset: { rate: String(job.samples_per_second ?? ''),
+        eta: String(job.eta_seconds ?? '') }, text: `rate ${fmtRate(job.samples_per_second)} · ETA ${fmtSeconds(job.eta_seconds)}` }),
       controls, job.error ? el('p', { class: 'error-box', text: job.error }) : null);
   }
 
@@ -228,9 +229,31 @@ export function jobView(root, id) {
     if (job.state === 'done') loadFinal();
   })();
   const final = () => job && ['done', 'failed', 'cancelled'].includes(job.state);
-  const stop = keepStreaming(`/v1/jobs/${id}/events`, onEvent, () => {}, final);
+  // The stream of a finished job ends after its first line and is not reopened; a retry from
+  // here makes the job unfinished again, so follow() opens it anew.
+  let stop = null;
+  function follow() {
+    if (stop) return;
+    stop = keepStreaming(`/v1/jobs/${id}/events`, onEvent, (s) => {
+      if (s === 'ended' && final()) stop = null;
+    }, final);
+  }
+  follow();
+  // samples/s and ETA move between events (tile lines do not carry them): re-read the job
+  // every 3 s while it renders.
+  let polling = false;
+  const poll = setInterval(async () => {
+    if (polling || !job || !['prepass', 'rendering'].includes(job.state)) return;
+    polling = true;
+    try {
+      const j = await json(`/v1/jobs/${id}`);
+      if (job && j.state === job.state) { job = { ...job, ...j }; renderHead(); renderTimings(); }
+    } catch (e) { /* the banner says it */ }
+    polling = false;
+  }, 3000);
   return () => {
-    stop();
+    if (stop) stop();
+    clearInterval(poll);
     clearTimeout(previewTimer);
     for (const u of urls) URL.revokeObjectURL(u);
   };

@@ -67,10 +67,10 @@ export function queueView(root, params) {
       el('div', { class: 'c-state' }, badge(j.state)),
       el('div', { class: 'c-prio' }, el('span', { class: 'k', text: 'priority ' }), prio, setPrio),
       el('div', { class: 'c-progress' }, progressBar(frac, label)),
-      el('div', { class: 'c-rate' }, el('span', { class: 'k', text: 'rate ' }),
-        fmtRate(j.samples_per_second)),
-      el('div', { class: 'c-eta' }, el('span', { class: 'k', text: 'ETA ' }),
-        fmtSeconds(j.eta_seconds)),
+      el('div', { class: 'c-rate', dataset: { value: String(j.samples_per_second ?? '') } },
+        el('span', { class: 'k', text: 'rate ' }), el('span', { class: 'v', text: fmtRate(j.samples_per_second) })),
+      el('div', { class: 'c-eta', dataset: { value: String(j.eta_seconds ?? '') } },
+        el('span', { class: 'k', text: 'ETA ' }), el('span', { class: 'v', text: fmtSeconds(j.eta_seconds) })),
       actions,
       j.error ? el('div', { class: 'c-error', text: j.error }) : null);
   }
