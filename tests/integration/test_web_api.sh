@@ -35,6 +35,8 @@ png_size() {
     h=$(od -An -tu1 -j20 -N4 "$1" | awk '{ print $1 * 16777216 + $2 * 65536 + $3 * 256 + $4 }')
     printf '%sx%s' "$w" "$h"
 }
+# same_value A B: both present (not empty: jget prints nothing for a missing key) and equal.
+same_value() { [ -n "$1" ] && [ -n "$2" ] && [ "$1" = "$2" ]; }
 is_png() { [ "$(od -An -tx1 -N8 "$1" | tr -d ' \n')" = 89504e470d0a1a0a ]; }
 
 start_tcp() {
@@ -110,9 +112,12 @@ fetch_result "$xs" "$TMP/xs.exr"
 "$XSWORKER" compare "$TMP/gold.exr" "$TMP/xs.exr" --json >"$TMP/byhand.json"
 r=$(tcp "/v1/compare?a=$gold&b=$xs")
 check "compare: 200 (got $(status): $r)" test "$(status)" = 200
-for k in flip_ldr mse ssim psnr width; do
-    check "compare's $k is xsworker compare's ($(printf '%s' "$r" | jget metrics.$k))" \
-        test "$(printf '%s' "$r" | jget metrics.$k)" = "$(jget $k <"$TMP/byhand.json")"
+# Every metric of docs/API.md: a key missing from both answers must fail, not compare "" = "".
+for k in mse rmse relmse psnr ssim flip_ldr flip_hdr flip_pixels_over sq_pixels_over vdp_mean \
+    vdp_pixels_over_075 width height; do
+    ours=$(printf '%s' "$r" | jget "metrics.$k")
+    theirs=$(jget "$k" <"$TMP/byhand.json")
+    check "compare's $k is xsworker compare's (${ours:-missing} vs ${theirs:-missing})" same_value "$ours" "$theirs"
 done
 check "gold against xs differ (flip_ldr > 0)" awk -v f="$(printf '%s' "$r" | jget metrics.flip_ldr)" 'BEGIN { exit !(f > 0) }'
 tcp "$(printf '%s' "$r" | jget map)" >/dev/null
@@ -139,6 +144,11 @@ s=$(new_session "{\"participant\": \"p1\", \"condition\": \"no_reference\", \"pa
 check "a session: 201 (got $(status): $s)" test "$(status)" = 201
 sid=$(printf '%s' "$s" | jget session)
 check "no reference image in the no_reference condition" test -z "$(printf '%s' "$s" | jget trials.0.reference)"
+for k in 0 1 2; do
+    imgs=$(printf '%s' "$s" | jget "trials.$k.images")
+    check "trial $k shows the gold and the selective job (${imgs:-missing})" \
+        test "$imgs" = "[\"$gold\",\"$xs\"]" -o "$imgs" = "[\"$xs\",\"$gold\"]"
+done
 # Answer "first" to every trial; correct when the first image is the selective one (worse).
 expect=0
 for k in 0 1 2; do
@@ -152,7 +162,9 @@ check "a second answer to one trial: 409 (got $(status))" test "$(status)" = 409
 stored=$(tcp "/v1/study/sessions/$sid")
 got=0
 for k in 0 1 2; do
-    [ "$(printf '%s' "$stored" | jget "trials.$k.correct")" = true ] && got=$((got + 1))
+    c=$(printf '%s' "$stored" | jget "trials.$k.correct")
+    check "stored trial $k is scored (${c:-missing})" test "$c" = true -o "$c" = false
+    [ "$c" = true ] && got=$((got + 1))
     check "stored choice $k is 0" test "$(printf '%s' "$stored" | jget "trials.$k.choice")" = 0
 done
 check "stored correct answers ($got) = images shown ($expect)" test "$got" = "$expect"
