@@ -37,15 +37,15 @@ mkdir -p "$TMP/bench/quick"
     done
 } >"$TMP/bench/quick/curves.csv"
 
-# The worker: the real xsworker, except in the job named "doomed", where the worker dies whenever
-# it is given tile 0 while $TMP/doom exists (so that tile runs out of --tile-attempts and the
-# job fails; e2e.mjs removes the file, "fixing" the fault, before it retries the job from the
-# page); every other tile of that job is rendered by the real worker behind a filter of its
-# assignments.
+# The worker: the real xsworker, except in jobs named "doomed..." (DOOMED, and the jobs of a
+# batch e2e.mjs submits), where the worker dies whenever it is given tile 0 while $TMP/doom
+# exists (so that tile runs out of --tile-attempts and the job fails; e2e.mjs removes the file,
+# "fixing" the fault, before it retries the job from the page); every other tile of that job is
+# rendered by the real worker behind a filter of its assignments.
 touch "$TMP/doom"
 cat >"$TMP/worker.sh" <<EOF
 #!/bin/bash
-if [ "\$1" != serve ] || ! grep -q '"doomed"' "\$3/job.json" 2>/dev/null; then exec "$XSWORKER" "\$@"; fi
+if [ "\$1" != serve ] || ! grep -q '"name":[[:space:]]*"doomed' "\$3/job.json" 2>/dev/null; then exec "$XSWORKER" "\$@"; fi
 # \$\$ in the filter is this script's pid, which the exec makes the real worker's.
 exec "$XSWORKER" "\$@" < <(while IFS= read -r l; do
     case "\$l" in *'"tile":0,'*) if [ -e "$TMP/doom" ]; then echo "doomed: this worker dies on tile 0" >&2; kill -KILL \$\$; exit; fi ;; esac

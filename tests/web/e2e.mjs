@@ -29,6 +29,10 @@
 //   - Pause on the queue pauses a job it submits while it renders (API paused, no samples/s or
 //     ETA, nothing renders for 2 s), Resume puts it back and it ends done with the tiles done
 //     before the pause kept; Retry on the job view of XS_DOOMED (its fault removed) ends it done;
+//   - the batch view lists batches the test submits with their state, progress and counts;
+//     Pause, Resume, Retry (of a batch whose jobs failed) and Cancel on it change every job
+//     they apply to (the page says how many, the API agrees) and the batches end done or
+//     cancelled;
 //   - the page fits a phone's width; and once xsd is stopped, the page says it cannot reach it;
 //   - no script error, and every "Failed to load resource" is a named case the test provokes
 //     (EXPECTED_LOAD_ERRORS), in its phase.
@@ -428,6 +432,86 @@ try {
   await page.waitForSelector(`article.job[data-id="${DOOMED}"][data-state="done"]`, { timeout: 15000 });
   check('the queue shows DOOMED done, without an error', !(await page.$(`article.job[data-id="${DOOMED}"] .c-error`)));
 
+  // --- the batch view: pause, resume, retry and cancel of whole batches ---
+  const mkBatch = (name, w, h, spp, seeds) => api('/v1/batches', { method: 'POST', body: JSON.stringify({ name,
+    base: { scene_path: 'scene.json', film: { width: w, height: h }, render: { mode: 'gold', max_spp: spp } },
+    sweep: { field: 'film.seed', values: seeds } }) });
+  const batchOf = (id) => api(`/v1/batches/${id}`);
+  async function batchUntil(id, what, ok, seconds = 120) {
+    for (let i = 0; i < seconds * 4; i++) { const b = await batchOf(id); if (ok(b)) return b; await sleep(250); }
+    throw new Error(`batch ${id} not ${what} after ${seconds}s`);
+  }
+  const changedBy = async (id, label) => {
+    const h = await page.waitForSelector(`#batch-msg p[data-batch="${id}"]`, { timeout: 15000 });
+    const n = Number(await h.getAttribute('data-changed'));
+    check(`the page says how many jobs ${label} changed (${await h.textContent()})`, n >= 1);
+    return n;
+  };
+  const brow = (id) => `article.batch[data-id="${id}"]`;
+  const benabled = (id, act) => page.$eval(`${brow(id)} button.act-${act}`, (b) => !b.disabled);
+  await page.goto(`${URL0}/#/batches`);
+  const B1 = (await mkBatch('e2e-pause', 64, 48, 160, [1, 2, 3])).id;
+  await page.waitForSelector(brow(B1), { timeout: 15000 });
+  await batchUntil(B1, 'rendering', (b) => b.counts.rendering >= 1, 60);
+  await page.waitForSelector(`${brow(B1)}[data-state="running"]`, { timeout: 15000 });
+  await page.click(`${brow(B1)} button.act-pause`);
+  const np = await changedBy(B1, 'Pause');
+  await page.waitForSelector(`${brow(B1)}[data-state="paused"]`, { timeout: 15000 });
+  const bp = await batchOf(B1);
+  check(`the daemon has batch ${B1} paused, every unfinished job (${JSON.stringify(bp.counts)}, ${np} changed)`,
+    bp.state === 'paused' && bp.counts.paused === np && bp.counts.paused + bp.counts.done === 3);
+  check(`the batch view shows its counts (${await page.textContent(`${brow(B1)} .c-counts`)})`,
+    (await page.textContent(`${brow(B1)} .c-counts`)).includes(`${bp.counts.paused} paused`));
+  check('on the paused batch Resume and Cancel are enabled, Pause and Retry are not',
+    (await benabled(B1, 'resume')) && (await benabled(B1, 'cancel')) && !(await benabled(B1, 'pause')) && !(await benabled(B1, 'retry')));
+  await shot(page, 'batches-paused');
+  await sleep(1500);
+  const bp2 = await batchOf(B1);
+  check(`nothing of the paused batch renders (samples done ${bp.samples.done} -> ${bp2.samples.done})`, bp2.samples.done === bp.samples.done && bp2.state === 'paused');
+  await page.click(`${brow(B1)} button.act-resume`);
+  await page.waitForSelector(`#batch-msg p[data-batch="${B1}"]:has-text("Resume")`, { timeout: 15000 });
+  const nr = Number(await page.getAttribute(`#batch-msg p[data-batch="${B1}"]`, 'data-changed'));
+  check(`Resume changed the ${np} paused jobs (${nr})`, nr === np);
+  const bd = await batchUntil(B1, 'done', (b) => b.state === 'done', 150);
+  await page.waitForSelector(`${brow(B1)}[data-state="done"]`, { timeout: 15000 });
+  const bprog = await page.$eval(`${brow(B1)} .progress`, (p) => Number(p.dataset.value));
+  check(`the batch view shows ${B1} done, progress ${bprog}, "${await page.textContent(`${brow(B1)} .c-counts`)}"`,
+    bd.counts.done === 3 && bprog === 1 && (await page.textContent(`${brow(B1)} .c-counts`)) === '3/3 done');
+  await page.click(`${brow(B1)} button.act-jobs`);
+  await page.waitForSelector(`${brow(B1)} .bjoblist li`, { timeout: 15000 });
+  const listed = await page.$$eval(`${brow(B1)} .bjoblist li`, (li) => li.map((x) => x.dataset.id + ':' + x.querySelector('.badge').dataset.state));
+  const want = bd.jobs.map((j) => j.id + ':done');
+  check(`its jobs are listed, in batch order, done (${listed})`, JSON.stringify(listed) === JSON.stringify(want));
+
+  // a batch whose jobs fail (tile 0 of each dies while the fault is on), retried from the page
+  fs.writeFileSync(process.env.XS_DOOM_FLAG, '');
+  const B2 = (await mkBatch('doomed-e2e', 32, 24, 8, [1, 2])).id;
+  await page.waitForSelector(brow(B2), { timeout: 15000 });
+  const bf = await batchUntil(B2, 'failed', (b) => b.state === 'failed', 120);
+  await page.waitForSelector(`${brow(B2)}[data-state="failed"]`, { timeout: 15000 });
+  check(`batch ${B2} failed with both jobs (${JSON.stringify(bf.counts)})`, bf.counts.failed === 2);
+  check('on the failed batch only Retry is enabled', (await benabled(B2, 'retry')) && !(await benabled(B2, 'pause')) &&
+    !(await benabled(B2, 'resume')) && !(await benabled(B2, 'cancel')));
+  await shot(page, 'batches-failed');
+  fs.unlinkSync(process.env.XS_DOOM_FLAG);
+  await page.click(`${brow(B2)} button.act-retry`);
+  check('Retry changed both failed jobs', (await changedBy(B2, 'Retry')) === 2);
+  const br = await batchUntil(B2, 'done', (b) => b.state === 'done', 120);
+  await page.waitForSelector(`${brow(B2)}[data-state="done"]`, { timeout: 15000 });
+  check(`the retried batch ends done (${JSON.stringify(br.counts)})`, br.counts.done === 2);
+
+  // a batch cancelled from the page
+  const B3 = (await mkBatch('e2e-cancel', 64, 48, 160, [1, 2])).id;
+  await page.waitForSelector(`${brow(B3)} button.act-cancel:not([disabled])`, { timeout: 15000 });
+  await page.click(`${brow(B3)} button.act-cancel`);
+  check('Cancel changed both jobs', (await changedBy(B3, 'Cancel')) === 2);
+  await page.waitForSelector(`${brow(B3)}[data-state="cancelled"]`, { timeout: 15000 });
+  const bc = await batchOf(B3);
+  check(`the daemon has batch ${B3} cancelled (${JSON.stringify(bc.counts)})`, bc.state === 'cancelled' && bc.counts.cancelled === 2);
+  check('on the cancelled batch no control is enabled',
+    !(await Promise.all(['pause', 'resume', 'retry', 'cancel'].map((a) => benabled(B3, a)))).some(Boolean));
+  await shot(page, 'batches');
+
   // --- the user study: a scripted participant ---
   const record = []; // {scene, condition, correct}
   async function runSession(condition, participant, plan) {
@@ -559,6 +643,11 @@ try {
   const sw2 = await phone.evaluate(() => document.documentElement.scrollWidth);
   check(`the job view fits a phone's width (${sw2} px)`, sw2 <= 391);
   await shot(phone, 'phone-job');
+  await phone.goto(URL0 + '/#/batches');
+  await phone.waitForSelector('article.batch');
+  const sw3 = await phone.evaluate(() => document.documentElement.scrollWidth);
+  check(`the batch view fits a phone's width (${sw3} px)`, sw3 <= 391);
+  await shot(phone, 'phone-batches');
   await phone.close();
 
   // --- the daemon goes away ---

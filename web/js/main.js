@@ -1,8 +1,10 @@
 // The page's entry: the token form, the banner that says when the daemon cannot be reached or
-// refuses the token, and the hash router (#/queue, #/job/ID, #/compare, #/study, #/results).
+// refuses the token, and the hash router (#/queue, #/batches, #/job/ID, #/compare, #/study,
+// #/results).
 import { getToken, setToken, onHealth, json } from './api.js';
 import { clear, el } from './ui.js';
 import { queueView } from './queue.js';
+import { batchesView } from './batches.js';
 import { jobView } from './job.js';
 import { compareView } from './compare.js';
 import { studyView } from './study.js';
@@ -55,6 +57,7 @@ function route() {
   clear(view);
   const views = {
     queue: () => queueView(view, params),
+    batches: () => batchesView(view, params),
     job: () => jobView(view, decodeURIComponent(parts[1] || '')),
     compare: () => compareView(view, params),
     study: () => studyView(view, params),
