@@ -129,13 +129,19 @@ start_xsd --workers 1 --max-jobs 1 --max-queue 4 --max-batch-jobs 5 || exit 1
 jobs0=$(n_jobs)
 expect_exit 1 "queue" "a batch the queue cannot hold: 429, exit 1" "$X" batch "$TMP/sweep.json"
 check "429 says how much room there is: $(cat "$TMP/err")" grep -q "room for 4 more jobs" "$TMP/err"
+check "a refused batch prints no id: $(cat "$TMP/out")" test ! -s "$TMP/out"
+api POST /v1/batches --data-binary @"$TMP/sweep.json" >"$TMP/body.json"
+check "POST /v1/batches of it: 429 queue_full ($(status) $(cat "$TMP/body.json"))" \
+    test "$(status) $(jget error.code <"$TMP/body.json")" = "429 queue_full"
 check "a refused batch stored no job" test "$(n_jobs)" = "$jobs0"
 printf '{"base": {"scene_path": "scene.json"}, "sweep": {"field": "film.seed", "from": 1, "to": 6, "steps": 6}}' \
     >"$TMP/six.json"
 expect_exit 2 "1..5" "more frames than max-batch-jobs: exit 2" "$X" batch "$TMP/six.json"
 
 # ---- cancel: DELETE /v1/batches/{id}; --wait exits 1 ----
-printf '{"base": {"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 64}}, "sweep": {"field": "film.seed", "values": [1, 2, 3]}}' \
+# Frames of 1024 spp (about 8 s each here): cancelled within a second, none may finish first
+# ("0/3 jobs done" below); at 64 spp the first could finish before the cancel under load.
+printf '{"base": {"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 1024}}, "sweep": {"field": "film.seed", "values": [1, 2, 3]}}' \
     >"$TMP/slow.json"
 "$X" batch "$TMP/slow.json" --wait >"$TMP/slow.out" 2>"$TMP/slow.err" &
 WPID=$!
@@ -171,24 +177,33 @@ check "one done, one failed" test "$(printf '%s' "$b" | jget counts.done)/$(prin
 check "the failed frame is the junk scene" test "$(printf '%s' "$b" | jget jobs.1.state)" = failed
 
 # ---- kill -9 in the middle of a batch: the restarted daemon finishes it ----
-printf '{"name": "seeds", "base": {"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 8}}, "sweep": {"field": "film.seed", "values": [11, 12, 13]}}' \
-    >"$TMP/seeds.json"
+# The first frame is cheap (8 spp), the other two cost 24 times as much (192 spp), so that the
+# kill lands while they render: with three 8-spp frames, the last two could both finish between
+# the poll that saw the first done and the kill on a loaded machine (the check after it failed
+# 1 in 64 runs with other tests in parallel), and then the restart had nothing left to resume.
+seed_frame() {
+    printf '{"name": "seeds-%s", "scene_path": "scene.json", "film": {"seed": %s}, "render": {"mode": "gold", "max_spp": %s}}' \
+        "$1" "$2" "$3"
+}
+printf '{"name": "seeds", "jobs": [%s, %s, %s]}' "$(seed_frame 0000 11 8)" "$(seed_frame 0001 12 192)" \
+    "$(seed_frame 0002 13 192)" >"$TMP/seeds.json"
 expect_ok "batch of three seeds" "$X" batch "$TMP/seeds.json"
 SEEDS=$(head -n 1 "$TMP/out")
 done_jobs() { test "$(api GET "/v1/batches/$SEEDS" | jget counts.done)" -ge 1; }
 wait_until 60 done_jobs
-check "one frame done before the kill: $(api GET "/v1/batches/$SEEDS")" done_jobs
-check "... and not all: $(api GET "/v1/batches/$SEEDS" | jget counts.done)" \
-    test "$(api GET "/v1/batches/$SEEDS" | jget counts.done)" -lt 3
+# One read for the check and its message (two reads could see different counts).
+n_done=$(api GET "/v1/batches/$SEEDS" | jget counts.done)
+check "one frame done before the kill, and not all: $n_done" test "${n_done:-0}" -ge 1 -a "${n_done:-3}" -lt 3
 kill -KILL "$XSD_PID"
 wait "$XSD_PID" 2>/dev/null
 XSD_PID=
 start_xsd --workers 1 --max-jobs 1 || exit 1
 mkdir -p "$TMP/seeds-out"
 expect_ok "xsclient wait $SEEDS -o DIR after a restart" "$X" wait "$SEEDS" -o "$TMP/seeds-out"
-for v in 11 12 13; do
+for vs in 11:8 12:192 13:192; do
+    v=${vs%%:*}
     "$JSONTOOL" set film.seed "$v" <"$ROOT/scene.json" >"$TMP/seed-$v.json"
-    reference "$TMP/seed-$v.json" gold 8 "$TMP/ref-seed-$v.exr"
+    reference "$TMP/seed-$v.json" gold "${vs##*:}" "$TMP/ref-seed-$v.exr"
 done
 same_bits "$TMP/ref-seed-11.exr" "$TMP/seeds-out/seeds-0000.exr" "seed 11 after kill -9"
 same_bits "$TMP/ref-seed-12.exr" "$TMP/seeds-out/seeds-0001.exr" "seed 12 after kill -9"
