@@ -500,8 +500,8 @@ try {
   await page.waitForSelector(`${brow(B2)}[data-state="done"]`, { timeout: 15000 });
   check(`the retried batch ends done (${JSON.stringify(br.counts)})`, br.counts.done === 2);
 
-  // a batch cancelled from the page
-  const B3 = (await mkBatch('e2e-cancel', 64, 48, 160, [1, 2])).id;
+  // a batch cancelled from the page: frames of about a minute each, so none ends before
+  const B3 = (await mkBatch('e2e-cancel', 64, 48, 4096, [1, 2])).id;
   await page.waitForSelector(`${brow(B3)} button.act-cancel:not([disabled])`, { timeout: 15000 });
   await page.click(`${brow(B3)} button.act-cancel`);
   check('Cancel changed both jobs', (await changedBy(B3, 'Cancel')) === 2);

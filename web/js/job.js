@@ -62,7 +62,7 @@ export function jobView(root, id) {
     const add = (label, ok, fn) => {
       const b = el('button', { type: 'button', class: 'act-' + label.toLowerCase(), disabled: !ok, text: label });
       b.addEventListener('click', async () => {
-        try { job = await fn(); renderAll(); follow(); } catch (e) { clear(msg).append(errorBox(e)); }
+        try { job = await fn(); renderAll(); loadTiles(); follow(); } catch (e) { clear(msg).append(errorBox(e)); }
       });
       controls.append(b);
     };
