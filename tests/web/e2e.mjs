@@ -293,6 +293,8 @@ try {
 
   // cancel BIG from the page
   check('BIG is still rendering before the cancel', (await api(`/v1/jobs/${BIG}`)).state === 'rendering');
+  const bigButtons = await page.$$eval(`article.job[data-id="${BIG}"] .actions button`, (bs) => bs.filter((b) => !b.disabled).map((b) => b.textContent));
+  check(`on a rendering job only Pause and Cancel are enabled (${bigButtons})`, bigButtons.join() === 'Pause,Cancel');
   await page.click(`article.job[data-id="${BIG}"] button.act-cancel`);
   await page.waitForSelector(`article.job[data-id="${BIG}"][data-state="cancelled"]`, { timeout: 15000 });
   check('the page shows BIG cancelled', (await page.textContent(`article.job[data-id="${BIG}"] .badge`)).includes('cancelled'));
@@ -372,6 +374,8 @@ try {
   await page.goto(`${URL0}/#/queue`);
   await page.waitForSelector(`article.job[data-id="${DOOMED}"][data-state="failed"]`, { timeout: 15000 });
   check('the queue shows DOOMED failed', (await page.textContent(`article.job[data-id="${DOOMED}"] .badge`)).includes('failed'));
+  const doomedButtons = await page.$$eval(`article.job[data-id="${DOOMED}"] .actions button`, (bs) => bs.filter((b) => !b.disabled).map((b) => b.textContent));
+  check(`on a failed job only Retry is enabled (${doomedButtons})`, doomedButtons.join() === 'Retry');
   const qerr = await page.textContent(`article.job[data-id="${DOOMED}"] .c-error`).catch(() => '');
   check(`the queue shows DOOMED's error (${qerr})`, !!dj.error && qerr === dj.error && /tile 0/.test(qerr));
   await shot(page, 'queue-failed');

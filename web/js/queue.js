@@ -8,7 +8,7 @@ const ACTIONS = [
   // label, which states allow it, request
   ['Pause', ['queued', 'prepass', 'rendering'], (id) => send('POST', `/v1/jobs/${id}/pause`)],
   ['Resume', ['paused'], (id) => send('POST', `/v1/jobs/${id}/resume`)],
-  ['Retry', ['failed', 'rendering'], (id) => send('POST', `/v1/jobs/${id}/retry`)],
+  ['Retry', ['failed'], (id) => send('POST', `/v1/jobs/${id}/retry`)], // else 409
   ['Cancel', ['queued', 'prepass', 'rendering', 'stitching', 'paused'],
     (id) => send('DELETE', `/v1/jobs/${id}`)],
 ];
