@@ -10,7 +10,10 @@
  */
 #include "internal.h"
 
+#include "../proto/sockdir_rule.h"
+
 #include <errno.h>
+#include <limits.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -43,9 +46,26 @@ static void start_hint(const xsc_ctx_t *ctx, char *buf, size_t cap)
         snprintf(buf, cap, "xsd --socket %s", t->path);
 }
 
+/* Why the socket's folder was refused (XSC_HTTP_EUNSAFE): the rule is asked again, since the
+ * transport says only that it failed. */
+static void refuse_unsafe(const xsc_ctx_t *ctx)
+{
+    xs_sockdir_t sd;
+    char why[PATH_MAX + 512];
+    if (xs_sockdir_inspect(ctx->target.path, ctx->target.sockdir_rules, &sd) == XS_SOCKDIR_OK)
+        snprintf(why, sizeof why, "its folder failed the safety check while connecting");
+    else
+        xs_sockdir_describe(&sd, why, sizeof why);
+    xsc_say("refusing to talk to the daemon at %s, nothing sent: %s", ctx->target.label, why);
+}
+
 int xsc_api_unreachable(const xsc_ctx_t *ctx, int err, const xsc_http_response_t *resp)
 {
     const char *label = ctx->target.label;
+    if (err == XSC_HTTP_EUNSAFE) {
+        refuse_unsafe(ctx);
+        return XSC_EXIT_UNREACHABLE;
+    }
     const char *detail = resp && resp->error[0] ? resp->error : strerror(-err);
     char hint[400];
     switch (-err) {

@@ -7,9 +7,19 @@
  * $XSFARM_SERVER, the daemon's own default socket ($XDG_RUNTIME_DIR/xsfarm/xsd.sock, else
  * /tmp/xsfarm-$UID/xsd.sock). The token file is --token-file, else $XSFARM_TOKEN_FILE; its
  * contents, trimmed, go out as "Authorization: Bearer TOKEN" on every request.
+ *
+ * A Unix socket's folder must pass proto/sockdir_rule.h before anything is sent (a squatter's
+ * fake daemon would get the jobs and the token): the default address gets xsd's own rule
+ * (the folder itself, this user's or root's, not writable by everyone), since anyone can
+ * create /tmp/xsfarm-$UID first. An address the user gave names a folder they chose to trust,
+ * whoever owns it (/run/xsfarm is the xsfarm user's) and through symlinks; it is refused only
+ * where anyone could swap the socket: a folder everyone may write without the sticky bit, or,
+ * in a sticky one like /tmp, a socket that is not this user's or root's.
  */
 #include "client.h"
 #include "internal.h"
+
+#include "../proto/sockdir_rule.h"
 
 #include <errno.h>
 #include <math.h>
@@ -139,6 +149,7 @@ static int resolve(xsc_ctx_t *ctx)
     const char *why = NULL;
     if (xsc_http_target_parse(server, &ctx->target, &why))
         return xsc_usage_error("%s \"%s\": %s", from, server, why);
+    ctx->target.sockdir_rules = ctx->default_target ? XS_SOCKDIR_OWNED : XS_SOCKDIR_SOCKET_OWNER;
 
     ctx->timeout_ms = DEFAULT_TIMEOUT_MS;
     if (ctx->timeout_arg) {

@@ -210,7 +210,7 @@ static int wait_batch(xsc_ctx_t *ctx, const char *id, cJSON **out)
         if (rc < 0) {
             xsc_http_response_close(&resp);
             /* The daemon may be restarting: batches survive that. */
-            if (lost_ms >= ctx->timeout_ms)
+            if (lost_ms >= ctx->timeout_ms || rc == XSC_HTTP_EUNSAFE)
                 return xsc_api_unreachable(ctx, rc, NULL);
             lost_ms += 500;
             sleep_ms(500);

@@ -90,6 +90,10 @@ static int refresh(stream_t *s, double *lost_since)
             return rc;
         }
         double t = now_s();
+        if (rc == XSC_HTTP_EUNSAFE) { /* someone else's socket: waiting would not help */
+            xsc_progress_clear(s->prog);
+            return xsc_api_unreachable(s->ctx, rc, NULL);
+        }
         if (*lost_since < 0) {
             *lost_since = t;
             xsc_progress_note(s->prog, "lost the daemon at %s (%s); retrying for %.0f s",

@@ -26,6 +26,8 @@
 
 #include <http_parser.h>
 
+#include "../proto/sockdir_rule.h"
+
 #define MAX_BODY (256u << 20)
 #define MAX_HEADERS_BYTES (64u << 10)
 
@@ -173,6 +175,11 @@ static int open_unix(const xsc_http_target_t *t, int timeout_ms, int *out)
     if (fd < 0)
         return -errno;
     int rc = connect_fd(fd, (const struct sockaddr *)&sa, sizeof sa, timeout_ms);
+    /* Checked once connected: a folder that passes now held the socket we reached, whereas a
+     * check before connecting could pass on a missing folder that a squatter then creates. */
+    xs_sockdir_t sd;
+    if (!rc && xs_sockdir_inspect(t->path, t->sockdir_rules, &sd) != XS_SOCKDIR_OK)
+        rc = XSC_HTTP_EUNSAFE;
     if (rc) {
         close(fd);
         return rc;

@@ -6,7 +6,8 @@
  * event stream, `log?follow=1`) gives a callback that sees the body of a 2xx answer as it
  * arrives; any other answer is buffered so the caller can read the JSON error in it.
  *
- * Every function returns 0 or a negative errno; nothing here prints or exits.
+ * Every function returns 0 or a negative errno (or XSC_HTTP_EUNSAFE); nothing here prints or
+ * exits.
  */
 #ifndef XSC_HTTP_CLIENT_H
 #define XSC_HTTP_CLIENT_H
@@ -14,6 +15,10 @@
 #include <stddef.h>
 
 typedef enum xsc_http_kind { XSC_HTTP_UNIX, XSC_HTTP_TCP } xsc_http_kind_t;
+
+/* A Unix socket whose folder failed the target's sockdir_rules once connected: nothing was
+ * sent. Below every errno. */
+#define XSC_HTTP_EUNSAFE (-100000)
 
 /* Where the server is. label is the way users name it in messages: "unix:/run/x/xsd.sock",
  * "http://127.0.0.1:8080". */
@@ -23,6 +28,10 @@ typedef struct xsc_http_target {
     char host[256]; /* XSC_HTTP_TCP: a name or an address, IPv6 without brackets */
     char port[8];
     char label[400];
+    /* XSC_HTTP_UNIX: the XS_SOCKDIR_* rules (proto/sockdir_rule.h) the socket's folder must
+     * pass, checked after connecting and before sending; 0 still refuses a folder everyone
+     * may write without the sticky bit. */
+    unsigned sockdir_rules;
 } xsc_http_target_t;
 
 /* Parses "unix:PATH", a bare socket path that starts with '/' or '.', or
@@ -68,6 +77,7 @@ typedef struct xsc_http_response {
 } xsc_http_response_t;
 
 /* Connects, sends the request, reads the whole answer (or until on_body stops it) and closes.
+ * Fails with XSC_HTTP_EUNSAFE when the Unix socket's folder fails its rules (sockdir_rules),
  * Fails with -ECONNREFUSED / -ENOENT when nothing listens, -ETIMEDOUT after timeout_ms of
  * silence, -ECONNRESET when the server hangs up mid-answer, -EPROTO for a malformed answer,
  * -EMSGSIZE for a buffered body over 256 MiB or headers over 64 KiB, -ENXIO when the host name

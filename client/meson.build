@@ -1,5 +1,6 @@
 # xsclient: the command-line client of xsd. Everything is in the static library, so tests
-# link exactly the code that ships; main.c only calls xsc_main.
+# link exactly the code that ships; main.c only calls xsc_main. Of proto/ it links only the
+# socket folder rule it shares with xsd (proto/sockdir_rule.h).
 client_sources = files(
   'http_client.c',
   'api.c',
@@ -15,7 +16,7 @@ client_sources = files(
 xsclient_lib = static_library('xsclient', client_sources,
   dependencies : [cjson_dep, http_parser_dep, m_dep])
 
-client_dep = declare_dependency(link_with : xsclient_lib,
+client_dep = declare_dependency(link_with : [xsclient_lib, sockdir_rule_lib],
   include_directories : include_directories('.'),
   dependencies : [cjson_dep, http_parser_dep, m_dep])
 

@@ -1,44 +1,16 @@
-/* Is the socket's folder safe from other users (sockdir.h)? */
+/* Is the socket's folder safe from other users (sockdir.h)? The rule is proto/sockdir_rule.c,
+ * shared with xsclient; this turns its verdict into an xs_error_t. */
 #include "sockdir.h"
 
-#include <errno.h>
-#include <limits.h>
-#include <stdio.h>
-#include <string.h>
-#include <sys/stat.h>
-#include <unistd.h>
+#include "../proto/sockdir_rule.h"
 
 int xs_sockdir_check(const char *socket_path, const char *field, xs_error_t *err)
 {
-    char dir[PATH_MAX];
-    snprintf(dir, sizeof dir, "%s", socket_path);
-    char *slash = strrchr(dir, '/');
-    if (!slash)
-        snprintf(dir, sizeof dir, ".");
-    else if (slash == dir)
-        dir[1] = 0;
-    else
-        *slash = 0;
-    struct stat st;
-    if (lstat(dir, &st))
-        return xs_error_set(err, -errno, field, "%s: %s", dir, strerror(errno));
-    if (!S_ISDIR(st.st_mode))
-        return xs_error_set(err, XS_EUSAGE, field,
-                            "%s, the socket's folder, is not a folder (a symlink?); remove it "
-                            "or choose another socket",
-                            dir);
-    uid_t me = geteuid();
-    if (st.st_uid != me && st.st_uid != 0)
-        return xs_error_set(err, XS_EUSAGE, field,
-                            "%s, the socket's folder, belongs to uid %u, not to this user %u: "
-                            "that user could put their own socket in its place; remove it or "
-                            "choose another socket (XDG_RUNTIME_DIR)",
-                            dir, (unsigned)st.st_uid, (unsigned)me);
-    /* A group-writable folder passes: with user private groups (umask 002) every folder is. */
-    if ((st.st_mode & 002) && !(st.st_mode & S_ISVTX))
-        return xs_error_set(err, XS_EUSAGE, field,
-                            "%s, the socket's folder, is writable by everyone (mode %03o): "
-                            "anyone could replace the socket; run chmod o-w %s",
-                            dir, (unsigned)(st.st_mode & 0777), dir);
-    return 0;
+    xs_sockdir_t s;
+    xs_sockdir_verdict_t v = xs_sockdir_inspect(socket_path, XS_SOCKDIR_OWNED, &s);
+    if (v == XS_SOCKDIR_OK)
+        return 0;
+    char why[XS_ERROR_MESSAGE_MAX];
+    xs_sockdir_describe(&s, why, sizeof why);
+    return xs_error_set(err, v == XS_SOCKDIR_ERRNO ? -s.sys_errno : XS_EUSAGE, field, "%s", why);
 }

@@ -4,7 +4,8 @@
  * send its jobs (and tokens) to them. That matters most for the default without
  * XDG_RUNTIME_DIR, /tmp/xsfarm-$UID, a name anyone can create first.
  *
- * xs_sockdir_check accepts the socket path's folder when it is a real folder (not a symlink)
+ * xs_sockdir_check applies proto/sockdir_rule.h with XS_SOCKDIR_OWNED (the rule xsclient
+ * applies to its default address too): the folder must be a real folder (not a symlink)
  * owned by the calling user or by root, and not writable by everyone unless sticky (as /tmp
  * is: there only a file's owner can remove it). Group-writable folders pass: with user private
  * groups (umask 002) every folder a user makes is one. Otherwise XS_EUSAGE naming `field`, the

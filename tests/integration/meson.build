@@ -14,6 +14,9 @@ endforeach
 
 test('test_client', find_program('test_client.sh'), suite : 'integration', timeout : 300,
   env : integration_env, depends : [xsclient])
+# xsclient refuses a socket whose folder another user could have put it in.
+test('test_client_sockdir', find_program('test_client_sockdir.sh'), suite : 'integration',
+  timeout : 120, env : integration_env, depends : [xsclient])
 
 # xsd with real workers on loopback (a Unix socket and TCP on 127.0.0.1).
 jsontool = executable('jsontool', 'jsontool.c', dependencies : [cjson_dep, m_dep])
