@@ -179,7 +179,7 @@ typedef struct xsc_progress {
     bool tty;            /* redraw one line in place; else print a line per change */
     bool drawn;          /* a bar is on screen and the cursor is at its end */
     char last_state[32]; /* what the last plain line said, to print only changes */
-    long last_done, last_failed;
+    long last_done, last_failed, last_total;
 } xsc_progress_t;
 
 /* fp is the stream to draw on (stderr); a terminal gets a bar, anything else plain lines. */

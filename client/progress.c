@@ -5,6 +5,9 @@
  * cut to the terminal's width. Anywhere else (a log file, a CI job, a pipe) it prints a plain
  * line each time the state or the count of finished or failed tiles changes, so a log holds
  * one line per step and nothing that depends on timing.
+ *
+ * Before the tiles are cut (the daemon reports "tiles": {"total": 0} until its prepass has
+ * fixed them) there is no "0/0 tiles": the line says what the job is doing instead.
  */
 #include "internal.h"
 
@@ -20,7 +23,7 @@ void xsc_progress_init(xsc_progress_t *p, FILE *fp)
     p->fp = fp;
     const char *term = getenv("TERM");
     p->tty = isatty(fileno(fp)) && !(term && !strcmp(term, "dumb"));
-    p->last_done = p->last_failed = -2;
+    p->last_done = p->last_failed = p->last_total = -2;
 }
 
 static int term_columns(FILE *fp)
@@ -31,18 +34,42 @@ static int term_columns(FILE *fp)
     return 80;
 }
 
-/* The parts after the bar: "  12/32 tiles  1.2M samples/s  ETA 0:10". */
+/* What a job without tiles yet is doing, or NULL once its tiles are known (or it ended). */
+static const char *stage_note(const xsc_job_t *j)
+{
+    if (j->tiles_total > 0 || xsc_job_state_final(j->state))
+        return NULL;
+    if (!strcmp(j->state, "prepass"))
+        return "computing the XS-map, the tiles come next";
+    if (!strcmp(j->state, "rendering"))
+        return "cutting the tiles";
+    return "";
+}
+
+/* Samples per second and an ETA mean something only while tiles render. */
+static bool rendering(const xsc_job_t *j)
+{
+    return !strcmp(j->state, "rendering") && j->tiles_total > 0;
+}
+
+/* The parts after the bar: "  12/32 tiles  1.2M samples/s  ETA 0:10", or the stage. */
 static void fmt_tail(char *buf, size_t cap, const xsc_job_t *j)
 {
     char v[64];
     size_t n = 0;
     buf[0] = '\0';
+    const char *stage = stage_note(j);
+    if (stage) {
+        if (*stage)
+            snprintf(buf, cap, "  %s", stage);
+        return;
+    }
     if (j->tiles_total >= 0)
         n += (size_t)snprintf(buf + n, cap - n, "  %ld/%ld tiles",
                               j->tiles_done < 0 ? 0 : j->tiles_done, j->tiles_total);
     if (j->tiles_failed > 0 && n < cap)
         n += (size_t)snprintf(buf + n, cap - n, " (%ld failed)", j->tiles_failed);
-    if (xsc_job_state_final(j->state))
+    if (!rendering(j))
         return;
     if (j->samples_per_second >= 0 && n < cap) {
         xsc_fmt_count(v, sizeof v, j->samples_per_second);
@@ -85,13 +112,17 @@ static void draw_bar(xsc_progress_t *p, const xsc_job_t *j)
 static void plain_line(xsc_progress_t *p, const xsc_job_t *j)
 {
     if (!strcmp(p->last_state, j->state) && p->last_done == j->tiles_done &&
-        p->last_failed == j->tiles_failed)
+        p->last_failed == j->tiles_failed && p->last_total == j->tiles_total)
         return;
     snprintf(p->last_state, sizeof p->last_state, "%s", j->state);
     p->last_done = j->tiles_done;
     p->last_failed = j->tiles_failed;
+    p->last_total = j->tiles_total;
     fprintf(p->fp, "%s %s", j->id, j->state);
-    if (j->tiles_total >= 0) {
+    const char *stage = stage_note(j);
+    if (stage && *stage) {
+        fprintf(p->fp, ": %s", stage);
+    } else if (!stage && j->tiles_total >= 0) {
         double f = xsc_job_fraction(j);
         fprintf(p->fp, ": %ld/%ld tiles", j->tiles_done < 0 ? 0 : j->tiles_done, j->tiles_total);
         if (j->tiles_failed > 0)
@@ -99,11 +130,11 @@ static void plain_line(xsc_progress_t *p, const xsc_job_t *j)
         if (f >= 0)
             fprintf(p->fp, ", %.0f%%", 100 * f);
         char v[64];
-        if (j->samples_per_second >= 0 && !xsc_job_state_final(j->state)) {
+        if (j->samples_per_second >= 0 && rendering(j)) {
             xsc_fmt_count(v, sizeof v, j->samples_per_second);
             fprintf(p->fp, ", %s samples/s", v);
         }
-        if (j->eta_seconds >= 0 && !xsc_job_state_final(j->state)) {
+        if (j->eta_seconds >= 0 && rendering(j)) {
             xsc_fmt_clock(v, sizeof v, j->eta_seconds);
             fprintf(p->fp, ", ETA %s", v);
         }

@@ -30,6 +30,23 @@ same_bits "$TMP/out.exr" "$TMP/again.exr" "fetch -o"
 expect_ok "submit --wait -o" C submit "$ROOT/scene.json" --mode xs --max-spp 4 --wait -o "$TMP/one.exr"
 same_bits "$TMP/ref.exr" "$TMP/one.exr" "submit --wait -o"
 
+# Progress names the stage before the tiles exist: "prepass: computing the XS-map", never
+# "0/0 tiles". The job waits behind a gold one (no prepass), so the client is following it
+# when its prepass starts, and a film size of its own keeps the prepass out of the cache.
+blocker=$(C submit "$ROOT/scene.json" --mode gold --max-spp 16 --width 64 --height 48)
+expect_ok "submit --wait behind another job" C submit "$ROOT/scene.json" --mode xs --max-spp 4 \
+    --width 40 --height 30 --wait
+CHECKS=$((CHECKS + 1))
+grep -Eq '^j-[0-9]+ prepass: computing the XS-map' "$TMP/err" ||
+    fail "submit --wait does not show the prepass stage: $(cat "$TMP/err")"
+CHECKS=$((CHECKS + 1))
+! grep -q '0/0 tiles' "$TMP/err" || fail "submit --wait shows 0/0 tiles: $(cat "$TMP/err")"
+CHECKS=$((CHECKS + 1))
+grep -Eq '^j-[0-9]+ done: [0-9]+/[0-9]+ tiles, 100%' "$TMP/err" ||
+    fail "submit --wait does not end with the tiles done: $(cat "$TMP/err")"
+C --json status "$blocker" >"$TMP/st" 2>/dev/null
+[ "$(jget state <"$TMP/st")" = done ] || fail "the job ahead is not done: $(cat "$TMP/st")"
+
 # Control of a job that takes a while: pause, priority, resume, cancel.
 slow=$(C submit "$ROOT/scene.json" --mode gold --max-spp 64 --width 96 --height 72)
 expect_ok "priority" C priority "$slow" 7
