@@ -32,7 +32,8 @@
 //   - the batch view lists batches the test submits with their state, progress and counts;
 //     Pause, Resume, Retry (of a batch whose jobs failed) and Cancel on it change every job
 //     they apply to (the page says how many, the API agrees) and the batches end done or
-//     cancelled;
+//     cancelled; a batch's bar is the share of its jobs done, failed and cancelled jobs in
+//     segments of their own (a cancelled or failed batch is 0 % done, not 100 %);
 //   - the page fits a phone's width; and once xsd is stopped, the page says it cannot reach it;
 //   - no script error, and every "Failed to load resource" is a named case the test provokes
 //     (EXPECTED_LOAD_ERRORS), in its phase.
@@ -452,6 +453,14 @@ try {
     return n;
   };
   const brow = (id) => `article.batch[data-id="${id}"]`;
+  // The batch's bar: its value (the share done), its label, and each segment's share.
+  const bbar = (id) => page.$eval(`${brow(id)} .progress`, (p) => ({
+    value: Number(p.dataset.value), now: p.getAttribute('aria-valuenow'),
+    label: p.querySelector('.plabel').textContent,
+    seg: Object.fromEntries([...p.querySelectorAll('.seg')].map((s) => [s.dataset.kind, Number(s.dataset.share)])),
+    width: Object.fromEntries([...p.querySelectorAll('.seg')].map((s) => [s.dataset.kind, s.getBoundingClientRect().width])),
+    full: p.getBoundingClientRect().width,
+  }));
   const benabled = (id, act) => page.$eval(`${brow(id)} button.act-${act}`, (b) => !b.disabled);
   await page.goto(`${URL0}/#/batches`);
   const B1 = (await mkBatch('e2e-pause', 64, 48, 160, [1, 2, 3])).id;
@@ -481,6 +490,9 @@ try {
   const bprog = await page.$eval(`${brow(B1)} .progress`, (p) => Number(p.dataset.value));
   check(`the batch view shows ${B1} done, progress ${bprog}, "${await page.textContent(`${brow(B1)} .c-counts`)}"`,
     bd.counts.done === 3 && bprog === 1 && (await page.textContent(`${brow(B1)} .c-counts`)) === '3/3 done');
+  const bb1 = await bbar(B1);
+  check(`the done batch's bar is all done, 100 % (${JSON.stringify(bb1)})`, bb1.label === '100 % done' &&
+    bb1.now === '100' && bb1.seg.done === 1 && bb1.seg.failed === 0 && bb1.seg.cancelled === 0);
   await page.click(`${brow(B1)} button.act-jobs`);
   await page.waitForSelector(`${brow(B1)} .bjoblist li`, { timeout: 15000 });
   const listed = await page.$$eval(`${brow(B1)} .bjoblist li`, (li) => li.map((x) => x.dataset.id + ':' + x.querySelector('.badge').dataset.state));
@@ -494,6 +506,10 @@ try {
   const bf = await batchUntil(B2, 'failed', (b) => b.state === 'failed', 120);
   await page.waitForSelector(`${brow(B2)}[data-state="failed"]`, { timeout: 15000 });
   check(`batch ${B2} failed with both jobs (${JSON.stringify(bf.counts)})`, bf.counts.failed === 2);
+  const bb2 = await bbar(B2);
+  check(`the failed batch's bar shows its jobs failed, 0 % done (${JSON.stringify(bb2)})`, bb2.value === 0 &&
+    bb2.label === '0 % done · 2 failed' && bb2.seg.failed === 1 && bb2.seg.done === 0 &&
+    bb2.width.failed > bb2.full - 3);
   check('on the failed batch only Retry is enabled', (await benabled(B2, 'retry')) && !(await benabled(B2, 'pause')) &&
     !(await benabled(B2, 'resume')) && !(await benabled(B2, 'cancel')));
   await shot(page, 'batches-failed');
@@ -512,6 +528,10 @@ try {
   await page.waitForSelector(`${brow(B3)}[data-state="cancelled"]`, { timeout: 15000 });
   const bc = await batchOf(B3);
   check(`the daemon has batch ${B3} cancelled (${JSON.stringify(bc.counts)})`, bc.state === 'cancelled' && bc.counts.cancelled === 2);
+  const bb3 = await bbar(B3);
+  check(`the cancelled batch's bar shows it cancelled, 0 % done, not 100 % (${JSON.stringify(bb3)})`,
+    bb3.value === 0 && bb3.now === '0' && bb3.label === '0 % done · 2 cancelled' && bb3.seg.cancelled === 1 &&
+    bb3.seg.done === 0 && bb3.seg.running === 0 && bb3.width.cancelled > bb3.full - 3);
   check('on the cancelled batch no control is enabled',
     !(await Promise.all(['pause', 'resume', 'retry', 'cancel'].map((a) => benabled(B3, a)))).some(Boolean));
   await shot(page, 'batches');

@@ -1,9 +1,11 @@
-// The batches (docs/BATCH.md): each with its state, progress, job counts and the controls that
+// The batches (docs/BATCH.md): each with its state, progress (batchbar.js: done, failed and
+// cancelled jobs apart), job counts and the controls that
 // act on every job of it at once (POST /v1/batches/{id}/pause|resume|retry, DELETE), which
 // answer with the batch and the number of jobs they changed. The list is re-read every 2 s
 // and after each control; a batch's jobs are listed on demand (GET /v1/batches/{id}).
 import { json, send } from './api.js';
-import { el, clear, badge, progressBar, errorBox } from './ui.js';
+import { el, clear, badge, errorBox } from './ui.js';
+import { batchBar } from './batchbar.js';
 
 const UNFINISHED = ['queued', 'prepass', 'rendering', 'stitching', 'paused'];
 
@@ -61,12 +63,11 @@ export function batchesView(root) {
     actions.append(toggle);
     const jobsBox = el('div', { class: 'bjobs' });
     if (open.has(b.id)) loadJobs(b.id, jobsBox);
-    const frac = typeof b.progress === 'number' ? b.progress : 0;
     return el('article', { class: 'batch', dataset: { id: b.id, state: b.state } },
       el('div', { class: 'c-name' }, el('span', { class: 'bname', text: b.name || b.id }),
         el('span', { class: 'jid', text: ' ' + b.id })),
       el('div', { class: 'c-state' }, badge(b.state)),
-      el('div', { class: 'c-progress' }, progressBar(frac, `${(frac * 100).toFixed(0)} %`)),
+      el('div', { class: 'c-progress' }, batchBar(b)),
       el('div', { class: 'c-counts', text: countsText(c) }),
       actions, jobsBox);
   }
