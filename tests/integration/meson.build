@@ -35,8 +35,10 @@ test('test_deploy', find_program('test_deploy.sh'), suite : 'integration', timeo
   env : xsd_env + {'XS_BUILD_ROOT' : meson.project_build_root()},
   depends : [xsd, xsworker, xsclient, jsontool])
 # The Slurm backend on a private single-node Slurm (deploy/slurm/slurm-up.sh); skipped (77)
-# when not root or when slurm-wlm/munge are missing.
-foreach name : ['test_slurm_render', 'test_slurm_faults', 'test_slurm_arrays']
+# when not root or when slurm-wlm/munge are missing. test_slurm_timeout waits about 1-1.5 min
+# for Slurm's own time limit (whole minutes, checked every 30 s).
+foreach name : ['test_slurm_render', 'test_slurm_faults', 'test_slurm_arrays',
+                 'test_slurm_timeout']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool], is_parallel : false)
 endforeach
