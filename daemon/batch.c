@@ -125,8 +125,19 @@ static int collect_matching(const xs_store_job_t *j, void *arg)
  * hold the loop for the ~0.4 s their state changes take together. */
 #define OPS_PER_TURN 32
 
+/* PATCH {priority}: which of the next chunk of jobs finished since they were collected, as
+ * the pool read them (prio_read), slot k for ids.v[ids.n - 1 - k]. */
+typedef struct prio_chunk {
+    int n;
+    uint64_t changes; /* xs_store_state_changes of the loop's connection when queued */
+    bool final[OPS_PER_TURN];
+    int rc[OPS_PER_TURN];
+    xs_error_t err[OPS_PER_TURN];
+} prio_chunk_t;
+
 typedef struct op_req {
-    xs_read_task_t task; /* first: reading the batch and its jobs in the pool (readq.h) */
+    xs_read_task_t task; /* first: reading the batch and its jobs in the pool (readq.h); for
+                            a priority also each chunk's job states */
     uv_idle_t idle;      /* then one step per loop iteration (a 0 ms timer re-armed from its
                             own callback runs again in the same iteration) */
     xs_daemon_t *d;
@@ -135,6 +146,7 @@ typedef struct op_req {
     xs_store_batch_t b;
     ids_t ids; /* the matching jobs, taken from the last one back */
     int priority;
+    prio_chunk_t chunk;
     int64_t changed;
     int rc;
     xs_error_t err;
@@ -180,26 +192,37 @@ static int op_one(op_req_t *q, int64_t id, xs_error_t *e)
     return xs_error_set(e, XS_EINTERNAL, NULL, "unknown batch operation");
 }
 
+/* One job's outcome: counted when changed, said on stderr unless it changed state meanwhile
+ * (XS_ECONFLICT: nothing to do). */
+static void op_count(op_req_t *q, int rc, const xs_error_t *e)
+{
+    if (!rc)
+        q->changed++;
+    else if (e->code != XS_ECONFLICT)
+        fprintf(stderr, "xsd: %s batch %s: %s\n", op_names[q->ids.op].verb, q->b.public_id,
+                e->message);
+}
+
+static void op_stopped(op_req_t *q)
+{
+    xs_conn_fail(q->conn, XS_ESHUTTING_DOWN, NULL,
+                 "the daemon is shutting down; %s stopped after %lld jobs of batch %s",
+                 op_names[q->ids.op].verb, (long long)q->changed, q->b.public_id);
+}
+
 static void op_step(uv_idle_t *h)
 {
     op_req_t *q = h->data;
     xs_daemon_t *d = q->d;
-    const char *verb = op_names[q->ids.op].verb;
     if (d->stopping) {
-        xs_conn_fail(q->conn, XS_ESHUTTING_DOWN, NULL,
-                     "the daemon is shutting down; %s stopped after %lld jobs of batch %s", verb,
-                     (long long)q->changed, q->b.public_id);
+        op_stopped(q);
     } else {
         /* From the end: the queued jobs go first, so the slots that the running ones free
          * (cancel, pause) are not given to jobs of this batch. */
         for (int k = 0; k < OPS_PER_TURN && q->ids.n > 0; k++) {
             int64_t id = q->ids.v[--q->ids.n];
             xs_error_t e = {0};
-            /* A job that changed state meanwhile answers XS_ECONFLICT: nothing to do. */
-            if (!op_one(q, id, &e))
-                q->changed++;
-            else if (e.code != XS_ECONFLICT)
-                fprintf(stderr, "xsd: %s batch %s: %s\n", verb, q->b.public_id, e.message);
+            op_count(q, op_one(q, id, &e), &e);
         }
         if (q->ids.n > 0)
             return; /* the idle handle calls again next iteration */
@@ -209,6 +232,75 @@ static void op_step(uv_idle_t *h)
     }
     uv_idle_stop(&q->idle);
     uv_close((uv_handle_t *)&q->idle, op_closed);
+}
+
+/* ---- PATCH {priority}: the jobs' states read in the pool, a chunk at a time ---- */
+
+static void prio_next(op_req_t *q);
+
+/* In the pool: the state of each job of the chunk, as of the last commit. */
+static void prio_read(xs_read_task_t *t, xs_store_t *st)
+{
+    op_req_t *q = (op_req_t *)t;
+    prio_chunk_t *c = &q->chunk;
+    for (int k = 0; k < c->n; k++) {
+        xs_store_job_t j = {0};
+        c->err[k] = (xs_error_t){0};
+        c->rc[k] = xs_store_job_get(st, q->ids.v[q->ids.n - 1 - k], &j, &c->err[k]);
+        c->final[k] = !c->rc[k] && xs_store_job_state_final(j.state);
+        xs_store_job_clear(&j);
+    }
+}
+
+/* On the loop: the chunk's priorities. Job states change only through the loop's connection,
+ * so while its count of state changes has not moved the states the pool read still hold and
+ * the answer is the one a read on the loop would give; when it has (a job changed state during
+ * the read, which is rare), this chunk is checked on the loop instead, job by job. */
+static void prio_read_done(xs_read_task_t *t, int status)
+{
+    op_req_t *q = (op_req_t *)t;
+    xs_daemon_t *d = q->d;
+    prio_chunk_t *c = &q->chunk;
+    if (status || d->stopping) {
+        if (status == UV_ECANCELED || d->stopping)
+            op_stopped(q);
+        else
+            xs_conn_fail(q->conn, XS_EINTERNAL, NULL, "the batch read was cancelled");
+        op_free(q);
+        return;
+    }
+    bool fresh = xs_store_state_changes(d->store) == c->changes;
+    for (int k = 0; k < c->n; k++) {
+        int64_t id = q->ids.v[--q->ids.n];
+        xs_error_t e = {0};
+        int rc;
+        if (!fresh)
+            rc = op_one(q, id, &e);
+        else if (c->rc[k]) {
+            rc = c->rc[k];
+            e = c->err[k];
+        } else if (c->final[k])
+            rc = xs_error_set(&e, XS_ECONFLICT, "state", "finished meanwhile");
+        else
+            rc = xs_sched_set_priority(d, id, q->priority, &e);
+        op_count(q, rc, &e);
+    }
+    prio_next(q);
+}
+
+/* Queues the next chunk's read, or answers once every job had its turn. */
+static void prio_next(op_req_t *q)
+{
+    if (q->ids.n == 0) {
+        xs_batch_view_answer(q->d, q->conn, &q->b, q->changed);
+        op_free(q);
+        return;
+    }
+    q->chunk.n = q->ids.n < OPS_PER_TURN ? (int)q->ids.n : OPS_PER_TURN;
+    q->chunk.changes = xs_store_state_changes(q->d->store);
+    q->task.run = prio_read;
+    q->task.done = prio_read_done;
+    xs_readq_enqueue(q->d, &q->task);
 }
 
 /* In the pool: the batch and its jobs the operation applies to. */
@@ -246,6 +338,10 @@ static void op_read_done(xs_read_task_t *t, int status)
                      op_names[op].which, op_names[op].verb);
     if (status || q->rc || q->ids.n == 0) {
         op_free(q);
+        return;
+    }
+    if (op == OP_PRIORITY) {
+        prio_next(q);
         return;
     }
     uv_idle_init(d->loop, &q->idle);

@@ -353,6 +353,7 @@ struct xs_store {
     double (*now)(void *ctx);
     void *now_ctx;
     int version;
+    uint64_t state_changes; /* job_set_state calls that wrote (xs_store_state_changes) */
 };
 
 static double real_now(void *ctx)
@@ -1033,8 +1034,14 @@ int xs_store_job_set_state(xs_store_t *store, int64_t id, const char *new_state,
             rc = run(store, S_JOB_STATE_SET, err, "changing a job's state");
         else
             stmt_done(st);
+        store->state_changes++;
     }
     return tx_end(store, rc, err);
+}
+
+uint64_t xs_store_state_changes(const xs_store_t *store)
+{
+    return store->state_changes;
 }
 
 int xs_store_job_set_priority(xs_store_t *store, int64_t id, int priority, xs_error_t *err)

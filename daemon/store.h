@@ -228,6 +228,11 @@ int xs_store_unfinished(xs_store_t *store, xs_store_job_cb cb, void *ctx, xs_err
 int xs_store_job_set_state(xs_store_t *store, int64_t id, const char *new_state, const char *error,
                            xs_error_t *err);
 
+/* How many times job_set_state on this connection has written (or tried to write) a state.
+ * Every job's state is changed only there, so the states read on another connection are still
+ * every job's states while this count has not moved since the read began. */
+uint64_t xs_store_state_changes(const xs_store_t *store);
+
 /* Single-field updates; XS_ENOT_FOUND for an unknown job. Allowed in any state. */
 int xs_store_job_set_priority(xs_store_t *store, int64_t id, int priority, xs_error_t *err);
 int xs_store_job_add_restart(xs_store_t *store, int64_t id, xs_error_t *err);

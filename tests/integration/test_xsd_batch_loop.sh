@@ -8,7 +8,8 @@
 # (worst with loop reads: 187-344 ms; pool: 10-133 ms, 273 under ASan: too noisy for a tight
 # bound); (3) the pool-read counter on /metrics grew
 # by one per batch request. The answers are still whole: 1000 jobs in batch order, the
-# counts; a SIGTERM with reads in flight answers each whole or 503 and exits 0.
+# counts; a PATCH {priority} of the batch reads its jobs' states in the pool too, a chunk at a
+# time; a SIGTERM with reads in flight answers each whole or 503 and exits 0.
 . "$(dirname "$0")/xsd_lib.sh"
 
 N=1000
@@ -74,12 +75,41 @@ check "health answered within 1000 ms while batches were read (worst ${worst} ms
 check "every batch read ran in the pool ($reads of $((2 * GETS)))" test "${reads:-0}" -ge $((2 * GETS))
 
 # ---- a batch control reads the job rows in the pool too ----
+# PATCH {priority} also checks each job's state before it changes it (a job finished since it
+# was collected keeps its priority): those reads go to the pool too, one per chunk of 32 jobs,
+# while the loop only writes the priorities. Checked by the pool-read counter (the job list,
+# one read per chunk, the summary) and by the loop-lag watchdog and health probes meanwhile.
 reads0=$(metric xsfarm_store_pool_reads_total)
-api PATCH "/v1/batches/$B" --data-binary '{"priority": 3}' >"$TMP/p.json"
-check "PATCH priority: 200 $(head -c 300 "$TMP/p.json")" test "$(status)" = 200
-check "... changed the unfinished jobs" test "$(jget changed <"$TMP/p.json")" -ge $((N - 20))
+lag0=$(metric xsfarm_loop_lag_turns_total)
+(
+    curl -s --max-time 60 --unix-socket "$SOCK" -X PATCH -o "$TMP/p.json" -w '%{http_code}' \
+        --data-binary '{"priority": 3}' "http://xsd/v1/batches/$B" >"$TMP/p.code"
+) &
+patch=$!
+worst=0
+probes=0
+while kill -0 "$patch" 2>/dev/null; do
+    t=$(curl -s --max-time 60 --unix-socket "$SOCK" -o /dev/null -w '%{time_total}' http://xsd/v1/health)
+    ms=$(awk -v t="$t" 'BEGIN { printf "%d", t * 1000 }')
+    [ "$ms" -gt "$worst" ] && worst=$ms
+    probes=$((probes + 1))
+done
+wait "$patch"
+lag=$(($(metric xsfarm_loop_lag_turns_total) - lag0))
 reads=$(($(metric xsfarm_store_pool_reads_total) - reads0))
-check "the control read its jobs and the summary in the pool (pool reads: $reads)" test "${reads:-0}" -ge 2
+changed=$(jget changed <"$TMP/p.json")
+echo "# PATCH of $N jobs: changed $changed, $reads pool reads, $lag loop turns over ${LAG_MS} ms, worst health latency ${worst} ms over $probes probes"
+check "PATCH priority: 200 $(head -c 300 "$TMP/p.json")" test "$(cat "$TMP/p.code")" = 200
+check "... changed the unfinished jobs ($changed)" test "${changed:-0}" -ge $((N - 20))
+chunks=$(((${changed:-0} + 31) / 32))
+check "the control read its jobs, each chunk of 32 and the summary in the pool (pool reads: $reads, want $((chunks + 2)))" \
+    test "${reads:-0}" -ge $((chunks + 2))
+check "at most 4 loop turns over ${LAG_MS} ms during the PATCH (got $lag)" test "$lag" -le 4
+check "health answered within 1000 ms during the PATCH (worst ${worst} ms)" test "$worst" -le 1000
+for k in 0 500 $((N - 1)); do
+    j=$(jget jobs.$k <"$TMP/sub.json")
+    check "job $k ($j) has priority 3" test "$(api GET "/v1/jobs/$j" | jget priority)" = 3
+done
 
 # ---- SIGTERM with reads in flight ----
 # Each read in flight is answered whole (200, the batch) or refused (503, shutting down), and
