@@ -11,15 +11,9 @@
 # Another user's folder or socket needs root (chown); /tmp/xsfarm-$UID is a fixed path that
 # test_client expects empty, so as root the test runs in a private mount namespace with its
 # own /tmp (as test_xsd_defaults does); elsewhere those cases are skipped.
-if [ "${1:-}" != --private-tmp ] && [ "$(id -u)" = 0 ] && command -v unshare >/dev/null &&
-    unshare --mount --propagation private true 2>/dev/null; then
-    exec unshare --mount --propagation private "$0" --private-tmp
-fi
-PRIVATE_TMP=
-if [ "${1:-}" = --private-tmp ]; then
-    mount -t tmpfs -o mode=1777 xs-test-tmp /tmp || exit 1
-    PRIVATE_TMP=1
-fi
+. "$(dirname "$0")/private_tmp.sh"
+xs_private_tmp "$0" "$@"
+[ "${1:-}" = --private-tmp ] && shift
 . "$(dirname "$0")/lib.sh"
 
 command -v python3 >/dev/null || { echo "SKIP: python3 is needed for the fake daemon"; exit 77; }

@@ -9,15 +9,9 @@
 # folder. The /tmp fallbacks are fixed paths other tests probe (test_client expects nothing on
 # /tmp/xsfarm-$UID/xsd.sock), so as root the whole test runs in a private mount namespace with
 # its own /tmp; elsewhere those two cases are skipped.
-if [ "${1:-}" != --private-tmp ] && [ "$(id -u)" = 0 ] && command -v unshare >/dev/null &&
-    unshare --mount --propagation private true 2>/dev/null; then
-    exec unshare --mount --propagation private "$0" --private-tmp
-fi
-PRIVATE_TMP=
-if [ "${1:-}" = --private-tmp ]; then
-    mount -t tmpfs -o mode=1777 xs-test-tmp /tmp || exit 1
-    PRIVATE_TMP=1
-fi
+. "$(dirname "$0")/private_tmp.sh"
+xs_private_tmp "$0" "$@"
+[ "${1:-}" = --private-tmp ] && shift
 . "$(dirname "$0")/xsd_lib.sh"
 
 UIDN=$(id -u)
