@@ -93,6 +93,7 @@ int xs_daemon_run(const xs_config_t *cfg)
     }
     uv_loop_configure(&loop, UV_METRICS_IDLE_TIME);
     d->loop = &loop;
+    xs_serialq_init(&d->insertq, &loop, &d->stopping);
     d->cfg = cfg;
     d->t_start = xs_now();
     xs_metrics_init(&d->metrics);

@@ -23,11 +23,11 @@
 #include "joblog.h"
 #include "looplag.h"
 #include "metrics.h"
+#include "serialq.h"
 #include "server.h"
 #include "store.h"
 
 typedef struct xs_sched xs_sched_t;
-struct xs_insert_task;
 
 typedef struct xs_daemon {
     uv_loop_t *loop;
@@ -35,9 +35,7 @@ typedef struct xs_daemon {
     xs_store_t *store;        /* the loop thread's connection */
     xs_store_t *store_insert; /* the thread pool's, for job inserts (submit.c) */
     struct xs_readq *readq;   /* the thread pool's read-only connection (readq.h) */
-    struct xs_insert_task *insert_queue; /* submit.c: work for store_insert, in order */
-    struct xs_insert_task **insert_tail; /* its last next pointer (NULL: empty) */
-    bool insert_busy;
+    xs_serialq_t insertq;     /* submit.c: work for store_insert, one at a time, in order */
     xs_server_t *server;
     xs_joblog_t *log;
     xs_events_t *events;

@@ -26,6 +26,7 @@ daemon_sources = files(
   'batch.c',
   'batch_view.c',
   'readq.c',
+  'serialq.c',
   'routes.c',
   'daemon.c',
   'stats.c',

@@ -5,8 +5,7 @@
 
 struct xs_readq {
     xs_store_t *store;
-    xs_read_task_t *head, **tail; /* tail: the last next pointer, NULL when empty */
-    bool busy;
+    xs_serialq_t q;
 };
 
 int xs_readq_open(xs_daemon_t *d, const char *path, xs_error_t *err)
@@ -19,6 +18,7 @@ int xs_readq_open(xs_daemon_t *d, const char *path, xs_error_t *err)
         free(q);
         return rc;
     }
+    xs_serialq_init(&q->q, d->loop, &d->stopping);
     d->readq = q;
     return 0;
 }
@@ -32,53 +32,24 @@ void xs_readq_free(xs_daemon_t *d)
     d->readq = NULL;
 }
 
-static void next(xs_daemon_t *d);
-
-static void task_work(uv_work_t *w)
+static void read_run(xs_serialq_task_t *base)
 {
-    xs_read_task_t *t = w->data;
+    xs_read_task_t *t = (xs_read_task_t *)base;
     t->run(t, t->d->readq->store);
 }
 
-static void task_after(uv_work_t *w, int status)
+static void read_done(xs_serialq_task_t *base, int status)
 {
-    xs_read_task_t *t = w->data;
-    xs_daemon_t *d = t->d;
-    d->readq->busy = false;
+    xs_read_task_t *t = (xs_read_task_t *)base;
     if (!status)
-        d->metrics.store_pool_reads_total++;
+        t->d->metrics.store_pool_reads_total++;
     t->done(t, status);
-    next(d);
-}
-
-static void next(xs_daemon_t *d)
-{
-    struct xs_readq *q = d->readq;
-    while (!q->busy && q->head) {
-        xs_read_task_t *t = q->head;
-        q->head = t->next;
-        if (!q->head)
-            q->tail = NULL;
-        if (d->stopping) {
-            t->done(t, UV_ECANCELED);
-            continue;
-        }
-        t->work.data = t;
-        int rc = uv_queue_work(d->loop, &t->work, task_work, task_after);
-        if (rc) {
-            t->done(t, rc);
-            continue;
-        }
-        q->busy = true;
-    }
 }
 
 void xs_readq_enqueue(xs_daemon_t *d, xs_read_task_t *t)
 {
-    struct xs_readq *q = d->readq;
     t->d = d;
-    t->next = NULL;
-    *(q->tail ? q->tail : &q->head) = t;
-    q->tail = &t->next;
-    next(d);
+    t->base.run = read_run;
+    t->base.done = read_done;
+    xs_serialq_push(&d->readq->q, &t->base);
 }

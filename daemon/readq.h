@@ -8,7 +8,7 @@
  *
  * A task's run executes in the pool with the read connection; its done runs on the loop
  * thread afterwards, status 0, or UV_ECANCELED (run never called) when the daemon was
- * stopping before the task's turn came. Tasks in the pool when the daemon stops run to their
+ * stopping before the task's turn came (the queue is a serialq.h queue). Tasks in the pool when the daemon stops run to their
  * end: the loop keeps running until their done has been called, and the connection is closed
  * only after the loop (xs_readq_free). done answers its HTTP request through a connection it
  * holds a reference to (xs_conn_ref), so an answer to a connection closed meanwhile is
@@ -20,10 +20,10 @@
 #include <uv.h>
 
 #include "daemon.h"
+#include "serialq.h"
 
 typedef struct xs_read_task {
-    uv_work_t work;
-    struct xs_read_task *next;
+    xs_serialq_task_t base; /* first: the queue (serialq.h) links these */
     xs_daemon_t *d;
     void (*run)(struct xs_read_task *t, xs_store_t *store);
     void (*done)(struct xs_read_task *t, int status);

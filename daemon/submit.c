@@ -1,6 +1,6 @@
 /*
  * Job submission (see submit.h), one struct carried through the steps. Inserts queue up in
- * d->insert_queue (with batch inserts, batch.c) and run one at a time on d->store_insert, the
+ * d->insertq (with batch inserts, batch.c) and run one at a time on d->store_insert, the
  * store connection that only the thread pool uses.
  */
 #include "submit.h"
@@ -101,53 +101,9 @@ static void insert_done(xs_insert_task_t *t, int status)
     finish(s);
 }
 
-static void insert_next(xs_daemon_t *d);
-
-static void task_work(uv_work_t *w)
-{
-    xs_insert_task_t *t = w->data;
-    t->run(t);
-}
-
-static void task_after(uv_work_t *w, int status)
-{
-    xs_insert_task_t *t = w->data;
-    xs_daemon_t *d = t->d;
-    d->insert_busy = false;
-    t->done(t, status);
-    insert_next(d);
-}
-
-/* Inserts run one at a time: the pool's store connection must not be used concurrently. */
-static void insert_next(xs_daemon_t *d)
-{
-    while (!d->insert_busy && d->insert_queue) {
-        xs_insert_task_t *t = d->insert_queue;
-        d->insert_queue = t->next;
-        if (!d->insert_queue)
-            d->insert_tail = NULL;
-        if (d->stopping) {
-            t->done(t, UV_ECANCELED);
-            continue;
-        }
-        t->work.data = t;
-        int rc = uv_queue_work(d->loop, &t->work, task_work, task_after);
-        if (rc) {
-            t->done(t, rc);
-            continue;
-        }
-        d->insert_busy = true;
-    }
-}
-
 void xs_submit_enqueue(xs_daemon_t *d, xs_insert_task_t *t)
 {
-    t->d = d;
-    t->next = NULL;
-    xs_insert_task_t **tail = d->insert_tail ? d->insert_tail : &d->insert_queue;
-    *tail = t;
-    d->insert_tail = &t->next;
-    insert_next(d);
+    xs_serialq_push(&d->insertq, t);
 }
 
 int xs_submit_parse_outcome(const xs_daemon_t *d, int status, int rc, xs_error_t *err)

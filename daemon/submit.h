@@ -19,6 +19,7 @@
 
 #include "../proto/job.h"
 #include "daemon.h"
+#include "serialq.h"
 
 /* rc 0: the job's id; else err says what was wrong. */
 typedef void (*xs_submit_cb)(void *ctx, int rc, const xs_error_t *err, int64_t id);
@@ -26,16 +27,10 @@ typedef void (*xs_submit_cb)(void *ctx, int rc, const xs_error_t *err, int64_t i
 /* body is borrowed until the callback. */
 int xs_submit_start(xs_daemon_t *d, const char *body, size_t len, xs_submit_cb cb, void *ctx);
 
-/* Work on d->store_insert (a job insert, a batch insert): tasks run one at a time, in the
- * order queued. run executes in the thread pool; done on the loop thread afterwards, with
- * status UV_ECANCELED (and run never called) when the daemon was stopping. */
-typedef struct xs_insert_task {
-    uv_work_t work;
-    struct xs_insert_task *next;
-    xs_daemon_t *d;
-    void (*run)(struct xs_insert_task *t);
-    void (*done)(struct xs_insert_task *t, int status);
-} xs_insert_task_t;
+/* Work on d->store_insert (a job insert, a batch insert): tasks of d->insertq (serialq.h) run
+ * one at a time, in the order queued. run executes in the thread pool; done on the loop thread
+ * afterwards, with status UV_ECANCELED (and run never called) when the daemon was stopping. */
+typedef xs_serialq_task_t xs_insert_task_t;
 
 /* Appends t to the queue (O(1)) and starts it when the store connection is free. */
 void xs_submit_enqueue(xs_daemon_t *d, xs_insert_task_t *t);
