@@ -210,31 +210,39 @@ unsigned xs_slurm_hash(const char *s)
     return h;
 }
 
-/* The ulimit lines of lim. dash and bash (as sh, in POSIX mode) take -v in KiB, -f in 512-byte
- * blocks and -t in seconds. Setting both limits fails when the node's hard limit is already
- * lower; the soft one alone is then tried, and if that fails too the node's stricter limit
- * stands, which is as safe. */
+/* One limit: both soft and hard set to hard (the soft one then lowered to soft); when the
+ * node's hard limit is already lower, the soft one alone is tried, and if that fails too the
+ * node's stricter limit stands, which is as safe. 0 sets nothing. */
+static int ulimit_line(xs_buf_t *b, char flag, unsigned long long soft, unsigned long long hard)
+{
+    if (!soft)
+        return 0;
+    if (hard != soft)
+        return xs_buf_printf(b, "ulimit -%c %llu 2>/dev/null; ulimit -S -%c %llu 2>/dev/null || :\n",
+                             flag, hard, flag, soft);
+    return xs_buf_printf(b, "ulimit -%c %llu 2>/dev/null || ulimit -S -%c %llu 2>/dev/null || :\n",
+                         flag, soft, flag, soft);
+}
+
+/* At least 1 of a unit when any limit is given, so that a tiny limit is not "no limit". */
+static unsigned long long units(size_t bytes, size_t unit)
+{
+    return bytes ? (bytes / unit ? bytes / unit : 1) : 0;
+}
+
+/* The ulimit lines of lim: dash and bash (as sh, in POSIX mode) take -v in KiB, -f in 512-byte
+ * blocks and -t in seconds; the CPU limit's hard one is 5 s later, as for local workers. */
 static int limit_lines(const xs_slurm_limits_t *lim, xs_buf_t *b)
 {
     int rc = xs_buf_append_str(b, "# The local workers' limits (xsd's isolation.h).\n"
                                   "ulimit -c 0 2>/dev/null || :\ntrap '' XFSZ\n");
-    if (!lim)
+    if (rc || !lim)
         return rc;
-    unsigned long long as_kib = lim->as_bytes / 1024, fs_blk = lim->fsize_bytes / 512;
+    unsigned long long as = units(lim->as_bytes, 1024), fs = units(lim->fsize_bytes, 512);
     unsigned long long cpu = lim->cpu_seconds > 0 ? (unsigned long long)lim->cpu_seconds : 0;
-    if (!rc && lim->as_bytes)
-        rc = xs_buf_printf(b, "ulimit -v %llu 2>/dev/null || ulimit -S -v %llu 2>/dev/null || :\n",
-                           as_kib ? as_kib : 1, as_kib ? as_kib : 1);
-    if (!rc && cpu)
-        rc = xs_buf_printf(b, "ulimit -t %llu 2>/dev/null; ulimit -S -t %llu 2>/dev/null || :\n",
-                           cpu + 5, cpu);
-    if (!rc && lim->nofile > 0)
-        rc = xs_buf_printf(b, "ulimit -n %d 2>/dev/null || ulimit -S -n %d 2>/dev/null || :\n",
-                           lim->nofile, lim->nofile);
-    if (!rc && lim->fsize_bytes)
-        rc = xs_buf_printf(b, "ulimit -f %llu 2>/dev/null || ulimit -S -f %llu 2>/dev/null || :\n",
-                           fs_blk ? fs_blk : 1, fs_blk ? fs_blk : 1);
-    return rc;
+    unsigned long long nofile = lim->nofile > 0 ? (unsigned long long)lim->nofile : 0;
+    return ulimit_line(b, 'v', as, as) || ulimit_line(b, 't', cpu, cpu + 5) ||
+           ulimit_line(b, 'n', nofile, nofile) || ulimit_line(b, 'f', fs, fs);
 }
 
 char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root,
