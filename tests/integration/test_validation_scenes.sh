@@ -28,7 +28,6 @@ check_channel() {
     [ -n "$line" ] || { fail "$file: no channel $ch"; return; }
     awk -v l="$line" -v w="$want" -v k="$kind" -v t="$tol" 'BEGIN {
         split(l, f, " "); mean = f[3]; lo = f[4]; hi = f[5]; sd = f[6]
-        n = 0
         d = mean - w; if (d < 0) d = -d
         if (k == "abs") {
             dl = lo - w; if (dl < 0) dl = -dl
