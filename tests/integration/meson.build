@@ -7,7 +7,7 @@ integration_env = {
   'XS_SOURCE_ROOT' : meson.project_source_root(),
 }
 foreach name : ['test_cli_render', 'test_cli_errors', 'test_cli_prepass', 'test_worker_serve', 'test_cli_assets',
-              'test_validation_scenes']
+              'test_validation_scenes', 'test_bench_paper']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 600,
     env : integration_env, depends : [xsworker, exrtool])
 endforeach
