@@ -19,11 +19,6 @@
 #include "scheduler.h"
 #include "submit.h"
 
-static void respond(xs_conn_t *c, int status, cJSON *o, const char *extra)
-{
-    xs_reply_json_extra(c, status, o, extra);
-}
-
 /* The id capture as a batch id; answers the 404 itself. */
 static bool parse_batch(xs_conn_t *c, const char *text, int64_t *id)
 {
@@ -66,33 +61,30 @@ bool xs_batch_route_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)
 
 /* ---- cancel, pause, resume, retry and priority of every job ---- */
 
-/* What a batch operation does to each job, and which jobs it applies to. */
-typedef enum op_kind { OP_CANCEL, OP_PAUSE, OP_RESUME, OP_RETRY, OP_PRIORITY } op_kind_t;
-
 static const struct {
     const char *verb, *which; /* for "batch %s has no %s job to %s" */
 } op_names[] = {
-    [OP_CANCEL] = {"cancel", "unfinished"},
-    [OP_PAUSE] = {"pause", "queued, prepass or rendering"},
-    [OP_RESUME] = {"resume", "paused"},
-    [OP_RETRY] = {"retry", "failed"},
-    [OP_PRIORITY] = {"change the priority of", "unfinished"},
+    [XS_BATCH_CANCEL] = {"cancel", "unfinished"},
+    [XS_BATCH_PAUSE] = {"pause", "queued, prepass or rendering"},
+    [XS_BATCH_RESUME] = {"resume", "paused"},
+    [XS_BATCH_RETRY] = {"retry", "failed"},
+    [XS_BATCH_PRIORITY] = {"change the priority of", "unfinished"},
 };
 
 /* Whether op applies to a job in state (a store state name). */
-static bool op_applies(op_kind_t op, const char *state)
+static bool op_applies(xs_batch_op_t op, const char *state)
 {
     int st = xs_store_job_state_index(state);
     switch (op) {
-    case OP_PAUSE:
+    case XS_BATCH_PAUSE:
         return st == XS_STORE_JOB_QUEUED || st == XS_STORE_JOB_PREPASS ||
                st == XS_STORE_JOB_RENDERING;
-    case OP_RESUME:
+    case XS_BATCH_RESUME:
         return st == XS_STORE_JOB_PAUSED;
-    case OP_RETRY:
+    case XS_BATCH_RETRY:
         return st == XS_STORE_JOB_FAILED;
-    case OP_CANCEL:
-    case OP_PRIORITY:
+    case XS_BATCH_CANCEL:
+    case XS_BATCH_PRIORITY:
         return !xs_store_job_state_final(state);
     }
     return false;
@@ -101,7 +93,7 @@ static bool op_applies(op_kind_t op, const char *state)
 typedef struct ids {
     int64_t *v;
     size_t n, cap;
-    op_kind_t op;
+    xs_batch_op_t op;
 } ids_t;
 
 static int collect_matching(const xs_store_job_t *j, void *arg)
@@ -168,15 +160,15 @@ static void op_closed(uv_handle_t *h)
 static int op_one(op_req_t *q, int64_t id, xs_error_t *e)
 {
     switch (q->ids.op) {
-    case OP_CANCEL:
+    case XS_BATCH_CANCEL:
         return xs_sched_cancel(q->d, id, e);
-    case OP_PAUSE:
+    case XS_BATCH_PAUSE:
         return xs_sched_pause(q->d, id, e);
-    case OP_RESUME:
+    case XS_BATCH_RESUME:
         return xs_sched_resume(q->d, id, e);
-    case OP_RETRY:
+    case XS_BATCH_RETRY:
         return xs_sched_retry(q->d, id, e);
-    case OP_PRIORITY: {
+    case XS_BATCH_PRIORITY: {
         /* A job that finished since it was collected keeps its priority. */
         xs_store_job_t j = {0};
         int rc = xs_store_job_get(q->d->store, id, &j, e);
@@ -326,7 +318,7 @@ static void op_read_done(xs_read_task_t *t, int status)
 {
     op_req_t *q = (op_req_t *)t;
     xs_daemon_t *d = q->d;
-    op_kind_t op = q->ids.op;
+    xs_batch_op_t op = q->ids.op;
     if (status == UV_ECANCELED && d->stopping)
         xs_conn_fail(q->conn, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
     else if (status)
@@ -340,7 +332,7 @@ static void op_read_done(xs_read_task_t *t, int status)
         op_free(q);
         return;
     }
-    if (op == OP_PRIORITY) {
+    if (op == XS_BATCH_PRIORITY) {
         prio_next(q);
         return;
     }
@@ -349,7 +341,8 @@ static void op_read_done(xs_read_task_t *t, int status)
     uv_idle_start(&q->idle, op_step);
 }
 
-static bool op_start(xs_daemon_t *d, xs_conn_t *c, const char *id, op_kind_t op, int priority)
+bool xs_batch_route_op(xs_daemon_t *d, xs_conn_t *c, const char *id, xs_batch_op_t op,
+                       int priority)
 {
     int64_t bid;
     if (!parse_batch(c, id, &bid))
@@ -370,35 +363,6 @@ static bool op_start(xs_daemon_t *d, xs_conn_t *c, const char *id, op_kind_t op,
     q->task.done = op_read_done;
     xs_readq_enqueue(d, &q->task);
     return false;
-}
-
-bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
-{
-    (void)req;
-    return op_start(d, c, id, OP_CANCEL, 0);
-}
-
-bool xs_batch_route_pause(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
-{
-    (void)req;
-    return op_start(d, c, id, OP_PAUSE, 0);
-}
-
-bool xs_batch_route_resume(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
-{
-    (void)req;
-    return op_start(d, c, id, OP_RESUME, 0);
-}
-
-bool xs_batch_route_retry(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id)
-{
-    (void)req;
-    return op_start(d, c, id, OP_RETRY, 0);
-}
-
-bool xs_batch_route_priority(xs_daemon_t *d, xs_conn_t *c, const char *id, int priority)
-{
-    return op_start(d, c, id, OP_PRIORITY, priority);
 }
 
 /* ---- submit ---- */
@@ -438,7 +402,7 @@ static void bsub_finish(bsub_t *s)
             xs_store_public_id(s->ids[i], jpub);
             cJSON_AddItemToArray(arr, cJSON_CreateString(jpub));
         }
-        respond(s->conn, 201, o, loc);
+        xs_reply_json_extra(s->conn, 201, o, loc);
     }
     xs_conn_unref(s->conn);
     xs_http_request_free(s->req);

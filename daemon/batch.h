@@ -31,11 +31,20 @@
 bool xs_batch_route_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req);
 bool xs_batch_route_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req);
 bool xs_batch_route_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
-bool xs_batch_route_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
-bool xs_batch_route_pause(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
-bool xs_batch_route_resume(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
-bool xs_batch_route_retry(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
-/* PATCH {"priority": P}, the body already checked by routes.c. */
-bool xs_batch_route_priority(xs_daemon_t *d, xs_conn_t *c, const char *id, int priority);
+
+/* What DELETE, POST .../pause, .../resume, .../retry and PATCH {"priority": P} do to each job
+ * of the batch they apply to. */
+typedef enum xs_batch_op {
+    XS_BATCH_CANCEL,
+    XS_BATCH_PAUSE,
+    XS_BATCH_RESUME,
+    XS_BATCH_RETRY,
+    XS_BATCH_PRIORITY,
+} xs_batch_op_t;
+
+/* op over the jobs of batch id; priority only for XS_BATCH_PRIORITY, whose body routes.c has
+ * already checked. */
+bool xs_batch_route_op(xs_daemon_t *d, xs_conn_t *c, const char *id, xs_batch_op_t op,
+                       int priority);
 
 #endif

@@ -690,22 +690,26 @@ static bool h_batch_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, ca
 
 static bool h_batch_cancel(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
 {
-    return xs_batch_route_cancel(d, c, req, caps[0]);
+    (void)req;
+    return xs_batch_route_op(d, c, caps[0], XS_BATCH_CANCEL, 0);
 }
 
 static bool h_batch_pause(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
 {
-    return xs_batch_route_pause(d, c, req, caps[0]);
+    (void)req;
+    return xs_batch_route_op(d, c, caps[0], XS_BATCH_PAUSE, 0);
 }
 
 static bool h_batch_resume(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
 {
-    return xs_batch_route_resume(d, c, req, caps[0]);
+    (void)req;
+    return xs_batch_route_op(d, c, caps[0], XS_BATCH_RESUME, 0);
 }
 
 static bool h_batch_retry(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
 {
-    return xs_batch_route_retry(d, c, req, caps[0]);
+    (void)req;
+    return xs_batch_route_op(d, c, caps[0], XS_BATCH_RETRY, 0);
 }
 
 static bool h_batch_patch(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
@@ -713,7 +717,7 @@ static bool h_batch_patch(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, 
     int v;
     if (!parse_priority(c, req, &v))
         return false;
-    return xs_batch_route_priority(d, c, caps[0], v);
+    return xs_batch_route_op(d, c, caps[0], XS_BATCH_PRIORITY, v);
 }
 
 static const route_t routes[] = {
