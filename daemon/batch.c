@@ -437,10 +437,7 @@ static void insert_done(xs_insert_task_t *t, int status)
 {
     bsub_t *s = (bsub_t *)t;
     xs_daemon_t *d = s->d;
-    if (status == UV_ECANCELED && !s->rc && d->stopping)
-        s->rc = xs_error_set(&s->err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
-    else if (status && !s->rc)
-        s->rc = xs_error_set(&s->err, XS_EINTERNAL, NULL, "the submission was cancelled");
+    s->rc = xs_submit_insert_outcome(d, status, s->rc, &s->err);
     if (!s->rc) {
         d->metrics.jobs_submitted_total += s->batch->n;
         d->metrics.batches_submitted_total++;
@@ -459,15 +456,10 @@ static void parse_work(uv_work_t *w)
 static void parse_after(uv_work_t *w, int status)
 {
     bsub_t *s = w->data;
-    s->rc = xs_submit_parse_outcome(s->d, status, s->rc, &s->err);
-    if (s->rc) {
+    /* Nothing of s may be written once the insert is queued: it runs in the pool. */
+    if (!xs_submit_queue_insert(s->d, status, &s->rc, &s->err, &s->task, insert_run,
+                                insert_done))
         bsub_finish(s);
-        return;
-    }
-    /* Nothing of s may be written after this: the insert runs in the pool from here on. */
-    s->task.run = insert_run;
-    s->task.done = insert_done;
-    xs_submit_enqueue(s->d, &s->task);
 }
 
 bool xs_batch_route_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req)

@@ -90,10 +90,7 @@ static void insert_done(xs_insert_task_t *t, int status)
 {
     sub_t *s = (sub_t *)t;
     xs_daemon_t *d = s->d;
-    if (status == UV_ECANCELED && !s->rc && d->stopping)
-        s->rc = xs_error_set(&s->err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
-    else if (status && !s->rc)
-        s->rc = xs_error_set(&s->err, XS_EINTERNAL, NULL, "the submission was cancelled");
+    s->rc = xs_submit_insert_outcome(d, status, s->rc, &s->err);
     if (!s->rc) {
         d->metrics.jobs_submitted_total++;
         xs_sched_kick(d);
@@ -101,32 +98,38 @@ static void insert_done(xs_insert_task_t *t, int status)
     finish(s);
 }
 
-void xs_submit_enqueue(xs_daemon_t *d, xs_insert_task_t *t)
+bool xs_submit_queue_insert(xs_daemon_t *d, int status, int *rc, xs_error_t *err,
+                            xs_insert_task_t *t, void (*run)(xs_insert_task_t *),
+                            void (*done)(xs_insert_task_t *, int))
 {
+    if (status && !*rc)
+        *rc = xs_error_set(err, XS_EINTERNAL, NULL, "the submission was cancelled");
+    if (!*rc && d->stopping)
+        *rc = xs_error_set(err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    if (*rc)
+        return false;
+    t->run = run;
+    t->done = done;
     xs_serialq_push(&d->insertq, t);
+    return true;
 }
 
-int xs_submit_parse_outcome(const xs_daemon_t *d, int status, int rc, xs_error_t *err)
+int xs_submit_insert_outcome(const xs_daemon_t *d, int status, int rc, xs_error_t *err)
 {
-    if (status && !rc)
-        rc = xs_error_set(err, XS_EINTERNAL, NULL, "the submission was cancelled");
-    if (!rc && d->stopping)
+    if (status == UV_ECANCELED && !rc && d->stopping)
         rc = xs_error_set(err, XS_ESHUTTING_DOWN, NULL, "the daemon is shutting down");
+    else if (status && !rc)
+        rc = xs_error_set(err, XS_EINTERNAL, NULL, "the submission was cancelled");
     return rc;
 }
 
 static void parse_after(uv_work_t *w, int status)
 {
     sub_t *s = w->data;
-    s->rc = xs_submit_parse_outcome(s->d, status, s->rc, &s->err);
-    if (s->rc) {
+    /* Nothing of s may be written once the insert is queued: it runs in the pool. */
+    if (!xs_submit_queue_insert(s->d, status, &s->rc, &s->err, &s->task, insert_run,
+                                insert_done))
         finish(s);
-        return;
-    }
-    /* Nothing of s may be written after this: the insert runs in the pool from here on. */
-    s->task.run = insert_run;
-    s->task.done = insert_done;
-    xs_submit_enqueue(s->d, &s->task);
 }
 
 int xs_submit_start(xs_daemon_t *d, const char *body, size_t len, xs_submit_cb cb, void *ctx)

@@ -32,13 +32,17 @@ int xs_submit_start(xs_daemon_t *d, const char *body, size_t len, xs_submit_cb c
  * afterwards, with status UV_ECANCELED (and run never called) when the daemon was stopping. */
 typedef xs_serialq_task_t xs_insert_task_t;
 
-/* Appends t to the queue (O(1)) and starts it when the store connection is free. */
-void xs_submit_enqueue(xs_daemon_t *d, xs_insert_task_t *t);
+/* After a parse in the pool (status from uv_after_work, *rc and err from the parse): when the
+ * parse failed, its work item was cancelled or the daemon is stopping, sets *rc and err to the
+ * error to answer with and returns false; else appends t (O(1), run and done as above) to the
+ * insert queue and returns true. The caller must not write t's struct after true. */
+bool xs_submit_queue_insert(xs_daemon_t *d, int status, int *rc, xs_error_t *err,
+                            xs_insert_task_t *t, void (*run)(xs_insert_task_t *),
+                            void (*done)(xs_insert_task_t *, int));
 
-/* After a parse in the pool (status from uv_after_work, rc and err from the parse): the error
- * to answer with (the parse's, a cancelled work item, or the daemon stopping), or 0 when the
- * insert may be queued. */
-int xs_submit_parse_outcome(const xs_daemon_t *d, int status, int rc, xs_error_t *err);
+/* In an insert task's done: the error to answer with (the insert's rc and err, the daemon
+ * stopping before its turn, or a cancelled work item), or 0 when the insert committed. */
+int xs_submit_insert_outcome(const xs_daemon_t *d, int status, int rc, xs_error_t *err);
 
 /* The store row of a validated job (strings borrowed from job and job_json). */
 void xs_submit_store_row(const xs_job_t *job, const char *job_json, xs_store_job_t *row);
