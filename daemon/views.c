@@ -44,11 +44,6 @@ typedef struct map_req {
     char error[600];
 } map_req_t;
 
-static int slurp(const char *path, char **out, size_t *len)
-{
-    return xs_buf_read_file(path, out, len);
-}
-
 static void map_work(uv_work_t *w)
 {
     map_req_t *m = w->data;
@@ -64,7 +59,7 @@ static void map_work(uv_work_t *w)
     bool fresh = !stat(png, &s_png) && (s_png.st_mtim.tv_sec > s_src.st_mtim.tv_sec ||
                                         (s_png.st_mtim.tv_sec == s_src.st_mtim.tv_sec &&
                                          s_png.st_mtim.tv_nsec >= s_src.st_mtim.tv_nsec));
-    if (fresh && !slurp(png, &m->png, &m->len))
+    if (fresh && !xs_buf_read_file(png, &m->png, &m->len))
         return;
     xs_image_t *img = NULL;
     xs_error_t err = {0};
@@ -101,7 +96,7 @@ static void map_work(uv_work_t *w)
         unlink(tmp);
         return;
     }
-    if ((m->rc = slurp(tmp, &m->png, &m->len)))
+    if ((m->rc = xs_buf_read_file(tmp, &m->png, &m->len)))
         snprintf(m->error, sizeof m->error, "cannot read the map back");
     if (rename(tmp, png))
         unlink(tmp);

@@ -131,28 +131,17 @@ static void read_work(uv_work_t *w)
         snprintf(r->error, sizeof r->error, "no file %s here", r->rel);
         return;
     }
-    FILE *fp = fopen(abs, "rb");
+    int rc = xs_buf_read_file(abs, &r->data, &r->len);
     free(abs);
-    if (!fp) {
-        r->rc = XS_ENOT_FOUND;
-        snprintf(r->error, sizeof r->error, "cannot open %s: %s", r->rel, strerror(errno));
-        return;
-    }
-    xs_buf_t b = XS_BUF_INIT;
-    char buf[1 << 15];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, fp)) > 0)
-        if ((r->rc = xs_buf_append(&b, buf, n)))
-            break;
-    if (ferror(fp) && !r->rc) {
+    if (rc == XS_ENOMEM) {
+        r->rc = XS_ENOMEM;
+    } else if (rc == -EIO) {
         r->rc = XS_EIO;
         snprintf(r->error, sizeof r->error, "cannot read %s", r->rel);
+    } else if (rc) {
+        r->rc = XS_ENOT_FOUND;
+        snprintf(r->error, sizeof r->error, "cannot open %s: %s", r->rel, xs_strerror(rc));
     }
-    fclose(fp);
-    r->len = b.len;
-    r->data = xs_buf_steal(&b);
-    if (!r->data && !r->rc)
-        r->rc = XS_ENOMEM;
 }
 
 static void read_after(uv_work_t *w, int status)
