@@ -5,23 +5,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-int xs_slurm_ranges(const int *idx, size_t n, xs_buf_t *out)
-{
-    for (size_t i = 0; i < n;) {
-        size_t j = i;
-        while (j + 1 < n && idx[j + 1] == idx[j] + 1)
-            j++;
-        if (j + 1 < n && idx[j + 1] <= idx[j])
-            return -1;
-        int rc = j > i ? xs_buf_printf(out, "%s%d-%d", i ? "," : "", idx[i], idx[j])
-                       : xs_buf_printf(out, "%s%d", i ? "," : "", idx[i]);
-        if (rc)
-            return -1;
-        i = j + 1;
-    }
-    return 0;
-}
-
 /* Copies the field that ends at the next '|' (or the line's end) into dst. */
 static const char *field(const char *s, char *dst, size_t cap, bool last)
 {

@@ -1,7 +1,7 @@
 /*
  * Pure helpers of the Slurm backend (farm_slurm.c), kept apart so unit tests reach them:
- * array index lists for `sbatch --array`, squeue's output lines, which job states are still
- * running, shell quoting for the task script and splitting of the extra sbatch arguments.
+ * squeue's output lines, which job states are still running, shell quoting for the task
+ * script and splitting of the extra sbatch arguments.
  * No I/O here.
  */
 #ifndef XS_DAEMON_SLURM_UTIL_H
@@ -15,10 +15,6 @@
 
 /* The squeue format the backend asks for (`squeue -h -t all -o ...`). */
 #define XS_SLURM_SQUEUE_FORMAT "%F|%K|%T|%N"
-
-/* Appends idx (ascending, no duplicates) as an --array list, runs collapsed: "0-3,7,9-10".
- * Returns 0 or -1 (out of memory, or idx not ascending). */
-int xs_slurm_ranges(const int *idx, size_t n, xs_buf_t *out);
 
 /* One line of squeue output in XS_SLURM_SQUEUE_FORMAT. */
 typedef struct xs_slurm_rec {

@@ -1,4 +1,4 @@
-/* The Slurm backend's pure helpers: --array lists, squeue lines, task sets, states, quoting. */
+/* The Slurm backend's pure helpers: squeue lines, task sets, states, quoting. */
 #include "../../daemon/slurm_util.h"
 
 #include <stdio.h>
@@ -8,14 +8,6 @@
 #include <unistd.h>
 
 #include "xs_test.h"
-
-static void check_ranges(const int *idx, size_t n, const char *want)
-{
-    xs_buf_t b = XS_BUF_INIT;
-    XS_CHECK_INT(xs_slurm_ranges(idx, n, &b), 0);
-    XS_CHECK_STR(b.data ? b.data : "", want);
-    xs_buf_free(&b);
-}
 
 /* Reads "Max NAME  soft  hard  units" of /proc/self/limits as printed by a child. */
 static void limits_of(const char *text, const char *name, char *soft, char *hard)
@@ -90,14 +82,6 @@ static void test_task_limits(void)
 
 int main(void)
 {
-    check_ranges((int[]){0, 1, 2, 3, 7, 9, 10}, 7, "0-3,7,9-10");
-    check_ranges((int[]){5}, 1, "5");
-    check_ranges((int[]){1, 3, 5}, 3, "1,3,5");
-    check_ranges((int[]){0, 1}, 2, "0-1");
-    xs_buf_t b = XS_BUF_INIT;
-    XS_CHECK_INT(xs_slurm_ranges((int[]){3, 2}, 2, &b), -1);
-    xs_buf_free(&b);
-
     xs_slurm_rec_t r;
     XS_CHECK_INT(xs_slurm_parse_squeue("12|4-5%4|PENDING|\n", &r), 0);
     XS_CHECK_INT(r.array, 12);
