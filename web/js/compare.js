@@ -3,7 +3,7 @@
 // run time against error plot of the paper benchmark's curves.csv (served from xsd's
 // --bench-dir, or a file the user picks; read locally, nothing is uploaded).
 import { json, imageURL, text } from './api.js';
-import { el, clear, errorBox, fmtNum } from './ui.js';
+import { el, svgEl as s, clear, errorBox, fmtNum } from './ui.js';
 
 const METRICS = [
   ['flip_ldr', 'LDR-ꟻLIP'], ['flip_hdr', 'HDR-ꟻLIP'], ['mse', 'MSE'], ['rmse', 'RMSE'],
@@ -108,14 +108,6 @@ export function parseCSV(csv) {
     const v = l.split(',');
     return Object.fromEntries(head.map((h, i) => [h, v[i]]));
   });
-}
-
-const NS = 'http://www.w3.org/2000/svg';
-function s(tag, attrs, ...kids) {
-  const e = document.createElementNS(NS, tag);
-  for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
-  for (const k of kids) e.append(k);
-  return e;
 }
 
 // Log-log plot, one polyline per method, each with its own marker shape (not colour alone).

@@ -3,7 +3,7 @@
 // chi-square against chance (df 1) and its p-value, all computed by xsd (daemon/stats.c);
 // CSV export of the table and of every answer.
 import { json, download } from './api.js';
-import { el, clear, errorBox } from './ui.js';
+import { el, svgEl as s, clear, errorBox } from './ui.js';
 
 export function resultsView(root) {
   const box = el('div', { id: 'results' });
@@ -28,14 +28,6 @@ export function resultsView(root) {
     el('p', { class: 'hint', text: `${r.answers} answers. Chance is 50 %; ± is one standard deviation of the proportion.` }),
     chart(r.rows));
   }
-}
-
-const NS = 'http://www.w3.org/2000/svg';
-function s(tag, attrs, ...kids) {
-  const e = document.createElementNS(NS, tag);
-  for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
-  for (const k of kids) e.append(k);
-  return e;
 }
 
 // Figure 8: % correct per scene, one bar per condition (solid = no reference, hatched =

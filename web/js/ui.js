@@ -17,6 +17,16 @@ export function el(tag, attrs = {}, ...kids) {
   return e;
 }
 
+const SVG_NS = 'http://www.w3.org/2000/svg';
+
+// An SVG element: every attribute set verbatim, kids appended (the charts of compare and results).
+export function svgEl(tag, attrs, ...kids) {
+  const e = document.createElementNS(SVG_NS, tag);
+  for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
+  for (const k of kids) e.append(k);
+  return e;
+}
+
 // Appends kids (nested arrays flattened, null/false skipped) and returns node.
 export function put(node, ...kids) {
   for (const kid of kids.flat(2))
