@@ -189,11 +189,6 @@ static void describe(const cJSON *b, char *buf, size_t cap)
         snprintf(buf + n, cap - (size_t)n, ", %.0f%%", pr->valuedouble * 100);
 }
 
-static bool final_state(const char *s)
-{
-    return !strcmp(s, "done") || !strcmp(s, "failed") || !strcmp(s, "cancelled");
-}
-
 /* Polls the batch until it is final; *out is its last object. 0 or an exit code. */
 static int wait_batch(xsc_ctx_t *ctx, const char *id, cJSON **out)
 {
@@ -231,7 +226,7 @@ static int wait_batch(xsc_ctx_t *ctx, const char *id, cJSON **out)
             return XSC_EXIT_FAILED;
         }
         describe(b, line, sizeof line);
-        bool fin = final_state(st->valuestring);
+        bool fin = xsc_job_state_final(st->valuestring);
         if (strcmp(line, last)) {
             fprintf(stderr, tty ? "\r\033[K%s%s" : "%s%s", line, tty && !fin ? "" : "\n");
             fflush(stderr);
