@@ -422,6 +422,16 @@ static void row_pilot(void *arg, int y)
     }
 }
 
+/* Index of channel name in maps, added if missing; a negative code (err set) when it cannot
+ * be added. */
+static int pilot_channel(xs_image_t *maps, const char *name, xs_error_t *err)
+{
+    int c = xs_image_channel(maps, name);
+    if (c < 0)
+        c = xs_image_add_channel(maps, name);
+    return c >= 0 ? c : xs_error_set(err, XS_ENOMEM, NULL, "cannot add channel %s", name);
+}
+
 int xs_prepass_pilot(const xs_world_t *w, xs_image_t *maps, int n0, int threads, xs_error_t *err)
 {
     int W = maps->width, H = maps->height;
@@ -433,22 +443,18 @@ int xs_prepass_pilot(const xs_world_t *w, xs_image_t *maps, int n0, int threads,
     pilot_t p = {.w = w, .n0 = n0, .W = W, .var = raw};
     static const char *const mean_names[3] = {XS_CH_PILOT_R, XS_CH_PILOT_G, XS_CH_PILOT_B};
     for (int k = 0; k < 3; k++) {
-        int cm = xs_image_channel(maps, mean_names[k]);
-        if (cm < 0)
-            cm = xs_image_add_channel(maps, mean_names[k]);
+        int cm = pilot_channel(maps, mean_names[k], err);
         if (cm < 0) {
             free(raw);
-            return xs_error_set(err, XS_ENOMEM, NULL, "cannot add channel %s", mean_names[k]);
+            return cm;
         }
         p.mean[k] = maps->data[cm];
     }
     xs_parallel_rows(H, threads, row_pilot, &p);
-    int c = xs_image_channel(maps, XS_CH_VAR);
-    if (c < 0)
-        c = xs_image_add_channel(maps, XS_CH_VAR);
+    int c = pilot_channel(maps, XS_CH_VAR, err);
     if (c < 0) {
         free(raw);
-        return xs_error_set(err, XS_ENOMEM, NULL, "cannot add channel %s", XS_CH_VAR);
+        return c;
     }
     float *out = maps->data[c];
     for (int y = 0; y < H; y++)
