@@ -83,21 +83,9 @@ static void work(uv_work_t *w)
                      path, W, H);
             goto done;
         }
-        xs_sampling_t base = *s;
-        if (base.mode == XS_MODE_XS_ADAPTIVE)
-            base.mode = XS_MODE_XS;
-        xs_spp_map(&base, maps->data[cx], maps->data[cs], n, XS, spp);
-        if (s->mode == XS_MODE_XS_ADAPTIVE) {
-            uint64_t budget = s->budget;
-            if (!budget)
-                for (size_t i = 0; i < n; i++)
-                    budget += spp[i];
-            const xs_image_attr_t *pa = xs_image_get_attr(maps, "xs.pilot_spp");
-            int n0 = pa && pa->type == XS_ATTR_INT ? (int)pa->i : 2;
-            if (n0 > s->max_spp)
-                n0 = s->max_spp;
-            xs_adaptive_allocate(s, XS, maps->data[cv], W, H, n0, budget, spp);
-        }
+        const xs_image_attr_t *pa = xs_image_get_attr(maps, "xs.pilot_spp");
+        xs_spp_map_mode(s, maps->data[cx], maps->data[cs], cv >= 0 ? maps->data[cv] : NULL,
+                        pa && pa->type == XS_ATTR_INT ? (int)pa->i : -1, W, H, XS, spp);
         if (cc >= 0)
             ccost = maps->data[cc];
     }

@@ -187,3 +187,23 @@ uint64_t xs_adaptive_allocate(const xs_sampling_t *s, const float *XS, const flo
     free(w), free(share), free(rems), free(capped);
     return total;
 }
+
+void xs_spp_map_mode(const xs_sampling_t *s, const float *X, const float *S, const float *rel_var,
+                     int pilot_spp, int width, int height, float *xs_out, uint16_t *spp_out)
+{
+    size_t n = (size_t)width * (size_t)height;
+    xs_sampling_t base = *s;
+    if (base.mode == XS_MODE_XS_ADAPTIVE)
+        base.mode = XS_MODE_XS;
+    xs_spp_map(&base, X, S, n, xs_out, spp_out);
+    if (s->mode != XS_MODE_XS_ADAPTIVE)
+        return;
+    uint64_t budget = s->budget;
+    if (!budget)
+        for (size_t i = 0; i < n; i++)
+            budget += spp_out[i];
+    int n0 = pilot_spp < 0 ? 2 : pilot_spp;
+    if (n0 > s->max_spp)
+        n0 = s->max_spp;
+    xs_adaptive_allocate(s, xs_out, rel_var, width, height, n0, budget, spp_out);
+}

@@ -81,4 +81,14 @@ void xs_spp_map(const xs_sampling_t *s, const float *X, const float *S, size_t n
 uint64_t xs_adaptive_allocate(const xs_sampling_t *s, const float *XS, const float *rel_var,
                               int width, int height, int n0, uint64_t budget, uint16_t *spp_out);
 
+/*
+ * The spp map of any mode (the one place the daemon's tiling and the worker's tiles get it
+ * from): xs_spp_map for gold, xs, x and s; for xs-adaptive the XS-map and spp of mode xs, then
+ * xs_adaptive_allocate of s->budget (0: the total mode xs gives) over rel_var, with pilot_spp
+ * pilot samples per pixel (the maps' xs.pilot_spp; 2 when negative, at most max_spp).
+ * xs_out may be NULL except for xs-adaptive.
+ */
+void xs_spp_map_mode(const xs_sampling_t *s, const float *X, const float *S, const float *rel_var,
+                     int pilot_spp, int width, int height, float *xs_out, uint16_t *spp_out);
+
 #endif

@@ -65,22 +65,14 @@ int xs_tile_ctx_init(xs_tile_ctx_t *ctx, const xs_world_t *world, const xs_sampl
     }
     const float *X = ctx->maps ? ctx->maps->data[xs_image_channel(ctx->maps, XS_CH_X)] : NULL;
     const float *S = ctx->maps ? ctx->maps->data[xs_image_channel(ctx->maps, XS_CH_S)] : NULL;
-    xs_sampling_t base = *s;
-    if (base.mode == XS_MODE_XS_ADAPTIVE)
-        base.mode = XS_MODE_XS;
-    xs_spp_map(&base, X, S, n, ctx->XS, ctx->spp);
+    const float *V = NULL;
+    int pilot_spp = -1;
     if (s->mode == XS_MODE_XS_ADAPTIVE) {
-        uint64_t budget = s->budget;
-        if (!budget)
-            for (size_t i = 0; i < n; i++)
-                budget += ctx->spp[i];
         const xs_image_attr_t *pa = xs_image_get_attr(ctx->maps, "xs.pilot_spp");
-        int n0 = pa && pa->type == XS_ATTR_INT ? (int)pa->i : 2;
-        if (n0 > s->max_spp)
-            n0 = s->max_spp;
-        xs_adaptive_allocate(s, ctx->XS, ctx->maps->data[xs_image_channel(ctx->maps, XS_CH_VAR)],
-                             W, H, n0, budget, ctx->spp);
+        pilot_spp = pa && pa->type == XS_ATTR_INT ? (int)pa->i : -1;
+        V = ctx->maps->data[xs_image_channel(ctx->maps, XS_CH_VAR)];
     }
+    xs_spp_map_mode(s, X, S, V, pilot_spp, W, H, ctx->XS, ctx->spp);
     return 0;
 fail:
     xs_tile_ctx_close(ctx);
