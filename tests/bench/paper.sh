@@ -176,77 +176,75 @@ timed() {
     fi
 }
 
-# film_copy SRC DST SCALE SEED_OFFSET: writes DST, the scene SRC with the film's width and height
-# multiplied by SCALE (rounded, at least 8) and its seed offset. Works on the JSON text, which
-# keeps the rest of the file byte for byte: "film" is an object of numbers without nested braces
-# in every scene (SCENE.md), whatever the layout.
-film_copy() {
-    awk -v scale="$3" -v seedoff="$4" '
-    function edit(body, key, how,    i, rest, j, v, nv) {
+# json_edit SRC DST OBJECT CREATE EDIT...: writes DST (may be SRC), the scene SRC with keys of
+# its object OBJECT edited, on the JSON text, which keeps the rest of the file byte for byte:
+# "film" and "integrator" are objects of numbers without nested braces in every scene
+# (SCENE.md), whatever the layout. Each EDIT is KEY=scale:F (the value times F, rounded, at
+# least 8; nothing when the key is missing), KEY=add:N (plus N) or KEY=set:N (N); add and set
+# put "KEY": N first in the object when the key is missing. CREATE 1 appends OBJECT to a scene
+# without one, 0 refuses it.
+json_edit() {
+    local src=$1 dst=$2 obj=$3 create=$4
+    shift 4
+    awk -v obj="$obj" -v create="$create" -v edits="$*" '
+    function edit(body, key, how, arg,    i, rest, v, nv) {
         i = index(body, "\"" key "\"")
         if (i == 0)
-            return how == "seed" ? "\"seed\": " seedoff ", " body : body
+            return how == "scale" ? body : "\"" key "\": " arg (body ~ /[^ \t\n]/ ? ", " : "") body
         rest = substr(body, i)
-        if (!match(rest, /-?[0-9]+/))
-            return body
+        if (!match(rest, /-?[0-9]+/)) {
+            print key " is not a number" > "/dev/stderr"
+            exit 1
+        }
         v = substr(rest, RSTART, RLENGTH) + 0
-        if (how == "seed")
-            nv = v + seedoff
+        if (how == "add")
+            nv = v + arg
+        else if (how == "set")
+            nv = arg
         else {
-            nv = int(v * scale + 0.5)
+            nv = int(v * arg + 0.5)
             if (nv < 8)
                 nv = 8
         }
         return substr(body, 1, i - 1) substr(rest, 1, RSTART - 1) nv substr(rest, RSTART + RLENGTH)
     }
-    { buf = buf $0 "\n" }
-    END {
-        i = index(buf, "\"film\"")
-        if (i == 0) {
-            print "no \"film\" object" > "/dev/stderr"
-            exit 1
+    function apply(body,    n, e, k, kv, oa) {
+        n = split(edits, e, " ")
+        for (k = 1; k <= n; k++) {
+            split(e[k], kv, "=")
+            split(kv[2], oa, ":")
+            body = edit(body, kv[1], oa[1], oa[2])
         }
-        rest = substr(buf, i)
-        o = index(rest, "{")
-        c = index(rest, "}")
-        body = substr(rest, o + 1, c - o - 1)
-        body = edit(body, "width", "size")
-        body = edit(body, "height", "size")
-        body = edit(body, "seed", "seed")
-        printf "%s%s%s", substr(buf, 1, i + o - 1), body, substr(rest, c)
-    }' "$1" >"$2.tmp" && mv "$2.tmp" "$2" || die "cannot rewrite the film of $1"
-}
-
-# depth_copy FILE DEPTH: sets integrator.max_depth of the scene FILE to DEPTH in place, on the
-# JSON text like film_copy ("integrator" is an object without nested braces; SCENE.md), adding
-# the key or the whole object when the scene has none.
-depth_copy() {
-    awk -v depth="$2" '
+        return body
+    }
     { buf = buf $0 "\n" }
     END {
-        i = index(buf, "\"integrator\"")
+        i = index(buf, "\"" obj "\"")
         if (i == 0) {
             c = 0
-            for (k = length(buf); k > 0; k--)
+            for (k = length(buf); create && k > 0; k--)
                 if (substr(buf, k, 1) == "}") { c = k; break }
-            if (c == 0) { print "not a JSON object" > "/dev/stderr"; exit 1 }
-            printf "%s, \"integrator\": {\"max_depth\": %d}\n}\n", substr(buf, 1, c - 1), depth
+            if (c == 0) { print "no \"" obj "\" object" > "/dev/stderr"; exit 1 }
+            printf "%s, \"%s\": {%s}\n}\n", substr(buf, 1, c - 1), obj, apply("")
             exit 0
         }
         rest = substr(buf, i)
         o = index(rest, "{")
         c = index(rest, "}")
-        body = substr(rest, o + 1, c - o - 1)
-        j = index(body, "\"max_depth\"")
-        if (j == 0)
-            body = "\"max_depth\": " depth (body ~ /[^ \t\n]/ ? ", " : "") body
-        else {
-            tail = substr(body, j)
-            if (!match(tail, /[0-9]+/)) { print "max_depth is not a number" > "/dev/stderr"; exit 1 }
-            body = substr(body, 1, j - 1) substr(tail, 1, RSTART - 1) depth substr(tail, RSTART + RLENGTH)
-        }
+        body = apply(substr(rest, o + 1, c - o - 1))
         printf "%s%s%s", substr(buf, 1, i + o - 1), body, substr(rest, c)
-    }' "$1" >"$1.tmp" && mv "$1.tmp" "$1" || die "cannot set the max_depth of $1"
+    }' "$src" >"$dst.tmp" && mv "$dst.tmp" "$dst" || die "cannot edit the $obj of $src"
+}
+
+# film_copy SRC DST SCALE SEED_OFFSET: DST is SRC with the film's width and height multiplied
+# by SCALE and its seed offset.
+film_copy() {
+    json_edit "$1" "$2" film 0 width=scale:"$3" height=scale:"$3" seed=add:"$4"
+}
+
+# depth_copy FILE DEPTH: sets integrator.max_depth of the scene FILE to DEPTH in place.
+depth_copy() {
+    json_edit "$1" "$1" integrator 1 max_depth=set:"$2"
 }
 
 # film_size SCENE: prints "width height" of a scene's film.
