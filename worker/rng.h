@@ -48,6 +48,10 @@ typedef struct xs_sampler {
     uint32_t index; /* sample index within the pixel */
     uint32_t base;  /* first stratified dimension of the current path vertex */
     int seq;        /* 1: stratified dimensions from the scrambled sequence */
+    /* The last pair's scramble key and shuffled sample index (xs_sample_dim), shared by its
+     * two dimensions: pair_id is the pair number plus one, 0 for none yet. */
+    uint32_t pair_id, pair_index;
+    uint64_t pair_key;
 } xs_sampler_t;
 
 /* The stratified dimension layout: the pixel position first, then XS_DIM_PER_VERTEX per path
@@ -88,6 +92,7 @@ static inline void xs_sampler_init(xs_sampler_t *s, uint64_t key)
     s->index = 0;
     s->base = 0;
     s->seq = 0;
+    s->pair_id = 0;
 }
 
 /* Sample `sample` of pixel (x, y), with the stratified dimensions. */
@@ -143,14 +148,19 @@ static inline uint32_t xs_owen32(uint32_t v, uint64_t key)
 }
 
 /* The second Sobol dimension (primitive polynomial x + 1, all m_k such that v_k = v_{k-1} xor
- * v_{k-1} / 2) of index i, as a 32-bit fraction; the first is xs_reverse32(i). */
+ * v_{k-1} / 2) of index i, as a 32-bit fraction; the first is xs_reverse32(i). Its direction
+ * numbers are Pascal's triangle mod 2: fraction bit j (j = 0 the highest) is the xor of the
+ * index bits k with C(k, j) odd, i.e. (Lucas) those k whose binary digits include j's. That
+ * sum over supersets takes five shift-xor steps, one per bit of j, instead of a loop over the
+ * 32 bits of i (this runs for every stratified draw). */
 static inline uint32_t xs_sobol1(uint32_t i)
 {
-    uint32_t x = 0;
-    for (uint32_t v = 0x80000000u; i; i >>= 1, v ^= v >> 1)
-        if (i & 1u)
-            x ^= v;
-    return x;
+    i ^= (i >> 1) & 0x55555555u;
+    i ^= (i >> 2) & 0x33333333u;
+    i ^= (i >> 4) & 0x0f0f0f0fu;
+    i ^= (i >> 8) & 0x00ff00ffu;
+    i ^= (i >> 16) & 0x0000ffffu;
+    return xs_reverse32(i);
 }
 
 /* Stratified dimension `base + off` of this sample (see the top of this file). */
@@ -159,10 +169,15 @@ static inline double xs_sample_dim(xs_sampler_t *s, uint32_t off)
     uint32_t d = s->base + off;
     if (!s->seq || d >= xs_dim_vertex(XS_DIM_MAX_VERTEX))
         return xs_sample_1d(s);
-    uint64_t pair = xs_mix64(s->pixel ^ (0xd1b54a32d192ed03ull * (uint64_t)((d >> 1) + 1)));
-    uint32_t i = xs_owen32(s->index, pair);
+    uint32_t pid = (d >> 1) + 1;
+    if (s->pair_id != pid) {
+        s->pair_id = pid;
+        s->pair_key = xs_mix64(s->pixel ^ (0xd1b54a32d192ed03ull * (uint64_t)pid));
+        s->pair_index = xs_owen32(s->index, s->pair_key);
+    }
+    uint32_t i = s->pair_index;
     uint32_t v = (d & 1u) ? xs_sobol1(i) : xs_reverse32(i);
-    v = xs_owen32(v, pair ^ (0x8cb92ba72f3d8dd7ull * (uint64_t)((d & 1u) + 1)));
+    v = xs_owen32(v, s->pair_key ^ (0x8cb92ba72f3d8dd7ull * (uint64_t)((d & 1u) + 1)));
     /* 32 stratified bits and 21 more random ones below them. */
     uint64_t low = xs_mix64(s->key ^ (0xa0761d6478bd642full * (uint64_t)(d + 1))) >> 43;
     return (double)(((uint64_t)v << 21) | low) * 0x1.0p-53;
