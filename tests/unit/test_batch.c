@@ -50,6 +50,18 @@ static int parse(const char *text, int max_jobs, xs_batch_t **b, xs_error_t *err
     return rc;
 }
 
+/* Parses a batch that must be good: 1 with *b set, or 0 after a failed check that prints the
+ * parser's message. */
+static int parse_ok(const char *text, int max_jobs, xs_batch_t **b)
+{
+    xs_error_t err;
+    int rc = parse(text, max_jobs, b, &err);
+    XS_CHECK_INT(rc, 0);
+    if (rc)
+        fprintf(stderr, "batch refused: %s\n", err.message);
+    return rc == 0;
+}
+
 /* A number at path in the i-th expanded job. */
 static double num_at(const xs_batch_t *b, size_t i, const char *path)
 {
@@ -92,16 +104,11 @@ static void test_jsonpath(void)
 static void test_camera_path(void)
 {
     xs_batch_t *b = NULL;
-    xs_error_t err;
-    int rc = parse("{'name':'fly','base':{'scene':" SCENE ",'render':{'mode':'gold'}},"
-                   "'camera_path':{'frames':5,'from':{'eye':[0,1,5],'fov_deg':30},"
-                   "'to':{'eye':[2,1,5],'fov_deg':50}}}",
-                   0, &b, &err);
-    XS_CHECK_INT(rc, 0);
-    if (rc) {
-        fprintf(stderr, "%s\n", err.message);
+    if (!parse_ok("{'name':'fly','base':{'scene':" SCENE ",'render':{'mode':'gold'}},"
+                  "'camera_path':{'frames':5,'from':{'eye':[0,1,5],'fov_deg':30},"
+                  "'to':{'eye':[2,1,5],'fov_deg':50}}}",
+                  0, &b))
         return;
-    }
     XS_CHECK_INT(b->n, 5);
     XS_CHECK_STR(b->name, "fly");
     for (size_t k = 0; k < b->n; k++) {
@@ -119,11 +126,9 @@ static void test_camera_path(void)
     xs_batch_free(b);
 
     /* Non-dyadic ends: the formula (1-t)*from + t*to, the last frame exactly `to`. */
-    rc = parse("{'base':{'scene':" SCENE "},'camera_path':{'frames':4,"
-               "'from':{'eye':[0.1,1,5]},'to':{'eye':[0.7,1,5]}}}",
-               0, &b, &err);
-    XS_CHECK_INT(rc, 0);
-    if (rc)
+    if (!parse_ok("{'base':{'scene':" SCENE "},'camera_path':{'frames':4,"
+                  "'from':{'eye':[0.1,1,5]},'to':{'eye':[0.7,1,5]}}}",
+                  0, &b))
         return;
     for (int k = 0; k < 4; k++) {
         double t = k / 3.0;
@@ -145,15 +150,10 @@ static void test_camera_path(void)
 static void test_sweeps(void)
 {
     xs_batch_t *b = NULL;
-    xs_error_t err;
-    int rc = parse("{'base':{'name':'fog','scene':" SCENE "},"
-                   "'sweep':{'field':'scene.media[0].density.value','values':[0.5,1,2]}}",
-                   0, &b, &err);
-    XS_CHECK_INT(rc, 0);
-    if (rc) {
-        fprintf(stderr, "%s\n", err.message);
+    if (!parse_ok("{'base':{'name':'fog','scene':" SCENE "},"
+                  "'sweep':{'field':'scene.media[0].density.value','values':[0.5,1,2]}}",
+                  0, &b))
         return;
-    }
     XS_CHECK_INT(b->n, 3);
     XS_CHECK(num_at(b, 0, "scene.media[0].density.value") == 0.5);
     XS_CHECK(num_at(b, 2, "scene.media[0].density.value") == 2);
@@ -163,17 +163,13 @@ static void test_sweeps(void)
     xs_batch_free(b);
 
     /* A log range and a linear one side by side, on a job field too. */
-    rc = parse("{'base':{'scene':" SCENE "},'sweep':["
-               "{'field':'scene.media[0].density.value','from':0.01,'to':1,'steps':3,"
-               "'spacing':'log'},"
-               "{'field':'scene.media[0].sigma_s','from':[0,0.2,0.4],'to':[1,1,1],'steps':3},"
-               "{'field':'render.max_spp','values':[1,2,4]}]}",
-               0, &b, &err);
-    XS_CHECK_INT(rc, 0);
-    if (rc) {
-        fprintf(stderr, "%s\n", err.message);
+    if (!parse_ok("{'base':{'scene':" SCENE "},'sweep':["
+                  "{'field':'scene.media[0].density.value','from':0.01,'to':1,'steps':3,"
+                  "'spacing':'log'},"
+                  "{'field':'scene.media[0].sigma_s','from':[0,0.2,0.4],'to':[1,1,1],'steps':3},"
+                  "{'field':'render.max_spp','values':[1,2,4]}]}",
+                  0, &b))
         return;
-    }
     XS_CHECK_INT(b->n, 3);
     XS_CHECK(num_at(b, 0, "scene.media[0].density.value") == 0.01);
     XS_CHECK_NEAR(num_at(b, 1, "scene.media[0].density.value"), 0.1, 1e-12);
@@ -201,15 +197,10 @@ static void test_scene_path(void)
 {
     write_file("s.json", SCENE);
     xs_batch_t *b = NULL;
-    xs_error_t err;
-    int rc = parse("{'base':{'scene_path':'s.json','film':{'width':4}},"
-                   "'sweep':{'field':'scene.camera.fov_deg','values':[30,60]}}",
-                   0, &b, &err);
-    XS_CHECK_INT(rc, 0);
-    if (rc) {
-        fprintf(stderr, "%s\n", err.message);
+    if (!parse_ok("{'base':{'scene_path':'s.json','film':{'width':4}},"
+                  "'sweep':{'field':'scene.camera.fov_deg','values':[30,60]}}",
+                  0, &b))
         return;
-    }
     XS_CHECK_INT(b->n, 2);
     XS_CHECK(b->jobs[0].job->scene_path == NULL); /* inline now */
     XS_CHECK(num_at(b, 1, "scene.camera.fov_deg") == 60);
@@ -218,11 +209,9 @@ static void test_scene_path(void)
     xs_batch_free(b);
 
     /* A sweep of a job field keeps the scene_path. */
-    rc = parse("{'jobs':[{'scene_path':'s.json'},{'base':{'scene_path':'s.json'},"
-               "'sweep':{'field':'film.seed','from':1,'to':3,'steps':3}}]}",
-               0, &b, &err);
-    XS_CHECK_INT(rc, 0);
-    if (rc)
+    if (!parse_ok("{'jobs':[{'scene_path':'s.json'},{'base':{'scene_path':'s.json'},"
+                  "'sweep':{'field':'film.seed','from':1,'to':3,'steps':3}}]}",
+                  0, &b))
         return;
     XS_CHECK_INT(b->n, 4);
     XS_CHECK_STR(b->name, "batch");
