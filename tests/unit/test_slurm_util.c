@@ -26,6 +26,15 @@ static void limits_of(const char *text, const char *name, char *soft, char *hard
         sscanf(p + strlen(name), " %31s %31s", soft, hard);
 }
 
+/* One limit as the child printed it: soft and hard values. */
+static void check_limit(const char *text, const char *name, const char *soft, const char *hard)
+{
+    char got_soft[32], got_hard[32];
+    limits_of(text, name, got_soft, got_hard);
+    XS_CHECK_STR(got_soft, soft);
+    XS_CHECK_STR(got_hard, hard);
+}
+
 /* The task script's limits as its worker sees them: the script runs under /bin/sh with a
  * "worker" that prints its own /proc/self/limits. */
 static void test_task_limits(void)
@@ -60,21 +69,11 @@ static void test_task_limits(void)
         out[got] = 0;
         if (p)
             pclose(p);
-        char soft[32], hard[32];
-        limits_of(out, "Max address space", soft, hard);
-        XS_CHECK_STR(soft, "3221225472");
-        XS_CHECK_STR(hard, "3221225472");
-        limits_of(out, "Max cpu time", soft, hard);
-        XS_CHECK_STR(soft, "600");
-        XS_CHECK_STR(hard, "605");
-        limits_of(out, "Max open files", soft, hard);
-        XS_CHECK_STR(soft, "77");
-        XS_CHECK_STR(hard, "77");
-        limits_of(out, "Max file size", soft, hard);
-        XS_CHECK_STR(soft, "5242880");
-        XS_CHECK_STR(hard, "5242880");
-        limits_of(out, "Max core file size", soft, hard);
-        XS_CHECK_STR(soft, "0");
+        check_limit(out, "Max address space", "3221225472", "3221225472");
+        check_limit(out, "Max cpu time", "600", "605");
+        check_limit(out, "Max open files", "77", "77");
+        check_limit(out, "Max file size", "5242880", "5242880");
+        check_limit(out, "Max core file size", "0", "0");
         if (!strstr(out, "Max address space"))
             fprintf(stderr, "the task printed: %s\n", out);
     }
