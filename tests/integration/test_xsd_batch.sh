@@ -162,10 +162,7 @@ expect_exit 1 "no unfinished job" "xsclient cancel of a finished batch: exit 1" 
 check "no worker left behind" test "$(api GET /v1/health | jget workers)" = 0
 
 # ---- a failing frame: the batch fails, --wait names the job (a sweep of scene_path) ----
-mkdir -p "$ROOT/assets"
-printf 'ply\nformat ascii 1.0\nelement vertex 3\nthis is not a mesh\n' >"$ROOT/assets/junk.ply"
-"$JSONTOOL" set shapes.1 '{"type": "mesh", "file": "assets/junk.ply", "material": "red"}' \
-    <"$ROOT/scene.json" >"$ROOT/junk.json"
+write_junk_scene junk
 printf '{"name": "two", "base": {"scene_path": "scene.json", "film": {"width": 8, "height": 6}, "render": {"mode": "gold", "max_spp": 1}}, "sweep": {"field": "scene_path", "values": ["scene.json", "junk.json"]}}' \
     >"$TMP/two.json"
 expect_exit 1 "failed" "a batch with a failing frame: --wait exits 1" "$X" batch "$TMP/two.json" --wait

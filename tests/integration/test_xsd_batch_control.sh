@@ -85,10 +85,7 @@ api PATCH "/v1/batches/$B" --data-binary '{"priority": 9}' >/dev/null
 check "priority of a finished batch: 409" test "$(status)" = 409
 
 # ---- retry: only the failed frame goes back ----
-mkdir -p "$ROOT/assets"
-printf 'ply\nformat ascii 1.0\nelement vertex 3\nthis is not a mesh\n' >"$ROOT/assets/junk.ply"
-"$JSONTOOL" set shapes.1 '{"type": "mesh", "file": "assets/junk.ply", "material": "red"}' \
-    <"$ROOT/scene.json" >"$ROOT/junk.json"
+write_junk_scene junk
 printf '{"name": "two", "base": {"scene_path": "scene.json", "film": {"width": 8, "height": 6}, "render": {"mode": "gold", "max_spp": 1}}, "sweep": {"field": "scene_path", "values": ["scene.json", "junk.json"]}}' \
     >"$TMP/two.json"
 expect_exit 1 "failed" "a batch with a failing frame" "$X" batch "$TMP/two.json" --wait

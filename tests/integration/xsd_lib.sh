@@ -27,6 +27,15 @@ write_scene() {
 }
 write_scene scene
 
+# write_junk_scene NAME: $ROOT/NAME.json, the test scene with a mesh that does not parse
+# (assets/junk.ply), so a job on it fails when its worker loads the scene.
+write_junk_scene() {
+    mkdir -p "$ROOT/assets"
+    printf 'ply\nformat ascii 1.0\nelement vertex 3\nthis is not a mesh\n' >"$ROOT/assets/junk.ply"
+    "$JSONTOOL" set shapes.1 '{"type": "mesh", "file": "assets/junk.ply", "material": "red"}' \
+        <"$ROOT/scene.json" >"$ROOT/$1.json"
+}
+
 # start_xsd [FLAGS...]: starts the daemon and waits until /v1/health answers.
 start_xsd() {
     "$XSD" --socket "$SOCK" --state "$STATE" --scene-root "$ROOT" "$@" >>"$XSD_LOG" 2>&1 &
