@@ -18,6 +18,21 @@ LAG_MS=${LAG_MS:-40}
 
 metric() { api GET /metrics | sed -n "s/^$1 \\([0-9]*\\)$/\\1/p"; }
 
+# probe_health PID: times GET /v1/health over and over while PID runs; sets $worst (the
+# slowest answer, ms) and $probes (how many were sent).
+probe_health() {
+    local t ms
+    worst=0
+    probes=0
+    while kill -0 "$1" 2>/dev/null; do
+        t=$(curl -s --max-time 60 --unix-socket "$SOCK" -o /dev/null -w '%{time_total}' http://xsd/v1/health)
+        ms=$(awk -v t="$t" 'BEGIN { printf "%d", t * 1000 }')
+        [ "$ms" -gt "$worst" ] && worst=$ms
+        probes=$((probes + 1))
+        sleep 0.01
+    done
+}
+
 start_xsd --workers 1 --max-jobs 1 --lag-ms "$LAG_MS" --max-batch-jobs "$N" || exit 1
 
 seeds=$(seq -s, 1 "$N")
@@ -53,15 +68,7 @@ lag_lines0=$(grep -c "loop lag" "$XSD_LOG")
     done
 ) &
 hammer=$!
-worst=0
-probes=0
-while kill -0 "$hammer" 2>/dev/null; do
-    t=$(curl -s --max-time 60 --unix-socket "$SOCK" -o /dev/null -w '%{time_total}' http://xsd/v1/health)
-    ms=$(awk -v t="$t" 'BEGIN { printf "%d", t * 1000 }')
-    [ "$ms" -gt "$worst" ] && worst=$ms
-    probes=$((probes + 1))
-    sleep 0.01
-done
+probe_health "$hammer"
 wait "$hammer"
 lag=$(($(metric xsfarm_loop_lag_turns_total) - lag0))
 reads=$(($(metric xsfarm_store_pool_reads_total) - reads0))
@@ -71,7 +78,8 @@ grep "loop lag" "$XSD_LOG" | tail -n +$((lag_lines0 + 1)) | head -5 | sed 's/^/#
 check "at most 8 loop turns over ${LAG_MS} ms during $((2 * GETS)) batch reads (got $lag)" test "$lag" -le 8
 # curl's own start-up on the loaded machine dominates this figure (it overlaps between the
 # old and the new code), so the bound only catches a gross stall; the lag count decides.
-check "health answered within 1000 ms while batches were read (worst ${worst} ms)" test "$worst" -le 1000
+check "health answered within 1000 ms while batches were read (worst ${worst} ms over $probes probes)" \
+    test "$probes" -ge 1 -a "$worst" -le 1000
 check "every batch read ran in the pool ($reads of $((2 * GETS)))" test "${reads:-0}" -ge $((2 * GETS))
 
 # ---- a batch control reads the job rows in the pool too ----
@@ -86,14 +94,7 @@ lag0=$(metric xsfarm_loop_lag_turns_total)
         --data-binary '{"priority": 3}' "http://xsd/v1/batches/$B" >"$TMP/p.code"
 ) &
 patch=$!
-worst=0
-probes=0
-while kill -0 "$patch" 2>/dev/null; do
-    t=$(curl -s --max-time 60 --unix-socket "$SOCK" -o /dev/null -w '%{time_total}' http://xsd/v1/health)
-    ms=$(awk -v t="$t" 'BEGIN { printf "%d", t * 1000 }')
-    [ "$ms" -gt "$worst" ] && worst=$ms
-    probes=$((probes + 1))
-done
+probe_health "$patch"
 wait "$patch"
 lag=$(($(metric xsfarm_loop_lag_turns_total) - lag0))
 reads=$(($(metric xsfarm_store_pool_reads_total) - reads0))
@@ -106,7 +107,9 @@ check "the control read its jobs, each chunk of 32 and the summary in the pool (
     test "${reads:-0}" -ge $((chunks + 2))
 check "at most 4 loop turns over ${LAG_MS} ms during the PATCH (got $lag)" test "$lag" -le 4
 check "health answered within 1000 ms during the PATCH (worst ${worst} ms)" test "$worst" -le 1000
-for k in 0 500 $((N - 1)); do
+# Job 20, not job 0: the first few jobs may be done before the pause came (--max-jobs 1 runs
+# them in batch order; "changed" allows 20), and a finished job keeps its priority.
+for k in 20 500 $((N - 1)); do
     j=$(jget jobs.$k <"$TMP/sub.json")
     check "job $k ($j) has priority 3" test "$(api GET "/v1/jobs/$j" | jget priority)" = 3
 done
