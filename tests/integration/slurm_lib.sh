@@ -51,3 +51,40 @@ start_slurm_xsd() {
     start_xsd --backend slurm --slurm-dir "$TMP/shared" --slurm-conf "$SLURM_CONF" \
         --slurm-poll 0.2 "$@"
 }
+
+# slurm_gold_ref: the gold reference of the test scene in $TMP/ref-gold.exr, and $GOLD, the job
+# that should equal it.
+slurm_gold_ref() {
+    reference "$ROOT/scene.json" gold 4 "$TMP/ref-gold.exr"
+    GOLD='{"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 4}}'
+}
+
+# slurm_wrap BODY: writes $TMP/wrap.sh, a worker wrapper to give xsd as --worker. BODY (shell
+# lines, best in single quotes) runs first, with $t the tile the task script exports as XS_TILE
+# and $ctl the folder $TMP/ctl where the test leaves its per-tile orders; then the real worker.
+slurm_wrap() {
+    mkdir -p "$TMP/ctl"
+    {
+        printf '#!/bin/sh\nt=${XS_TILE:-x}\nctl=%s\n' "'$TMP/ctl'"
+        printf '%s\n' "$1"
+        printf 'exec %s "$@"\n' "'$XSWORKER'"
+    } >"$TMP/wrap.sh"
+    chmod +x "$TMP/wrap.sh"
+}
+
+# slurm_kill9_resume ID SECONDS WHAT FLAGS...: kill -9 of xsd while job ID runs (its array must
+# stay in squeue), the tiles' sleep orders removed, xsd started again with FLAGS: the job must
+# end done within SECONDS and equal $TMP/ref-gold.exr bit for bit ($TMP/restart.exr).
+slurm_kill9_resume() {
+    local id=$1 limit=$2 what=$3
+    shift 3
+    kill -KILL "$XSD_PID"
+    wait "$XSD_PID" 2>/dev/null
+    XSD_PID=
+    check "the killed daemon left its array behind" test -n "$(slurm_jobs)"
+    rm -f "$TMP"/ctl/sleep-*
+    start_slurm_xsd "$@"
+    wait_state "$id" done "$limit"
+    fetch_result "$id" "$TMP/restart.exr"
+    same_bits "$TMP/ref-gold.exr" "$TMP/restart.exr" "$what"
+}

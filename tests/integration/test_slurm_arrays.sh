@@ -14,21 +14,15 @@ slurm_up
 check "slurm.conf has MaxArraySize=4" grep -q '^MaxArraySize=4$' "$SLURM_CONF"
 check "sbatch refuses index 4 there" sh -c '! sbatch --wrap true --array=0-4 >/dev/null 2>&1'
 
-reference "$ROOT/scene.json" gold 4 "$TMP/ref-gold.exr"
-mkdir -p "$TMP/ctl"
-cat >"$TMP/wrap.sh" <<WRAP
-#!/bin/sh
-t=\${XS_TILE:-x}
-echo "wrap: array task \$SLURM_ARRAY_TASK_ID renders tile \$t" >&2
-if [ -e "$TMP/ctl/sleep-\$t" ]; then sleep "\$(cat "$TMP/ctl/sleep-\$t")"; fi
-if [ -e "$TMP/ctl/crash-\$t" ]; then rm -f "$TMP/ctl/crash-\$t"; echo "wrap: simulated crash on tile \$t" >&2; exit 3; fi
-exec "$XSWORKER" "\$@"
-WRAP
-chmod +x "$TMP/wrap.sh"
+slurm_gold_ref
+slurm_wrap '
+echo "wrap: array task $SLURM_ARRAY_TASK_ID renders tile $t" >&2
+if [ -e "$ctl/sleep-$t" ]; then sleep "$(cat "$ctl/sleep-$t")"; fi
+if [ -e "$ctl/crash-$t" ]; then rm -f "$ctl/crash-$t"; echo "wrap: simulated crash on tile $t" >&2; exit 3; fi'
 touch "$TMP/ctl/crash-9"
 
 start_slurm_xsd --workers 3 --worker "$TMP/wrap.sh"
-id=$(submit '{"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 4}}')
+id=$(submit "$GOLD")
 wait_state "$id" done 100
 fetch_result "$id" "$TMP/slurm-gold.exr"
 same_bits "$TMP/ref-gold.exr" "$TMP/slurm-gold.exr" "gold through Slurm arrays of 4 tasks"
@@ -71,20 +65,12 @@ check "nothing in squeue after SIGTERM" slurm_empty
 # kill -9 with the first array's tiles (0-3) done and the next ones asleep.
 for t in $(seq 4 $((total - 1))); do echo 60 >"$TMP/ctl/sleep-$t"; done
 start_slurm_xsd --workers 3 --worker "$TMP/wrap.sh"
-id2=$(submit '{"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 4}}')
+id2=$(submit "$GOLD")
 four_done() { [ "$(api GET "/v1/jobs/$id2" | jget tiles.done)" -ge 4 ] 2>/dev/null; }
 check "four tiles are done before the kill" wait_until 60 four_done
 asleep() { [ -n "$(squeue -h -t R -o %i)" ]; }
 check "a later array's tasks run" wait_until 30 asleep
-kill -KILL "$XSD_PID"
-wait "$XSD_PID" 2>/dev/null
-XSD_PID=
-check "the killed daemon left its array behind" test -n "$(slurm_jobs)"
-rm -f "$TMP"/ctl/sleep-*
-start_slurm_xsd --workers 3 --worker "$TMP/wrap.sh"
-wait_state "$id2" done 100
-fetch_result "$id2" "$TMP/restart.exr"
-same_bits "$TMP/ref-gold.exr" "$TMP/restart.exr" "job resumed after kill -9 between arrays"
+slurm_kill9_resume "$id2" 100 "job resumed after kill -9 between arrays" --workers 3 --worker "$TMP/wrap.sh"
 api GET "/v1/jobs/$id2/log" >"$TMP/restart.log"
 check "the resumed job kept the finished tiles" \
     grep -q "xsd: resuming: [4-9][0-9]* of $total tiles already on disk are kept" "$TMP/restart.log"
