@@ -16,19 +16,12 @@
 . "$(dirname "$0")/slurm_lib.sh"
 slurm_up
 
-reference "$ROOT/scene.json" gold 4 "$TMP/ref-gold.exr"
-GOLD='{"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 4}}'
+slurm_gold_ref
 
 # A worker wrapper that hangs on tile 1's first attempt (far past any limit), then runs the
 # real worker.
-mkdir -p "$TMP/ctl"
-cat >"$TMP/wrap.sh" <<EOF
-#!/bin/sh
-t=\${XS_TILE:-x}
-if [ -e "$TMP/ctl/hang-\$t" ]; then rm -f "$TMP/ctl/hang-\$t"; echo "wrap: tile \$t hangs" >&2; sleep 600; fi
-exec "$XSWORKER" "\$@"
-EOF
-chmod +x "$TMP/wrap.sh"
+slurm_wrap '
+if [ -e "$ctl/hang-$t" ]; then rm -f "$ctl/hang-$t"; echo "wrap: tile $t hangs" >&2; sleep 600; fi'
 touch "$TMP/ctl/hang-1"
 
 # --time = 1 + 1 s: sbatch gets --time=0:02, which Slurm rounds up to its least, one minute.
@@ -65,8 +58,12 @@ check "tile 1's log has the hang's own words" grep -q "wrap: tile 1 hangs" "$TMP
 check "tile 1's log has a second attempt" grep -q "== tile 1 (attempt 2) ==" "$TMP/t1.log"
 arrays=$(find "$TMP/shared/jobs/$id/slurm/logs" -name '*_*.log' -printf '%f\n' | sed 's/_.*//' | sort -u | wc -l)
 check "the retry went in a second array: $arrays arrays" test "$arrays" -eq 2
-check "no task ended CANCELLED (xsd never cut the hung task short): $(squeue -h -t all -o '%i %T')" \
-    test -z "$(squeue -h -t all -o '%T' | grep -v -e COMPLETED -e TIMEOUT)"
+# Every task ended COMPLETED or TIMEOUT, in a list that still holds the timed-out one (an
+# empty or failed squeue would otherwise pass).
+ended=$(squeue -h -t all -o '%i %T')
+check "no task ended CANCELLED (xsd never cut the hung task short): $ended" \
+    test -n "$(printf '%s\n' "$ended" | grep "^$task TIMEOUT\$")" \
+    -a -z "$(printf '%s\n' "$ended" | grep -v -e ' COMPLETED$' -e ' TIMEOUT$')"
 check "nothing in squeue at the end: $(slurm_jobs)" wait_until 15 slurm_empty
 stop_xsd
 finish
