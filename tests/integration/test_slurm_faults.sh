@@ -16,23 +16,16 @@
 . "$(dirname "$0")/slurm_lib.sh"
 slurm_up
 
-reference "$ROOT/scene.json" gold 4 "$TMP/ref-gold.exr"
-GOLD='{"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 4}}'
+slurm_gold_ref
 
 # A worker wrapper: behaviour per tile from files in $TMP/ctl (crash-N: exit 3 once;
 # always-N: exit 3 every time; sleep-N: sleep that many seconds first, once; sleep-all).
-mkdir -p "$TMP/ctl"
-cat >"$TMP/wrap.sh" <<EOF
-#!/bin/sh
-t=\${XS_TILE:-x}
-[ -e "$TMP/ctl/limits-\$t" ] || cat /proc/self/limits >"$TMP/ctl/limits-\$t"
-if [ -e "$TMP/ctl/crash-\$t" ]; then rm -f "$TMP/ctl/crash-\$t"; echo "wrap: simulated crash on tile \$t" >&2; exit 3; fi
-if [ -e "$TMP/ctl/always-\$t" ]; then echo "wrap: tile \$t always fails here" >&2; exit 3; fi
-if [ -e "$TMP/ctl/sleep-\$t" ]; then s=\$(cat "$TMP/ctl/sleep-\$t"); rm -f "$TMP/ctl/sleep-\$t"; sleep "\$s"; fi
-if [ -e "$TMP/ctl/sleep-all" ]; then sleep "\$(cat "$TMP/ctl/sleep-all")"; fi
-exec "$XSWORKER" "\$@"
-EOF
-chmod +x "$TMP/wrap.sh"
+slurm_wrap '
+[ -e "$ctl/limits-$t" ] || cat /proc/self/limits >"$ctl/limits-$t"
+if [ -e "$ctl/crash-$t" ]; then rm -f "$ctl/crash-$t"; echo "wrap: simulated crash on tile $t" >&2; exit 3; fi
+if [ -e "$ctl/always-$t" ]; then echo "wrap: tile $t always fails here" >&2; exit 3; fi
+if [ -e "$ctl/sleep-$t" ]; then s=$(cat "$ctl/sleep-$t"); rm -f "$ctl/sleep-$t"; sleep "$s"; fi
+if [ -e "$ctl/sleep-all" ]; then sleep "$(cat "$ctl/sleep-all")"; fi'
 
 start_slurm_xsd --workers 2 --worker "$TMP/wrap.sh" --worker-max-memory 6G --worker-cpu-seconds 3000 \
     --worker-max-files 300 --worker-max-file-size 900M
@@ -74,7 +67,7 @@ id=$(submit "$GOLD")
 running_task() { squeue -h -t R -o '%i' | grep -q '_2$'; }
 check "tile 2's task is running" wait_until 30 running_task
 task=$(squeue -h -t R -o '%i' | grep '_2$' | head -1)
-[ -n "$task" ] && scancel "$task"
+check "scancel of task '$task'" scancel "$task"
 wait_state "$id" done 90
 fetch_result "$id" "$TMP/scancel.exr"
 same_bits "$TMP/ref-gold.exr" "$TMP/scancel.exr" "job whose task $task was scancelled"
@@ -133,15 +126,7 @@ start_slurm_xsd --workers 8 --worker "$TMP/wrap.sh"
 id2=$(submit "$GOLD")
 done_two() { [ "$(api GET "/v1/jobs/$id2" | jget tiles.done)" -ge 2 ] 2>/dev/null; }
 check "two tiles are done before the kill" wait_until 60 done_two
-kill -KILL "$XSD_PID"
-wait "$XSD_PID" 2>/dev/null
-XSD_PID=
-check "the killed daemon left its array behind" test -n "$(slurm_jobs)"
-rm -f "$TMP"/ctl/sleep-*
-start_slurm_xsd --workers 8 --worker "$TMP/wrap.sh"
-wait_state "$id2" done 120
-fetch_result "$id2" "$TMP/restart.exr"
-same_bits "$TMP/ref-gold.exr" "$TMP/restart.exr" "job resumed after kill -9 under Slurm"
+slurm_kill9_resume "$id2" 120 "job resumed after kill -9 under Slurm" --workers 8 --worker "$TMP/wrap.sh"
 api GET "/v1/jobs/$id2/log" >"$TMP/restart.log"
 check "the resumed job kept the finished tiles" grep -q "xsd: resuming: [2-9][0-9]* of [0-9]* tiles already on disk are kept" "$TMP/restart.log"
 tiles=$(api GET "/v1/jobs/$id2/tiles")
