@@ -79,6 +79,8 @@ done
 # The user's daemon saw none of it.
 check "the user's daemon still runs" kill -0 "$XSD_PID"
 "$XSCLIENT" list --json >"$TMP/user-list" 2>&1
+rc=$? # an error message holds no demo job either
+check "xsclient list of the user's daemon: exit $rc $(head -c 300 "$TMP/user-list")" test "$rc" = 0
 check "the user's queue holds no demo job: $(cat "$TMP/user-list")" test -z "$(grep -F tiny_ "$TMP/user-list")"
 
 # Ctrl-C in the middle of a render: the demo's process group gets SIGINT; afterwards nothing of
