@@ -12,6 +12,7 @@
 
 #include "../proto/error.h"
 #include "cli_util.h"
+#include "world.h"
 
 int xs_cli_fail(const char *fmt, ...)
 {
@@ -22,6 +23,13 @@ int xs_cli_fail(const char *fmt, ...)
     fputc('\n', stderr);
     va_end(ap);
     return -1;
+}
+
+void xs_cli_warn_world(const struct xs_world *w)
+{
+    const char *msg = xs_geom_warning(w->geom);
+    if (msg)
+        fprintf(stderr, "xsworker: warning: %s\n", msg);
 }
 
 int xs_cli_int(const char *s, long lo, long hi, int *out)

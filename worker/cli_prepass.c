@@ -129,6 +129,7 @@ int xs_cli_prepass(int argc, char **argv)
         rc = xs_cli_is_input_error(code) ? XS_EXIT_USAGE : XS_EXIT_FAILED;
         goto done;
     }
+    xs_cli_warn_world(world);
     xs_prepass_stats_t st;
     code = xs_prepass_run(world, reuse, threads, &maps, &st, &err);
     if (code) {

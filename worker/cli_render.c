@@ -181,6 +181,7 @@ int xs_cli_render(int argc, char **argv)
         rc = xs_cli_is_input_error(code) ? XS_EXIT_USAGE : XS_EXIT_FAILED;
         goto done;
     }
+    xs_cli_warn_world(world);
     if (a.maps && (code = xs_exr_read(a.maps, &maps, &err))) {
         xs_cli_fail("--maps: %s", err.message);
         rc = XS_EXIT_USAGE;

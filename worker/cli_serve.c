@@ -253,6 +253,7 @@ int xs_cli_serve(int argc, char **argv)
         xs_cli_fail("serve: %s", err.message);
         goto done;
     }
+    xs_cli_warn_world(world);
     if (smp.mode != XS_MODE_GOLD) {
         snprintf(path, sizeof path, "%s/maps.exr", dir);
         if (xs_exr_read(path, &maps, &err)) {

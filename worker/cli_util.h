@@ -16,6 +16,10 @@ int xs_cli_int(const char *s, long lo, long hi, int *out);
 int xs_cli_ints(const char *s, int *out, int n);
 int xs_cli_doubles(const char *s, double *out, int n);
 
+/* Prints the world's precision warning (geometry.h), if any, as "xsworker: warning: ...". */
+struct xs_world;
+void xs_cli_warn_world(const struct xs_world *w);
+
 /* True for codes that mean the input was bad (exit 2) rather than the render failing. */
 int xs_cli_is_input_error(int code);
 

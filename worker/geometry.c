@@ -4,9 +4,10 @@
  * Shapes are grouped by kind so that large scenes do not become thousands of Embree
  * geometries: all spheres form one SPHERE_POINT geometry, all quads (shapes and quad lights)
  * one QUAD geometry, each mesh one TRIANGLE geometry. Per-primitive tables map a hit back to
- * its material and light. Embree works in float; hit points are recomputed in double from the
- * ray and, for spheres, projected back onto the exact sphere, which keeps secondary rays from
- * starting inside the surface they left.
+ * its material and light. Embree works in float on the scene rebased on the camera's eye; hit
+ * points are recomputed in double from the ray and projected back onto the surface (the exact
+ * sphere, the quad's plane, the plane of the float triangle), which keeps secondary rays from
+ * starting inside the surface they left (see geometry.h on precision).
  */
 #include "geometry.h"
 
@@ -27,6 +28,7 @@ typedef struct geom_info {
     int shape;           /* meshes: scene shape index */
     double *spheres;     /* spheres: cx, cy, cz, r per primitive */
     xs_v3 *quad_normal;  /* quads: unit normal edge_u x edge_v */
+    xs_v3 *quad_origin;  /* quads: a corner, world space, for putting hits back on the plane */
     xs_mesh_t mesh;      /* meshes */
 } geom_info_t;
 
@@ -36,10 +38,12 @@ struct xs_geom {
     geom_info_t *info;
     unsigned n_info;
     xs_v3 lo, hi;
+    xs_v3 base; /* the camera's eye: Embree's coordinates are world minus base */
     double eps_abs;
     size_t n_triangles, n_degenerate;
     _Atomic uint64_t bad_rays;
     char embree_error[256];
+    char warning[320]; /* the first shape single precision cannot hold, or empty */
 };
 
 static void embree_error_cb(void *user, enum RTCError code, const char *str)
@@ -111,9 +115,9 @@ static int build_spheres(xs_geom_t *g, const xs_scene_t *s, xs_error_t *err)
         const xs_shape_t *sh = &s->shapes[i];
         if (sh->type != XS_SHAPE_SPHERE)
             continue;
-        v[4 * k + 0] = (float)sh->center.x;
-        v[4 * k + 1] = (float)sh->center.y;
-        v[4 * k + 2] = (float)sh->center.z;
+        v[4 * k + 0] = (float)(sh->center.x - g->base.x);
+        v[4 * k + 1] = (float)(sh->center.y - g->base.y);
+        v[4 * k + 2] = (float)(sh->center.z - g->base.z);
         v[4 * k + 3] = (float)sh->radius;
         info->spheres[4 * k + 0] = sh->center.x;
         info->spheres[4 * k + 1] = sh->center.y;
@@ -158,7 +162,9 @@ static int build_quads(xs_geom_t *g, const xs_scene_t *s, xs_error_t *err)
     info->prim_light = malloc(n * sizeof(int));
     info->prim_shape = malloc(n * sizeof(int));
     info->quad_normal = malloc(n * sizeof(xs_v3));
-    if (!info->prim_material || !info->prim_light || !info->prim_shape || !info->quad_normal)
+    info->quad_origin = malloc(n * sizeof(xs_v3));
+    if (!info->prim_material || !info->prim_light || !info->prim_shape || !info->quad_normal ||
+        !info->quad_origin)
         return xs_error_set(err, XS_ENOMEM, NULL, "out of memory for %zu quads", n);
     size_t k = 0;
     for (size_t pass = 0; pass < 2; pass++) {
@@ -180,9 +186,9 @@ static int build_quads(xs_geom_t *g, const xs_scene_t *s, xs_error_t *err)
             }
             xs_v3 c[4] = {o, xs_v3_add(o, eu), xs_v3_add(xs_v3_add(o, eu), ev), xs_v3_add(o, ev)};
             for (int j = 0; j < 4; j++) {
-                v[3 * (4 * k + j) + 0] = (float)c[j].x;
-                v[3 * (4 * k + j) + 1] = (float)c[j].y;
-                v[3 * (4 * k + j) + 2] = (float)c[j].z;
+                v[3 * (4 * k + j) + 0] = (float)(c[j].x - g->base.x);
+                v[3 * (4 * k + j) + 1] = (float)(c[j].y - g->base.y);
+                v[3 * (4 * k + j) + 2] = (float)(c[j].z - g->base.z);
                 idx[4 * k + j] = (unsigned)(4 * k + j);
                 grow_bounds(g, c[j], c[j]);
             }
@@ -190,6 +196,7 @@ static int build_quads(xs_geom_t *g, const xs_scene_t *s, xs_error_t *err)
             info->prim_light[k] = light;
             info->prim_shape[k] = shape;
             info->quad_normal[k] = xs_v3_norm(xs_v3_cross(eu, ev));
+            info->quad_origin[k] = o;
             k++;
         }
     }
@@ -202,7 +209,7 @@ static int build_mesh(xs_geom_t *g, const xs_shape_t *sh, size_t shape_index, xs
     char field[64];
     snprintf(field, sizeof field, "shapes[%zu].file", shape_index);
     xs_mesh_t mesh;
-    int rc = xs_mesh_load(sh->file, &sh->transform, field, &mesh, err);
+    int rc = xs_mesh_load(sh->file, &sh->transform, g->base, field, &mesh, err);
     if (rc)
         return rc;
     RTCGeometry geo = rtcNewGeometry(g->device, RTC_GEOMETRY_TYPE_TRIANGLE);
@@ -220,7 +227,8 @@ static int build_mesh(xs_geom_t *g, const xs_shape_t *sh, size_t shape_index, xs
     memcpy(v, mesh.positions, mesh.n_vertices * 3 * sizeof(float));
     memcpy(idx, mesh.indices, mesh.n_triangles * 3 * sizeof(unsigned));
     for (size_t i = 0; i < mesh.n_vertices; i++) {
-        xs_v3 p = {mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]};
+        xs_v3 p = {mesh.positions[3 * i] + g->base.x, mesh.positions[3 * i + 1] + g->base.y,
+                   mesh.positions[3 * i + 2] + g->base.z};
         grow_bounds(g, p, p);
     }
     rtcCommitGeometry(geo);
@@ -241,6 +249,77 @@ static int build_mesh(xs_geom_t *g, const xs_shape_t *sh, size_t shape_index, xs
     return check_embree(g, err, "building a mesh");
 }
 
+/* Warns (once, for the first shape) when the error bound at a shape's farthest point from the
+ * camera is over 1% of the shape's size: there single precision cannot hold the shape, and
+ * its image would be wrong (offset rays skipping it, leaks, a blocky silhouette). */
+static void precision_case(xs_geom_t *g, const char *what, size_t i, const char *kind,
+                           xs_v3 far, double size)
+{
+    if (g->warning[0] || !(size > 0))
+        return;
+    double e = xs_geom_error(g, far);
+    if (e <= 0.01 * size)
+        return;
+    snprintf(g->warning, sizeof g->warning,
+             "%s[%zu] (%s %.3g across) lies %.3g units from the camera, where single-precision "
+             "geometry and ray offsets are only good to %.3g units (%.0f%% of its size): it "
+             "will not render correctly; bring the camera and the scene closer together or "
+             "make it larger",
+             what, i, kind, size, xs_v3_len(xs_v3_sub(far, g->base)), e, 100.0 * e / size);
+}
+
+static xs_v3 farther(xs_v3 base, xs_v3 a, xs_v3 b)
+{
+    return xs_v3_len(xs_v3_sub(a, base)) >= xs_v3_len(xs_v3_sub(b, base)) ? a : b;
+}
+
+static void check_precision(xs_geom_t *g, const xs_scene_t *s)
+{
+    for (size_t i = 0; i < s->n_shapes; i++) {
+        const xs_shape_t *sh = &s->shapes[i];
+        if (sh->type == XS_SHAPE_SPHERE) {
+            xs_v3 dir = xs_v3_sub(sh->center, g->base);
+            double len = xs_v3_len(dir);
+            xs_v3 far = len > 0 ? xs_v3_madd(sh->center, dir, sh->radius / len) : sh->center;
+            precision_case(g, "shapes", i, "a sphere", far, 2 * sh->radius);
+        } else if (sh->type == XS_SHAPE_QUAD) {
+            xs_v3 o = sh->origin, u = sh->edge_u, v = sh->edge_v;
+            xs_v3 far = farther(g->base, farther(g->base, o, xs_v3_add(o, u)),
+                                farther(g->base, xs_v3_add(o, v), xs_v3_add(xs_v3_add(o, u), v)));
+            precision_case(g, "shapes", i, "a quad", far, fmin(xs_v3_len(u), xs_v3_len(v)));
+        }
+    }
+    for (size_t i = 0; i < s->n_lights; i++) {
+        const xs_light_t *l = &s->lights[i];
+        if (l->type != XS_LIGHT_QUAD)
+            continue;
+        xs_v3 o = l->origin, u = l->edge_u, v = l->edge_v;
+        xs_v3 far = farther(g->base, farther(g->base, o, xs_v3_add(o, u)),
+                            farther(g->base, xs_v3_add(o, v), xs_v3_add(xs_v3_add(o, u), v)));
+        precision_case(g, "lights", i, "a quad light", far, fmin(xs_v3_len(u), xs_v3_len(v)));
+    }
+    /* Meshes: a typical triangle's size, the bounding box diagonal over sqrt(triangles). */
+    for (unsigned k = 0; k < g->n_info; k++) {
+        const geom_info_t *info = &g->info[k];
+        if (info->kind != KIND_MESH || !info->mesh.n_triangles)
+            continue;
+        const xs_mesh_t *m = &info->mesh;
+        xs_v3 lo = xs_v3_splat(INFINITY), hi = xs_v3_splat(-INFINITY);
+        for (size_t i = 0; i < m->n_vertices; i++) {
+            xs_v3 p = xs_v3_make(m->positions[3 * i], m->positions[3 * i + 1],
+                                 m->positions[3 * i + 2]);
+            lo = xs_v3_min(lo, p);
+            hi = xs_v3_max(hi, p);
+        }
+        xs_v3 reach = {fmax(fabs(lo.x), fabs(hi.x)), fmax(fabs(lo.y), fabs(hi.y)),
+                       fmax(fabs(lo.z), fabs(hi.z))};
+        xs_v3 far = xs_v3_add(g->base, reach);
+        double size = xs_v3_len(xs_v3_sub(hi, lo)) / sqrt((double)m->n_triangles);
+        precision_case(g, "shapes", (size_t)info->shape, "a mesh with triangles about", far,
+                       size);
+    }
+}
+
 int xs_geom_new(const xs_scene_t *s, xs_geom_t **out, xs_error_t *err)
 {
     *out = NULL;
@@ -249,6 +328,7 @@ int xs_geom_new(const xs_scene_t *s, xs_geom_t **out, xs_error_t *err)
         return xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
     g->lo = xs_v3_splat(INFINITY);
     g->hi = xs_v3_splat(-INFINITY);
+    g->base = s->camera.eye;
     g->device = rtcNewDevice(NULL);
     if (!g->device) {
         free(g);
@@ -276,6 +356,7 @@ int xs_geom_new(const xs_scene_t *s, xs_geom_t **out, xs_error_t *err)
     }
     double diag = g->lo.x <= g->hi.x ? xs_v3_len(xs_v3_sub(g->hi, g->lo)) : 1.0;
     g->eps_abs = 1e-7 * (diag > 0 ? diag : 1.0);
+    check_precision(g, s);
     *out = g;
     return 0;
 }
@@ -290,6 +371,7 @@ void xs_geom_free(xs_geom_t *g)
         free(g->info[i].prim_shape);
         free(g->info[i].spheres);
         free(g->info[i].quad_normal);
+        free(g->info[i].quad_origin);
         xs_mesh_close(&g->info[i].mesh);
     }
     free(g->info);
@@ -298,6 +380,12 @@ void xs_geom_free(xs_geom_t *g)
     if (g->device)
         rtcReleaseDevice(g->device);
     free(g);
+}
+
+/* p moved along the unit normal n onto the plane through c. */
+static xs_v3 on_plane(xs_v3 p, xs_v3 c, xs_v3 n)
+{
+    return xs_v3_madd(p, n, -xs_v3_dot(xs_v3_sub(p, c), n));
 }
 
 static bool ray_ok(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double tmax)
@@ -310,11 +398,12 @@ static bool ray_ok(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double tma
     return false;
 }
 
-static void fill_ray(struct RTCRay *r, xs_v3 o, xs_v3 d, double tmin, double tmax)
+static void fill_ray(const xs_geom_t *g, struct RTCRay *r, xs_v3 o, xs_v3 d, double tmin,
+                     double tmax)
 {
-    r->org_x = (float)o.x;
-    r->org_y = (float)o.y;
-    r->org_z = (float)o.z;
+    r->org_x = (float)(o.x - g->base.x);
+    r->org_y = (float)(o.y - g->base.y);
+    r->org_z = (float)(o.z - g->base.z);
     r->dir_x = (float)d.x;
     r->dir_y = (float)d.y;
     r->dir_z = (float)d.z;
@@ -334,7 +423,7 @@ bool xs_geom_intersect(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double
     struct RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     struct RTCRayHit rh;
-    fill_ray(&rh.ray, o, d, tmin, tmax);
+    fill_ray(g, &rh.ray, o, d, tmin, tmax);
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(g->scene, &ctx, &rh);
@@ -361,19 +450,32 @@ bool xs_geom_intersect(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double
     }
     case KIND_QUADS:
         hit->ng = hit->ns = info->quad_normal[prim];
+        hit->p = on_plane(hit->p, info->quad_origin[prim], hit->ng);
         hit->material = info->prim_material[prim];
         hit->light = info->prim_light[prim];
         hit->shape = info->prim_shape[prim];
         break;
     default: {
-        xs_v3 ng = xs_v3_norm(xs_v3_make(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));
+        const xs_mesh_t *m = &info->mesh;
+        const uint32_t *tri = &m->indices[3 * prim];
+        xs_v3 c[3];
+        for (int j = 0; j < 3; j++) {
+            const float *pp = &m->positions[3 * tri[j]];
+            c[j] = xs_v3_add(g->base, xs_v3_make(pp[0], pp[1], pp[2]));
+        }
+        /* The normal of the float triangle, in double; Embree's Ng gives the side. */
+        xs_v3 ng = xs_v3_norm(xs_v3_cross(xs_v3_sub(c[1], c[0]), xs_v3_sub(c[2], c[0])));
+        if (xs_v3_dot(ng, xs_v3_make(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z)) < 0)
+            ng = xs_v3_neg(ng);
+        if (xs_v3_finite(ng) && !xs_v3_is_zero(ng))
+            hit->p = on_plane(hit->p, c[0], ng);
+        else
+            ng = xs_v3_norm(xs_v3_make(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));
         hit->ng = ng;
         hit->ns = ng;
         hit->material = info->material;
         hit->shape = info->shape;
-        const xs_mesh_t *m = &info->mesh;
         if (m->normals) {
-            const uint32_t *tri = &m->indices[3 * prim];
             double u = rh.hit.u, v = rh.hit.v, w = 1.0 - u - v;
             xs_v3 n = {0, 0, 0};
             const double bw[3] = {w, u, v};
@@ -398,7 +500,7 @@ bool xs_geom_occluded(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double 
     struct RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     struct RTCRay r;
-    fill_ray(&r, o, d, tmin, tmax);
+    fill_ray(g, &r, o, d, tmin, tmax);
     rtcOccluded1(g->scene, &ctx, &r);
     return r.tfar == -INFINITY;
 }
@@ -409,11 +511,50 @@ void xs_geom_bounds(const xs_geom_t *g, xs_v3 *lo, xs_v3 *hi)
     *hi = g->hi;
 }
 
+double xs_geom_error(const xs_geom_t *g, xs_v3 p)
+{
+    xs_v3 r = xs_v3_sub(p, g->base);
+    double mag = fmax(fabs(r.x), fmax(fabs(r.y), fabs(r.z)));
+    return XS_GEOM_ERR_REL * mag + g->eps_abs;
+}
+
 xs_v3 xs_geom_offset(const xs_geom_t *g, xs_v3 p, xs_v3 n, xs_v3 w)
 {
-    double mag = fmax(fabs(p.x), fmax(fabs(p.y), fabs(p.z)));
-    double eps = 2e-5 * mag + g->eps_abs;
+    double eps = xs_geom_error(g, p);
     return xs_v3_madd(p, n, xs_v3_dot(n, w) < 0 ? -eps : eps);
+}
+
+bool xs_geom_segment(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 q, xs_v3 nq,
+                     xs_geom_seg_t *seg)
+{
+    xs_v3 pq = xs_v3_sub(q, p);
+    xs_v3 o = xs_v3_is_zero(np) ? p : xs_geom_offset(g, p, np, pq);
+    xs_v3 e = xs_v3_is_zero(nq) ? q : xs_geom_offset(g, q, nq, xs_v3_neg(pq));
+    xs_v3 d = xs_v3_sub(e, o);
+    double len = xs_v3_len(d);
+    if (!(len > 0) || !isfinite(len))
+        return false;
+    seg->o = o;
+    seg->d = xs_v3_scale(d, 1.0 / len);
+    seg->tmax = len * (1.0 - XS_GEOM_ERR_REL);
+    return true;
+}
+
+void xs_geom_ray_out(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 w, xs_geom_seg_t *seg)
+{
+    seg->o = xs_v3_is_zero(np) ? p : xs_geom_offset(g, p, np, w);
+    seg->d = w;
+    seg->tmax = INFINITY;
+}
+
+xs_v3 xs_geom_base(const xs_geom_t *g)
+{
+    return g->base;
+}
+
+const char *xs_geom_warning(const xs_geom_t *g)
+{
+    return g->warning[0] ? g->warning : NULL;
 }
 
 uint64_t xs_geom_bad_rays(const xs_geom_t *g)

@@ -54,15 +54,23 @@ typedef struct segment {
     xs_v3 beta; /* throughput at the segment's start: fixes the distance pdf */
 } segment_t;
 
-/* Transmittance towards a light sample, 0 if occluded. */
-static xs_v3 shadow(const xs_world_t *w, xs_v3 x, const xs_light_sample_t *ls, xs_sampler_t *s,
-                    xs_path_stats_t *st)
+/* Transmittance from x (on a surface of geometric normal n, or a medium vertex if n is zero)
+ * towards a light sample, 0 if occluded. The segment is offset at both ends (geometry.h), so
+ * neither x's surface nor the emitter's own can block it, wherever the scene sits. */
+static xs_v3 shadow(const xs_world_t *w, xs_v3 x, xs_v3 n, const xs_light_sample_t *ls,
+                    xs_sampler_t *s, xs_path_stats_t *st)
 {
-    double tmax = isfinite(ls->dist) ? ls->dist * (1.0 - 1e-5) : INFINITY;
+    xs_geom_seg_t seg;
+    if (isfinite(ls->dist)) {
+        if (!xs_geom_segment(w->geom, x, n, ls->y, ls->ny, &seg))
+            return xs_v3_splat(0.0);
+    } else {
+        xs_geom_ray_out(w->geom, x, n, ls->wi, &seg);
+    }
     st->rays++;
-    if (xs_geom_occluded(w->geom, x, ls->wi, 0.0, tmax))
+    if (xs_geom_occluded(w->geom, seg.o, seg.d, 0.0, seg.tmax))
         return xs_v3_splat(0.0);
-    return xs_media_transmittance(&w->media, x, ls->wi, tmax, s);
+    return xs_media_transmittance(&w->media, seg.o, seg.d, seg.tmax, s);
 }
 
 /* Direct light at a medium vertex. */
@@ -103,7 +111,7 @@ static xs_v3 nee_medium(const xs_world_t *w, const xs_flight_t *f, xs_v3 wo, con
     if (!(mis > 0))
         return xs_v3_splat(0.0);
     /* sigma_s is already in beta: free flight weighted the scattering event by it. */
-    xs_v3 T = shadow(w, f->p, &ls, s, st);
+    xs_v3 T = shadow(w, f->p, xs_v3_splat(0.0), &ls, s, st);
     return xs_v3_scale(xs_v3_mul(ls.value, T), ph * mis);
 }
 
@@ -161,7 +169,7 @@ static xs_v3 equiangular(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_
     double mis = xs_mis_power(q_ray * pdf_e, pdf_d * xs_lights_prob_at(L, x, i));
     if (!(ph > 0) || !(mis > 0) || xs_v3_maxc(T) <= 0)
         return xs_v3_splat(0.0);
-    xs_v3 Tl = shadow(w, x, &ls, s, st);
+    xs_v3 Tl = shadow(w, x, xs_v3_splat(0.0), &ls, s, st);
     xs_v3 v = xs_v3_mul(xs_v3_mul(c.sigma_s, T), xs_v3_mul(ls.value, Tl));
     return xs_v3_scale(v, ph * mis / (pdf_e * q_ray));
 }
@@ -180,8 +188,7 @@ static xs_v3 nee_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3
     if (xs_v3_is_zero(f))
         return xs_v3_splat(0.0);
     double mis = ls.delta ? 1.0 : xs_mis_power(ls.pdf, pdf_b);
-    xs_v3 x = xs_geom_offset(w->geom, p, b->ng, ls.wi);
-    xs_v3 T = shadow(w, x, &ls, s, st);
+    xs_v3 T = shadow(w, p, b->ng, &ls, s, st);
     return xs_v3_scale(xs_v3_mul(xs_v3_mul(f, ls.value), T), mis);
 }
 

@@ -406,6 +406,8 @@ bool xs_light_sample_entry(const xs_lights_t *L, size_t i, xs_v3 p, double u1, d
         s->value = xs_v3_scale(e->intensity, k);
         s->pdf = INFINITY;
         s->delta = true;
+        s->y = e->position;
+        s->ny = xs_v3_splat(0.0);
         return true;
     }
     case XS_LK_QUAD: {
@@ -425,6 +427,8 @@ bool xs_light_sample_entry(const xs_lights_t *L, size_t i, xs_v3 p, double u1, d
         s->pdf = r2 / (e->area * cos_l);
         s->value = xs_v3_scale(e->radiance, 1.0 / s->pdf);
         s->delta = false;
+        s->y = y;
+        s->ny = e->normal;
         return true;
     }
     case XS_LK_SPHERE: {
@@ -449,11 +453,14 @@ bool xs_light_sample_entry(const xs_lights_t *L, size_t i, xs_v3 p, double u1, d
         s->pdf = 1.0 / (2.0 * XS_PI * omc);
         s->value = xs_v3_scale(e->radiance, 1.0 / s->pdf);
         s->delta = false;
+        s->y = xs_v3_madd(p, s->wi, s->dist);
+        s->ny = xs_v3_norm(xs_v3_sub(s->y, e->position));
         return true;
     }
     case XS_LK_DIRECTIONAL:
         s->wi = xs_v3_neg(e->direction);
         s->dist = INFINITY;
+        s->y = s->ny = xs_v3_splat(0.0);
         s->value = e->irradiance;
         s->pdf = INFINITY;
         s->delta = true;
@@ -461,6 +468,7 @@ bool xs_light_sample_entry(const xs_lights_t *L, size_t i, xs_v3 p, double u1, d
     case XS_LK_ENVIRONMENT:
         s->wi = xs_sample_uniform_sphere(u1, u2);
         s->dist = INFINITY;
+        s->y = s->ny = xs_v3_splat(0.0);
         s->pdf = 1.0 / (4.0 * XS_PI);
         s->value = xs_v3_scale(e->radiance, 4.0 * XS_PI);
         s->delta = false;

@@ -72,6 +72,8 @@ typedef struct xs_lights {
 typedef struct xs_light_sample {
     xs_v3 wi;    /* unit, from the shading point towards the light */
     double dist; /* distance to the sampled point; INFINITY for directional/environment */
+    xs_v3 y;     /* the sampled point (point, spot, quad, sphere) */
+    xs_v3 ny;    /* unit normal of the emitter's surface at y; zero for point-like lights */
     xs_v3 value; /* Li / pdf (area, environment) or incident value (delta) */
     double pdf;  /* solid angle, times the selection probability; INFINITY for deltas */
     bool delta;

@@ -1127,8 +1127,8 @@ static bool is_triangle(const struct aiFace *f)
     return f->mNumIndices == 3 && f->mIndices;
 }
 
-static int flatten(const struct aiScene *sc, const xs_transform_t *t, const char *field,
-                   const char *path, xs_mesh_t *out, xs_error_t *err)
+static int flatten(const struct aiScene *sc, const xs_transform_t *t, xs_vec3_t base,
+                   const char *field, const char *path, xs_mesh_t *out, xs_error_t *err)
 {
     mesh_refs_t refs = {0};
     int rc = collect_refs(sc, &refs, field, path, err);
@@ -1186,7 +1186,7 @@ static int flatten(const struct aiScene *sc, const xs_transform_t *t, const char
     double shape_n[3][3];
     mat3_normal(shape_n, shape.m);
     const double shape_det = mat3_det(shape.m);
-    size_t base = 0, tri_out = 0;
+    size_t first = 0, tri_out = 0;
     for (size_t r = 0; r < refs.n; r++) {
         const struct aiMesh *m = refs.v[r].mesh;
         const affine_t *node = &refs.v[r].node;
@@ -1203,8 +1203,9 @@ static int flatten(const struct aiScene *sc, const xs_transform_t *t, const char
         for (unsigned v = 0; v < m->mNumVertices; v++) {
             const struct aiVector3D *a = &m->mVertices[v];
             xs_vec3_t w = affine_apply(&shape, affine_apply(node, (xs_vec3_t){a->x, a->y, a->z}));
-            float *dst = &out->positions[3 * (base + v)];
-            dst[0] = (float)w.x, dst[1] = (float)w.y, dst[2] = (float)w.z;
+            float *dst = &out->positions[3 * (first + v)];
+            dst[0] = (float)(w.x - base.x), dst[1] = (float)(w.y - base.y);
+            dst[2] = (float)(w.z - base.z);
             if (!isfinite(dst[0]) || !isfinite(dst[1]) || !isfinite(dst[2])) {
                 rc = xs_error_set(err, XS_EBAD_FILE, field,
                                   "'%s': vertex %u is not finite (%g, %g, %g) after the transform",
@@ -1221,7 +1222,7 @@ static int flatten(const struct aiScene *sc, const xs_transform_t *t, const char
                     free(out->normals);
                     out->normals = NULL;
                 } else {
-                    float *dn = &out->normals[3 * (base + v)];
+                    float *dn = &out->normals[3 * (first + v)];
                     dn[0] = (float)(n.x / len), dn[1] = (float)(n.y / len),
                     dn[2] = (float)(n.z / len);
                 }
@@ -1239,7 +1240,7 @@ static int flatten(const struct aiScene *sc, const xs_transform_t *t, const char
                                       face->mIndices[k], m->mNumVertices);
                     goto out;
                 }
-                idx[k] = (uint32_t)(base + face->mIndices[k]);
+                idx[k] = (uint32_t)(first + face->mIndices[k]);
             }
             if (flip) {
                 uint32_t tmp = idx[1];
@@ -1259,7 +1260,7 @@ static int flatten(const struct aiScene *sc, const xs_transform_t *t, const char
             }
             memcpy(&out->indices[3 * tri_out++], idx, sizeof idx);
         }
-        base += m->mNumVertices;
+        first += m->mNumVertices;
     }
     if (tri_out == 0) {
         rc = xs_error_set(err, XS_EBAD_FILE, field,
@@ -1324,8 +1325,8 @@ static bool has_suffix_ci(const char *s, const char *suffix)
     return n >= k && strcasecmp(s + n - k, suffix) == 0;
 }
 
-int xs_mesh_load(const char *path, const xs_transform_t *t, const char *field, xs_mesh_t *out,
-                 xs_error_t *err)
+int xs_mesh_load(const char *path, const xs_transform_t *t, xs_vec3_t base, const char *field,
+                 xs_mesh_t *out, xs_error_t *err)
 {
     assert(path && out);
     memset(out, 0, sizeof *out);
@@ -1403,7 +1404,7 @@ int xs_mesh_load(const char *path, const xs_transform_t *t, const char *field, x
         goto out;
     }
     scene = done;
-    rc = flatten(scene, t, field, path, out, err);
+    rc = flatten(scene, t, base, field, path, out, err);
 out:
     if (scene)
         aiReleaseImport(scene);

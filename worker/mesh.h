@@ -20,7 +20,7 @@
 #define XS_MESH_MAX_TRIANGLES (1u << 26)
 
 typedef struct xs_mesh {
-    float *positions;   /* 3 floats per vertex, world space */
+    float *positions;   /* 3 floats per vertex, world space minus the load's base */
     float *normals;     /* 3 floats per vertex (unit), or NULL if the file had none */
     uint32_t *indices;  /* 3 per triangle */
     size_t n_vertices;
@@ -28,10 +28,12 @@ typedef struct xs_mesh {
     size_t n_degenerate; /* dropped triangles */
 } xs_mesh_t;
 
-/* Loads `path` (already confined by the scene parser) with transform t. `field` names the
- * scene field for errors, e.g. "shapes[2].file". */
-int xs_mesh_load(const char *path, const xs_transform_t *t, const char *field, xs_mesh_t *out,
-                 xs_error_t *err);
+/* Loads `path` (already confined by the scene parser) with transform t. The positions are
+ * stored relative to `base` (subtracted in double before rounding to float, so that a mesh far
+ * from the world origin keeps its precision; geometry.c passes the camera's eye). `field` names
+ * the scene field for errors, e.g. "shapes[2].file". */
+int xs_mesh_load(const char *path, const xs_transform_t *t, xs_vec3_t base, const char *field,
+                 xs_mesh_t *out, xs_error_t *err);
 void xs_mesh_close(xs_mesh_t *m);
 
 /* Applies the shape transform to a point (also used for tests). */

@@ -159,6 +159,9 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
     xs_image_set_attr_int(img, "xs.samples", (int64_t)st.samples);
     xs_image_set_attr_double(img, "xs.render_seconds", st.seconds);
     xs_image_set_attr_int(img, "xs.nonfinite_samples", (int64_t)st.nonfinite);
+    const char *warning = xs_geom_warning(ctx->world->geom);
+    if (warning)
+        xs_image_set_attr_string(img, "xs.warning", warning);
     if (stats)
         *stats = st;
     *out = img;

@@ -494,13 +494,12 @@ static void raw_shadow(raw_thread_t *t, xs_sampler_t *smp)
     double u1 = xs_sample_1d(smp), u2 = xs_sample_1d(smp);
     xs_v3 y = xs_v3_add(lt->origin, xs_v3_add(xs_v3_scale(lt->edge_u, u1),
                                              xs_v3_scale(lt->edge_v, u2)));
-    xs_v3 to = xs_v3_sub(y, sp->p);
-    double dist = xs_v3_len(to);
-    if (!(dist > 0))
+    xs_v3 ny = xs_v3_is_zero(lt->edge_u) ? xs_v3_splat(0.0)
+                                          : xs_v3_norm(xs_v3_cross(lt->edge_u, lt->edge_v));
+    xs_geom_seg_t seg;
+    if (!xs_geom_segment(s->w->geom, sp->p, sp->n, y, ny, &seg))
         return;
-    xs_v3 wi = xs_v3_scale(to, 1.0 / dist);
-    xs_v3 o = xs_geom_offset(s->w->geom, sp->p, sp->n, wi);
-    (void)xs_geom_occluded(s->w->geom, o, wi, 0.0, dist * (1.0 - 1e-5));
+    (void)xs_geom_occluded(s->w->geom, seg.o, seg.d, 0.0, seg.tmax);
     t->rays++;
 }
 

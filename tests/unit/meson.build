@@ -18,6 +18,7 @@ unit_tests = {
   'test_phase' : worker_dep,
   'test_sampler' : worker_dep,
   'test_physics' : worker_dep,
+  'test_lights_far' : worker_dep,
   'test_render' : worker_dep,
   'test_saliency' : worker_dep,
   'test_xsmap' : worker_dep,

@@ -43,7 +43,7 @@ static const char *write_text(const char *name, const char *text)
 static int load(const char *path, const xs_transform_t *t, xs_mesh_t *m, xs_error_t *err)
 {
     memset(err, 0, sizeof *err);
-    return xs_mesh_load(path, t, "shapes[3].file", m, err);
+    return xs_mesh_load(path, t, (xs_vec3_t){0, 0, 0}, "shapes[3].file", m, err);
 }
 
 static xs_vec3_t vertex(const xs_mesh_t *m, size_t i)
