@@ -1113,8 +1113,8 @@ static int parse_bounds(parse_ctx_t *c, const cJSON *medium_obj, xs_medium_t *m)
 /* One medium; the path already ends in "media[i]". */
 static int parse_medium(parse_ctx_t *c, const cJSON *obj, xs_medium_t *m)
 {
-    static const char *const keys[] = {"bounds",   "sigma_a", "sigma_s", "g",
-                                       "emission", "density", NULL};
+    static const char *const keys[] = {"bounds",  "sigma_a", "sigma_s",   "g",
+                                       "emission", "density", "transform", NULL};
     const xs_vec3_t zero = {0, 0, 0};
     int rc;
     if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "for a medium", keys)) ||
@@ -1124,6 +1124,10 @@ static int parse_medium(parse_ctx_t *c, const cJSON *obj, xs_medium_t *m)
         (rc = get_range(c, obj, "g", false, 0, -1, true, 1, true, &m->g)) ||
         (rc = get_vec3(c, obj, "emission", false, zero, NUM_NONNEG, &m->emission)) ||
         (rc = parse_density(c, obj, &m->density)))
+        return rc;
+    m->transform = (xs_transform_t){.scale = {1, 1, 1}};
+    m->has_transform = obj_get(obj, "transform") != NULL;
+    if ((rc = parse_transform(c, obj, &m->transform)))
         return rc;
     return 0;
 }
@@ -1753,6 +1757,12 @@ static void h_media(hasher_t *hs, const xs_scene_t *s)
         h_vec(hs, m->emission);
         h_f64(hs, m->g);
         h_density(hs, &m->density);
+        if (m->has_transform) { /* absent: the hash of scenes from before transforms */
+            h_str(hs, "transform");
+            h_vec(hs, m->transform.scale);
+            h_vec(hs, m->transform.rotate_deg);
+            h_vec(hs, m->transform.translate);
+        }
     }
 }
 

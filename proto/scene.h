@@ -141,6 +141,10 @@ typedef struct xs_medium {
     xs_vec3_t sigma_a, sigma_s, emission; /* >= 0 each */
     double g;             /* Henyey-Greenstein, (-1, 1); the worker clamps to |g| <= 0.99 */
     xs_density_t density; /* default: constant 1 */
+    /* "transform" (as a mesh's): places the medium's local frame, where its bounds and
+     * density are given, in the world; sigma stays per world unit. */
+    bool has_transform;
+    xs_transform_t transform;
 } xs_medium_t;
 
 typedef enum xs_method {

@@ -21,6 +21,8 @@
 #include <math.h>
 #include <stdlib.h>
 
+#include "vec.h"
+
 /* Cells are grown by this fraction of their size when bounding the density. */
 #define CELL_PAD 1e-3
 
@@ -121,7 +123,17 @@ int xs_majorant_grid_init(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, int
                     }
                     if (!overlap)
                         continue;
-                    double dens = xs_density_max_in_box(m->density, vec_from(blo), vec_from(bhi));
+                    xs_vec3_t qlo = vec_from(blo), qhi = vec_from(bhi);
+                    if (m->to_local) {
+                        /* The cell's image in the medium's frame, boxed: a superset, so the
+                         * bound stays conservative. */
+                        xs_affine_box(m->to_local, qlo, qhi, &qlo, &qhi);
+                        qlo = xs_v3_max(qlo, m->llo);
+                        qhi = xs_v3_min(qhi, m->lhi);
+                        if (!(qlo.x <= qhi.x && qlo.y <= qhi.y && qlo.z <= qhi.z))
+                            continue;
+                    }
+                    double dens = xs_density_max_in_box(m->density, qlo, qhi);
                     sum += m->sigma_t_max * dens;
                 }
                 sum *= SUM_SLACK;

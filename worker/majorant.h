@@ -15,13 +15,18 @@
 #include <stddef.h>
 
 #include "density.h"
+#include "xform.h"
 
 /* One contribution to the majorant: a medium's box, its max-channel sigma_t (sigma_a +
  * sigma_s) and its density field (borrowed for the build only). */
 typedef struct xs_majorant_source {
-    xs_vec3_t lo, hi;
+    xs_vec3_t lo, hi; /* world box (for a transformed medium, the box around its image) */
     double sigma_t_max;
     const xs_density_field_t *density;
+    /* A medium placed by a transform: world -> local map and its box in the local frame,
+     * where the density is defined; NULL for media in world coordinates. */
+    const xs_affine_t *to_local;
+    xs_vec3_t llo, lhi;
 } xs_majorant_source_t;
 
 typedef struct xs_majorant_grid {

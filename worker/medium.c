@@ -46,14 +46,38 @@ int xs_media_init(xs_media_t *M, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 scen
         }
         m->constant = xs_density_is_constant(m->density, &m->value);
         all_constant &= m->constant;
-        /* A grid's support can shrink the box, which makes clipping and the majorant grid
-         * tighter. */
+        xs_affine_t to_world = {0};
+        if (src->has_transform) {
+            to_world = xs_affine_of(&src->transform);
+            if (!xs_affine_inverse(&to_world, &m->to_local)) {
+                xs_media_close(M);
+                return xs_error_set(err, XS_EINVALID_FIELD, NULL,
+                                    "media[%zu].transform: the map is singular", i);
+            }
+            m->xf = true;
+        }
         /* A density with finite support (a grid, small blobs) bounds the medium: clipped to
-         * the given box, or, without one, the support itself, wherever it lies. */
+         * the given box, or, without one, the support itself, wherever it lies (in the
+         * medium's frame when a transform places it). */
         xs_v3 slo, shi;
-        if (xs_density_support(m->density, &slo, &shi)) {
+        bool support = xs_density_support(m->density, &slo, &shi);
+        /* Unbounded, transformed, no support: the local box around the scene's fill box,
+         * which the world box below clips back to the fill box. */
+        bool fill = m->xf && !src->bounded && !support;
+        if (fill)
+            xs_affine_box(&m->to_local, fill_lo, fill_hi, &m->lo, &m->hi);
+        if (support) {
             m->lo = src->bounded ? xs_v3_max(m->lo, slo) : slo;
             m->hi = src->bounded ? xs_v3_min(m->hi, shi) : shi;
+        }
+        if (m->xf) {
+            m->llo = m->lo;
+            m->lhi = m->hi;
+            xs_affine_box(&to_world, m->llo, m->lhi, &m->lo, &m->hi);
+            if (fill) {
+                m->lo = xs_v3_max(m->lo, fill_lo);
+                m->hi = xs_v3_min(m->hi, fill_hi);
+            }
         }
         /* A grid entirely outside its medium's bounds leaves nothing: the medium is dropped
          * from every query rather than given an inverted box. */
@@ -89,6 +113,11 @@ int xs_media_init(xs_media_t *M, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 scen
             src[i].hi = M->m[i].hi;
             src[i].sigma_t_max = xs_v3_maxc(xs_v3_add(M->m[i].sigma_a, M->m[i].sigma_s));
             src[i].density = M->m[i].density;
+            if (M->m[i].xf) {
+                src[i].to_local = &M->m[i].to_local;
+                src[i].llo = M->m[i].llo;
+                src[i].lhi = M->m[i].lhi;
+            }
         }
         int res = opts && opts->grid_res > 0 ? opts->grid_res : DEFAULT_GRID_RES;
         int rc = xs_majorant_grid_init(&M->grid, M->lo, M->hi, res, src, M->n, err);
@@ -138,6 +167,18 @@ static inline bool in_box(xs_v3 p, xs_v3 lo, xs_v3 hi)
     return p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y && p.z >= lo.z && p.z <= hi.z;
 }
 
+double xs_medium_density_at(const xs_medium_rt_t *m, xs_v3 p)
+{
+    if (m->empty || !in_box(p, m->lo, m->hi))
+        return 0.0;
+    if (m->xf) {
+        p = xs_affine_apply(&m->to_local, p);
+        if (!in_box(p, m->llo, m->lhi))
+            return 0.0;
+    }
+    return m->constant ? m->value : xs_density_eval(m->density, p);
+}
+
 void xs_media_coeffs(const xs_media_t *M, xs_v3 p, xs_coeffs_t *c)
 {
     c->sigma_a = c->sigma_s = c->sigma_a_le = xs_v3_splat(0.0);
@@ -145,9 +186,7 @@ void xs_media_coeffs(const xs_media_t *M, xs_v3 p, xs_coeffs_t *c)
     double wsum = 0;
     for (size_t i = 0; i < M->n; i++) {
         const xs_medium_rt_t *m = &M->m[i];
-        if (m->empty || !in_box(p, m->lo, m->hi))
-            continue;
-        double rho = m->constant ? m->value : xs_density_eval(m->density, p);
+        double rho = xs_medium_density_at(m, p);
         if (!(rho > 0))
             continue;
         c->sigma_a = xs_v3_madd(c->sigma_a, m->sigma_a, rho);
@@ -233,6 +272,20 @@ static bool clip_box(xs_v3 lo, xs_v3 hi, xs_v3 o, xs_v3 d, double tmin, double t
     return a < b;
 }
 
+/* o + t d against one medium's region: its world box, and for a transformed medium the
+ * local box too, with the ray mapped into its frame (same t: the map is affine). */
+static bool clip_medium(const xs_medium_rt_t *m, xs_v3 o, xs_v3 d, double tmin, double tmax,
+                        double *t0, double *t1)
+{
+    if (m->empty || !clip_box(m->lo, m->hi, o, d, tmin, tmax, t0, t1))
+        return false;
+    if (!m->xf)
+        return true;
+    xs_v3 lo = xs_affine_apply(&m->to_local, o);
+    xs_v3 ld = xs_mat3_apply(m->to_local.m, d);
+    return clip_box(m->llo, m->lhi, lo, ld, *t0, *t1, t0, t1);
+}
+
 bool xs_media_clip(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmin, double tmax, double *t0,
                    double *t1)
 {
@@ -277,7 +330,7 @@ static bool pc_init_mode(pc_iter_t *it, const xs_media_t *M, xs_v3 o, xs_v3 d, d
     it->bp[n++] = it->ta;
     for (size_t i = 0; i < M->n; i++) {
         double a, b;
-        if (M->m[i].empty || !clip_box(M->m[i].lo, M->m[i].hi, o, d, it->ta, it->tb, &a, &b))
+        if (!clip_medium(&M->m[i], o, d, it->ta, it->tb, &a, &b))
             continue;
         if (a > it->ta)
             it->bp[n++] = a;

@@ -24,7 +24,10 @@
  * A medium without bounds fills the scene's box: all geometry, the camera and positional
  * lights, padded by 5% of its diagonal on every side; beyond it is vacuum, and rays escaping
  * it see the environment. A density with finite support (a NanoVDB grid, small blobs) is
- * bounded by that support instead (intersected with the medium's box when it has one). Optical depth is kept as tau (never only e^-tau) until the end,
+ * bounded by that support instead (intersected with the medium's box when it has one).
+ * A medium with a transform has its box and density in its own frame: its region is the
+ * image of the box (an oriented box), clipped exactly in that frame, and the majorant grid
+ * bounds it by the world box around that image. Optical depth is kept as tau (never only e^-tau) until the end,
  * and every division by a pdf is guarded.
  */
 #ifndef XS_WORKER_MEDIUM_H
@@ -36,6 +39,7 @@
 
 #include "density.h"
 #include "majorant.h"
+#include "xform.h"
 #include "rng.h"
 #include "vec.h"
 
@@ -50,6 +54,11 @@ typedef struct xs_medium_rt {
     bool constant;
     bool empty;   /* its density's support misses its box: ignored everywhere */
     double value; /* density when constant */
+    /* Placed by a transform: lo/hi box its world image; the exact region is the local box
+     * llo/lhi, and the density is evaluated at to_local(x). */
+    bool xf;
+    xs_affine_t to_local;
+    xs_v3 llo, lhi;
 } xs_medium_rt_t;
 
 /* Coefficients at a point. The phase function there is the mixture of the HG lobes of the
@@ -87,6 +96,9 @@ void xs_media_close(xs_media_t *M);
 static inline bool xs_media_any(const xs_media_t *M) { return M->n > 0; }
 
 void xs_media_coeffs(const xs_media_t *M, xs_v3 p, xs_coeffs_t *c);
+
+/* One medium's density at world point p (0 outside its region). */
+double xs_medium_density_at(const xs_medium_rt_t *m, xs_v3 p);
 
 /* Mixture phase function value and sampling at a point's coefficients. */
 double xs_coeffs_phase_eval(const xs_coeffs_t *c, xs_v3 wo, xs_v3 wi);

@@ -921,125 +921,11 @@ static void io_close(struct aiFileIO *io, struct aiFile *f)
 }
 
 /* ---------------------------------------------------------------------------------------- */
-/* Transforms.                                                                               */
-
-typedef struct affine {
-    double m[3][3];
-    double t[3];
-} affine_t;
-
-/* Sine and cosine of an angle in degrees, exact at multiples of 90 so that axis-aligned
- * rotations keep axis-aligned geometry exactly axis-aligned. */
-static void sincos_deg(double deg, double *s, double *c)
-{
-    double r = fmod(deg, 360.0);
-    if (r < 0)
-        r += 360.0;
-    if (r == 0) {
-        *s = 0, *c = 1;
-    } else if (r == 90) {
-        *s = 1, *c = 0;
-    } else if (r == 180) {
-        *s = 0, *c = -1;
-    } else if (r == 270) {
-        *s = -1, *c = 0;
-    } else {
-        double rad = r * (XS_PI / 180.0);
-        *s = sin(rad);
-        *c = cos(rad);
-    }
-}
-
-static void mat3_mul(double out[3][3], const double a[3][3], const double b[3][3])
-{
-    double r[3][3];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            r[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
-    memcpy(out, r, sizeof r);
-}
-
-static double mat3_det(const double m[3][3])
-{
-    return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
-           m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
-           m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-}
-
-/* Cofactor matrix times the sign of the determinant: a positive multiple of the inverse
- * transpose where that exists, and still the right normal map where the matrix flattens
- * one axis (a zero scale). */
-static void mat3_normal(double out[3][3], const double m[3][3])
-{
-    double c[3][3];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            int i1 = (i + 1) % 3, i2 = (i + 2) % 3, j1 = (j + 1) % 3, j2 = (j + 2) % 3;
-            c[i][j] = m[i1][j1] * m[i2][j2] - m[i1][j2] * m[i2][j1];
-        }
-    double sign = mat3_det(m) < 0 ? -1.0 : 1.0;
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            out[i][j] = sign * c[i][j];
-}
-
-static xs_vec3_t mat3_apply(const double m[3][3], xs_vec3_t v)
-{
-    return (xs_vec3_t){m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z,
-                       m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
-                       m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z};
-}
-
-static xs_vec3_t affine_apply(const affine_t *a, xs_vec3_t p)
-{
-    xs_vec3_t q = mat3_apply(a->m, p);
-    return (xs_vec3_t){q.x + a->t[0], q.y + a->t[1], q.z + a->t[2]};
-}
-
-/* The shape transform as one affine map: translate * Rz * Ry * Rx * scale (SCENE.md order:
- * scale, then rotate about x, then y, then z, then translate). NULL is the identity. */
-static affine_t shape_affine(const xs_transform_t *t)
-{
-    affine_t a = {{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, {0, 0, 0}};
-    if (!t)
-        return a;
-    double sx, cx, sy, cy, sz, cz;
-    sincos_deg(t->rotate_deg.x, &sx, &cx);
-    sincos_deg(t->rotate_deg.y, &sy, &cy);
-    sincos_deg(t->rotate_deg.z, &sz, &cz);
-    const double rx[3][3] = {{1, 0, 0}, {0, cx, -sx}, {0, sx, cx}};
-    const double ry[3][3] = {{cy, 0, sy}, {0, 1, 0}, {-sy, 0, cy}};
-    const double rz[3][3] = {{cz, -sz, 0}, {sz, cz, 0}, {0, 0, 1}};
-    const double s[3][3] = {{t->scale.x, 0, 0}, {0, t->scale.y, 0}, {0, 0, t->scale.z}};
-    mat3_mul(a.m, ry, rx);
-    mat3_mul(a.m, rz, a.m);
-    mat3_mul(a.m, a.m, s);
-    a.t[0] = t->translate.x;
-    a.t[1] = t->translate.y;
-    a.t[2] = t->translate.z;
-    return a;
-}
-
-xs_vec3_t xs_transform_point(const xs_transform_t *t, xs_vec3_t p)
-{
-    affine_t a = shape_affine(t);
-    return affine_apply(&a, p);
-}
-
-xs_vec3_t xs_transform_normal(const xs_transform_t *t, xs_vec3_t n)
-{
-    affine_t a = shape_affine(t);
-    double nm[3][3];
-    mat3_normal(nm, a.m);
-    return xs_v3_norm(mat3_apply(nm, n));
-}
-
-/* ---------------------------------------------------------------------------------------- */
 /* Flattening the imported scene.                                                            */
 
 typedef struct mesh_ref {
     const struct aiMesh *mesh;
-    affine_t node; /* the node's transform to the file's root */
+    xs_affine_t node; /* the node's transform to the file's root */
 } mesh_ref_t;
 
 typedef struct mesh_refs {
@@ -1047,7 +933,7 @@ typedef struct mesh_refs {
     size_t n, cap;
 } mesh_refs_t;
 
-static int refs_push(mesh_refs_t *r, const struct aiMesh *mesh, const affine_t *node)
+static int refs_push(mesh_refs_t *r, const struct aiMesh *mesh, const xs_affine_t *node)
 {
     if (r->n == r->cap) {
         size_t cap = r->cap ? 2 * r->cap : 8;
@@ -1069,12 +955,12 @@ static int collect_refs(const struct aiScene *sc, mesh_refs_t *refs, const char 
 {
     typedef struct {
         const struct aiNode *node;
-        affine_t parent;
+        xs_affine_t parent;
     } item_t;
     item_t *stack = NULL;
     size_t n = 0, cap = 0;
     int rc = 0;
-    affine_t id = shape_affine(NULL);
+    xs_affine_t id = xs_affine_of(NULL);
     if (!sc->mRootNode)
         return 0;
     stack = malloc(16 * sizeof *stack);
@@ -1087,9 +973,9 @@ static int collect_refs(const struct aiScene *sc, mesh_refs_t *refs, const char 
         const struct aiMatrix4x4 *l = &it.node->mTransformation;
         const double lm[3][3] = {
             {l->a1, l->a2, l->a3}, {l->b1, l->b2, l->b3}, {l->c1, l->c2, l->c3}};
-        affine_t g;
-        mat3_mul(g.m, it.parent.m, lm);
-        xs_vec3_t lt = mat3_apply(it.parent.m, (xs_vec3_t){l->a4, l->b4, l->c4});
+        xs_affine_t g;
+        xs_mat3_mul(g.m, it.parent.m, lm);
+        xs_vec3_t lt = xs_mat3_apply(it.parent.m, (xs_vec3_t){l->a4, l->b4, l->c4});
         g.t[0] = lt.x + it.parent.t[0];
         g.t[1] = lt.y + it.parent.t[1];
         g.t[2] = lt.z + it.parent.t[2];
@@ -1182,27 +1068,27 @@ static int flatten(const struct aiScene *sc, const xs_transform_t *t, xs_vec3_t 
         out->normals[3 * n_verts] = 0;
 
     /* Pass 2: vertices to world space, triangles checked and wound. */
-    const affine_t shape = shape_affine(t);
+    const xs_affine_t shape = xs_affine_of(t);
     double shape_n[3][3];
-    mat3_normal(shape_n, shape.m);
-    const double shape_det = mat3_det(shape.m);
+    xs_mat3_normal(shape_n, shape.m);
+    const double shape_det = xs_mat3_det(shape.m);
     size_t first = 0, tri_out = 0;
     for (size_t r = 0; r < refs.n; r++) {
         const struct aiMesh *m = refs.v[r].mesh;
-        const affine_t *node = &refs.v[r].node;
+        const xs_affine_t *node = &refs.v[r].node;
         bool any = false;
         for (unsigned f = 0; f < m->mNumFaces && !any; f++)
             any = is_triangle(&m->mFaces[f]);
         if (!any)
             continue;
         double node_n[3][3];
-        mat3_normal(node_n, node->m);
+        xs_mat3_normal(node_n, node->m);
         /* A mirroring transform turns the winding around; swapping two corners keeps the
          * geometric normal on the side the file's winding (and normals) meant. */
-        const bool flip = mat3_det(node->m) * shape_det < 0;
+        const bool flip = xs_mat3_det(node->m) * shape_det < 0;
         for (unsigned v = 0; v < m->mNumVertices; v++) {
             const struct aiVector3D *a = &m->mVertices[v];
-            xs_vec3_t w = affine_apply(&shape, affine_apply(node, (xs_vec3_t){a->x, a->y, a->z}));
+            xs_vec3_t w = xs_affine_apply(&shape, xs_affine_apply(node, (xs_vec3_t){a->x, a->y, a->z}));
             float *dst = &out->positions[3 * (first + v)];
             dst[0] = (float)(w.x - base.x), dst[1] = (float)(w.y - base.y);
             dst[2] = (float)(w.z - base.z);
@@ -1215,7 +1101,7 @@ static int flatten(const struct aiScene *sc, const xs_transform_t *t, xs_vec3_t 
             if (out->normals) {
                 const struct aiVector3D *an = &m->mNormals[v];
                 xs_vec3_t n =
-                    mat3_apply(shape_n, mat3_apply(node_n, (xs_vec3_t){an->x, an->y, an->z}));
+                    xs_mat3_apply(shape_n, xs_mat3_apply(node_n, (xs_vec3_t){an->x, an->y, an->z}));
                 double len = xs_v3_len(n);
                 if (!(len > 0) || !isfinite(len)) {
                     /* An unusable normal: fall back to geometric normals for the mesh. */

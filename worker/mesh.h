@@ -16,6 +16,7 @@
 #include <stdint.h>
 
 #include "../proto/scene.h"
+#include "xform.h"
 
 #define XS_MESH_MAX_TRIANGLES (1u << 26)
 
@@ -36,9 +37,5 @@ int xs_mesh_load(const char *path, const xs_transform_t *t, xs_vec3_t base, cons
                  xs_mesh_t *out, xs_error_t *err);
 void xs_mesh_close(xs_mesh_t *m);
 
-/* Applies the shape transform to a point (also used for tests). */
-xs_vec3_t xs_transform_point(const xs_transform_t *t, xs_vec3_t p);
-/* Applies it to a normal (inverse transpose), result normalised. */
-xs_vec3_t xs_transform_normal(const xs_transform_t *t, xs_vec3_t n);
 
 #endif

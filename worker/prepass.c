@@ -86,8 +86,10 @@ static xs_v3 airlight(const xs_world_t *w)
         double rho = 0;
         for (int k = 0; k < 64; k++) {
             xs_v3 f = {((k & 3) + 0.5) / 4.0, (((k >> 2) & 3) + 0.5) / 4.0, ((k >> 4) + 0.5) / 4.0};
-            xs_v3 p = xs_v3_add(m->lo, xs_v3_mul(f, xs_v3_sub(m->hi, m->lo)));
-            rho += m->constant ? m->value : xs_density_eval(m->density, p);
+            /* Over the medium's own box: the local one when a transform places it. */
+            xs_v3 lo = m->xf ? m->llo : m->lo, hi = m->xf ? m->lhi : m->hi;
+            xs_v3 p = xs_v3_add(lo, xs_v3_mul(f, xs_v3_sub(hi, lo)));
+            rho += m->empty ? 0.0 : m->constant ? m->value : xs_density_eval(m->density, p);
         }
         rho /= 64.0;
         xs_v3 st = xs_v3_add(m->sigma_a, m->sigma_s);

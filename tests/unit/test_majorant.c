@@ -433,7 +433,8 @@ static void test_build_basic(void)
     xs_error_t err = {0};
 
     /* Resolution: max_res on the longest axis, the others in proportion, at least 1. */
-    xs_majorant_source_t src = {{-5, -2.5, -1.25}, {5, 2.5, 1.25}, 0.3, c};
+    xs_majorant_source_t src = {
+        .lo = {-5, -2.5, -1.25}, .hi = {5, 2.5, 1.25}, .sigma_t_max = 0.3, .density = c};
     XS_CHECK_INT(xs_majorant_grid_init(&g, src.lo, src.hi, 64, &src, 1, &err), 0);
     XS_CHECK(g.n[0] == 64 && g.n[1] == 32 && g.n[2] == 16);
     XS_CHECK_NEAR(g.cell.x, 10.0 / 64, 1e-15);
@@ -465,7 +466,8 @@ static void test_build_basic(void)
 
     /* A medium in the middle of a bigger grid: cells clear of it (beyond the rounding pad)
      * are exactly 0, cells inside it carry sigma_t * density. */
-    xs_majorant_source_t mid = {{-1, -1, -1}, {1, 1, 1}, 0.3, c};
+    xs_majorant_source_t mid = {
+        .lo = {-1, -1, -1}, .hi = {1, 1, 1}, .sigma_t_max = 0.3, .density = c};
     XS_CHECK_INT(
         xs_majorant_grid_init(&g, (xs_vec3_t){-2, -2, -2}, (xs_vec3_t){2, 2, 2}, 8, &mid, 1, &err),
         0);
@@ -489,20 +491,24 @@ static void test_build_basic(void)
     xs_majorant_grid_close(&g);
 
     /* Sources outside the grid are ignored; an unbounded source is clipped to the grid. */
-    xs_majorant_source_t far = {{10, 10, 10}, {11, 11, 11}, 5.0, c};
+    xs_majorant_source_t far = {
+        .lo = {10, 10, 10}, .hi = {11, 11, 11}, .sigma_t_max = 5.0, .density = c};
     XS_CHECK_INT(
         xs_majorant_grid_init(&g, (xs_vec3_t){0, 0, 0}, (xs_vec3_t){1, 1, 1}, 4, &far, 1, &err), 0);
     XS_CHECK(g.max_sigma == 0);
     xs_majorant_grid_close(&g);
-    xs_majorant_source_t all = {
-        {-INFINITY, -INFINITY, -INFINITY}, {INFINITY, INFINITY, INFINITY}, 0.1, c};
+    xs_majorant_source_t all = {.lo = {-INFINITY, -INFINITY, -INFINITY},
+                                .hi = {INFINITY, INFINITY, INFINITY},
+                                .sigma_t_max = 0.1,
+                                .density = c};
     XS_CHECK_INT(
         xs_majorant_grid_init(&g, (xs_vec3_t){0, 0, 0}, (xs_vec3_t){1, 1, 1}, 4, &all, 1, &err), 0);
     XS_CHECK((double)g.max_sigma >= 0.2 && g.max_sigma < 0.2001);
     xs_majorant_grid_close(&g);
 
     /* Bad input is an error, not a crash. */
-    xs_majorant_source_t nan_src = {{0, 0, 0}, {1, 1, 1}, NAN, c};
+    xs_majorant_source_t nan_src = {
+        .lo = {0, 0, 0}, .hi = {1, 1, 1}, .sigma_t_max = NAN, .density = c};
     XS_CHECK(xs_majorant_grid_init(&g, (xs_vec3_t){0, 0, 0}, (xs_vec3_t){1, 1, 1}, 4, &nan_src, 1,
                                    &err) < 0);
     XS_CHECK(g.sigma == NULL);
@@ -512,7 +518,8 @@ static void test_build_basic(void)
                                    &err) < 0);
     XS_CHECK(xs_majorant_grid_init(&g, (xs_vec3_t){0, 0, 0}, (xs_vec3_t){1, 1, 1}, 100000, &src, 1,
                                    &err) < 0);
-    xs_majorant_source_t huge = {{0, 0, 0}, {1, 1, 1}, 1e300, c};
+    xs_majorant_source_t huge = {
+        .lo = {0, 0, 0}, .hi = {1, 1, 1}, .sigma_t_max = 1e300, .density = c};
     err = (xs_error_t){0};
     XS_CHECK(xs_majorant_grid_init(&g, (xs_vec3_t){0, 0, 0}, (xs_vec3_t){1, 1, 1}, 2, &huge, 1,
                                    &err) < 0);
@@ -611,12 +618,12 @@ static void test_build_conservative(void)
         if (!(f[i] = field(&descs[i])))
             goto out;
     xs_majorant_source_t src[6] = {
-        {{-2, -2, -2}, {2, 2, 2}, 0.7, f[0]},
-        {{-1.5, -1, -1}, {2, 1.5, 1.5}, 1.3, f[1]},
-        {{-2, -2, -2}, {0.3, 0.7, 2}, 0.4, f[2]},
-        {{-0.77, -1.31, -0.5}, {1.9, 0.5, 1.1}, 2.0, f[3]},
-        {{-1, -1, -1}, {1, 1, 1}, 0.25, f[4]},
-        {{-0.5, -0.7, -1.3}, {1.6, 1.4, 0.8}, 0.5, f[5]},
+        {.lo = {-2, -2, -2}, .hi = {2, 2, 2}, .sigma_t_max = 0.7, .density = f[0]},
+        {.lo = {-1.5, -1, -1}, .hi = {2, 1.5, 1.5}, .sigma_t_max = 1.3, .density = f[1]},
+        {.lo = {-2, -2, -2}, .hi = {0.3, 0.7, 2}, .sigma_t_max = 0.4, .density = f[2]},
+        {.lo = {-0.77, -1.31, -0.5}, .hi = {1.9, 0.5, 1.1}, .sigma_t_max = 2.0, .density = f[3]},
+        {.lo = {-1, -1, -1}, .hi = {1, 1, 1}, .sigma_t_max = 0.25, .density = f[4]},
+        {.lo = {-0.5, -0.7, -1.3}, .hi = {1.6, 1.4, 0.8}, .sigma_t_max = 0.5, .density = f[5]},
     };
     xs_majorant_grid_t g;
     xs_error_t err = {0};
