@@ -250,15 +250,17 @@ static int build_mesh(xs_geom_t *g, const xs_shape_t *sh, size_t shape_index, xs
 }
 
 /* Warns (once, for the first shape) when the error bound at a shape's farthest point from the
- * camera is over 1% of the shape's size: there single precision cannot hold the shape, and
- * its image would be wrong (offset rays skipping it, leaks, a blocky silhouette). */
+ * camera is over 10% of the shape's size: there single precision cannot hold the shape, and
+ * its image would be wrong (offset rays skipping it, leaks, a blocky silhouette). The bound
+ * carries a tenfold margin over the float error itself, so below 10% the shape is resolved
+ * to better than 1% and renders as it does near the camera. */
 static void precision_case(xs_geom_t *g, const char *what, size_t i, const char *kind,
                            xs_v3 far, double size)
 {
     if (g->warning[0] || !(size > 0))
         return;
     double e = xs_geom_error(g, far);
-    if (e <= 0.01 * size)
+    if (e <= 0.1 * size)
         return;
     snprintf(g->warning, sizeof g->warning,
              "%s[%zu] (%s %.3g across) lies %.3g units from the camera, where single-precision "

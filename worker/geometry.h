@@ -94,7 +94,7 @@ void xs_geom_ray_out(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 w, xs_geom_seg
 xs_v3 xs_geom_base(const xs_geom_t *g);
 
 /* A message naming the first shape that single precision cannot hold where it is (its
- * error bound over 1% of its size), or NULL. The renderer still renders; callers print it. */
+ * error bound over 10% of its size), or NULL. The renderer still renders; callers print it. */
 const char *xs_geom_warning(const xs_geom_t *g);
 
 /* Number of rays refused for being non-finite so far. */
