@@ -10,7 +10,6 @@
 
 #include "vec.h"
 
-
 /* Sine and cosine of an angle in degrees, exact at multiples of 90 so that axis-aligned
  * rotations keep axis-aligned geometry exactly axis-aligned. */
 static void sincos_deg(double deg, double *s, double *c)

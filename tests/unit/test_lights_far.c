@@ -118,8 +118,7 @@ static void test_quad_light_far(void)
                          " \"shapes\": [{\"type\": \"quad\", \"origin\": [%.17g, %.17g, %.17g],"
                          " \"edge_u\": [6, 0, 0], \"edge_v\": [0, 0, 8], \"material\": \"w\"}%s,"
                          " \"integrator\": {\"max_depth\": 1}}",
-                         t.x, t.y + 1, t.z + z, t.x, t.y, t.z + z, t.x - 3, t.y, t.z - 3,
-                         emitter);
+                         t.x, t.y + 1, t.z + z, t.x, t.y, t.z + z, t.x - 3, t.y, t.z - 3, emitter);
                 double expect = floor_expect(z);
                 char what[128];
                 snprintf(what, sizeof what, "%s z=%.1f moved (%g, %g, %g)",
@@ -195,8 +194,45 @@ static void test_mesh_floor_far(void)
     rmdir(dir);
 }
 
+/* A sphere of radius 0.2 seen from 3e5 units is below what single precision holds there (the
+ * error bound, 2e-5 of the distance, is 6 units): the world says so, naming the shape; the
+ * same sphere 1e3 units away and every scene above is silent. */
+static void test_precision_warning(void)
+{
+    const double dist[] = {3e5, 1e3};
+    for (int i = 0; i < 2; i++) {
+        char json[1024];
+        snprintf(json, sizeof json,
+                 "{" FILM
+                 ", \"camera\": {\"eye\": [0, 0, %g], \"look_at\": [0, 0, 0], \"fov_deg\": 10},"
+                 " \"materials\": {\"w\": {\"type\": \"diffuse\"}},"
+                 " \"shapes\": [{\"type\": \"quad\", \"origin\": [-1e4, -1e4, -1], \"edge_u\":"
+                 " [2e4, 0, 0], \"edge_v\": [0, 2e4, 0], \"material\": \"w\"},"
+                 " {\"type\": \"sphere\", \"center\": [0, 0, 0], \"radius\": 0.2,"
+                 " \"material\": \"w\"}]}",
+                 dist[i]);
+        xs_tw_t t;
+        XS_CHECK(xs_tw_open(&t, json) == 0);
+        if (!t.world)
+            continue;
+        const char *w = xs_geom_warning(t.world->geom);
+        if (i == 0) {
+            XS_CHECK(w != NULL);
+            if (w) {
+                printf("  warning: %s\n", w);
+                XS_CHECK_CONTAINS(w, "shapes[1]");
+                XS_CHECK_CONTAINS(w, "single-precision");
+            }
+        } else {
+            XS_CHECK(w == NULL);
+        }
+        xs_tw_close(&t);
+    }
+}
+
 int main(void)
 {
+    XS_RUN(test_precision_warning);
     XS_RUN(test_formula);
     XS_RUN(test_quad_light_far);
     XS_RUN(test_emissive_sphere_far);
