@@ -1147,7 +1147,14 @@ static int parse_media(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
 
 static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *in)
 {
-    static const char *const keys[] = {"max_depth", "rr_depth", "method", "step", NULL};
+    static const char *const keys[] = {"max_depth",
+                                       "rr_depth",
+                                       "method",
+                                       "step",
+                                       "sample_clamp_direct",
+                                       "sample_clamp_indirect",
+                                       "filter_glossy",
+                                       NULL};
     static const char *const methods[] = {
         [XS_METHOD_TRACKING] = "tracking",
         [XS_METHOD_MARCHING] = "marching",
@@ -1165,7 +1172,12 @@ static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *i
         (rc = get_int(c, obj, "rr_depth", false, 3, 0, XS_SCENE_MAX_DEPTH, &in->rr_depth)) ||
         (rc = get_enum(c, obj, "method", false, XS_METHOD_TRACKING, "integrator method", methods,
                        &method)) ||
-        (rc = get_number(c, obj, "step", false, 0.05, NUM_POS, &in->step)))
+        (rc = get_number(c, obj, "step", false, 0.05, NUM_POS, &in->step)) ||
+        (rc = get_number(c, obj, "sample_clamp_direct", false, 0, NUM_NONNEG,
+                         &in->sample_clamp_direct)) ||
+        (rc = get_number(c, obj, "sample_clamp_indirect", false, 0, NUM_NONNEG,
+                         &in->sample_clamp_indirect)) ||
+        (rc = get_number(c, obj, "filter_glossy", false, 0, NUM_NONNEG, &in->filter_glossy)))
         return rc;
     in->method = (xs_method_t)method;
     ctx_pop(c, mark);
@@ -1775,6 +1787,13 @@ static void h_integrator(hasher_t *hs, const xs_integrator_t *in)
     /* The step only matters to ray marching. */
     if (in->method == XS_METHOD_MARCHING)
         h_f64(hs, in->step);
+    /* Regularisation only when on, so that scenes without it keep their hashes. */
+    if (in->sample_clamp_direct > 0 || in->sample_clamp_indirect > 0 || in->filter_glossy > 0) {
+        h_str(hs, "regularise");
+        h_f64(hs, in->sample_clamp_direct);
+        h_f64(hs, in->sample_clamp_indirect);
+        h_f64(hs, in->filter_glossy);
+    }
 }
 
 uint64_t xs_scene_hash_geometry(const xs_scene_t *scene)

@@ -157,6 +157,12 @@ typedef struct xs_integrator {
     int rr_depth;  /* >= 0; default 3 */
     xs_method_t method;
     double step;   /* marching step, > 0; default 0.05 */
+    /* Opt-in regularisation (biased; 0 = off, the default), named as in Cycles: the largest
+     * RGB component one light contribution may have, for paths of at most one vertex
+     * (direct) and longer ones (indirect); and how much glossy lobes are roughened after
+     * diffuse or rough bounces (worker/integrator.h). */
+    double sample_clamp_direct, sample_clamp_indirect;
+    double filter_glossy;
 } xs_integrator_t;
 
 typedef struct xs_scene {

@@ -21,6 +21,18 @@ void xs_bsdf_init(xs_bsdf_t *b, const xs_material_t *mat, xs_v3 n_shading, xs_v3
     xs_v3_basis(b->n, &b->t, &b->b);
     double r = mat ? mat->roughness : 0.0;
     b->alpha = fmax(r * r, 1e-4);
+    b->mirror = mat && mat->type == XS_MAT_CONDUCTOR && mat->roughness <= 0.0;
+}
+
+void xs_bsdf_blur(xs_bsdf_t *b, double alpha_min)
+{
+    if (!b->mat || !(alpha_min > 0) ||
+        (b->mat->type != XS_MAT_CONDUCTOR && b->mat->type != XS_MAT_PLASTIC))
+        return;
+    if (b->mirror || b->alpha < alpha_min) {
+        b->alpha = fmax(b->alpha, alpha_min);
+        b->mirror = false;
+    }
 }
 
 bool xs_bsdf_is_delta(const xs_bsdf_t *b)
@@ -31,7 +43,7 @@ bool xs_bsdf_is_delta(const xs_bsdf_t *b)
     case XS_MAT_DIELECTRIC:
         return true;
     case XS_MAT_CONDUCTOR:
-        return b->mat->roughness <= 0.0;
+        return b->mirror;
     default:
         return false;
     }
@@ -215,7 +227,7 @@ bool xs_bsdf_sample(const xs_bsdf_t *b, xs_v3 wo_w, double u1, double u2, double
         wi = xs_sample_cosine_hemisphere(u1, u2);
         break;
     case XS_MAT_CONDUCTOR:
-        if (m->roughness <= 0.0) {
+        if (b->mirror) {
             s->wi = xs_frame_to_world(xs_v3_make(-wo.x, -wo.y, wo.z), b->t, b->b, b->n);
             if (xs_v3_dot(s->wi, b->ng) <= 0)
                 return false;

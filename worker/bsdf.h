@@ -27,6 +27,7 @@ typedef struct xs_bsdf {
     xs_v3 t, b;    /* tangent frame around n */
     bool entering; /* dielectric: wo is on the outside (the side the original normal faces) */
     double alpha;  /* GGX roughness */
+    bool mirror;   /* a conductor of roughness 0 (a delta lobe), unless blurred */
 } xs_bsdf_t;
 
 typedef struct xs_bsdf_sample {
@@ -39,6 +40,11 @@ typedef struct xs_bsdf_sample {
 /* Sets up the BSDF at a hit: n_shading and n_geom as the geometry reports them (unit). */
 void xs_bsdf_init(xs_bsdf_t *b, const xs_material_t *mat, xs_v3 n_shading, xs_v3 n_geom,
                   xs_v3 wo);
+
+/* Filter glossy (opt-in regularisation, biased): roughens a conductor's or plastic's glossy
+ * lobe to at least GGX alpha `alpha_min` (a mirror becomes a rough conductor). Other
+ * materials are unchanged. */
+void xs_bsdf_blur(xs_bsdf_t *b, double alpha_min);
 
 /* True if every lobe is a delta (no light sampling is useful). */
 bool xs_bsdf_is_delta(const xs_bsdf_t *b);

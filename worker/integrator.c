@@ -192,6 +192,21 @@ static xs_v3 nee_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3
     return xs_v3_scale(xs_v3_mul(xs_v3_mul(f, ls.value), T), mis);
 }
 
+/* Adds one light contribution c of a path with `vertices` scattering or surface vertices to L,
+ * clamped (opt-in, biased) to the largest RGB component integrator.sample_clamp_direct
+ * allows for paths of at most one vertex, or sample_clamp_indirect for longer ones, keeping
+ * its colour. Clamps of 0 are off and leave the sum exactly as it would be without them. */
+static void add_light(xs_v3 *L, xs_v3 c, int vertices, const xs_integrator_t *in)
+{
+    double limit = vertices <= 1 ? in->sample_clamp_direct : in->sample_clamp_indirect;
+    if (limit > 0) {
+        double m = xs_v3_maxc(c);
+        if (m > limit)
+            c = xs_v3_scale(c, limit / m);
+    }
+    *L = xs_v3_add(*L, c);
+}
+
 static bool roulette(xs_v3 *beta, int depth, int rr_depth, xs_sampler_t *s)
 {
     double u = xs_sample_dim(s, XS_DIM_RR);
@@ -208,9 +223,12 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
 {
     const xs_scene_t *sc = w->scene;
     const xs_media_t *M = &w->media;
-    const int max_depth = sc->integrator.max_depth, rr_depth = sc->integrator.rr_depth;
+    const xs_integrator_t *in = &sc->integrator;
+    const int max_depth = in->max_depth, rr_depth = in->rr_depth;
+    const bool clamping = in->sample_clamp_direct > 0 || in->sample_clamp_indirect > 0;
     xs_v3 L = {0, 0, 0}, beta = {1, 1, 1};
     double prev_pdf = INFINITY; /* pdf of the direction that produced the ray; inf = delta */
+    double min_pdf = INFINITY;  /* smallest pdf of the path's non-delta bounces (filter glossy) */
     int depth = 0;
 
     for (;;) {
@@ -226,24 +244,32 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
 
         if (xs_media_any(M)) {
             if (last) {
-                L = xs_v3_add(L, xs_v3_mul(beta, xs_media_emission(M, o, d, tmax, s)));
+                add_light(&L, xs_v3_mul(beta, xs_media_emission(M, o, d, tmax, s)), depth, in);
                 beta = xs_v3_mul(beta, xs_media_transmittance(M, o, d, tmax, s));
             } else {
                 segment_t seg = {o, d, tmax, beta};
                 if (w->equiangular)
-                    L = xs_v3_add(L, xs_v3_mul(beta, equiangular(w, o, d, tmax, beta, s, st)));
+                    add_light(&L, xs_v3_mul(beta, equiangular(w, o, d, tmax, beta, s, st)),
+                              depth + 1, in);
                 xs_flight_t f;
-                xs_media_free_flight(M, o, d, tmax, &beta, &L, s, &f);
+                if (clamping) { /* the segment's emission as one contribution */
+                    xs_v3 Le = {0, 0, 0};
+                    xs_media_free_flight(M, o, d, tmax, &beta, &Le, s, &f);
+                    add_light(&L, Le, depth, in);
+                } else {
+                    xs_media_free_flight(M, o, d, tmax, &beta, &L, s, &f);
+                }
                 if (f.absorbed)
                     break;
                 if (f.scattered) {
                     depth++;
                     xs_v3 wo = xs_v3_neg(d);
-                    L = xs_v3_add(L, xs_v3_mul(beta, nee_medium(w, &f, wo, &seg, s, st)));
+                    add_light(&L, xs_v3_mul(beta, nee_medium(w, &f, wo, &seg, s, st)), depth, in);
                     if (!roulette(&beta, depth, rr_depth, s))
                         break;
                     xs_v3 wi;
                     prev_pdf = xs_coeffs_phase_sample(&f.c, wo, s, &wi);
+                    min_pdf = fmin(min_pdf, prev_pdf);
                     o = f.p;
                     d = wi;
                     continue;
@@ -257,7 +283,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
             double pdf_l;
             xs_v3 le = xs_lights_env_le(&w->lights, o, &pdf_l);
             double mis = isinf(prev_pdf) ? 1.0 : xs_mis_power(prev_pdf, pdf_l);
-            L = xs_v3_add(L, xs_v3_scale(xs_v3_mul(beta, le), mis));
+            add_light(&L, xs_v3_scale(xs_v3_mul(beta, le), mis), depth, in);
             break;
         }
         if (hit.light >= 0) {
@@ -265,7 +291,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
             int entry = w->lights.of_light[hit.light];
             xs_v3 le = xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng, &pdf_l);
             double mis = isinf(prev_pdf) ? 1.0 : xs_mis_power(prev_pdf, pdf_l);
-            L = xs_v3_add(L, xs_v3_scale(xs_v3_mul(beta, le), mis));
+            add_light(&L, xs_v3_scale(xs_v3_mul(beta, le), mis), depth, in);
             break;
         }
         const xs_material_t *mat = &sc->materials[hit.material];
@@ -279,7 +305,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                 xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng, &pdf_l);
                 mis = xs_mis_power(prev_pdf, pdf_l);
             }
-            L = xs_v3_add(L, xs_v3_scale(xs_v3_mul(beta, mat->radiance), mis));
+            add_light(&L, xs_v3_scale(xs_v3_mul(beta, mat->radiance), mis), depth, in);
             break;
         }
         if (last)
@@ -288,8 +314,15 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         xs_v3 wo = xs_v3_neg(d);
         xs_bsdf_t b;
         xs_bsdf_init(&b, mat, hit.ns, hit.ng, wo);
+        if (in->filter_glossy > 0 && isfinite(min_pdf)) {
+            /* Cycles' rule: after bounces whose smallest pdf is p, glossy lobes get at least
+             * GGX alpha sqrt(1 - filter_glossy * p) / 2 (none once that product reaches 1). */
+            double blur_pdf = in->filter_glossy * min_pdf;
+            if (blur_pdf < 1.0)
+                xs_bsdf_blur(&b, 0.5 * sqrt(1.0 - blur_pdf));
+        }
         if (!xs_bsdf_is_delta(&b))
-            L = xs_v3_add(L, xs_v3_mul(beta, nee_surface(w, &b, hit.p, wo, s, st)));
+            add_light(&L, xs_v3_mul(beta, nee_surface(w, &b, hit.p, wo, s, st)), depth, in);
         else
             (void)xs_sample_1d(s); /* keep the dimension layout of non-delta vertices close */
         if (!roulette(&beta, depth, rr_depth, s))
@@ -303,6 +336,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         if (xs_v3_maxc(beta) <= 0)
             break;
         prev_pdf = bs.delta ? INFINITY : bs.pdf;
+        min_pdf = fmin(min_pdf, prev_pdf);
         /* Offset along the geometric normal to the side the new direction leaves on. */
         xs_v3 ng = xs_v3_dot(hit.ng, bs.wi) >= 0 ? hit.ng : xs_v3_neg(hit.ng);
         o = xs_geom_offset(w->geom, hit.p, ng, bs.wi);

@@ -159,6 +159,14 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
     xs_image_set_attr_int(img, "xs.samples", (int64_t)st.samples);
     xs_image_set_attr_double(img, "xs.render_seconds", st.seconds);
     xs_image_set_attr_int(img, "xs.nonfinite_samples", (int64_t)st.nonfinite);
+    /* Opt-in regularisation is biased: a render made with it says so. */
+    const xs_integrator_t *in = &sc->integrator;
+    if (in->sample_clamp_direct > 0)
+        xs_image_set_attr_double(img, "xs.sample_clamp_direct", in->sample_clamp_direct);
+    if (in->sample_clamp_indirect > 0)
+        xs_image_set_attr_double(img, "xs.sample_clamp_indirect", in->sample_clamp_indirect);
+    if (in->filter_glossy > 0)
+        xs_image_set_attr_double(img, "xs.filter_glossy", in->filter_glossy);
     const char *warning = xs_geom_warning(ctx->world->geom);
     if (warning)
         xs_image_set_attr_string(img, "xs.warning", warning);

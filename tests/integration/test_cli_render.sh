@@ -51,4 +51,19 @@ done
 expect_ok "again" $R --threads 2 -o "$TMP/again.exr"
 expect_ok "deterministic" "$EXRTOOL" same "$TMP/full.exr" "$TMP/again.exr"
 
+# Opt-in regularisation is recorded in the header, is absent by default, and a regularised
+# frame is still the union of its tiles.
+grep -q "xs.sample_clamp\|xs.filter_glossy" "$TMP/out" && fail "regularisation attributes without regularisation"
+sed 's/"integrator": {"max_depth": 4, "rr_depth": 2}/"integrator": {"max_depth": 4, "rr_depth": 2, "sample_clamp_direct": 4, "sample_clamp_indirect": 1, "filter_glossy": 0.5}/' \
+    "$TMP/scene.json" >"$TMP/reg.json"
+grep -q filter_glossy "$TMP/reg.json" || fail "could not write the regularised scene"
+RR="$XSWORKER render $TMP/reg.json --mode gold --max-spp 3 --quiet"
+expect_ok "regularised frame" $RR --threads 2 -o "$TMP/reg.exr"
+expect_ok "stat regularised" "$EXRTOOL" stat "$TMP/reg.exr"
+for want in "attr xs.sample_clamp_direct 4" "attr xs.sample_clamp_indirect 1" "attr xs.filter_glossy 0.5"; do
+    grep -qF "$want" "$TMP/out" || fail "reg.exr: missing \"$want\" in: $(cat "$TMP/out")"
+done
+expect_ok "regularised tile" $RR --threads 1 --tile 3,9,40,27 -o "$TMP/regtile.exr"
+expect_ok "regularised tile equals the frame" "$EXRTOOL" same "$TMP/reg.exr" "$TMP/regtile.exr"
+
 finish

@@ -20,6 +20,7 @@ unit_tests = {
   'test_physics' : worker_dep,
   'test_lights_far' : worker_dep,
   'test_medium_xf' : worker_dep,
+  'test_regularise' : worker_dep,
   'test_render' : worker_dep,
   'test_saliency' : worker_dep,
   'test_xsmap' : worker_dep,
