@@ -54,6 +54,56 @@ typedef struct segment {
     xs_v3 beta; /* throughput at the segment's start: fixes the distance pdf */
 } segment_t;
 
+/* Power heuristic over three strategies: the weight of the one with density a. */
+static double mis3(double a, double b, double c)
+{
+    if (!(a > 0))
+        return 0.0;
+    if (isinf(a))
+        return 1.0;
+    if (isinf(b) || isinf(c))
+        return 0.0;
+    double a2 = a * a;
+    return a2 / (a2 + b * b + c * c);
+}
+
+/*
+ * Area lights in media: three strategies make the same path o -> x (scattering at t on the
+ * segment) -> y (a point of area light i):
+ *   E  equiangular: light i chosen for the segment (q_ray), y on it (p_A), t towards y (p_e);
+ *   D  distance sampling of t (pdf_d), then next-event estimation at x (its solid-angle pdf,
+ *      selection included);
+ *   P  distance sampling of t, then the phase function's direction hits y.
+ * Divided by pdf_d(t) |cos_y| / r^2, D's and P's densities are their solid-angle pdfs at x;
+ * this returns E's in the same units, q_ray p_A p_e r^2 / (|cos_y| pdf_d), 0 where E cannot
+ * make the path. pdf_d is the one the point-light weights use (exact in piecewise-constant
+ * media, the tracking stand-in otherwise), so the three weights sum to one.
+ */
+static double equi_area_density(const xs_world_t *w, const segment_t *seg, double t,
+                                double pdf_d, size_t i, xs_v3 y, xs_v3 ny)
+{
+    const xs_lights_t *L = &w->lights;
+    const xs_light_entry_t *e = &L->e[i];
+    double a, b;
+    if (!(pdf_d > 0) || !xs_light_is_area(e) ||
+        !xs_media_clip(&w->media, seg->o, seg->d, 0.0, seg->tmax, &a, &b))
+        return 0.0;
+    double q = xs_lights_prob_for_ray(L, seg->o, seg->d, a, b, i);
+    double ca = a, cb = b;
+    if (!(q > 0) || !xs_light_clip_ray(e, seg->o, seg->d, &ca, &cb) || t < ca || t > cb)
+        return 0.0;
+    double pa = xs_light_area_pdf(e, seg->o, seg->d, ca, cb, y);
+    equi_t eq = equi_setup(seg->o, seg->d, ca, cb, y);
+    if (!(pa > 0) || !eq.ok)
+        return 0.0;
+    xs_v3 v = xs_v3_sub(y, xs_v3_madd(seg->o, seg->d, t));
+    double r2 = xs_v3_dot(v, v);
+    double cos_y = fabs(xs_v3_dot(v, ny)) / sqrt(r2);
+    if (!(cos_y > 0) || !(r2 > 0))
+        return 0.0;
+    return q * pa * equi_pdf(&eq, t) * r2 / (cos_y * pdf_d);
+}
+
 /* Transmittance from x (on a surface of geometric normal n, or a medium vertex if n is zero)
  * towards a light sample, 0 if occluded. The segment is offset at both ends (geometry.h), so
  * neither x's surface nor the emitter's own can block it, wherever the scene sits. */
@@ -88,7 +138,14 @@ static xs_v3 nee_medium(const xs_world_t *w, const xs_flight_t *f, xs_v3 wo, con
     double mis = 1.0;
     const xs_light_entry_t *e = &w->lights.e[ls.entry];
     if (!ls.delta) {
-        mis = xs_mis_power(ls.pdf, ph);
+        double pe = 0;
+        if (w->equiangular && xs_light_is_area(e)) {
+            double pdf_d = w->media.pc
+                               ? f->pdf_t
+                               : xs_media_track_pdf_hat(&w->media, seg->o, seg->d, f->t, &f->c);
+            pe = equi_area_density(w, seg, f->t, pdf_d, (size_t)ls.entry, ls.y, ls.ny);
+        }
+        mis = pe > 0 ? mis3(ls.pdf, ph, pe) : xs_mis_power(ls.pdf, ph);
     } else if (w->equiangular && xs_light_is_point_like(e)) {
         double a, b, ca, cb;
         if (xs_media_clip(&w->media, seg->o, seg->d, 0.0, seg->tmax, &a, &b) &&
@@ -115,6 +172,74 @@ static xs_v3 nee_medium(const xs_world_t *w, const xs_flight_t *f, xs_v3 wo, con
     return xs_v3_scale(xs_v3_mul(ls.value, T), ph * mis);
 }
 
+/* The distance strategy's density at t for a throughput beta at the segment's start, and the
+ * coefficients and transmittance there (as equiangular() computes them for point lights). */
+static double scatter_at(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, double t,
+                         xs_v3 beta, xs_sampler_t *s, xs_coeffs_t *c, xs_v3 *T)
+{
+    const xs_media_t *M = &w->media;
+    if (M->pc) {
+        xs_v3 tau_s;
+        *T = xs_v3_exp_neg(xs_media_pc_tau(M, o, d, tmax, t, &tau_s, c));
+        return xs_v3_is_zero(c->sigma_s) ? 0.0 : xs_media_pc_pdf(beta, tau_s, c);
+    }
+    xs_media_coeffs(M, xs_v3_madd(o, d, t), c);
+    if (xs_v3_is_zero(c->sigma_s))
+        return 0.0;
+    double pdf_d = xs_media_track_pdf_hat(M, o, d, t, c);
+    *T = xs_media_transmittance(M, o, d, t, s);
+    return pdf_d;
+}
+
+/* Strategy E for area light i (see equi_area_density), already chosen with probability q_ray
+ * for the light-clipped interval [a, b] of the segment. */
+static xs_v3 equiangular_area(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_v3 beta,
+                              size_t i, double q_ray, double a, double b, double u_t,
+                              xs_sampler_t *s, xs_path_stats_t *st)
+{
+    const xs_lights_t *L = &w->lights;
+    const xs_light_entry_t *e = &L->e[i];
+    double u1 = xs_sample_dim(s, XS_DIM_EQUI_AREA), u2 = xs_sample_1d(s);
+    xs_v3 y, ny;
+    double pa = xs_light_area_sample(e, o, d, a, b, u1, u2, &y, &ny);
+    equi_t eq = equi_setup(o, d, a, b, y);
+    if (!(pa > 0) || !eq.ok)
+        return xs_v3_splat(0.0);
+    double pdf_e;
+    double t = equi_sample(&eq, u_t, &pdf_e);
+    if (!(pdf_e > 0) || !(t >= a && t <= b))
+        return xs_v3_splat(0.0);
+    xs_coeffs_t c;
+    xs_v3 T = {0, 0, 0};
+    double pdf_d = scatter_at(w, o, d, tmax, t, beta, s, &c, &T);
+    if (!(pdf_d > 0) || xs_v3_maxc(T) <= 0)
+        return xs_v3_splat(0.0);
+    xs_v3 x = xs_v3_madd(o, d, t);
+    xs_light_sample_t ls = {.y = y, .ny = ny, .entry = (int)i};
+    xs_v3 v = xs_v3_sub(y, x);
+    double r2 = xs_v3_dot(v, v);
+    ls.dist = sqrt(r2);
+    if (!(ls.dist > 0))
+        return xs_v3_splat(0.0);
+    ls.wi = xs_v3_scale(v, 1.0 / ls.dist);
+    double pdf_l;
+    xs_v3 le = xs_lights_hit_le(L, (int)i, x, ls.wi, ls.dist, ny, &pdf_l);
+    double cos_y = -xs_v3_dot(ls.wi, ny);
+    if (e->kind == XS_LK_QUAD && e->two_sided)
+        cos_y = fabs(cos_y);
+    double ph = xs_coeffs_phase_eval(&c, xs_v3_neg(d), ls.wi);
+    if (!(cos_y > 0) || xs_v3_is_zero(le) || !(ph > 0))
+        return xs_v3_splat(0.0);
+    double pe = q_ray * pa * pdf_e * r2 / (cos_y * pdf_d);
+    double mis = mis3(pe, pdf_l, ph);
+    if (!(mis > 0))
+        return xs_v3_splat(0.0);
+    xs_v3 Tl = shadow(w, x, xs_v3_splat(0.0), &ls, s, st);
+    /* sigma_s T ph Le Tl G over q_ray p_A p_e, G = cos_y / r^2. */
+    xs_v3 v3 = xs_v3_mul(xs_v3_mul(c.sigma_s, T), xs_v3_mul(le, Tl));
+    return xs_v3_scale(v3, ph * mis * cos_y / (r2 * q_ray * pa * pdf_e));
+}
+
 /* Equiangular estimate of single scattering of a point or spot light along a segment. The
  * caller multiplies by the throughput; beta is the throughput at the segment's start. In
  * piecewise-constant media the distance pdf is exact and the transmittance closed form or
@@ -137,6 +262,8 @@ static xs_v3 equiangular(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_
     const xs_light_entry_t *e = &L->e[i];
     if (!xs_light_clip_ray(e, o, d, &a, &b))
         return xs_v3_splat(0.0);
+    if (xs_light_is_area(e))
+        return equiangular_area(w, o, d, tmax, beta, i, q_ray, a, b, u_t, s, st);
     equi_t eq = equi_setup(o, d, a, b, e->position);
     if (!eq.ok)
         return xs_v3_splat(0.0);
@@ -207,6 +334,34 @@ static void add_light(xs_v3 *L, xs_v3 c, int vertices, const xs_integrator_t *in
     *L = xs_v3_add(*L, c);
 }
 
+/* The medium vertex the current ray left, for strategy P's weight when the ray hits an area
+ * light (equi_area_density). */
+typedef struct medium_vertex {
+    bool valid;
+    segment_t seg;
+    double t, pdf_t;
+    xs_coeffs_t c;
+} medium_vertex_t;
+
+/* The MIS weight of a continuation from the path's last vertex (its direction's pdf prev_pdf)
+ * that hits emitter `entry` at hit: against next-event estimation (pdf_l), and against
+ * equiangular sampling of area lights when that vertex was a scattering event in a medium. */
+static double hit_weight(const xs_world_t *w, const medium_vertex_t *mv, double prev_pdf,
+                         double pdf_l, int entry, const xs_hit_t *hit)
+{
+    if (isinf(prev_pdf))
+        return 1.0;
+    if (mv->valid && w->equiangular) {
+        double pdf_d = w->media.pc ? mv->pdf_t
+                                   : xs_media_track_pdf_hat(&w->media, mv->seg.o, mv->seg.d,
+                                                            mv->t, &mv->c);
+        double pe = equi_area_density(w, &mv->seg, mv->t, pdf_d, (size_t)entry, hit->p, hit->ng);
+        if (pe > 0)
+            return mis3(prev_pdf, pdf_l, pe);
+    }
+    return xs_mis_power(prev_pdf, pdf_l);
+}
+
 static bool roulette(xs_v3 *beta, int depth, int rr_depth, xs_sampler_t *s)
 {
     double u = xs_sample_dim(s, XS_DIM_RR);
@@ -229,6 +384,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
     xs_v3 L = {0, 0, 0}, beta = {1, 1, 1};
     double prev_pdf = INFINITY; /* pdf of the direction that produced the ray; inf = delta */
     double min_pdf = INFINITY;  /* smallest pdf of the path's non-delta bounces (filter glossy) */
+    medium_vertex_t mv = {0};   /* the ray's origin, when it is a scattering event */
     int depth = 0;
 
     for (;;) {
@@ -270,6 +426,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                     xs_v3 wi;
                     prev_pdf = xs_coeffs_phase_sample(&f.c, wo, s, &wi);
                     min_pdf = fmin(min_pdf, prev_pdf);
+                    mv = (medium_vertex_t){true, seg, f.t, f.pdf_t, f.c};
                     o = f.p;
                     d = wi;
                     continue;
@@ -290,7 +447,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
             double pdf_l;
             int entry = w->lights.of_light[hit.light];
             xs_v3 le = xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng, &pdf_l);
-            double mis = isinf(prev_pdf) ? 1.0 : xs_mis_power(prev_pdf, pdf_l);
+            double mis = hit_weight(w, &mv, prev_pdf, pdf_l, entry, &hit);
             add_light(&L, xs_v3_scale(xs_v3_mul(beta, le), mis), depth, in);
             break;
         }
@@ -303,7 +460,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
             if (entry >= 0 && !isinf(prev_pdf)) {
                 double pdf_l;
                 xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng, &pdf_l);
-                mis = xs_mis_power(prev_pdf, pdf_l);
+                mis = hit_weight(w, &mv, prev_pdf, pdf_l, entry, &hit);
             }
             add_light(&L, xs_v3_scale(xs_v3_mul(beta, mat->radiance), mis), depth, in);
             break;
@@ -337,6 +494,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
             break;
         prev_pdf = bs.delta ? INFINITY : bs.pdf;
         min_pdf = fmin(min_pdf, prev_pdf);
+        mv.valid = false;
         /* Offset along the geometric normal to the side the new direction leaves on. */
         xs_v3 ng = xs_v3_dot(hit.ng, bs.wi) >= 0 ? hit.ng : xs_v3_neg(hit.ng);
         o = xs_geom_offset(w->geom, hit.p, ng, bs.wi);

@@ -116,6 +116,8 @@ int xs_lights_init(xs_lights_t *L, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 sc
             set_quad(push(L), sh->origin, sh->edge_u, sh->edge_v, m->radiance, true);
         }
     }
+    for (size_t i = 0; i < L->n; i++)
+        L->has_area |= xs_light_is_area(&L->e[i]);
     /* Selection: half by power, half uniform. */
     double radius = 0.5 * xs_v3_len(xs_v3_sub(scene_hi, scene_lo));
     if (!(radius > 0) || !isfinite(radius))
@@ -254,6 +256,19 @@ static bool in_cone(const xs_light_entry_t *e, xs_v3 x)
 
 bool xs_light_clip_ray(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double *a, double *b)
 {
+    if (e->kind == XS_LK_QUAD && !e->two_sided) {
+        /* The half-space in front of a one-sided quad light: s(t) = s0 + t ds > 0. */
+        double s0 = xs_v3_dot(xs_v3_sub(o, e->origin), e->normal), ds = xs_v3_dot(d, e->normal);
+        if (ds == 0) {
+            if (!(s0 > 0))
+                return false;
+        } else if (ds > 0) {
+            *a = fmax(*a, -s0 / ds);
+        } else {
+            *b = fmin(*b, -s0 / ds);
+        }
+        return *b > *a;
+    }
     if (e->kind != XS_LK_SPOT)
         return *b > *a;
     if (!(*b > *a) || !isfinite(*a) || !isfinite(*b))
@@ -315,14 +330,39 @@ bool xs_light_clip_ray(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double *a, d
 
 /* The equiangular importance of a point-like light for a segment: I * dtheta / D, over the
  * part of the segment the light can reach. */
+/* Where equiangular sampling aims for a light, and the radiant intensity it weighs it by: a
+ * point or spot light itself; an area light's centre, with its largest intensity (L A for a
+ * quad, L pi r^2 for a sphere). */
+static bool equi_target(const xs_light_entry_t *e, xs_v3 *c, double *I)
+{
+    switch (e->kind) {
+    case XS_LK_POINT:
+    case XS_LK_SPOT:
+        *c = e->position;
+        *I = xs_luminance(e->intensity);
+        return true;
+    case XS_LK_QUAD:
+        *c = xs_v3_add(e->origin, xs_v3_scale(xs_v3_add(e->edge_u, e->edge_v), 0.5));
+        *I = xs_luminance(e->radiance) * e->area;
+        return true;
+    case XS_LK_SPHERE:
+        *c = e->position;
+        *I = xs_luminance(e->radiance) * XS_PI * e->radius * e->radius;
+        return true;
+    default:
+        return false;
+    }
+}
+
 static double ray_weight(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b)
 {
-    if (!xs_light_is_point_like(e) || !xs_light_clip_ray(e, o, d, &a, &b) || !isfinite(b))
+    xs_v3 c;
+    double I;
+    if (!equi_target(e, &c, &I) || !xs_light_clip_ray(e, o, d, &a, &b) || !isfinite(b))
         return 0.0;
-    xs_v3 oc = xs_v3_sub(e->position, o);
+    xs_v3 oc = xs_v3_sub(c, o);
     double delta = xs_v3_dot(oc, d);
     double D = xs_v3_len(xs_v3_sub(oc, xs_v3_scale(d, delta)));
-    double I = xs_luminance(e->intensity);
     if (!(D > 1e-9 * (1.0 + fabs(delta))))
         return 0.0; /* the light is on the ray's line: equiangular sampling does not apply */
     double dth = atan((b - delta) / D) - atan((a - delta) / D);
@@ -363,6 +403,52 @@ double xs_lights_prob_for_ray(const xs_lights_t *L, xs_v3 o, xs_v3 d, double a, 
     if (!(sum > 0) || !isfinite(sum))
         return 0.0;
     return ray_weight(&L->e[entry], o, d, a, b) / sum;
+}
+
+/* The sphere's hemisphere equiangular sampling draws from: the one facing the point of the
+ * segment [a, b] nearest its centre. */
+static xs_v3 sphere_axis(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b)
+{
+    double t = fmin(fmax(xs_v3_dot(xs_v3_sub(e->position, o), d), a), b);
+    xs_v3 v = xs_v3_sub(xs_v3_madd(o, d, t), e->position);
+    double len = xs_v3_len(v);
+    return len > 0 ? xs_v3_scale(v, 1.0 / len) : xs_v3_neg(d);
+}
+
+double xs_light_area_sample(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b,
+                            double u1, double u2, xs_v3 *y, xs_v3 *ny)
+{
+    if (e->kind == XS_LK_QUAD) {
+        if (!(e->area > 0))
+            return 0.0;
+        *y = xs_v3_add(e->origin,
+                       xs_v3_add(xs_v3_scale(e->edge_u, u1), xs_v3_scale(e->edge_v, u2)));
+        *ny = e->normal;
+        return 1.0 / e->area;
+    }
+    if (e->kind == XS_LK_SPHERE) {
+        xs_v3 axis = sphere_axis(e, o, d, a, b), t, bt;
+        xs_v3_basis(axis, &t, &bt);
+        double z = u1, r = sqrt(fmax(0.0, 1.0 - z * z)), phi = 2.0 * XS_PI * u2;
+        *ny = xs_frame_to_world(xs_v3_make(r * cos(phi), r * sin(phi), z), t, bt, axis);
+        *y = xs_v3_madd(e->position, *ny, e->radius);
+        return 1.0 / (2.0 * XS_PI * e->radius * e->radius);
+    }
+    return 0.0;
+}
+
+double xs_light_area_pdf(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b,
+                         xs_v3 y)
+{
+    if (e->kind == XS_LK_QUAD)
+        return e->area > 0 ? 1.0 / e->area : 0.0;
+    if (e->kind == XS_LK_SPHERE) {
+        xs_v3 n = xs_v3_sub(y, e->position);
+        if (xs_v3_dot(n, sphere_axis(e, o, d, a, b)) < 0)
+            return 0.0;
+        return 1.0 / (2.0 * XS_PI * e->radius * e->radius);
+    }
+    return 0.0;
 }
 
 double xs_light_spot_factor(const xs_light_entry_t *e, xs_v3 dir_from_light)

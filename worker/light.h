@@ -67,6 +67,7 @@ typedef struct xs_lights {
     int *of_light;     /* scene light index -> entry (quad lights), or -1 */
     int *of_shape;     /* scene shape index -> entry (emissive spheres, quads), or -1 */
     bool has_point;    /* any point or spot light */
+    bool has_area;     /* any quad light, emissive quad or emissive sphere */
 } xs_lights_t;
 
 typedef struct xs_light_sample {
@@ -94,10 +95,11 @@ size_t xs_lights_pick_at(const xs_lights_t *L, xs_v3 p, double u_pick, double *p
 /* Probability that xs_lights_pick_at(p) chooses entry. */
 double xs_lights_prob_at(const xs_lights_t *L, xs_v3 p, size_t entry);
 
-/* Among point and spot lights, chooses one for equiangular sampling along the ray
- * o + t d, t in [a, b], in proportion to I * (angle the segment subtends) / (distance to the
- * line): the unattenuated single-scattering integral of each light along the segment. Returns
- * -1 if no point-like light can contribute. */
+/* Among point, spot and area lights (quads, spheres), chooses one for equiangular sampling
+ * along the ray o + t d, t in [a, b], in proportion to I * (angle the segment subtends) /
+ * (distance to the line): the unattenuated single-scattering integral of each light along
+ * the segment, an area light counted as a point at its centre of its largest intensity.
+ * Returns -1 if no such light can contribute. */
 int xs_lights_pick_for_ray(const xs_lights_t *L, xs_v3 o, xs_v3 d, double a, double b,
                            double u_pick, double *prob);
 /* Probability that xs_lights_pick_for_ray chooses entry (0 for others). */
@@ -125,10 +127,27 @@ xs_v3 xs_lights_env_le(const xs_lights_t *L, xs_v3 p, double *pdf);
 /* A spot's angular factor for the unit direction from the light to the point. */
 double xs_light_spot_factor(const xs_light_entry_t *e, xs_v3 dir_from_light);
 
-/* Narrows [*a, *b] of the ray o + t d (d unit) to the part a point-like light can light: for a
- * spot, the ray's intersection with its cone (a single interval, the cone being convex for
- * half-angles up to 90 degrees); unchanged for a point light. False if nothing is left. */
+/* Narrows [*a, *b] of the ray o + t d (d unit) to the part a light can light: for a spot,
+ * the ray's intersection with its cone (a single interval, the cone being convex for
+ * half-angles up to 90 degrees); for a one-sided quad light, the half-space in front of it;
+ * unchanged otherwise. False if nothing is left. */
 bool xs_light_clip_ray(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double *a, double *b);
+
+static inline bool xs_light_is_area(const xs_light_entry_t *e)
+{
+    return e->kind == XS_LK_QUAD || e->kind == XS_LK_SPHERE;
+}
+
+/* A point y (unit normal ny) on an area light for equiangular sampling along the segment
+ * o + t d, t in [a, b] (the light-clipped interval): uniform over a quad, uniform over the
+ * hemisphere of a sphere that faces the segment's point nearest its centre. Returns its area
+ * density, 0 if the light is not an area light. xs_light_area_pdf gives that density for any
+ * point of the light (0 where the sampler cannot land). Neither depends on where along the
+ * segment the scattering is, which keeps equiangular sampling towards y exact. */
+double xs_light_area_sample(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b,
+                            double u1, double u2, xs_v3 *y, xs_v3 *ny);
+double xs_light_area_pdf(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b,
+                         xs_v3 y);
 
 static inline bool xs_light_is_point_like(const xs_light_entry_t *e)
 {

@@ -66,6 +66,7 @@ typedef struct xs_sampler {
 #define XS_DIM_RR 7
 #define XS_DIM_DIR 8 /* scattering direction: 8, 9 */
 #define XS_DIM_LOBE 10
+#define XS_DIM_EQUI_AREA 11 /* point on an area light for equiangular sampling (u; v: stream) */
 #define XS_DIM_PER_VERTEX 12
 #define XS_DIM_MAX_VERTEX 8
 

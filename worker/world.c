@@ -35,7 +35,7 @@ int xs_world_new(const xs_scene_t *s, const xs_world_opts_t *opts, xs_world_t **
     rc = xs_media_init(&w->media, s, lo, hi, opts ? &opts->media : NULL, err);
     if (rc)
         goto fail;
-    w->equiangular = w->media.n && w->lights.has_point &&
+    w->equiangular = w->media.n && (w->lights.has_point || w->lights.has_area) &&
                      !(opts && opts->no_equiangular);
 
     xs_camera_rt_t *c = &w->camera;

@@ -21,6 +21,7 @@ unit_tests = {
   'test_lights_far' : worker_dep,
   'test_medium_xf' : worker_dep,
   'test_regularise' : worker_dep,
+  'test_equi_area' : worker_dep,
   'test_render' : worker_dep,
   'test_saliency' : worker_dep,
   'test_xsmap' : worker_dep,

@@ -664,7 +664,8 @@ static const bad_case_t bad_cases[] = {
     {"{" BASE ",'media':[{'sigma':[1,1,1]}]}", XS_EUNKNOWN_FIELD, "media[0].sigma",
      "unknown field for a medium"},
     {"{" BASE ",'integrator':{'spp':4}}", XS_EUNKNOWN_FIELD, "integrator.spp",
-     "unknown field (expected one of: max_depth, rr_depth, method, step)"},
+     "unknown field (expected one of: max_depth, rr_depth, method, step, sample_clamp_direct, "
+     "sample_clamp_indirect, filter_glossy)"},
     {"{" BASE "," MATS ",'shapes':[{'type':'mesh','file':'assets/bunny.ply','material':'red',"
      "'transform':{'rotate':[0,1,0]}}]}",
      XS_EUNKNOWN_FIELD, "shapes[0].transform.rotate", "unknown field"},
