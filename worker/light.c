@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "light_tree.h"
 #include "sampling.h"
 
 static double entry_power(const xs_light_entry_t *e, double scene_radius)
@@ -134,6 +135,15 @@ int xs_lights_init(xs_lights_t *L, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 sc
     }
     if (L->n)
         L->cdf[L->n] = 1.0;
+    if (L->n > XS_LIGHTS_TREE_MIN) {
+        L->tree = malloc(sizeof *L->tree);
+        if (!L->tree || xs_light_tree_init(L->tree, L->e, L->n)) {
+            free(L->tree);
+            L->tree = NULL;
+            xs_lights_close(L);
+            return xs_error_set(err, XS_ENOMEM, NULL, "out of memory for the light tree");
+        }
+    }
     return 0;
 }
 
@@ -143,6 +153,9 @@ void xs_lights_close(xs_lights_t *L)
     free(L->cdf);
     free(L->of_light);
     free(L->of_shape);
+    if (L->tree)
+        xs_light_tree_close(L->tree);
+    free(L->tree);
     memset(L, 0, sizeof *L);
     L->env = -1;
 }
@@ -204,7 +217,7 @@ static double local_weight(const xs_light_entry_t *e, xs_v3 p)
 /* Local probabilities at p into w (n entries); returns false to use the global rule. */
 static bool local_probs(const xs_lights_t *L, xs_v3 p, double *w)
 {
-    if (L->n > XS_LIGHTS_LOCAL_MAX || L->n < 2)
+    if (L->n > XS_LIGHTS_TREE_MIN || L->n < 2)
         return false;
     double sum = 0;
     for (size_t i = 0; i < L->n; i++) {
@@ -222,7 +235,9 @@ static bool local_probs(const xs_lights_t *L, xs_v3 p, double *w)
 
 size_t xs_lights_pick_at(const xs_lights_t *L, xs_v3 p, double u, double *prob)
 {
-    double w[XS_LIGHTS_LOCAL_MAX];
+    if (L->tree)
+        return xs_light_tree_pick(L->tree, p, u, prob);
+    double w[XS_LIGHTS_TREE_MIN];
     if (!local_probs(L, p, w)) {
         size_t i = xs_lights_pick(L, u);
         *prob = L->e[i].select_pdf;
@@ -241,7 +256,9 @@ size_t xs_lights_pick_at(const xs_lights_t *L, xs_v3 p, double u, double *prob)
 
 double xs_lights_prob_at(const xs_lights_t *L, xs_v3 p, size_t entry)
 {
-    double w[XS_LIGHTS_LOCAL_MAX];
+    if (L->tree)
+        return xs_light_tree_prob(L->tree, p, entry);
+    double w[XS_LIGHTS_TREE_MIN];
     if (!local_probs(L, p, w))
         return L->e[entry].select_pdf;
     return w[entry];

@@ -2,11 +2,14 @@
  * Light sampling for next-event estimation. The scene's lights, plus every emissive sphere
  * and quad shape, become one flat table of entries (all environment lights merged into one,
  * since they add up to one constant radiance at infinity). One entry is chosen per estimate.
- * With up to XS_LIGHTS_LOCAL_MAX entries the choice is made *at the shading point*: 90% in
+ * With up to XS_LIGHTS_TREE_MIN entries the choice is made *at the shading point*: 90% in
  * proportion to each light's unoccluded irradiance estimate there (so the street lamp next to
- * a point wins over the ones down the road), 10% by the global rule; with more entries, and as
- * that global rule, half in proportion to estimated power and half uniformly. Either way no
- * light that can contribute is ever given probability zero, so the estimate stays unbiased.
+ * a point wins over the ones down the road), 10% by the global rule (half in proportion to
+ * estimated power, half uniformly); scenes with that few lights keep this O(n) rule bit for
+ * bit. With more entries a light BVH (light_tree.h) chooses among the bounded lights at the
+ * shading point in O(log n), the infinite ones apart with a fixed probability. Either way no
+ * light that can contribute is ever given probability zero, so the estimate stays unbiased,
+ * and xs_lights_prob_at returns exactly the probability xs_lights_pick_at used.
  *
  *   point, spot   delta lights: radiant intensity I, so the incident value is I / r^2;
  *                 a spot's intensity falls off smoothly over the outer falloff_deg of its cone
@@ -57,7 +60,11 @@ typedef struct xs_light_entry {
     double power;      /* estimated emitted power (luminance), for the local rule */
 } xs_light_entry_t;
 
-#define XS_LIGHTS_LOCAL_MAX 64
+/* Above this many entries the light tree replaces the local rule (the threshold is measured
+ * by tests/bench/many_lights.sh; scenes with fewer entries keep their bits). */
+#define XS_LIGHTS_TREE_MIN 16
+
+struct xs_light_tree;
 
 typedef struct xs_lights {
     xs_light_entry_t *e;
@@ -68,6 +75,7 @@ typedef struct xs_lights {
     int *of_shape;     /* scene shape index -> entry (emissive spheres, quads), or -1 */
     bool has_point;    /* any point or spot light */
     bool has_area;     /* any quad light, emissive quad or emissive sphere */
+    struct xs_light_tree *tree; /* with more than XS_LIGHTS_TREE_MIN entries, else NULL */
 } xs_lights_t;
 
 typedef struct xs_light_sample {

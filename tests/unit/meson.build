@@ -22,6 +22,7 @@ unit_tests = {
   'test_medium_xf' : worker_dep,
   'test_regularise' : worker_dep,
   'test_equi_area' : worker_dep,
+  'test_light_tree' : worker_dep,
   'test_render' : worker_dep,
   'test_saliency' : worker_dep,
   'test_xsmap' : worker_dep,

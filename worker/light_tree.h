@@ -1,0 +1,82 @@
+/*
+ * A light BVH for choosing one of many lights at a shading point (the light tree of Conty
+ * Estevez and Kulla, "Importance Sampling of Many Lights with Adaptive Tree Splitting", 2018,
+ * as pbrt-v4's BVHLightSampler and Cycles use it; written here from the paper's description).
+ *
+ * Built once per world by light.c over the bounded entries of the light table (point, spot,
+ * quad lights, emissive spheres and quads) of positive power; one light per leaf. Every node
+ * keeps a bound of what is below it: an AABB, the summed power (luminance of emitted power,
+ * the table's `power`), and an orientation cone (axis, theta_o: the normals' spread, theta_e:
+ * how far past a normal light still leaves), plus whether any light below is two-sided.
+ *
+ * Choosing for a point p: at each interior node both children get an importance from their
+ * bound as seen from p (power * cos(theta') / d^2, d^2 clamped below by the square of half the
+ * box's diagonal, theta' the angle from p to the cone after removing theta_o and the angle the
+ * box subtends), and one uniform number, rescaled after each choice, walks down. Infinite
+ * entries (directional, environment) are chosen apart from the tree, with the fixed
+ * probability n_inf / (n_inf + 1) shared uniformly, as pbrt-v4 does.
+ *
+ * Invariants: xs_light_tree_prob(p, entry) walks the stored bit path of `entry` with the very
+ * floating-point operations xs_light_tree_pick uses, so it returns exactly the probability
+ * pick reports; an importance is 0 only where the bound proves no light below can reach p
+ * (behind every one-sided quad, outside every spot cone, with a small angular margin), so a
+ * light that can contribute at p always has a positive probability. The same u gives the same
+ * path.
+ */
+#ifndef XS_WORKER_LIGHT_TREE_H
+#define XS_WORKER_LIGHT_TREE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "vec.h"
+
+struct xs_light_entry;
+
+/* What a node knows of the lights below it. */
+typedef struct xs_light_bounds {
+    xs_v3 lo, hi;   /* AABB */
+    double power;   /* summed luminance power */
+    xs_v3 axis;     /* unit cone axis */
+    double theta_o; /* half-angle of the cone holding every emitter normal / spot axis */
+    double theta_e; /* how far past theta_o emission reaches (pi/2 for cosine emitters) */
+    int two_sided;
+} xs_light_bounds_t;
+
+typedef struct xs_light_tree_node {
+    xs_light_bounds_t b;
+    int32_t second; /* interior: index of the second child (the first is this + 1) */
+    int32_t entry;  /* leaf: entry in the light table; -1 for interior nodes */
+} xs_light_tree_node_t;
+
+typedef struct xs_light_tree {
+    xs_light_tree_node_t *nodes;
+    size_t n_nodes;
+    uint64_t *bits;   /* per table entry: its path from the root, bit d = side at depth d */
+    uint8_t *depth;   /* per table entry: path length; 0xff if the entry is not in the tree */
+    size_t *inf;      /* the infinite entries */
+    size_t n_inf;
+    size_t n_entries; /* size of the light table */
+    double p_inf;     /* probability of choosing an infinite entry */
+} xs_light_tree_t;
+
+/* Builds the tree over entries e[0..n-1] (at most 2^23, so that paths fit 64 bits). Returns
+ * 0, or -1 when out of memory or over that size. */
+int xs_light_tree_init(xs_light_tree_t *t, const struct xs_light_entry *e, size_t n);
+void xs_light_tree_close(xs_light_tree_t *t);
+
+/* The bound of one entry (false for infinite or powerless entries). */
+bool xs_light_tree_entry_bounds(const struct xs_light_entry *e, xs_light_bounds_t *b);
+
+/* Importance of a bound as seen from p (>= 0, finite). */
+double xs_light_tree_importance(const xs_light_bounds_t *b, xs_v3 p);
+
+/* Chooses an entry for point p with u in [0, 1); *prob gets its probability (0, and the
+ * return value meaningless, if nothing can be chosen). */
+size_t xs_light_tree_pick(const xs_light_tree_t *t, xs_v3 p, double u, double *prob);
+
+/* The probability that xs_light_tree_pick(p) chooses entry. */
+double xs_light_tree_prob(const xs_light_tree_t *t, xs_v3 p, size_t entry);
+
+#endif
