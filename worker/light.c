@@ -173,8 +173,7 @@ size_t xs_lights_pick(const xs_lights_t *L, double u)
     return lo;
 }
 
-/* Unoccluded irradiance-like estimate of entry e at point p (luminance), for the local rule. */
-static double local_weight(const xs_light_entry_t *e, xs_v3 p)
+double xs_light_local_weight(const xs_light_entry_t *e, xs_v3 p)
 {
     switch (e->kind) {
     case XS_LK_POINT:
@@ -221,7 +220,7 @@ static bool local_probs(const xs_lights_t *L, xs_v3 p, double *w)
         return false;
     double sum = 0;
     for (size_t i = 0; i < L->n; i++) {
-        w[i] = local_weight(&L->e[i], p);
+        w[i] = xs_light_local_weight(&L->e[i], p);
         if (!(w[i] >= 0) || !isfinite(w[i]))
             w[i] = 0;
         sum += w[i];

@@ -62,7 +62,9 @@ typedef struct xs_light_entry {
 
 /* Above this many entries the light tree replaces the local rule (the threshold is measured
  * by tests/bench/many_lights.sh; scenes with fewer entries keep their bits). */
-#define XS_LIGHTS_TREE_MIN 16
+#ifndef XS_LIGHTS_TREE_MIN /* overridable only to measure the threshold */
+#define XS_LIGHTS_TREE_MIN 64
+#endif
 
 struct xs_light_tree;
 
@@ -131,6 +133,11 @@ xs_v3 xs_lights_hit_le(const xs_lights_t *L, int entry, xs_v3 p, xs_v3 w, double
 /* Radiance of the environment (0 if none) and the MIS pdf of sampling a direction of it from
  * point p. */
 xs_v3 xs_lights_env_le(const xs_lights_t *L, xs_v3 p, double *pdf);
+
+/* Unoccluded irradiance-like estimate of entry e at point p (luminance): the local rule's
+ * weight, and the light tree's at its leaves. 0 only where e cannot light p (outside a spot's
+ * cone, behind a one-sided quad's plane). */
+double xs_light_local_weight(const xs_light_entry_t *e, xs_v3 p);
 
 /* A spot's angular factor for the unit direction from the light to the point. */
 double xs_light_spot_factor(const xs_light_entry_t *e, xs_v3 dir_from_light);

@@ -20,6 +20,11 @@
 /* Angular slack before a cone test may call a light unreachable: covers the rounding of the
  * axes merged by cone_union and of the cosines below, so the zero stays a proof. */
 #define CONE_MARGIN 1e-5
+/* The distance clamp: d^2 >= (D2_CLAMP * r)^2 for a box of bounding radius r. Half the
+ * radius measured a little better than the whole one on the road benchmark (relMSE 7.4e-4
+ * against 8.8e-4 at 64 spp, 64 lamps): a point inside a large cluster is not made to see all
+ * of it as far away. */
+#define D2_CLAMP 0.5
 #define N_BUCKETS 12
 #define MAX_SAOH_DEPTH 40 /* below that, split by count: paths stay under 64 bits */
 
@@ -141,7 +146,7 @@ double xs_light_tree_importance(const xs_light_bounds_t *b, xs_v3 p)
         /* Past theta_e's cosine lobe edge, within the margin: keep a small positive share. */
         cos_p = fmax(cos_p, 1e-3);
     }
-    double imp = b->power * cos_p / fmax(fmax(d2, r * r), 1e-12);
+    double imp = b->power * cos_p / fmax(fmax(d2, D2_CLAMP * D2_CLAMP * r * r), 1e-12);
     return isfinite(imp) && imp > 0 ? imp : (b->power > 0 ? 1e300 : 0.0);
 }
 
@@ -285,6 +290,7 @@ static size_t build(builder_t *B, size_t lo, size_t hi, int depth, uint64_t bits
 int xs_light_tree_init(xs_light_tree_t *t, const xs_light_entry_t *e, size_t n)
 {
     memset(t, 0, sizeof *t);
+    t->e = e;
     t->n_entries = n;
     t->bits = calloc(n + 1, sizeof *t->bits);
     t->depth = malloc(n + 1);
@@ -332,12 +338,24 @@ void xs_light_tree_close(xs_light_tree_t *t)
 /* The largest double below 1: where a rescaled u is kept. */
 #define ONE_MINUS_EPS 0x1.fffffffffffffp-1
 
+/* A node's importance at p: from its bound, or at a leaf from the light itself (its local
+ * weight, an irradiance estimate, times 4 pi to match the bounds' scale; exact where the
+ * bound is only an estimate, e.g. a spot's smooth edge). */
+static double node_importance(const xs_light_tree_t *t, size_t i, xs_v3 p)
+{
+    const xs_light_tree_node_t *n = &t->nodes[i];
+    if (n->entry < 0)
+        return xs_light_tree_importance(&n->b, p);
+    double w = 4.0 * XS_PI * xs_light_local_weight(&t->e[n->entry], p);
+    return isfinite(w) && w > 0 ? w : (w > 0 ? 1e300 : 0.0);
+}
+
 /* Probability of the first child of interior node i at p; negative if neither child can
  * reach p. pick and prob share it, so both see the same bits. */
 static double first_share(const xs_light_tree_t *t, size_t i, xs_v3 p)
 {
-    double i0 = xs_light_tree_importance(&t->nodes[i + 1].b, p);
-    double i1 = xs_light_tree_importance(&t->nodes[t->nodes[i].second].b, p);
+    double i0 = node_importance(t, i + 1, p);
+    double i1 = node_importance(t, (size_t)t->nodes[i].second, p);
     double sum = i0 + i1;
     if (!(sum > 0))
         return -1.0;
@@ -373,7 +391,7 @@ size_t xs_light_tree_pick(const xs_light_tree_t *t, xs_v3 p, double u, double *p
             i = (size_t)t->nodes[i].second;
         }
     }
-    if (i == 0 && !(xs_light_tree_importance(&t->nodes[0].b, p) > 0))
+    if (i == 0 && !(node_importance(t, 0, p) > 0))
         return 0; /* the only light cannot reach p */
     *prob = pmf;
     return (size_t)t->nodes[i].entry;
@@ -404,7 +422,7 @@ double xs_light_tree_prob(const xs_light_tree_t *t, xs_v3 p, size_t entry)
             i = i + 1;
         }
     }
-    if (i == 0 && !(xs_light_tree_importance(&t->nodes[0].b, p) > 0))
+    if (i == 0 && !(node_importance(t, 0, p) > 0))
         return 0.0;
     return pmf;
 }

@@ -10,9 +10,10 @@
  * how far past a normal light still leaves), plus whether any light below is two-sided.
  *
  * Choosing for a point p: at each interior node both children get an importance from their
- * bound as seen from p (power * cos(theta') / d^2, d^2 clamped below by the square of half the
- * box's diagonal, theta' the angle from p to the cone after removing theta_o and the angle the
- * box subtends), and one uniform number, rescaled after each choice, walks down. Infinite
+ * bound as seen from p (power * cos(theta') / d^2, d^2 clamped below by the square of a
+ * quarter of the box's diagonal, theta' the angle from p to the cone after removing theta_o
+ * and the angle the box subtends; a leaf uses its light's own irradiance estimate,
+ * xs_light_local_weight), and one uniform number, rescaled after each choice, walks down. Infinite
  * entries (directional, environment) are chosen apart from the tree, with the fixed
  * probability n_inf / (n_inf + 1) shared uniformly, as pbrt-v4 does.
  *
@@ -51,6 +52,7 @@ typedef struct xs_light_tree_node {
 } xs_light_tree_node_t;
 
 typedef struct xs_light_tree {
+    const struct xs_light_entry *e; /* borrowed: the light table, which outlives the tree */
     xs_light_tree_node_t *nodes;
     size_t n_nodes;
     uint64_t *bits;   /* per table entry: its path from the root, bit d = side at depth d */
