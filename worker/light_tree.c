@@ -182,6 +182,7 @@ typedef struct build_item {
 typedef struct builder {
     xs_light_tree_t *t;
     build_item_t *items;
+    size_t n_order;
 } builder_t;
 
 static double item_key(const build_item_t *it, int axis) { return xs_v3_get(it->centroid, axis); }
@@ -269,19 +270,27 @@ static size_t build(builder_t *B, size_t lo, size_t hi, int depth, uint64_t bits
     xs_light_tree_t *t = B->t;
     size_t me = t->n_nodes++;
     xs_light_tree_node_t *n = &t->nodes[me];
-    if (hi - lo == 1) {
+    if (hi - lo <= XS_LIGHT_TREE_LEAF_MAX) {
         n->b = B->items[lo].b;
-        n->entry = (int32_t)B->items[lo].entry;
         n->second = -1;
-        t->bits[n->entry] = bits;
-        t->depth[n->entry] = (uint8_t)depth;
+        n->first = (int32_t)B->n_order;
+        n->count = (int32_t)(hi - lo);
+        for (size_t k = lo; k < hi; k++) {
+            size_t e = B->items[k].entry;
+            if (k > lo)
+                bounds_union(&n->b, &B->items[k].b, &n->b);
+            t->order[B->n_order++] = e;
+            t->bits[e] = bits;
+            t->depth[e] = (uint8_t)depth;
+        }
         return me;
     }
     size_t mid = split(B->items, lo, hi, depth);
     size_t first = build(B, lo, mid, depth + 1, bits);
     size_t second = build(B, mid, hi, depth + 1, bits | (uint64_t)1 << depth);
     n = &t->nodes[me];
-    n->entry = -1;
+    n->count = 0;
+    n->first = -1;
     n->second = (int32_t)second;
     bounds_union(&t->nodes[first].b, &t->nodes[second].b, &n->b);
     return me;
@@ -296,8 +305,9 @@ int xs_light_tree_init(xs_light_tree_t *t, const xs_light_entry_t *e, size_t n)
     t->depth = malloc(n + 1);
     t->inf = malloc((n + 1) * sizeof *t->inf);
     t->nodes = malloc((2 * n + 1) * sizeof *t->nodes);
+    t->order = malloc((n + 1) * sizeof *t->order);
     build_item_t *items = malloc((n + 1) * sizeof *items);
-    if (!t->bits || !t->depth || !t->inf || !t->nodes || !items || n > ((size_t)1 << 23)) {
+    if (!t->bits || !t->depth || !t->inf || !t->nodes || !t->order || !items || n > ((size_t)1 << 23)) {
         free(items);
         xs_light_tree_close(t);
         return -1;
@@ -317,7 +327,7 @@ int xs_light_tree_init(xs_light_tree_t *t, const xs_light_entry_t *e, size_t n)
         m++;
     }
     if (m) {
-        builder_t B = {t, items};
+        builder_t B = {t, items, 0};
         build(&B, 0, m, 0, 0);
     }
     free(items);
@@ -329,25 +339,34 @@ int xs_light_tree_init(xs_light_tree_t *t, const xs_light_entry_t *e, size_t n)
 void xs_light_tree_close(xs_light_tree_t *t)
 {
     free(t->nodes);
+    free(t->order);
     free(t->bits);
     free(t->depth);
     free(t->inf);
     memset(t, 0, sizeof *t);
 }
 
-/* The largest double below 1: where a rescaled u is kept. */
-#define ONE_MINUS_EPS 0x1.fffffffffffffp-1
 
-/* A node's importance at p: from its bound, or at a leaf from the light itself (its local
- * weight, an irradiance estimate, times 4 pi to match the bounds' scale; exact where the
- * bound is only an estimate, e.g. a spot's smooth edge). */
+/* A light's weight in its leaf: its own irradiance estimate (xs_light_local_weight), times
+ * 4 pi to match the bounds' scale. */
+static double leaf_weight(const xs_light_tree_t *t, size_t entry, xs_v3 p)
+{
+    double w = 4.0 * XS_PI * xs_light_local_weight(&t->e[entry], p);
+    return isfinite(w) && w > 0 ? w : (w > 0 ? 1e300 : 0.0);
+}
+
+/* A node's importance at p: from its bound, or for a leaf the sum of its lights' weights
+ * (exact where the bound is only an estimate, e.g. a spot's smooth edge), always summed in
+ * leaf order so that pick and prob get the same bits. */
 static double node_importance(const xs_light_tree_t *t, size_t i, xs_v3 p)
 {
     const xs_light_tree_node_t *n = &t->nodes[i];
-    if (n->entry < 0)
+    if (!n->count)
         return xs_light_tree_importance(&n->b, p);
-    double w = 4.0 * XS_PI * xs_light_local_weight(&t->e[n->entry], p);
-    return isfinite(w) && w > 0 ? w : (w > 0 ? 1e300 : 0.0);
+    double sum = 0;
+    for (int32_t k = 0; k < n->count; k++)
+        sum += leaf_weight(t, t->order[n->first + k], p);
+    return sum;
 }
 
 /* Probability of the first child of interior node i at p; negative if neither child can
@@ -361,6 +380,9 @@ static double first_share(const xs_light_tree_t *t, size_t i, xs_v3 p)
         return -1.0;
     return i0 / sum;
 }
+
+/* The largest double below 1: where a rescaled u is kept. */
+#define ONE_MINUS_EPS 0x1.fffffffffffffp-1
 
 size_t xs_light_tree_pick(const xs_light_tree_t *t, xs_v3 p, double u, double *prob)
 {
@@ -377,7 +399,7 @@ size_t xs_light_tree_pick(const xs_light_tree_t *t, xs_v3 p, double u, double *p
     double pmf = 1.0 - t->p_inf;
     u = fmin((u - t->p_inf) / (1.0 - t->p_inf), ONE_MINUS_EPS);
     size_t i = 0;
-    while (t->nodes[i].entry < 0) {
+    while (!t->nodes[i].count) {
         double p0 = first_share(t, i, p);
         if (p0 < 0)
             return 0;
@@ -391,10 +413,26 @@ size_t xs_light_tree_pick(const xs_light_tree_t *t, xs_v3 p, double u, double *p
             i = (size_t)t->nodes[i].second;
         }
     }
-    if (i == 0 && !(node_importance(t, 0, p) > 0))
-        return 0; /* the only light cannot reach p */
-    *prob = pmf;
-    return (size_t)t->nodes[i].entry;
+    /* In the leaf, in proportion to the weights; a light of weight 0 is never taken. */
+    const xs_light_tree_node_t *n = &t->nodes[i];
+    double sum = node_importance(t, i, p);
+    if (!(sum > 0))
+        return 0; /* no light of the leaf can reach p */
+    double target = u * sum, acc = 0;
+    size_t chosen = 0;
+    double w = 0;
+    for (int32_t k = 0; k < n->count; k++) {
+        double wk = leaf_weight(t, t->order[n->first + k], p);
+        if (!(wk > 0))
+            continue;
+        chosen = t->order[n->first + k];
+        w = wk;
+        acc += wk;
+        if (target < acc)
+            break;
+    }
+    *prob = pmf * (w / sum);
+    return chosen;
 }
 
 double xs_light_tree_prob(const xs_light_tree_t *t, xs_v3 p, size_t entry)
@@ -422,7 +460,8 @@ double xs_light_tree_prob(const xs_light_tree_t *t, xs_v3 p, size_t entry)
             i = i + 1;
         }
     }
-    if (i == 0 && !(node_importance(t, 0, p) > 0))
+    double sum = node_importance(t, i, p);
+    if (!(sum > 0))
         return 0.0;
-    return pmf;
+    return pmf * (leaf_weight(t, entry, p) / sum);
 }

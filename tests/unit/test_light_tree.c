@@ -8,9 +8,10 @@
  *   - the probability pick_at reports is bit for bit the one prob_at gives;
  *   - every light whose sample contributes at a point (xs_light_sample_entry) has a positive
  *     probability there, also just inside a spot's cone and just in front of a one-sided quad;
- *   - a rendered image with the tree agrees with one made with the tree switched off (the
- *     global power-and-uniform rule, what scenes with over 64 lights used before) per 4x4
- *     region within 4 standard errors, and the same comparison catches lights 5% brighter.
+ *   - a rendered image with the tree (16 spp) agrees with one made with the tree switched off
+ *     (the global power-and-uniform rule, what scenes with over 64 lights used before; 128
+ *     spp, its noise being larger) per 4x4 region within 4 standard errors (SE from 8
+ *     replicates), and the same comparison catches lights 5% brighter.
  */
 #include <math.h>
 #include <stdint.h>
@@ -324,7 +325,7 @@ static double worst_z(const px_stats_t *a, const px_stats_t *b)
 static void test_render(void)
 {
     px_stats_t *a = render_reps(1, 1.0, true, 16);
-    px_stats_t *b = render_reps(2, 1.0, false, 16);
+    px_stats_t *b = render_reps(2, 1.0, false, 128);
     px_stats_t *c = render_reps(3, 1.05, true, 16);
     XS_CHECK(a && b && c);
     if (a && b && c) {
@@ -334,12 +335,13 @@ static void test_render(void)
             va += a->var[i];
             vb += b->var[i];
         }
-        printf("  tree against global rule: worst |z| %.2f; 5%% brighter: %.2f; variance "
-               "ratio global/tree %.2f\n",
-               z, zc, vb / va);
+        /* b has 8 times a's samples: per sample, its variance is 8 vb. */
+        printf("  tree (16 spp) against global rule (128 spp): worst |z| %.2f; 5%% brighter: "
+               "%.2f; variance per sample, global / tree: %.2f\n",
+               z, zc, 8 * vb / va);
         XS_CHECK(z <= 4.0);
         XS_CHECK(zc > 4.0);
-        XS_CHECK(vb > va); /* the tree is the better sampler here */
+        XS_CHECK(8 * vb > 2 * va); /* the tree is the better sampler here */
     }
     free(a);
     free(b);
