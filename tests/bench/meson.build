@@ -72,3 +72,13 @@ run_target('bench-farm', command : [farm_sh], env : farm_env,
 slurm_sh = find_program('slurm.sh')
 run_target('bench-slurm', command : [slurm_sh],
   env : farm_env + {'EXRTOOL' : exrtool.full_path()}, depends : [xsd, xsworker, exrtool])
+
+# Light selection for many lights (issue 14): many_lights.sh renders a road with 100 lamps with
+# the previous xsworker (built from git, the commit before the light tree) and the current one
+# and prints the CPU time each needs to reach the same relMSE against a converged reference.
+# A few minutes on one core; `tests/bench/many_lights.sh --help`.
+many_lights_sh = find_program('many_lights.sh')
+run_target('bench-lights', command : [many_lights_sh],
+  env : {'XSWORKER' : xsworker.full_path(), 'XS_SOURCE_ROOT' : meson.project_source_root(),
+         'XS_BUILD_ROOT' : meson.project_build_root()},
+  depends : [xsworker])

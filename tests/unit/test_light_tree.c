@@ -8,6 +8,8 @@
  *   - the probability pick_at reports is bit for bit the one prob_at gives;
  *   - every light whose sample contributes at a point (xs_light_sample_entry) has a positive
  *     probability there, also just inside a spot's cone and just in front of a one-sided quad;
+ *   - every node's bound (AABB, merged cone) gives a positive importance wherever a light
+ *     below it can reach, on a tree of 600 tilted spots and 200 one-sided quads, and does cull;
  *   - a rendered image with the tree (16 spp) agrees with one made with the tree switched off
  *     (the global power-and-uniform rule, what scenes with over 64 lights used before; 128
  *     spp, its noise being larger) per 4x4 region within 4 standard errors (SE from 8
@@ -377,8 +379,79 @@ static void test_bounds(void)
     xs_light_tree_close(&t);
 }
 
+/* Whether any light of the subtree at node i can reach p (its exact weight is positive);
+ * checks on the way that every node's bound then has a positive importance. */
+static bool subtree_reaches(const xs_light_tree_t *t, const xs_light_entry_t *e, size_t i,
+                            xs_v3 p, long *missed, long *culled)
+{
+    const xs_light_tree_node_t *n = &t->nodes[i];
+    bool any = false;
+    if (n->count) {
+        for (int32_t k = 0; k < n->count; k++)
+            any |= xs_light_local_weight(&e[t->order[n->first + k]], p) > 0;
+    } else {
+        any |= subtree_reaches(t, e, i + 1, p, missed, culled);
+        any |= subtree_reaches(t, e, (size_t)n->second, p, missed, culled);
+    }
+    double imp = xs_light_tree_importance(&n->b, p);
+    *missed += any && !(imp > 0);
+    *culled += !any && !(imp > 0);
+    return any;
+}
+
+/* The cone and box bounds of interior nodes are conservative: 600 spots in tilted rows and
+ * 200 one-sided quads facing three ways (no point lights, whose full cones would hide the
+ * test), random points. */
+static void test_bounds_conservative(void)
+{
+    enum { NS = 600, NQ = 200 };
+    xs_light_entry_t *e = calloc(NS + NQ, sizeof *e);
+    XS_CHECK(e != NULL);
+    if (!e)
+        return;
+    for (int i = 0; i < NS; i++) {
+        double side = i % 2 ? 1 : -1;
+        e[i] = (xs_light_entry_t){.kind = XS_LK_SPOT,
+                                  .position = {6 * side, 8, -(i / 2) * 1.0},
+                                  .axis = xs_v3_norm(xs_v3_make(-side * urand(), -1,
+                                                                0.3 * (urand() - 0.5))),
+                                  .intensity = {1 + urand(), 1, 1},
+                                  .cos_outer = cos(0.2 + urand())};
+        e[i].cos_inner = e[i].cos_outer + 0.5 * (1 - e[i].cos_outer);
+    }
+    static const xs_v3 normals[3] = {{0, -1, 0}, {1, 0, 0}, {0, 0.6, 0.8}};
+    for (int i = 0; i < NQ; i++) {
+        xs_v3 nrm = normals[i % 3], tu, tv;
+        xs_v3_basis(nrm, &tu, &tv);
+        xs_light_entry_t *q = &e[NS + i];
+        *q = (xs_light_entry_t){.kind = XS_LK_QUAD,
+                                .origin = {40 * urand() - 20, 6 * urand(), -300 * urand()},
+                                .edge_v = xs_v3_scale(tu, 0.5 + urand()),
+                                .edge_u = xs_v3_scale(tv, 0.5 + urand()),
+                                .radiance = {2, 2, 2}};
+        xs_v3 c = xs_v3_cross(q->edge_u, q->edge_v);
+        q->area = xs_v3_len(c);
+        q->normal = xs_v3_norm(c);
+    }
+    xs_light_tree_t t;
+    XS_CHECK(xs_light_tree_init(&t, e, NS + NQ) == 0);
+    long missed = 0, culled = 0;
+    for (int k = 0; k < 500; k++) {
+        xs_v3 p = xs_v3_make(-30 + 60 * urand(), -5 + 20 * urand(), -320 + 340 * urand());
+        subtree_reaches(&t, e, 0, p, &missed, &culled);
+    }
+    printf("  %zu nodes: %ld (point, node) pairs culled though a light below reaches the point, "
+           "%ld culled rightly\n",
+           t.n_nodes, missed, culled);
+    XS_CHECK_INT(missed, 0);
+    XS_CHECK(culled > 100);
+    xs_light_tree_close(&t);
+    free(e);
+}
+
 int main(void)
 {
+    XS_RUN(test_bounds_conservative);
     XS_RUN(test_bounds);
     XS_RUN(test_pmf);
     XS_RUN(test_no_zero);
