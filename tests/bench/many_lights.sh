@@ -16,8 +16,8 @@
 #   XSWORKER=... XSWORKER_OLD=... bash tests/bench/many_lights.sh [--old-rev REV] [--out DIR]
 #            [--spp-old "4 16 64"] [--spp-new "1 4 16"] [--ref-spp N] [--width W] [--lamps N]
 #
-# Without XSWORKER_OLD the previous binary is built from REV (default: the last commit that
-# does not have worker/light_tree.c) in a temporary git worktree under the output folder.
+# Without XSWORKER_OLD the previous binary is built from REV (default: the parent of the commit
+# that added worker/light_tree.c) in a `git archive` export under the output folder.
 set -euo pipefail
 
 SRC=${XS_SOURCE_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
@@ -26,10 +26,10 @@ XSWORKER=${XSWORKER:-$BUILD/worker/xsworker}
 OLD=${XSWORKER_OLD:-}
 out=$BUILD/bench-lights
 old_rev=
-spp_old="4 16 64"
-spp_new="1 2 4 16"
-ref_spp=1024
-width=160
+spp_old="4 16 64 256"
+spp_new="1 2 4 16 64"
+ref_spp=2048
+width=320
 lamps=100
 threads=1
 
@@ -55,12 +55,16 @@ if [ -z "$OLD" ]; then
         first=$(git -C "$SRC" log --diff-filter=A --format=%H -- worker/light_tree.c | tail -n 1)
         old_rev=$(git -C "$SRC" rev-parse "$first^")
     fi
+    old_rev=$(git -C "$SRC" rev-parse "$old_rev")
     wt=$out/old-src
-    if [ ! -x "$wt/build/worker/xsworker" ] || [ "$(git -C "$wt" rev-parse HEAD 2>/dev/null)" != "$(git -C "$SRC" rev-parse "$old_rev")" ]; then
-        git -C "$SRC" worktree remove --force "$wt" 2>/dev/null || rm -rf "$wt"
-        git -C "$SRC" worktree add --detach "$wt" "$old_rev" >/dev/null
+    if [ ! -x "$wt/build/worker/xsworker" ] || [ "$(cat "$wt/REV" 2>/dev/null)" != "$old_rev" ]; then
+        # An exported tree, not a worktree: nothing is registered in the repository.
+        rm -rf "$wt"
+        mkdir -p "$wt"
+        git -C "$SRC" archive --format=tar "$old_rev" | tar -x -C "$wt"
         meson setup "$wt/build" "$wt" --buildtype=release >/dev/null
         ninja -C "$wt/build" worker/xsworker >/dev/null
+        echo "$old_rev" >"$wt/REV"
     fi
     OLD=$wt/build/worker/xsworker
 fi
