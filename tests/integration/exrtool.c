@@ -14,6 +14,15 @@
  *                                    here, not the project's), rounded; one level of slack
  *                                    for float rounding at a step. Prints the largest error
  *                                    and how many values are neither black nor white.
+ *   exrtool regions A.exr B.exr [--grid G] [--z Z] [--floor F]
+ *                                    two renders of the same image with independent noise
+ *                                    (different seeds) agree: per channel R, G, B and per cell
+ *                                    of a G x G grid (default 4), z = mean(A - B) / SE with
+ *                                    SE = sd(A - B) / sqrt(n) over the cell's n pixels; exit 1
+ *                                    if some |z| > Z (default 4) and the cell's means also
+ *                                    differ by more than F (default 0.005) of the larger one.
+ *                                    Prints the worst cells. See cmd_regions for the
+ *                                    false-alarm rate.
  */
 #include <math.h>
 #include <libpng16/png.h>
@@ -220,6 +229,135 @@ done:
     return rc;
 }
 
+/* One cell of the regions comparison. */
+typedef struct cell {
+    int ch, gx, gy;
+    long n;
+    double mean_a, mean_b, z, rel;
+    bool tested, failed;
+} cell_t;
+
+static int cell_order(const void *a, const void *b)
+{
+    double za = fabs(((const cell_t *)a)->z), zb = fabs(((const cell_t *)b)->z);
+    return za < zb ? 1 : za > zb ? -1 : 0;
+}
+
+/* The test is valid because every pixel's noise is independent of every other's (the renderer
+ * hashes its random numbers per pixel and per seed), so the pixel differences A - B of a cell
+ * are n independent draws with mean 0 when the two images agree, and z is approximately
+ * standard normal for the hundreds of pixels a cell holds.
+ *
+ * False-alarm rate: 3 channels x 16 cells = 48 tests at |z| > 4, each with two-sided normal
+ * tail 6.3e-5, give about 48 x 6.3e-5 = 0.3% per comparison when the images agree (less: the
+ * channels are correlated). Path-tracing noise has heavier tails than the normal (fireflies: a
+ * rare huge sample inflates both the mean difference and the sd of one cell), which raises the
+ * rate; two guards keep it down: a cell fails only if its means also differ by more than
+ * --floor (0.5%) of the larger mean, so a nearly noiseless cell (a sky, a slab) cannot fail on
+ * a difference of float rounding, and cells whose means are both ~0 (below 1e-6 of the image's
+ * mean, or 1e-30) are skipped, not tested. A genuinely wrong image (a light lost, a medium
+ * misplaced) differs by far more than either guard in many cells. */
+static int cmd_regions(int argc, char **argv)
+{
+    int grid = 4;
+    double zmax = 4, floor_rel = 0.005;
+    for (int i = 4; i < argc; i += 2) {
+        char *end = NULL;
+        double v = i + 1 < argc ? strtod(argv[i + 1], &end) : NAN;
+        bool ok = end && end != argv[i + 1] && !*end && isfinite(v);
+        if (ok && !strcmp(argv[i], "--grid") && v >= 1 && v <= 64 && v == floor(v))
+            grid = (int)v;
+        else if (ok && !strcmp(argv[i], "--z") && v > 0)
+            zmax = v;
+        else if (ok && !strcmp(argv[i], "--floor") && v >= 0)
+            floor_rel = v;
+        else {
+            fprintf(stderr, "exrtool: regions: bad option %s\n", argv[i]);
+            return 2;
+        }
+    }
+    xs_error_t err = {0};
+    xs_image_t *a = NULL, *b = NULL;
+    cell_t *cells = NULL;
+    int rc = 1, cha[3], chb[3];
+    if (xs_exr_read(argv[2], &a, &err) || xs_exr_read(argv[3], &b, &err)) {
+        fprintf(stderr, "exrtool: %s\n", err.message);
+        goto done;
+    }
+    if (rgb_channels(a, argv[2], cha) || rgb_channels(b, argv[3], chb))
+        goto done;
+    if (a->x0 != b->x0 || a->y0 != b->y0 || a->x1 != b->x1 || a->y1 != b->y1) {
+        fprintf(stderr, "exrtool: regions: %s and %s have different data windows\n", argv[2],
+                argv[3]);
+        goto done;
+    }
+    int w = a->x1 - a->x0, h = a->y1 - a->y0;
+    if (w < grid || h < grid) {
+        fprintf(stderr, "exrtool: regions: a %dx%d image has no %dx%d grid\n", w, h, grid, grid);
+        goto done;
+    }
+    double image_mean = 0;
+    size_t npx = xs_image_pixels(a);
+    for (int k = 0; k < 3; k++)
+        for (size_t i = 0; i < npx; i++)
+            image_mean += a->data[cha[k]][i] / (3.0 * (double)npx);
+    double skip_below = fmax(1e-30, 1e-6 * fabs(image_mean));
+
+    int n_cells = 3 * grid * grid, n_tested = 0, n_failed = 0;
+    cells = calloc((size_t)n_cells, sizeof *cells);
+    if (!cells)
+        goto done;
+    for (int k = 0; k < 3; k++)
+        for (int gy = 0; gy < grid; gy++)
+            for (int gx = 0; gx < grid; gx++) {
+                cell_t *c = &cells[(k * grid + gy) * grid + gx];
+                *c = (cell_t){.ch = k, .gx = gx, .gy = gy};
+                int cx0 = a->x0 + gx * w / grid, cx1 = a->x0 + (gx + 1) * w / grid;
+                int cy0 = a->y0 + gy * h / grid, cy1 = a->y0 + (gy + 1) * h / grid;
+                double sa = 0, sb = 0, sd = 0, sd2 = 0;
+                bool finite = true;
+                for (int y = cy0; y < cy1; y++)
+                    for (int x = cx0; x < cx1; x++) {
+                        double va = *xs_image_at(a, cha[k], x, y);
+                        double vb = *xs_image_at(b, chb[k], x, y);
+                        finite = finite && isfinite(va) && isfinite(vb);
+                        sa += va, sb += vb, sd += va - vb, sd2 += (va - vb) * (va - vb);
+                    }
+                c->n = (long)(cx1 - cx0) * (cy1 - cy0);
+                double n = (double)c->n;
+                c->mean_a = sa / n, c->mean_b = sb / n;
+                double md = sd / n, var = c->n > 1 ? (sd2 - n * md * md) / (n - 1) : 0;
+                double se = var > 0 ? sqrt(var / n) : 0;
+                double big = fmax(fabs(c->mean_a), fabs(c->mean_b));
+                c->rel = big > 0 ? fabs(c->mean_a - c->mean_b) / big : 0;
+                if (finite && big <= skip_below)
+                    continue;
+                c->tested = true;
+                n_tested++;
+                c->z = !finite ? INFINITY : se > 0 ? md / se : md != 0 ? INFINITY : 0;
+                c->failed = !finite || (fabs(c->z) > zmax && c->rel > floor_rel);
+                n_failed += c->failed;
+            }
+    qsort(cells, (size_t)n_cells, sizeof *cells, cell_order);
+    const char *names = "RGB";
+    printf("regions %d tested %d skipped %d failed (|z| > %g and > %g relative); worst |z| %.3g\n",
+           n_tested, n_cells - n_tested, n_failed, zmax, floor_rel, fabs(cells[0].z));
+    for (int i = 0; i < n_cells && i < (n_failed > 5 ? n_failed : 5); i++) {
+        const cell_t *c = &cells[i];
+        if (!c->tested)
+            break;
+        printf("  %c cell (%d,%d) n %ld: mean A %.6g B %.6g, z %.3g, rel %.3g%s\n", names[c->ch],
+               c->gx, c->gy, c->n, c->mean_a, c->mean_b, c->z, c->rel,
+               c->failed ? "  FAIL" : "");
+    }
+    rc = n_failed ? 1 : 0;
+done:
+    free(cells);
+    xs_image_free(a);
+    xs_image_free(b);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     if (argc == 3 && !strcmp(argv[1], "image"))
@@ -230,6 +368,9 @@ int main(int argc, char **argv)
         return cmd_same(argv[2], argv[3]);
     if (argc == 3 && !strcmp(argv[1], "stat"))
         return cmd_stat(argv[2]);
-    fprintf(stderr, "usage: exrtool same FULL PART | stat FILE | image FILE | preview EXR PNG E\n");
+    if (argc >= 4 && argc % 2 == 0 && !strcmp(argv[1], "regions"))
+        return cmd_regions(argc, argv);
+    fprintf(stderr, "usage: exrtool same FULL PART | stat FILE | image FILE | preview EXR PNG E"
+                    " | regions A B [--grid G] [--z Z] [--floor F]\n");
     return 2;
 }
