@@ -49,3 +49,11 @@ endforeach
 test('test_web_browser', find_program('test_web_browser.sh'), suite : 'integration',
   timeout : 400, env : xsd_env + {'XS_BUILD_DIR' : meson.current_build_dir()},
   depends : [xsd, xsworker, jsontool])
+
+# Invariance: every shipped and validation scene translated (up to 1e5 units), rotated and
+# uniformly scaled by scenetool must render the same image within its noise (exrtool regions),
+# plus the analytic quad-light and emissive-sphere regression scenes of issue 13.
+scenetool = executable('scenetool', 'scenetool.c', dependencies : [cjson_dep, m_dep])
+test('test_invariance', find_program('test_invariance.sh'), suite : 'integration', timeout : 600,
+  env : integration_env + {'SCENETOOL' : scenetool.full_path()},
+  depends : [xsworker, exrtool, scenetool])

@@ -631,7 +631,10 @@ static int cmd_transform(int argc, char **argv)
         fprintf(stderr, "scenetool: the scene is not a JSON object\n");
         goto done;
     }
-    if (map_scene(root, &m))
+    /* The identity leaves the geometry as written (no identity transform on a medium), so
+     * that "transform --seed N" alone only changes the film. */
+    bool identity = m.s == 1 && !sim_has_rotation(&m) && !m.t[0] && !m.t[1] && !m.t[2];
+    if (!identity && map_scene(root, &m))
         goto done;
     if (seed >= 0 || w > 0 || h > 0) {
         cJSON *film = field(root, "film");
