@@ -17,15 +17,16 @@
  *   exrtool regions A.exr B.exr [--grid G] [--z Z] [--floor F]
  *                                    two renders of the same image with independent noise
  *                                    (different seeds) agree: per channel R, G, B and per cell
- *                                    of a G x G grid (default 4), z = mean(A - B) / SE with
+ *                                    of a G x G grid (default 4) and of the whole image,
+ *                                    z = mean(A - B) / SE with
  *                                    SE = sd(A - B) / sqrt(n) over the cell's n pixels; exit 1
  *                                    if some |z| > Z (default 4) and the cell's means also
  *                                    differ by more than F (default 0.005) of the larger one.
  *                                    Prints the worst cells. See cmd_regions for the
  *                                    false-alarm rate.
  */
-#include <math.h>
 #include <libpng16/png.h>
+#include <math.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -219,8 +220,10 @@ static int cmd_preview(const char *exr, const char *png, const char *exposure)
     printf("worst %d bad %zu mid %zu of %zu\n", worst, bad, mid,
            (size_t)img->width * (size_t)img->height * 3);
     if (bad)
-        fprintf(stderr, "exrtool: %s: %zu values off by more than one level (worst %d) from "
-                        "sRGB(2^%g x %s)\n", png, bad, worst, e, exr);
+        fprintf(stderr,
+                "exrtool: %s: %zu values off by more than one level (worst %d) from "
+                "sRGB(2^%g x %s)\n",
+                png, bad, worst, e, exr);
     rc = bad ? 1 : 0;
 done:
     free(px);
@@ -233,7 +236,7 @@ done:
 typedef struct cell {
     int ch, gx, gy;
     long n;
-    double mean_a, mean_b, z, rel;
+    double mean_a, mean_b, z, rel, resolve;
     bool tested, failed;
 } cell_t;
 
@@ -248,11 +251,12 @@ static int cell_order(const void *a, const void *b)
  * are n independent draws with mean 0 when the two images agree, and z is approximately
  * standard normal for the hundreds of pixels a cell holds.
  *
- * False-alarm rate: 3 channels x 16 cells = 48 tests at |z| > 4, each with two-sided normal
- * tail 6.3e-5, give about 48 x 6.3e-5 = 0.3% per comparison when the images agree (less: the
- * channels are correlated). Path-tracing noise has heavier tails than the normal (fireflies: a
- * rare huge sample inflates both the mean difference and the sd of one cell), which raises the
- * rate; two guards keep it down: a cell fails only if its means also differ by more than
+ * False-alarm rate: 3 channels x (16 cells + the whole image) = 51 tests at |z| > 4, each
+ * with two-sided normal tail 6.3e-5, give about 51 x 6.3e-5 = 0.32% per comparison when the
+ * images agree (less: the channels are correlated, and the whole image overlaps its cells).
+ * Path-tracing noise has heavier tails than the normal (fireflies: a rare huge sample inflates both
+ * the mean difference and the sd of one cell), which raises the rate; two guards keep it down: a
+ * cell fails only if its means also differ by more than
  * --floor (0.5%) of the larger mean, so a nearly noiseless cell (a sky, a slab) cannot fail on
  * a difference of float rounding, and cells whose means are both ~0 (below 1e-6 of the image's
  * mean, or 1e-30) are skipped, not tested. A genuinely wrong image (a light lost, a medium
@@ -303,52 +307,76 @@ static int cmd_regions(int argc, char **argv)
             image_mean += a->data[cha[k]][i] / (3.0 * (double)npx);
     double skip_below = fmax(1e-30, 1e-6 * fabs(image_mean));
 
-    int n_cells = 3 * grid * grid, n_tested = 0, n_failed = 0;
+    /* The 3 whole-image cells first (a bias too small for any one cell to show is still
+     * seen over the whole image), then the 3 G^2 cells of the grid. */
+    int n_cells = 3 + 3 * grid * grid, n_tested = 0, n_failed = 0;
     cells = calloc((size_t)n_cells, sizeof *cells);
     if (!cells)
         goto done;
-    for (int k = 0; k < 3; k++)
-        for (int gy = 0; gy < grid; gy++)
-            for (int gx = 0; gx < grid; gx++) {
-                cell_t *c = &cells[(k * grid + gy) * grid + gx];
-                *c = (cell_t){.ch = k, .gx = gx, .gy = gy};
-                int cx0 = a->x0 + gx * w / grid, cx1 = a->x0 + (gx + 1) * w / grid;
-                int cy0 = a->y0 + gy * h / grid, cy1 = a->y0 + (gy + 1) * h / grid;
-                double sa = 0, sb = 0, sd = 0, sd2 = 0;
-                bool finite = true;
-                for (int y = cy0; y < cy1; y++)
-                    for (int x = cx0; x < cx1; x++) {
-                        double va = *xs_image_at(a, cha[k], x, y);
-                        double vb = *xs_image_at(b, chb[k], x, y);
-                        finite = finite && isfinite(va) && isfinite(vb);
-                        sa += va, sb += vb, sd += va - vb, sd2 += (va - vb) * (va - vb);
-                    }
-                c->n = (long)(cx1 - cx0) * (cy1 - cy0);
-                double n = (double)c->n;
-                c->mean_a = sa / n, c->mean_b = sb / n;
-                double md = sd / n, var = c->n > 1 ? (sd2 - n * md * md) / (n - 1) : 0;
-                double se = var > 0 ? sqrt(var / n) : 0;
-                double big = fmax(fabs(c->mean_a), fabs(c->mean_b));
-                c->rel = big > 0 ? fabs(c->mean_a - c->mean_b) / big : 0;
-                if (finite && big <= skip_below)
-                    continue;
-                c->tested = true;
-                n_tested++;
-                c->z = !finite ? INFINITY : se > 0 ? md / se : md != 0 ? INFINITY : 0;
-                c->failed = !finite || (fabs(c->z) > zmax && c->rel > floor_rel);
-                n_failed += c->failed;
+    for (int i = 0; i < n_cells; i++) {
+        int k = i < 3 ? i : (i - 3) / (grid * grid), j = i < 3 ? 0 : (i - 3) % (grid * grid);
+        int g = i < 3 ? 1 : grid, gx = j % g, gy = j / g;
+        cell_t *c = &cells[i];
+        *c = (cell_t){.ch = k, .gx = i < 3 ? -1 : gx, .gy = i < 3 ? -1 : gy};
+        int cx0 = a->x0 + gx * w / g, cx1 = a->x0 + (gx + 1) * w / g;
+        int cy0 = a->y0 + gy * h / g, cy1 = a->y0 + (gy + 1) * h / g;
+        double sa = 0, sb = 0, sd = 0, sd2 = 0;
+        bool finite = true;
+        for (int y = cy0; y < cy1; y++)
+            for (int x = cx0; x < cx1; x++) {
+                double va = *xs_image_at(a, cha[k], x, y);
+                double vb = *xs_image_at(b, chb[k], x, y);
+                finite = finite && isfinite(va) && isfinite(vb);
+                sa += va, sb += vb, sd += va - vb, sd2 += (va - vb) * (va - vb);
             }
+        c->n = (long)(cx1 - cx0) * (cy1 - cy0);
+        double n = (double)c->n;
+        c->mean_a = sa / n, c->mean_b = sb / n;
+        double md = sd / n, var = c->n > 1 ? (sd2 - n * md * md) / (n - 1) : 0;
+        double se = var > 0 ? sqrt(var / n) : 0;
+        double big = fmax(fabs(c->mean_a), fabs(c->mean_b));
+        c->rel = big > 0 ? fabs(c->mean_a - c->mean_b) / big : 0;
+        c->resolve = big > 0 ? zmax * se / big : 0;
+        if (finite && big <= skip_below)
+            continue;
+        c->tested = true;
+        n_tested++;
+        c->z = !finite ? INFINITY : se > 0 ? md / se : md != 0 ? INFINITY : 0;
+        c->failed = !finite || (fabs(c->z) > zmax && c->rel > floor_rel);
+        n_failed += c->failed;
+    }
+    /* What the test can see: the median over tested cells of the relative difference at
+     * which it would fail (zmax standard errors, or the floor). */
+    double *res = calloc((size_t)n_cells, sizeof *res);
+    int n_res = 0;
+    for (int i = 0; res && i < n_cells; i++)
+        if (cells[i].tested)
+            res[n_res++] = fmax(cells[i].resolve, floor_rel);
+    double median = 0;
+    for (int i = 0; i < n_res; i++) { /* n_res <= 3 G^2: a selection by counting is enough */
+        int below = 0, equal = 0;
+        for (int j = 0; j < n_res; j++)
+            below += res[j] < res[i], equal += res[j] == res[i];
+        if (below <= n_res / 2 && n_res / 2 < below + equal)
+            median = res[i];
+    }
+    free(res);
     qsort(cells, (size_t)n_cells, sizeof *cells, cell_order);
     const char *names = "RGB";
-    printf("regions %d tested %d skipped %d failed (|z| > %g and > %g relative); worst |z| %.3g\n",
-           n_tested, n_cells - n_tested, n_failed, zmax, floor_rel, fabs(cells[0].z));
+    printf("regions %d tested %d skipped %d failed (|z| > %g and > %g relative); worst |z| %.3g; "
+           "resolves %.2g%% (median cell)\n",
+           n_tested, n_cells - n_tested, n_failed, zmax, floor_rel, fabs(cells[0].z), 100 * median);
     for (int i = 0; i < n_cells && i < (n_failed > 5 ? n_failed : 5); i++) {
         const cell_t *c = &cells[i];
         if (!c->tested)
             break;
-        printf("  %c cell (%d,%d) n %ld: mean A %.6g B %.6g, z %.3g, rel %.3g%s\n", names[c->ch],
-               c->gx, c->gy, c->n, c->mean_a, c->mean_b, c->z, c->rel,
-               c->failed ? "  FAIL" : "");
+        char at[32];
+        if (c->gx < 0)
+            snprintf(at, sizeof at, "whole image");
+        else
+            snprintf(at, sizeof at, "cell (%d,%d)", c->gx, c->gy);
+        printf("  %c %s n %ld: mean A %.6g B %.6g, z %.3g, rel %.3g%s\n", names[c->ch], at, c->n,
+               c->mean_a, c->mean_b, c->z, c->rel, c->failed ? "  FAIL" : "");
     }
     rc = n_failed ? 1 : 0;
 done:

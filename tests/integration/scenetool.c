@@ -400,8 +400,7 @@ static int map_light(cJSON *l, const sim_t *m)
                    ? -1
                    : 0;
     if (!strcmp(type, "quad"))
-        return map_point(l, "origin", m) || map_vector(l, "edge_u", m) ||
-                       map_vector(l, "edge_v", m)
+        return map_point(l, "origin", m) || map_vector(l, "edge_u", m) || map_vector(l, "edge_v", m)
                    ? -1
                    : 0;
     if (!strcmp(type, "directional"))
@@ -487,16 +486,16 @@ static int map_medium(cJSON *med, const sim_t *m)
     return d ? map_density_direct(d, m) : 0;
 }
 
-#define FOR_EACH_IN(root, key, fn, m)                                                      \
-    do {                                                                                   \
-        cJSON *arr_ = field(root, key), *it_;                                              \
-        int i_ = 0;                                                                        \
-        cJSON_ArrayForEach(it_, arr_)                                                      \
-        {                                                                                  \
-            snprintf(where, sizeof where, "%s[%d]", key, i_++);                            \
-            if (fn(it_, m))                                                                \
-                return -1;                                                                 \
-        }                                                                                  \
+#define FOR_EACH_IN(root, key, fn, m)                                                              \
+    do {                                                                                           \
+        cJSON *arr_ = field(root, key), *it_;                                                      \
+        int i_ = 0;                                                                                \
+        cJSON_ArrayForEach(it_, arr_)                                                              \
+        {                                                                                          \
+            snprintf(where, sizeof where, "%s[%d]", key, i_++);                                    \
+            if (fn(it_, m))                                                                        \
+                return -1;                                                                         \
+        }                                                                                          \
     } while (0)
 
 static int map_scene(cJSON *root, const sim_t *m)
@@ -903,16 +902,15 @@ static int cmd_selftest(void)
     int bad = 0;
     /* Angles away from gimbal lock come back as they were (modulo 360); at b = +-90 the
      * matrix does. */
-    const double fixed[][3] = {{0, 0, 0},     {37, -61, 113}, {0, 25, 0},   {179, 89, -179},
-                               {10, 90, 20},  {-30, -90, 45}, {90, 0, 0},   {0, 0, -90},
+    const double fixed[][3] = {{0, 0, 0},     {37, -61, 113}, {0, 25, 0},    {179, 89, -179},
+                               {10, 90, 20},  {-30, -90, 45}, {90, 0, 0},    {0, 0, -90},
                                {180, 0, 180}, {45, 45, 45},   {-179.5, 1, 2}};
     for (int k = 0; k < 1000 + (int)(sizeof fixed / sizeof fixed[0]); k++) {
         double deg[3], back[3], m[3][3], m2[3][3];
         if (k < (int)(sizeof fixed / sizeof fixed[0]))
             memcpy(deg, fixed[k], sizeof deg);
         else
-            deg[0] = uniform(-180, 180), deg[1] = uniform(-89.9, 89.9),
-            deg[2] = uniform(-180, 180);
+            deg[0] = uniform(-180, 180), deg[1] = uniform(-89.9, 89.9), deg[2] = uniform(-180, 180);
         euler_to_mat(deg, m);
         mat_to_euler(m, back);
         euler_to_mat(back, m2);

@@ -18,7 +18,8 @@
 # rate is stated in exrtool.c (about 0.3% per comparison, 56 comparisons here).
 # At 1e5 units single precision has 1/128-unit steps: there the renderer may instead refuse
 # the scene, or render it with a warning, as long as stderr says "precision"; a silently
-# different (dark) image fails. Anywhere else a precision message is a failure too.
+# different (dark) image fails. Anywhere else a precision message the original scene does not
+# get is a failure too (road.json gets one as written: its far lane marks).
 #
 # The analytic regression scenes of the issue: a white floor under a 1.5 x 1.5 quad light of
 # radiance 1 at height 3.8, direct light only, seen straight down at floor points z = 0, 1.5
@@ -239,7 +240,8 @@ for scene in "${SCENES[@]}"; do
             continue
         fi
         render "$out.json" "$out.exr" "$spp"
-        if grep -qi precision "$out.exr.err"; then
+        # A precision warning the original has too is the scene's, not the transform's.
+        if grep -qi precision "$out.exr.err" && ! grep -qi precision "$WORK/$name.ref.exr.err"; then
             if [ "$t" = t1e5 ]; then
                 note "$what: precision message accepted (exit $RC): $(head -c 160 "$out.exr.err" | tr '\n' ' ')"
             else
@@ -262,6 +264,16 @@ for scene in "${SCENES[@]}"; do
         fi
     done
 done
+
+# exrtool regions itself: an image agrees with itself, and two different scenes do not.
+if [ -f "$WORK/balls_a.ref.exr" ] && [ -f "$WORK/balls_b.ref.exr" ]; then
+    check "exrtool regions: an image agrees with itself" \
+        "$EXRTOOL" regions "$WORK/balls_a.ref.exr" "$WORK/balls_a.ref.exr" || true
+    CHECKS=$((CHECKS + 1))
+    if "$EXRTOOL" regions "$WORK/balls_a.ref.exr" "$WORK/balls_b.ref.exr" >/dev/null 2>&1; then
+        fail "exrtool regions: balls_a and balls_b pass as the same image"
+    fi
+fi
 
 # ---- tiles and threads on a moved scene ------------------------------------------------------
 
