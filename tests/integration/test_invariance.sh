@@ -13,9 +13,15 @@
 #     s0.01   scale 0.01
 #     s250    scale 250
 #     all     rotate (37, -61, 113), scale 250, translate (1e3, -7e2, 4e2)
-# and `exrtool regions` compares the two: per channel and per cell of a 4x4 grid the mean
-# difference must be within 4 standard errors (or under 0.5% of the mean); the false-alarm
-# rate is stated in exrtool.c (about 0.3% per comparison, 56 comparisons here).
+# (all of them on every scene but road and balls_b, the slowest, which get t1e5, rot and all),
+# and `exrtool regions --z 5` compares the two: per channel and per cell of a 4x4 grid, and
+# over the whole image, the mean difference must be within 5 standard errors (or under 0.5% of
+# the mean). False alarms: 51 tests per comparison, 48 comparisons, each test 5.7e-7 two-sided
+# under normality, so about 0.14% that a correct renderer fails this script by chance (at
+# exrtool's default of 4 standard errors it would be 15%: 0.3% per comparison, times 48).
+# The seeds are fixed, so a given build passes or fails every time. Each line of the summary
+# says how small a difference the median cell resolves (6-11% on the shipped scenes, 0.5-1%
+# on the validation scenes); a lost light or a misplaced medium gives |z| of 10 to 30.
 # At 1e5 units single precision has 1/128-unit steps: there the renderer may instead refuse
 # the scene, or render it with a warning, as long as stderr says "precision"; a silently
 # different (dark) image fails. Anywhere else a precision message the original scene does not
@@ -207,14 +213,24 @@ declare -A TRANSFORM=(
     [s250]="--scale 250"
     [all]="--rotate-deg 37,-61,113 --scale 250 --translate 1e3,-7e2,4e2"
 )
-ORDER=(t10 t1e3 t1e5 rot s0.01 s250 all)
+# transforms_for NAME: every transform on all but the two slowest scenes (road and balls_b,
+# which sample, balls_a and statue cover for quad lights, noise media, spots and meshes); on
+# those the far translation, the rotation and everything at once.
+transforms_for() {
+    case $1 in
+    road | balls_b) echo t1e5 rot all ;;
+    *) echo t10 t1e3 t1e5 rot s0.01 s250 all ;;
+    esac
+}
 
-# spp_for NAME: enough samples for a few percent of noise per cell, in well under a second.
+# spp_for NAME: the moved renders' samples per pixel, for a median cell that resolves 5-10%
+# in about a second each; the original gets twice as many, which it shares with all seven
+# (the variance of A - B is var/N_A + var/N_B).
 spp_for() {
     case $1 in
     slab) echo 4 ;;
-    statue | road | balls_b) echo 48 ;;
-    *) echo 64 ;;
+    statue | road | balls_b) echo 192 ;;
+    *) echo 256 ;;
     esac
 }
 
@@ -222,13 +238,13 @@ for scene in "${SCENES[@]}"; do
     name=$(basename "$scene" .json)
     spp=$(spp_for "$name")
     "$SCENETOOL" transform --seed 1 --width "$W" --height "$H" <"$scene" >"$WORK/$name.ref.json"
-    render "$WORK/$name.ref.json" "$WORK/$name.ref.exr" "$spp"
+    render "$WORK/$name.ref.json" "$WORK/$name.ref.exr" $((2 * spp))
     CHECKS=$((CHECKS + 1))
     if [ "$RC" -ne 0 ]; then
         fail "$name: the reference render failed (exit $RC): $(cat "$WORK/$name.ref.exr.err")"
         continue
     fi
-    for t in "${ORDER[@]}"; do
+    for t in $(transforms_for "$name"); do
         what="$name $t"
         out="$WORK/$name.$t"
         read -r -a args <<<"${TRANSFORM[$t]}"
@@ -255,7 +271,7 @@ for scene in "${SCENES[@]}"; do
             note "$what: FAIL (render exit $RC)"
             continue
         fi
-        if "$EXRTOOL" regions "$WORK/$name.ref.exr" "$out.exr" >"$out.regions" 2>&1; then
+        if "$EXRTOOL" regions "$WORK/$name.ref.exr" "$out.exr" --z 5 >"$out.regions" 2>&1; then
             note "$what: ok ($(head -1 "$out.regions" | sed 's/.*worst/worst/'))"
         else
             fail "$what: the image changed"
