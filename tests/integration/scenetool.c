@@ -14,7 +14,8 @@
  *       points, blob centres, height_exp's y0 and falloff, linear's offset and gradient) and
  *       otherwise (any rotation of bounds, noise and grid densities, a medium that already
  *       has one) composed onto media[i].transform, which maps the medium's local frame to
- *       the world. --seed and --width/--height override the film's fields.
+ *       the world. --seed and --width/--height override the film's fields; --drop-media
+ *       removes the media (to test the surfaces and lights alone).
  *   scenetool diff A.json B.json [--tol T]
  *       exit 0 iff the two scenes hold the same numbers within T (default 1e-9) relative to
  *       max(1, |a|, |b|), after filling in the defaults the transform may make explicit
@@ -575,25 +576,30 @@ static bool parse_double(const char *s, double *v)
 
 static int usage(void)
 {
-    fprintf(stderr,
-            "usage: scenetool transform [--translate X,Y,Z] [--rotate-deg AX,AY,AZ] [--scale S]\n"
-            "                           [--inverse] [--seed N] [--width W --height H] <IN >OUT\n"
-            "       scenetool diff A.json B.json [--tol T]\n"
-            "       scenetool quad-irradiance P N O U V\n"
-            "       scenetool sphere-irradiance P N C R\n"
-            "       scenetool selftest\n");
+    fprintf(
+        stderr,
+        "usage: scenetool transform [--translate X,Y,Z] [--rotate-deg AX,AY,AZ] [--scale S]\n"
+        "                           [--inverse] [--seed N] [--width W --height H] [--drop-media]\n"
+        "                           <IN >OUT\n"
+        "       scenetool diff A.json B.json [--tol T]\n"
+        "       scenetool quad-irradiance P N O U V\n"
+        "       scenetool sphere-irradiance P N C R\n"
+        "       scenetool selftest\n");
     return 2;
 }
 
 static int cmd_transform(int argc, char **argv)
 {
     double t[3] = {0, 0, 0}, deg[3] = {0, 0, 0}, s = 1, seed = -1, w = -1, h = -1;
-    bool inverse = false;
+    bool inverse = false, drop_media = false;
     for (int i = 2; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         bool ok = v != NULL;
         if (!strcmp(a, "--inverse")) {
             inverse = true;
+            continue;
+        } else if (!strcmp(a, "--drop-media")) {
+            drop_media = true;
             continue;
         } else if (!strcmp(a, "--translate")) {
             ok = ok && parse_vec(v, t);
@@ -632,6 +638,8 @@ static int cmd_transform(int argc, char **argv)
     }
     /* The identity leaves the geometry as written (no identity transform on a medium), so
      * that "transform --seed N" alone only changes the film. */
+    if (drop_media)
+        cJSON_DeleteItemFromObjectCaseSensitive(root, "media");
     bool identity = m.s == 1 && !sim_has_rotation(&m) && !m.t[0] && !m.t[1] && !m.t[2];
     if (!identity && map_scene(root, &m))
         goto done;

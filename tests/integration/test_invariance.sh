@@ -34,6 +34,8 @@
 # standard errors or 1%, at the origin and translated by 10 and 1e5 along x. The same for an
 # emissive sphere (radius 0.2, radiance 10) 2.2 above the floor point: E = pi L (r/d)^2.
 #
+# sample.json and balls_a.json without their media, translated by 10, the same way: the
+# shipped quad lights on their own.
 # And the farm's invariants on a moved scene (translated by 1e3 and rotated): a --tile render
 # is bit-identical to the full frame over its window, and --threads 1 to --threads 2.
 # scenetool's own checks run first: its self-test, and "transform then --inverse" giving every
@@ -279,6 +281,32 @@ for scene in "${SCENES[@]}"; do
             note "$what: FAIL ($(head -1 "$out.regions"))"
         fi
     done
+done
+
+# The surfaces and lights alone: sample and balls_a without their media (which dim the floor
+# and need media[i].transform to move), translated by 10: the shipped quad lights must light
+# the moved room as they light the original.
+for name in sample balls_a; do
+    what="$name without media t10"
+    "$SCENETOOL" transform --drop-media --seed 1 --width "$W" --height "$H" \
+        <"$SRC/scenes/$name.json" >"$WORK/$name.bare.json"
+    "$SCENETOOL" transform --drop-media --translate 10,0.5,-3 --seed 2 --width "$W" --height "$H" \
+        <"$SRC/scenes/$name.json" >"$WORK/$name.bare.t10.json"
+    render "$WORK/$name.bare.json" "$WORK/$name.bare.exr" 128
+    rc_ref=$RC
+    render "$WORK/$name.bare.t10.json" "$WORK/$name.bare.t10.exr" 64
+    CHECKS=$((CHECKS + 1))
+    if [ "$rc_ref" -ne 0 ] || [ "$RC" -ne 0 ]; then
+        fail "$what: render exit $rc_ref / $RC: $(cat "$WORK/$name.bare.exr.err" "$WORK/$name.bare.t10.exr.err")"
+        note "$what: FAIL (render exit $rc_ref / $RC)"
+    elif "$EXRTOOL" regions "$WORK/$name.bare.exr" "$WORK/$name.bare.t10.exr" --z 5 \
+        >"$WORK/$name.bare.regions" 2>&1; then
+        note "$what: ok ($(head -1 "$WORK/$name.bare.regions" | sed 's/.*worst/worst/'))"
+    else
+        fail "$what: the image changed"
+        sed 's/^/    /' "$WORK/$name.bare.regions" >&2
+        note "$what: FAIL ($(head -1 "$WORK/$name.bare.regions"))"
+    fi
 done
 
 # exrtool regions itself: an image agrees with itself, and two different scenes do not.
