@@ -314,7 +314,9 @@ static int xform_read(const cJSON *obj, xform_t *x)
     double deg[3] = {0, 0, 0};
     if (field(obj, "rotate_deg") && get3(obj, "rotate_deg", deg))
         return -1;
-    euler_to_mat(deg, x->rot);
+    double rot[3][3]; /* a local, not x->rot: GCC 12 with sanitizers misjudges the member */
+    euler_to_mat(deg, rot);
+    memcpy(x->rot, rot, sizeof rot);
     if (field(obj, "translate") && get3(obj, "translate", x->t))
         return -1;
     return 0;
