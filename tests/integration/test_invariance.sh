@@ -36,6 +36,8 @@
 #
 # sample.json and balls_a.json without their media, translated by 10, the same way: the
 # shipped quad lights on their own.
+# A sphere 0.02 across seen from 3e5 units, which single precision cannot hold: a warning that
+# names the precision on stderr and in the EXR header, not a silent image.
 # And the farm's invariants on a moved scene (translated by 1e3 and rotated): a --tile render
 # is bit-identical to the full frame over its window, and --threads 1 to --threads 2.
 # scenetool's own checks run first: its self-test, and "transform then --inverse" giving every
@@ -203,6 +205,30 @@ for move in 0 20 1e5; do
     render "$WORK/sphere_$move.json" "$WORK/sphere_$move.exr" 256
     check_value "emissive sphere, moved by $move in x" "$WORK/sphere_$move.exr" "$want" || true
 done
+
+# Where single precision cannot hold a shape, the renderer must say so: a sphere 0.02 across
+# seen from 3e5 units (float steps of 0.03 there) renders with a warning on stderr that names
+# the precision, and the same in the EXR's xs.warning, never silently.
+cat >"$WORK/far.json" <<EOF
+{
+  "film": {"width": 8, "height": 8, "seed": 1},
+  "camera": {"eye": [0, 0, 3e5], "look_at": [0, 0, 0], "fov_deg": 1e-5},
+  "materials": {"lamp": {"type": "emissive", "radiance": [1, 1, 1]}},
+  "shapes": [{"type": "sphere", "center": [0, 0, 0], "radius": 0.01, "material": "lamp"}],
+  "integrator": {"max_depth": 1}
+}
+EOF
+render "$WORK/far.json" "$WORK/far.exr" 4
+CHECKS=$((CHECKS + 1))
+if ! grep -qi precision "$WORK/far.exr.err"; then
+    fail "a 0.02-unit sphere 3e5 units away: no precision message (exit $RC): $(cat "$WORK/far.exr.err")"
+    note "far sphere: FAIL (no precision message)"
+elif [ "$RC" -eq 0 ] && ! "$EXRTOOL" stat "$WORK/far.exr" | grep -qi '^attr xs.warning .*precision'; then
+    fail "a 0.02-unit sphere 3e5 units away: the warning is not in the EXR's xs.warning"
+    note "far sphere: FAIL (no xs.warning)"
+else
+    note "far sphere: the renderer says: $(head -c 160 "$WORK/far.exr.err" | tr '\n' ' ')"
+fi
 
 # ---- the scenes, moved -----------------------------------------------------------------------
 
