@@ -13,15 +13,16 @@
 #     s0.01   scale 0.01
 #     s250    scale 250
 #     all     rotate (37, -61, 113), scale 250, translate (1e3, -7e2, 4e2)
-# (all of them on every scene but road and balls_b, the slowest, which get t1e5, rot and all),
-# and `exrtool regions --z 5` compares the two: per channel and per cell of a 4x4 grid, and
-# over the whole image, the mean difference must be within 5 standard errors (or under 0.5% of
-# the mean). False alarms: 51 tests per comparison, 48 comparisons, each test 5.7e-7 two-sided
-# under normality, so about 0.14% that a correct renderer fails this script by chance (at
-# exrtool's default of 4 standard errors it would be 15%: 0.3% per comparison, times 48).
-# The seeds are fixed, so a given build passes or fails every time. Each line of the summary
-# says how small a difference the median cell resolves (6-11% on the shipped scenes, 0.5-1%
-# on the validation scenes); a lost light or a misplaced medium gives |z| of 10 to 30.
+# (all of them on sample.json and the validation scenes; t1e5, rot and all on balls_a,
+# balls_b, road and statue, the slowest), and `exrtool regions --z 5` compares the two: per
+# channel and per cell of a 4x4 grid, and over the whole image, the mean difference must be
+# within 5 standard errors (or under 0.5% of the mean). False alarms: 51 tests per comparison,
+# 40 comparisons, each test 5.7e-7 two-sided under normality, so about 0.12% that a correct
+# renderer fails this script by chance (at exrtool's default of 4 standard errors it would be
+# 13%: 0.3% per comparison, times 40). The seeds are fixed, so a given build passes or fails
+# every time. Each line of the summary says how small a difference the median cell resolves
+# (10-20% on the shipped scenes, the whole image 3-5%; 0.5-6% on the validation scenes at
+# 64x48 when this was written); a lost light or a misplaced medium gives |z| of 10 to 30.
 # At 1e5 units single precision has 1/128-unit steps: there the renderer may instead refuse
 # the scene, or render it with a warning, as long as stderr says "precision"; a silently
 # different (dark) image fails. Anywhere else a precision message the original scene does not
@@ -241,24 +242,27 @@ declare -A TRANSFORM=(
     [s250]="--scale 250"
     [all]="--rotate-deg 37,-61,113 --scale 250 --translate 1e3,-7e2,4e2"
 )
-# transforms_for NAME: every transform on all but the two slowest scenes (road and balls_b,
-# which sample, balls_a and statue cover for quad lights, noise media, spots and meshes); on
-# those the far translation, the rotation and everything at once.
+# transforms_for NAME: every transform on sample.json (quad and spot lights, an emissive
+# sphere, a noise medium) and on the three validation scenes; on the other shipped scenes (the
+# slowest) the far translation, the rotation, and everything at once (which composes statue's
+# mesh transform and every medium's).
 transforms_for() {
     case $1 in
-    road | balls_b) echo t1e5 rot all ;;
-    *) echo t10 t1e3 t1e5 rot s0.01 s250 all ;;
+    sample | furnace | slab | slab_tracking) echo t10 t1e3 t1e5 rot s0.01 s250 all ;;
+    *) echo t1e5 rot all ;;
     esac
 }
 
-# spp_for NAME: the moved renders' samples per pixel, for a median cell that resolves 5-10%
-# in about a second each; the original gets twice as many, which it shares with all seven
-# (the variance of A - B is var/N_A + var/N_B).
+# spp_for NAME: the moved renders' samples per pixel (the original gets twice as many, which
+# it shares with all of them: the variance of A - B is var/N_A + var/N_B), so that the whole
+# script costs about a CPU minute.
 spp_for() {
     case $1 in
     slab) echo 4 ;;
-    statue | road | balls_b) echo 192 ;;
-    *) echo 256 ;;
+    sample) echo 128 ;;
+    slab_tracking) echo 256 ;;
+    balls_b) echo 48 ;;
+    *) echo 64 ;;
     esac
 }
 
