@@ -22,8 +22,7 @@
 # 13%: 0.3% per comparison, times 40). The seeds are fixed, so a given build passes or fails
 # every time. Each line of the summary says how small a difference the median cell resolves
 # (10-20% on the shipped scenes, the whole image about a quarter of that with 16 times the
-# pixels; 0.5-6% on the validation scenes at
-# 64x48 when this was written); a lost light or a misplaced medium gives |z| of 10 to 30.
+# pixels; 0.5-6% on the validation scenes; 64x48 when this was written); a lost light or a misplaced medium gives |z| of 10 to 30.
 # At 1e5 units single precision has 1/128-unit steps: there the renderer may instead refuse
 # the scene, or render it with a warning, as long as stderr says "precision"; a silently
 # different (dark) image fails. Anywhere else a precision message the original scene does not
