@@ -72,3 +72,17 @@ run_target('bench-farm', command : [farm_sh], env : farm_env,
 slurm_sh = find_program('slurm.sh')
 run_target('bench-slurm', command : [slurm_sh],
   env : farm_env + {'EXRTOOL' : exrtool.full_path()}, depends : [xsd, xsworker, exrtool])
+
+# Noise per second (issue 14): noise.sh against the renderer of the commit before the issue's
+# work, built from git into build/bench-noise/base-src (or --base XSWORKER); `--quick` halves
+# the films and the references. Figures in build/bench-noise/results.md.
+noise_sh = find_program('noise.sh')
+noise_env = {
+  'XSWORKER' : xsworker.full_path(),
+  'EXRTOOL' : exrtool.full_path(),
+  'XS_SOURCE_ROOT' : meson.project_source_root(),
+  'XS_BUILD_ROOT' : meson.project_build_root(),
+}
+run_target('bench-noise', command : [noise_sh], env : noise_env, depends : [xsworker, exrtool])
+run_target('bench-noise-quick', command : [noise_sh, '--quick'], env : noise_env,
+  depends : [xsworker, exrtool])
