@@ -28,7 +28,10 @@
 #define N_BUCKETS 12
 #define MAX_SAOH_DEPTH 40 /* below that, split by count: paths stay under 64 bits */
 
-static double clamp1(double x) { return fmin(1.0, fmax(-1.0, x)); }
+static double clamp1(double x)
+{
+    return fmin(1.0, fmax(-1.0, x));
+}
 
 bool xs_light_tree_entry_bounds(const xs_light_entry_t *e, xs_light_bounds_t *b)
 {
@@ -155,8 +158,9 @@ static double cone_measure(double theta_o, double theta_e)
 {
     double tw = fmin(theta_o + theta_e, XS_PI);
     return 2.0 * XS_PI * (1.0 - cos(theta_o)) +
-           0.5 * XS_PI * (2.0 * tw * sin(theta_o) - cos(theta_o - 2.0 * tw) -
-                          2.0 * theta_o * sin(theta_o) + cos(theta_o));
+           0.5 * XS_PI *
+               (2.0 * tw * sin(theta_o) - cos(theta_o - 2.0 * tw) - 2.0 * theta_o * sin(theta_o) +
+                cos(theta_o));
 }
 
 /* A box's surface area, with a floor from its edge lengths so that flat and line-like boxes
@@ -185,7 +189,10 @@ typedef struct builder {
     size_t n_order;
 } builder_t;
 
-static double item_key(const build_item_t *it, int axis) { return xs_v3_get(it->centroid, axis); }
+static double item_key(const build_item_t *it, int axis)
+{
+    return xs_v3_get(it->centroid, axis);
+}
 
 /* Splits items[lo, hi) into [lo, mid) and [mid, hi); returns mid. */
 static size_t split(build_item_t *items, size_t lo, size_t hi, int depth)
@@ -307,7 +314,8 @@ int xs_light_tree_init(xs_light_tree_t *t, const xs_light_entry_t *e, size_t n)
     t->nodes = malloc((2 * n + 1) * sizeof *t->nodes);
     t->order = malloc((n + 1) * sizeof *t->order);
     build_item_t *items = malloc((n + 1) * sizeof *items);
-    if (!t->bits || !t->depth || !t->inf || !t->nodes || !t->order || !items || n > ((size_t)1 << 23)) {
+    if (!t->bits || !t->depth || !t->inf || !t->nodes || !t->order || !items ||
+        n > ((size_t)1 << 23)) {
         free(items);
         xs_light_tree_close(t);
         return -1;
@@ -345,7 +353,6 @@ void xs_light_tree_close(xs_light_tree_t *t)
     free(t->inf);
     memset(t, 0, sizeof *t);
 }
-
 
 /* A light's weight in its leaf: its own irradiance estimate (xs_light_local_weight), times
  * 4 pi to match the bounds' scale. */

@@ -66,10 +66,10 @@ typedef struct xs_light_tree {
     const struct xs_light_entry *e; /* borrowed: the light table, which outlives the tree */
     xs_light_tree_node_t *nodes;
     size_t n_nodes;
-    size_t *order;    /* the tree's entries, leaf by leaf */
-    uint64_t *bits;   /* per table entry: its path from the root, bit d = side at depth d */
-    uint8_t *depth;   /* per table entry: path length; 0xff if the entry is not in the tree */
-    size_t *inf;      /* the infinite entries */
+    size_t *order;  /* the tree's entries, leaf by leaf */
+    uint64_t *bits; /* per table entry: its path from the root, bit d = side at depth d */
+    uint8_t *depth; /* per table entry: path length; 0xff if the entry is not in the tree */
+    size_t *inf;    /* the infinite entries */
     size_t n_inf;
     size_t n_entries; /* size of the light table */
     double p_inf;     /* probability of choosing an infinite entry */

@@ -51,7 +51,8 @@ static char *many_lights_json(int seed, double bright)
         " \"shapes\": [{\"type\": \"quad\", \"origin\": [-20, 0, -20], \"edge_u\": [0, 0, 40],"
         "   \"edge_v\": [40, 0, 0], \"material\": \"floor\"},"
         "  {\"type\": \"sphere\", \"center\": [3, 1, 2], \"radius\": 0.4, \"material\": \"lamp\"},"
-        "  {\"type\": \"sphere\", \"center\": [-6, 2, -4], \"radius\": 0.3, \"material\": \"lamp\"},"
+        "  {\"type\": \"sphere\", \"center\": [-6, 2, -4], \"radius\": 0.3, \"material\": "
+        "\"lamp\"},"
         "  {\"type\": \"quad\", \"origin\": [-2, 0.5, 5], \"edge_u\": [1, 0, 0],"
         "   \"edge_v\": [0, 1, 0], \"material\": \"lamp\"},"
         "  {\"type\": \"quad\", \"origin\": [7, 0.2, -7], \"edge_u\": [0, 0.8, 0],"
@@ -86,8 +87,8 @@ static char *many_lights_json(int seed, double bright)
         9 * bright, 9 * bright, 9 * bright);
     CAT("{\"type\": \"directional\", \"direction\": [0.3, -1, 0.2], \"irradiance\": [%g, %g, %g]},",
         0.05 * bright, 0.05 * bright, 0.05 * bright);
-    CAT("{\"type\": \"environment\", \"radiance\": [%g, %g, %g]}],", 0.01 * bright,
-        0.01 * bright, 0.02 * bright);
+    CAT("{\"type\": \"environment\", \"radiance\": [%g, %g, %g]}],", 0.01 * bright, 0.01 * bright,
+        0.02 * bright);
     CAT(" \"integrator\": {\"max_depth\": 2, \"rr_depth\": 3}}");
     rng_state = keep;
     return buf;
@@ -193,8 +194,8 @@ done:
 /* Whether entry i's sample contributes at p for some of a few sample positions. */
 static bool contributes(const xs_lights_t *L, size_t i, xs_v3 p)
 {
-    static const double uv[5][2] = {{0.5, 0.5}, {0.01, 0.01}, {0.99, 0.01}, {0.01, 0.99},
-                                    {0.99, 0.99}};
+    static const double uv[5][2] = {
+        {0.5, 0.5}, {0.01, 0.01}, {0.99, 0.01}, {0.01, 0.99}, {0.99, 0.99}};
     for (int k = 0; k < 5; k++) {
         xs_light_sample_t s;
         if (xs_light_sample_entry(L, i, p, uv[k][0], uv[k][1], &s) && xs_v3_maxc(s.value) > 0)
@@ -233,17 +234,17 @@ static void test_no_zero(void)
                 xs_v3_basis(e->axis, &tu, &tv);
                 double c = e->cos_outer + 1e-6 * (1 - e->cos_outer), s = sqrt(1 - c * c);
                 double phi = 2 * XS_PI * urand(), r = 0.1 + 30 * urand();
-                xs_v3 dir = xs_v3_add(xs_v3_scale(e->axis, c),
-                                      xs_v3_add(xs_v3_scale(tu, s * cos(phi)),
-                                                xs_v3_scale(tv, s * sin(phi))));
+                xs_v3 dir =
+                    xs_v3_add(xs_v3_scale(e->axis, c), xs_v3_add(xs_v3_scale(tu, s * cos(phi)),
+                                                                 xs_v3_scale(tv, s * sin(phi))));
                 p = xs_v3_madd(e->position, dir, r);
             } else if (e->kind == XS_LK_QUAD && !e->two_sided) {
                 xs_v3 tu, tv;
                 xs_v3_basis(e->normal, &tu, &tv);
                 double a = 30 * (urand() - 0.5), b = 30 * (urand() - 0.5);
-                p = xs_v3_madd(xs_v3_add(e->origin, xs_v3_add(xs_v3_scale(tu, a),
-                                                              xs_v3_scale(tv, b))),
-                               e->normal, 1e-3 * (1 + urand()));
+                p = xs_v3_madd(
+                    xs_v3_add(e->origin, xs_v3_add(xs_v3_scale(tu, a), xs_v3_scale(tv, b))),
+                    e->normal, 1e-3 * (1 + urand()));
             } else {
                 break;
             }
@@ -353,14 +354,21 @@ static void test_render(void)
 /* The tree alone: a single light, and the importance's cone cut-off. */
 static void test_bounds(void)
 {
-    xs_light_entry_t spot = {.kind = XS_LK_SPOT, .position = {0, 0, 0}, .axis = {0, 0, 1},
-                             .intensity = {1, 1, 1}, .cos_outer = cos(0.5)};
+    xs_light_entry_t spot = {.kind = XS_LK_SPOT,
+                             .position = {0, 0, 0},
+                             .axis = {0, 0, 1},
+                             .intensity = {1, 1, 1},
+                             .cos_outer = cos(0.5)};
     xs_light_bounds_t b;
     XS_CHECK(xs_light_tree_entry_bounds(&spot, &b));
     XS_CHECK(xs_light_tree_importance(&b, xs_v3_make(0, sin(0.49), cos(0.49))) > 0);
     XS_CHECK(xs_light_tree_importance(&b, xs_v3_make(0, sin(0.52), cos(0.52))) == 0);
-    xs_light_entry_t quad = {.kind = XS_LK_QUAD, .origin = {0, 0, 0}, .edge_u = {1, 0, 0},
-                             .edge_v = {0, 1, 0}, .normal = {0, 0, 1}, .area = 1,
+    xs_light_entry_t quad = {.kind = XS_LK_QUAD,
+                             .origin = {0, 0, 0},
+                             .edge_u = {1, 0, 0},
+                             .edge_v = {0, 1, 0},
+                             .normal = {0, 0, 1},
+                             .area = 1,
                              .radiance = {1, 1, 1}};
     XS_CHECK(xs_light_tree_entry_bounds(&quad, &b));
     XS_CHECK(xs_light_tree_importance(&b, xs_v3_make(50, 0.5, 1e-4)) > 0);
@@ -381,8 +389,8 @@ static void test_bounds(void)
 
 /* Whether any light of the subtree at node i can reach p (its exact weight is positive);
  * checks on the way that every node's bound then has a positive importance. */
-static bool subtree_reaches(const xs_light_tree_t *t, const xs_light_entry_t *e, size_t i,
-                            xs_v3 p, long *missed, long *culled)
+static bool subtree_reaches(const xs_light_tree_t *t, const xs_light_entry_t *e, size_t i, xs_v3 p,
+                            long *missed, long *culled)
 {
     const xs_light_tree_node_t *n = &t->nodes[i];
     bool any = false;
@@ -411,12 +419,12 @@ static void test_bounds_conservative(void)
         return;
     for (int i = 0; i < NS; i++) {
         double side = i % 2 ? 1 : -1;
-        e[i] = (xs_light_entry_t){.kind = XS_LK_SPOT,
-                                  .position = {6 * side, 8, -(i / 2) * 1.0},
-                                  .axis = xs_v3_norm(xs_v3_make(-side * urand(), -1,
-                                                                0.3 * (urand() - 0.5))),
-                                  .intensity = {1 + urand(), 1, 1},
-                                  .cos_outer = cos(0.2 + urand())};
+        e[i] = (xs_light_entry_t){
+            .kind = XS_LK_SPOT,
+            .position = {6 * side, 8, -(i / 2) * 1.0},
+            .axis = xs_v3_norm(xs_v3_make(-side * urand(), -1, 0.3 * (urand() - 0.5))),
+            .intensity = {1 + urand(), 1, 1},
+            .cos_outer = cos(0.2 + urand())};
         e[i].cos_inner = e[i].cos_outer + 0.5 * (1 - e[i].cos_outer);
     }
     static const xs_v3 normals[3] = {{0, -1, 0}, {1, 0, 0}, {0, 0.6, 0.8}};
