@@ -60,8 +60,11 @@ typedef struct xs_light_entry {
     double power;      /* estimated emitted power (luminance), for the local rule */
 } xs_light_entry_t;
 
-/* Above this many entries the light tree replaces the local rule (the threshold is measured
- * by tests/bench/many_lights.sh; scenes with fewer entries keep their bits). */
+/* Above this many entries the light tree replaces the local rule. Measured with
+ * tests/bench/many_lights.sh --lamps N (road of N spot lamps, 160x90, CPU time to equal
+ * relMSE at 64 spp): the O(n) local rule needs 0.7-0.8x the tree's time at 8, 16, 32 and 64
+ * lamps, so scenes up to 64 entries keep it, bit for bit; the tree with 16-light leaves about
+ * breaks even with it at 100 (and beats the global rule used there before tenfold). */
 #ifndef XS_LIGHTS_TREE_MIN /* overridable only to measure the threshold */
 #define XS_LIGHTS_TREE_MIN 64
 #endif
