@@ -61,10 +61,11 @@ typedef struct xs_light_entry {
 } xs_light_entry_t;
 
 /* Above this many entries the light tree replaces the local rule. Measured with
- * tests/bench/many_lights.sh --lamps N (road of N spot lamps, 160x90, CPU time to equal
- * relMSE at 64 spp): the O(n) local rule needs 0.7-0.8x the tree's time at 8, 16, 32 and 64
- * lamps, so scenes up to 64 entries keep it, bit for bit; the tree with 16-light leaves about
- * breaks even with it at 100 (and beats the global rule used there before tenfold). */
+ * tests/bench/many_lights.sh --lamps N (a road of N spot lamps, 160x90, CPU time to equal
+ * relMSE at 16 and 64 spp): with one light per leaf the tree needed 1.2-1.6x the local rule's
+ * time at 8 to 64 lamps; with 16-light leaves it breaks even at 64 (1.0-1.2x faster) and is
+ * 1.1x faster at 100, where the global rule it replaces is 10-16x slower. So scenes up to 64
+ * entries keep the local rule, bit for bit. */
 #ifndef XS_LIGHTS_TREE_MIN /* overridable only to measure the threshold */
 #define XS_LIGHTS_TREE_MIN 64
 #endif
