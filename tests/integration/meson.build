@@ -45,6 +45,12 @@ foreach name : ['test_slurm_render', 'test_slurm_faults', 'test_slurm_arrays',
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool], is_parallel : false)
 endforeach
+# Faults across nodes on a private 3-node Slurm (deploy/slurm/cluster-up.sh: one network, UTS
+# and mount namespace per slurmd); skipped (77) without root, slurm-wlm/munge or namespaces.
+foreach name : ['test_slurm_nodes_crash']
+  test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
+    env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool], is_parallel : false)
+endforeach
 # The web page in headless Chromium (skips when chromium or tests/web/node_modules is absent).
 test('test_web_browser', find_program('test_web_browser.sh'), suite : 'integration',
   timeout : 400, env : xsd_env + {'XS_BUILD_DIR' : meson.current_build_dir()},
