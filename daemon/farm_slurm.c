@@ -637,6 +637,10 @@ static int submit_group(slurm_farm_t *f, int first)
     int a = 0;
     argv[a++] = "sbatch";
     argv[a++] = "--parsable";
+    /* A task whose node fails must end (NODE_FAIL) for the farm to see it and resubmit the
+     * tile elsewhere: with JobRequeue=1, Slurm's default, it would be requeued instead, held
+     * pending for about two minutes and rerun under the same id, wherever, unseen. */
+    argv[a++] = "--no-requeue";
     argv[a++] = name;
     argv[a++] = arr.data;
     argv[a++] = out;
