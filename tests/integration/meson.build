@@ -48,7 +48,7 @@ endforeach
 # Faults across nodes on a private 3-node Slurm (deploy/slurm/cluster-up.sh: one network, UTS
 # and mount namespace per slurmd); skipped (77) without root, slurm-wlm/munge or namespaces.
 foreach name : ['test_slurm_nodes_crash', 'test_slurm_nodes_kill9',
-              'test_slurm_nodes_down', 'test_slurm_nodes_freeze']
+              'test_slurm_nodes_down', 'test_slurm_nodes_freeze', 'test_slurm_nodes_drain']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool], is_parallel : false)
 endforeach

@@ -55,5 +55,6 @@ running_on() { squeue -h -t R -o '%N' | grep -qx "$1"; }
 # tasks_on_nodes: the number of distinct nodes running tasks now.
 tasks_on_nodes() { squeue -h -t R -o '%N' | sort -u | grep -c .; }
 
-# A worker wrapper line that records every run: "JOBNAME TILE NODE START" in $ctl/runs.
-RECORD_RUN='echo "${SLURM_JOB_NAME:-?} $t $(hostname) $(date +%s.%N)" >>"$ctl/runs"'
+# A worker wrapper line that records every task's run: "JOBNAME TILE NODE START" in
+# $ctl/runs (not the prepass, which runs the same --worker on the daemon's machine, no XS_TILE).
+RECORD_RUN='[ -z "${XS_TILE:-}" ] || echo "${SLURM_JOB_NAME:-?} $t $(hostname) $(date +%s.%N)" >>"$ctl/runs"'
