@@ -72,6 +72,10 @@ run_target('bench-farm', command : [farm_sh], env : farm_env,
 slurm_sh = find_program('slurm.sh')
 run_target('bench-slurm', command : [slurm_sh],
   env : farm_env + {'EXRTOOL' : exrtool.full_path()}, depends : [xsd, xsworker, exrtool])
+# The same on deploy/slurm/cluster-up.sh's private 3-node cluster (issue 16), with the
+# overhead per tile and the share of tasks per node.
+run_target('bench-slurm-nodes', command : [slurm_sh, '--nodes', '3'],
+  env : farm_env + {'EXRTOOL' : exrtool.full_path()}, depends : [xsd, xsworker, exrtool])
 
 # Noise per second (issue 14): noise.sh against the renderer of the commit before the issue's
 # work, built from git into build/bench-noise/base-src (or --base XSWORKER); `--quick` halves
