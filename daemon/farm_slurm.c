@@ -28,12 +28,15 @@
 #define STOP_WAIT_MS 30000             /* how long to wait for cancelled tasks to go */
 #define RECANCEL_MS 5000               /* scancel again this often meanwhile */
 #define CMD_ERR_MAX 2048
+#define BAD_NODE_TILES 2 /* tiles failed on one node before no task of the job goes there */
+#define MAX_NODE_FAILS 64 /* nodes whose failures are counted */
+#define EXCL_MAX 600
 
 typedef struct stile {
     int64_t array;      /* the array of the current attempt, 0 when none */
     int task;           /* the attempt's index in that array (SLURM_ARRAY_TASK_ID) */
     char node[128];     /* where the current attempt runs or ran */
-    char excluded[512]; /* nodes this tile failed on, comma-separated */
+    char excluded[EXCL_MAX - 88]; /* nodes this tile failed on, comma-separated */
     int n_excluded;
     char end_state[32];
     uint64_t gen; /* f->gen when the attempt's sbatch returned */
@@ -49,7 +52,14 @@ typedef struct sarray {
     int64_t id;
     int *tiles;
     size_t n;
+    char excl[EXCL_MAX]; /* its --exclude list, "" for none */
 } sarray_t;
+
+/* Tasks of the job that failed on one node. */
+typedef struct node_fail {
+    char node[128];
+    int tiles;
+} node_fail_t;
 
 typedef struct slurm_farm {
     xs_farm_t base; /* first: farm.h's handle */
@@ -73,6 +83,12 @@ typedef struct slurm_farm {
     size_t n_arrays, cap_arrays;
     int max_array; /* most tasks in one array: slurm-max-array, capped by MaxArraySize */
     bool cut;      /* some group did not fit in one array: pace further arrays */
+    /* A node on which BAD_NODE_TILES tiles failed gets no further task of the job (while
+     * another node is left): new arrays exclude it, pending tasks are updated to. */
+    node_fail_t fails[MAX_NODE_FAILS];
+    int n_fails;
+    char bad[EXCL_MAX];
+    int n_bad;
 } slurm_farm_t;
 
 typedef struct cmd cmd_t;
@@ -84,6 +100,8 @@ struct cmd {
     int *tiles; /* sbatch: the tiles it submits */
     size_t n_tiles;
     uint64_t gen; /* f->gen when it was spawned */
+    char excl[EXCL_MAX]; /* sbatch: its --exclude list */
+    int n_bad;           /* sbatch: f->n_bad when it was spawned */
 };
 
 static void tick(slurm_farm_t *f);
@@ -322,6 +340,85 @@ static void fail_tile(slurm_farm_t *f, int t, const char *msg)
         xs_farm_stop(&f->base);
 }
 
+/* --- nodes that fail the job's tasks --- */
+
+/* The exclude list for tiles that failed on `tile_excl` (count n): those nodes and the job's
+ * bad ones, as long as some node of the partition stays allowed. Returns the count. */
+static int exclude_list(const slurm_farm_t *f, const char *tile_excl, int n, char *out,
+                        size_t cap)
+{
+    snprintf(out, cap, "%s", tile_excl);
+    char bad[EXCL_MAX];
+    snprintf(bad, sizeof bad, "%s", f->bad);
+    for (char *save, *node = strtok_r(bad, ",", &save); node; node = strtok_r(NULL, ",", &save))
+        if (f->n_nodes > n + 1)
+            n += xs_slurm_add_node(out, cap, node);
+    return n;
+}
+
+static void update_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
+{
+    /* Fails for the tasks already running ("no longer pending"): only pending ones change. */
+    (void)f, (void)c, (void)status, (void)sig;
+}
+
+/* The pending tasks of array i exclude the job's bad nodes too. */
+static void update_array(slurm_farm_t *f, size_t i)
+{
+    const sarray_t *arr = &f->arrays[i];
+    char list[EXCL_MAX], job[64], exc[EXCL_MAX + 32];
+    int n = 0;
+    for (const char *p = arr->excl; *p; p++)
+        n += *p == ',';
+    exclude_list(f, arr->excl, arr->excl[0] ? n + 1 : 0, list, sizeof list);
+    if (!strcmp(list, arr->excl))
+        return;
+    snprintf(job, sizeof job, "JobId=%lld", (long long)arr->id);
+    snprintf(exc, sizeof exc, "ExcNodeList=%s", list);
+    char *argv[] = {"scontrol", "update", job, exc, NULL};
+    cmd_t *c = calloc(1, sizeof *c);
+    if (c)
+        run_cmd(f, argv, c, update_done);
+}
+
+/* A task of tile t failed on node: at BAD_NODE_TILES such tiles the node is the job's bad. */
+static void node_failed(slurm_farm_t *f, int t, const char *node)
+{
+    if (!node[0])
+        return;
+    node_fail_t *nf = NULL;
+    for (int i = 0; i < f->n_fails && !nf; i++)
+        if (!strcmp(f->fails[i].node, node))
+            nf = &f->fails[i];
+    if (!nf) {
+        if (f->n_fails == MAX_NODE_FAILS)
+            return;
+        nf = &f->fails[f->n_fails++];
+        snprintf(nf->node, sizeof nf->node, "%s", node);
+        nf->tiles = 0;
+    }
+    if (++nf->tiles != BAD_NODE_TILES || f->n_nodes <= f->n_bad + 1 ||
+        !xs_slurm_add_node(f->bad, sizeof f->bad, node))
+        return;
+    f->n_bad++;
+    char msg[400];
+    snprintf(msg, sizeof msg,
+             "node %s failed %d tiles of the job (the latest tile %d): no further task of the "
+             "job goes there",
+             node, nf->tiles, t);
+    tlogf(f, XS_JOBLOG_WORKERS, "xsd: %s\n", msg);
+    fprintf(stderr, "xsd: job %s: %s\n", f->pub, msg);
+    for (size_t i = 0; i < f->n_arrays; i++) {
+        bool live = false;
+        for (size_t k = 0; k < f->arrays[i].n && !live; k++) {
+            const stile_t *s = &f->st[f->arrays[i].tiles[k]];
+            live = s->array == f->arrays[i].id && s->task == (int)k && !s->ended;
+        }
+        if (live)
+            update_array(f, i);
+    }
+}
+
 /* --- harvesting a task's log --- */
 
 typedef struct harvest {
@@ -370,6 +467,7 @@ static void harvest_after(uv_work_t *w, int status)
             tlogf(f, h->tile, "xsd: %s\n", msg);
             fprintf(stderr, "xsd: job %s: %s\n", f->pub, msg);
             s->n_excluded += xs_slurm_add_node(s->excluded, sizeof s->excluded, s->node);
+            node_failed(f, h->tile, s->node);
             fail_tile(f, h->tile, msg);
         }
     }
@@ -551,8 +649,12 @@ static void sbatch_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
         f->arrays = a;
         f->cap_arrays = cap;
     }
-    f->arrays[f->n_arrays++] = (sarray_t){id, c->tiles, c->n_tiles};
+    f->arrays[f->n_arrays] = (sarray_t){id, c->tiles, c->n_tiles, ""};
+    snprintf(f->arrays[f->n_arrays].excl, sizeof f->arrays[f->n_arrays].excl, "%s", c->excl);
+    f->n_arrays++;
     c->tiles = NULL; /* the array's now; c->n_tiles still counts them */
+    if (c->n_bad != f->n_bad) /* a node went bad while sbatch ran */
+        update_array(f, f->n_arrays - 1);
     const int *tiles = f->arrays[f->n_arrays - 1].tiles;
     for (size_t i = 0; i < c->n_tiles; i++) {
         int t = tiles[i];
@@ -615,8 +717,8 @@ static int submit_group(slurm_farm_t *f, int first)
     }
     double limit = cfg->worker_start_timeout + cfg->tile_timeout;
     long secs = (long)(limit + 0.999);
-    char name[200], out[4300], chdir_[4300], cpus[64], tlim[64], part[300], excl[600],
-        script[4300];
+    char name[200], out[4300], chdir_[4300], cpus[64], tlim[64], part[300], excl[EXCL_MAX + 16],
+        list[EXCL_MAX], script[4300];
     snprintf(name, sizeof name, "--job-name=%s", f->name);
     snprintf(out, sizeof out, "--output=%s/slurm/logs/%%A_%%a.log", f->dir);
     snprintf(chdir_, sizeof chdir_, "--chdir=%s/slurm", f->dir);
@@ -651,8 +753,9 @@ static int submit_group(slurm_farm_t *f, int first)
         snprintf(part, sizeof part, "--partition=%s", cfg->slurm_partition);
         argv[a++] = part;
     }
-    if (excl0) {
-        snprintf(excl, sizeof excl, "--exclude=%s", s0->excluded);
+    exclude_list(f, excl0 ? s0->excluded : "", excl0 ? s0->n_excluded : 0, list, sizeof list);
+    if (list[0]) {
+        snprintf(excl, sizeof excl, "--exclude=%s", list);
         argv[a++] = excl;
     }
     for (int i = 0; i < n_extra; i++)
@@ -668,6 +771,8 @@ static int submit_group(slurm_farm_t *f, int first)
     if (c && (c->tiles = malloc(n * sizeof *c->tiles))) {
         memcpy(c->tiles, tiles, n * sizeof *tiles);
         c->n_tiles = n;
+        snprintf(c->excl, sizeof c->excl, "%s", list);
+        c->n_bad = f->n_bad;
         if (!(rc = run_cmd(f, argv, c, sbatch_done))) /* c is run_cmd's now */
             for (size_t i = 0; i < n; i++)
                 f->st[tiles[i]].submitting = true;

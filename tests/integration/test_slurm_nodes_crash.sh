@@ -3,7 +3,9 @@
 # every task that lands on xsn2 exits 3 before rendering (a wrapper given as --worker that
 # checks its own hostname). Each such tile is resubmitted with --exclude=xsn2 and renders on
 # another node; no tile needs a third attempt, the job equals `xsworker render` bit for bit,
-# and the daemon's log and the tile's log name the node the task failed on.
+# and the daemon's log and the tile's log name the node the task failed on. Once two tiles
+# failed there, xsn2 gets no further task of the job (the pending ones are updated with
+# scontrol), as the daemon's and the job's logs say.
 . "$(dirname "$0")/xsd_lib.sh"
 . "$(dirname "$0")/slurm_lib.sh"
 . "$(dirname "$0")/slurm_nodes_lib.sh"
@@ -40,6 +42,10 @@ for t in $failed; do
     check "tile $t's log has the crash's own words" grep -q "wrap: the worker crashes on xsn2" "$TMP/t.log"
 done
 check "the daemon's log names the node" grep -q "ended FAILED on xsn2" "$XSD_LOG"
+check "after two failed tiles xsn2 takes no further task of the job: $(grep 'node xsn2' "$XSD_LOG")" \
+    grep -q "node xsn2 failed 2 tiles of the job (the latest tile [0-9]*): no further task of the job goes there" "$XSD_LOG"
+api GET "/v1/jobs/$id/log" >"$TMP/job.log"
+check "the job's log says so too" grep -q "xsd: node xsn2 failed 2 tiles of the job" "$TMP/job.log"
 check "nothing in squeue at the end: $(slurm_jobs)" wait_until 15 slurm_empty
 stop_xsd
 echo "job and checks took $((SECONDS - t0)) s"
