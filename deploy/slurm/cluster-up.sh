@@ -73,8 +73,9 @@ ip link show "$bridge" >/dev/null 2>&1 && die "link $bridge exists already (anot
 
 # A /24 of 10.213.0.0/16 that no interface of this machine uses.
 net=
+addrs=$(ip -4 -o addr show)
 for x in $(shuf -i 0-255 2>/dev/null || seq 0 255); do
-    if ! ip -4 -o addr show | grep -q " 10\.213\.$x\."; then
+    if ! grep -q " 10\.213\.$x\." <<<"$addrs"; then
         net=10.213.$x
         break
     fi
@@ -110,7 +111,7 @@ free_port() {
     local p i
     for i in $(seq 200); do
         p=$((20000 + RANDOM % 40000))
-        if ! ss -Htan "( sport = :$p )" 2>/dev/null | grep -q .; then
+        if [ -z "$(ss -Htan "( sport = :$p )" 2>/dev/null || true)" ]; then
             echo "$p"
             return 0
         fi
@@ -208,7 +209,7 @@ done
 timeout=${XS_SLURM_TIMEOUT:-60}
 idle=0
 for i in $(seq $((timeout * 10))); do
-    idle=$(sinfo -h -N -o '%N %T' 2>/dev/null | awk '$2 == "idle"' | sort -u | wc -l)
+    idle=$( (sinfo -h -N -o '%N %T' 2>/dev/null || true) | awk '$2 == "idle"' | sort -u | wc -l)
     [ "$idle" -eq "$n" ] && break
     while read -r name pid _; do
         case $name in munged | slurmctld | slurmd)
@@ -217,7 +218,7 @@ for i in $(seq $((timeout * 10))); do
     done <"$dir/pids"
     sleep 0.1
 done
-[ "$idle" -eq "$n" ] || die "$idle of $n nodes idle after ${timeout}s: $(sinfo -N 2>&1 | tail -n +2)"
+[ "$idle" -eq "$n" ] || die "$idle of $n nodes idle after ${timeout}s: $(sinfo -N 2>&1 | tail -n +2 || true)"
 started_ok=1
 list=$(IFS=,; echo "${nodes[*]}")
 echo "cluster-up: $n nodes idle ($list on $net.0/24, bridge $bridge; ctld port $ctld_port, slurmd port $slurmd_port)" >&2
