@@ -93,8 +93,9 @@ trap 'exit 1' TERM INT HUP
 
 t0=$(date +%s.%N)
 if [ "$nodes" -gt 0 ]; then
-    # $TMP is the nodes' shared filesystem: job folders, the scene root and the wrapper.
-    out=$(XS_CLUSTER_SHARED="$TMP" XS_CLUSTER_CPUS=$cpus_per_node \
+    # The nodes' shared filesystem: $TMP (job folders, the scene root, the wrapper) and the
+    # worker's folder, should the build be under /tmp, which each node has of its own.
+    out=$(XS_CLUSTER_SHARED="$TMP:$(dirname "$XSWORKER")" XS_CLUSTER_CPUS=$cpus_per_node \
         "$SRC/deploy/slurm/cluster-up.sh" "$nodes" "$TMP/slurm" 2>"$TMP/slurm-up.err") ||
         { echo "slurm.sh: cluster-up.sh failed: $(cat "$TMP/slurm-up.err")" >&2; exit 1; }
     cluster="cluster of $nodes nodes ($cpus_per_node CPU each)"

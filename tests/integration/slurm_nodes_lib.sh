@@ -1,8 +1,8 @@
 # Helpers for the multi-node Slurm tests (sourced after xsd_lib.sh and slurm_lib.sh): a private
 # cluster of $NODES compute nodes (deploy/slurm/cluster-up.sh: each slurmd in its own network,
-# UTS and mount namespace), with $TMP as the shared filesystem every node mounts, one CPU per
-# node (so a job's tasks spread over the nodes) and a short SlurmdTimeout, torn down on exit
-# by slurm_lib.sh's trap (SLURM_DOWN is cluster-down.sh here). Skips (exit 77) where network
+# UTS and mount namespace), with $TMP (and the worker's folder) as the shared filesystem every
+# node mounts, one CPU per node (so a job's tasks spread over the nodes) and a short
+# SlurmdTimeout, torn down on exit by slurm_lib.sh's trap (SLURM_DOWN is cluster-down.sh here). Skips (exit 77) where network
 # namespaces, bridges or mount namespaces cannot be made.
 export PATH="$PATH:/usr/sbin:/sbin"
 for b in ip nsenter unshare mount; do
@@ -29,7 +29,9 @@ NODES=${NODES:-3}
 # cluster_up [N]: brings the cluster up (N nodes, default $NODES) and exports SLURM_CONF.
 cluster_up() {
     local out t0=$SECONDS
-    if ! out=$(XS_CLUSTER_SHARED="$TMP" XS_CLUSTER_CPUS=1 XS_SLURMD_TIMEOUT=${XS_SLURMD_TIMEOUT:-10} \
+    # $TMP (job folders, scene root, wrappers) and the worker's folder, should the build be
+    # under /tmp, which each node has of its own.
+    if ! out=$(XS_CLUSTER_SHARED="$TMP:$(dirname "$XSWORKER")" XS_CLUSTER_CPUS=1 XS_SLURMD_TIMEOUT=${XS_SLURMD_TIMEOUT:-10} \
         "$SLURM_UP" "${1:-$NODES}" "$SLURM_DIR" 2>"$TMP/cluster-up.err"); then
         fail "cluster-up.sh failed: $(cat "$TMP/cluster-up.err")"
         finish
