@@ -381,10 +381,13 @@ static void update_array(slurm_farm_t *f, size_t i)
         run_cmd(f, argv, c, update_done);
 }
 
-/* A task of tile t failed on node: at BAD_NODE_TILES such tiles the node is the job's bad. */
-static void node_failed(slurm_farm_t *f, int t, const char *node)
+/* A task of tile t ended `state` on node without its tile: at BAD_NODE_TILES such tiles the
+ * node is the job's bad. Only ends that may be the node's doing count: not TIMEOUT (a slow
+ * tile), CANCELLED (someone's scancel) or OUT_OF_MEMORY (the scene's size). */
+static void node_failed(slurm_farm_t *f, int t, const char *node, const char *state)
 {
-    if (!node[0])
+    if (!node[0] || (strcmp(state, "FAILED") && strcmp(state, "NODE_FAIL") &&
+                     strcmp(state, "BOOT_FAIL")))
         return;
     node_fail_t *nf = NULL;
     for (int i = 0; i < f->n_fails && !nf; i++)
@@ -467,7 +470,7 @@ static void harvest_after(uv_work_t *w, int status)
             tlogf(f, h->tile, "xsd: %s\n", msg);
             fprintf(stderr, "xsd: job %s: %s\n", f->pub, msg);
             s->n_excluded += xs_slurm_add_node(s->excluded, sizeof s->excluded, s->node);
-            node_failed(f, h->tile, s->node);
+            node_failed(f, h->tile, s->node, s->end_state);
             fail_tile(f, h->tile, msg);
         }
     }
