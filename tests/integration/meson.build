@@ -47,6 +47,7 @@ foreach name : ['test_slurm_render', 'test_slurm_faults', 'test_slurm_arrays',
 endforeach
 # Faults across nodes on a private 3-node Slurm (deploy/slurm/cluster-up.sh: one network, UTS
 # and mount namespace per slurmd); skipped (77) without root, slurm-wlm/munge or namespaces.
+# About 3.3 min together here (down and freeze wait ~25 s for Slurm to mark a node DOWN).
 foreach name : ['test_slurm_nodes_crash', 'test_slurm_nodes_kill9',
               'test_slurm_nodes_down', 'test_slurm_nodes_freeze', 'test_slurm_nodes_drain']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
