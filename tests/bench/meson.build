@@ -72,3 +72,16 @@ run_target('bench-farm', command : [farm_sh], env : farm_env,
 slurm_sh = find_program('slurm.sh')
 run_target('bench-slurm', command : [slurm_sh],
   env : farm_env + {'EXRTOOL' : exrtool.full_path()}, depends : [xsd, xsworker, exrtool])
+
+# The Cycles reference (issue 13): regions compares two renders per channel and 4x4 region;
+# bench-cycles (cycles/bench.sh) renders the scenes of cycles/scenes/ with Blender's Cycles and
+# xsworker and tabulates their agreement. Needs blender; exits 77 without it.
+regions = executable('regions', 'cycles/regions.c', dependencies : [proto_dep],
+  c_args : ['-Werror'])
+
+cycles_sh = find_program('cycles/bench.sh')
+run_target('bench-cycles', command : [cycles_sh],
+  env : {'XSWORKER' : xsworker.full_path(), 'REGIONS' : regions.full_path(),
+         'XS_SOURCE_ROOT' : meson.project_source_root(),
+         'XS_BUILD_ROOT' : meson.project_build_root()},
+  depends : [xsworker, regions])
