@@ -82,6 +82,7 @@ regions = executable('regions', 'cycles/regions.c', dependencies : [proto_dep],
 cycles_sh = find_program('cycles/bench.sh')
 run_target('bench-cycles', command : [cycles_sh],
   env : {'XSWORKER' : xsworker.full_path(), 'REGIONS' : regions.full_path(),
+         'EXRTOOL' : exrtool.full_path(),
          'XS_SOURCE_ROOT' : meson.project_source_root(),
          'XS_BUILD_ROOT' : meson.project_build_root()},
-  depends : [xsworker, regions])
+  depends : [xsworker, regions, exrtool])

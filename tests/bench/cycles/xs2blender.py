@@ -6,7 +6,7 @@
 #
 # Axes: our world is Y-up, Blender's Z-up; a point (x, y, z) of ours is (x, -z, y) in Blender
 # (a rotation, so handedness and lengths are kept). Unit factors (README.md in this folder,
-# each measured): point/spot energy = 4*pi*I; area light energy = pi*A*L; sun strength = E;
+# each measured): point/spot energy = 4*pi*I; area light energy = 4*A*L; sun strength = E;
 # emission and background strength = radiance; volume densities = sigma per unit.
 import argparse
 import json
@@ -19,7 +19,7 @@ import bpy
 
 # Measured unit conventions (tests/bench/cycles/README.md).
 POINT_W_PER_I = 4.0 * math.pi  # Blender point/spot "W" per W/sr of radiant intensity
-AREA_W_PER_LA = math.pi  # Blender area "W" per (radiance * area)
+AREA_W_PER_LA = 4.0  # Blender area "W" per (radiance * area), measured (README.md)
 
 
 def conv(p):
@@ -392,7 +392,7 @@ def density_socket(nt, d):
     raise SystemExit("xs2blender: density type %s is not expressible in Cycles nodes" % t)
 
 
-def volume_material(name, med):
+def volume_material(name, med, step_rate):
     """Volume Absorption + Scatter (+ Emission): sigma_a, sigma_s per unit density, HG g."""
     m, nt, out = new_material(name)
     sa, ss = med.get("sigma_a", [0, 0, 0]), med.get("sigma_s", [0, 0, 0])
@@ -435,8 +435,8 @@ def volume_material(name, med):
         nt.links.new(acc, out.inputs["Volume"])
     m.cycles.volume_sampling = "MULTIPLE_IMPORTANCE"
     m.cycles.volume_interpolation = "LINEAR"
-    if hasattr(m.cycles, "volume_step_rate"):
-        m.cycles.volume_step_rate = 0.05
+    # Cycles marches procedural volumes in steps of 0.1 * the mean box side times this rate.
+    m.cycles.volume_step_rate = step_rate
     return m
 
 
@@ -476,6 +476,8 @@ def main():
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--width", type=int, default=None)
     ap.add_argument("--save-blend", default=None)
+    ap.add_argument("--volume-step", type=float, default=0.03,
+                    help="ray-marching step of heterogeneous media, scene units")
     a = ap.parse_args(argv)
     with open(a.scene) as f:
         sj = json.load(f)
@@ -508,7 +510,7 @@ def main():
     c.blur_glossy = 0.0
     c.caustics_reflective = c.caustics_refractive = True
     c.light_sampling_threshold = 0.0
-    c.volume_step_rate = 0.05
+    c.volume_step_rate = 1.0
     c.volume_max_steps = 4096
     depth = sj.get("integrator", {}).get("max_depth", 8)
     nb = max(0, depth - 1)
@@ -576,11 +578,12 @@ def main():
         else:
             raise SystemExit("xs2blender: shape type %s not supported" % s["type"])
     for i, med in enumerate(sj.get("media", [])):
-        vm = volume_material("medium%d" % i, med)
         if "bounds" in med:
             lo, hi = med["bounds"]["min"], med["bounds"]["max"]
         else:
             lo, hi = scene_bounds(sj, geo_pts)
+        mean_side = sum(hi[k] - lo[k] for k in range(3)) / 3
+        vm = volume_material("medium%d" % i, med, a.volume_step / (0.1 * mean_side))
         box_object("medium%d" % i, lo, hi, vm)
 
     if a.save_blend:
