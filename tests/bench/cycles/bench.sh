@@ -3,12 +3,13 @@
 # scene both renderers render two independent seeds "to convergence"; regions prints the
 # ratio xsfarm/Cycles per channel and per 4x4 region with its standard error (from the two
 # seeds of each), and each renderer renders seed 3 at 1/16 and 1/4 of its converged spp to
-# find, by a log-log fit of relMSE against render time, the time it needs to reach relMSE 0.01
+# find, by a log-log fit of relMSE against render time, the time it needs to reach relMSE 0.001
 # against the common reference (Cycles' converged pair). Render times are the renderers' own
 # (xs.render_seconds; Cycles' render_time), so Blender's start-up is not counted.
 # Table: build/bench-cycles/results.md. Run by `ninja -C build bench-cycles`; exits 77
 # without blender. Env: XSWORKER, REGIONS, EXRTOOL, XS_SOURCE_ROOT, XS_BUILD_ROOT;
-# BENCH_CYCLES_SCENES="a b" limits the scenes, BENCH_CYCLES_SPP_SCALE scales every spp.
+# BENCH_CYCLES_SCENES="a b" limits the scenes, BENCH_CYCLES_SPP_SCALE scales every spp,
+# BENCH_CYCLES_RELMSE sets the relMSE target (default 0.001).
 set -u
 if ! command -v blender >/dev/null 2>&1; then
     echo "bench-cycles: blender is not installed (apt-get install blender); skipped" >&2
@@ -19,6 +20,7 @@ OUT=${XS_BUILD_ROOT:?}/bench-cycles
 HERE=$SRC/tests/bench/cycles
 THREADS=${BENCH_CYCLES_THREADS:-2}
 SCALE=${BENCH_CYCLES_SPP_SCALE:-1}
+TARGET=${BENCH_CYCLES_RELMSE:-0.001}
 mkdir -p "$OUT"
 
 # scene  cycles_spp  xsworker_spp   (converged: region SE under ~0.5%)
@@ -70,13 +72,16 @@ seconds() { # EXR: the renderer's own render time
             for (i = 1; i <= n; i++) t = t * 60 + p[i]; rt = t }
         END { if (!found) print rt }'
 }
-# t_at TIME1 RELMSE1 TIME2 RELMSE2: time at relMSE 0.01 by a log-log fit, or n/r.
+# t_at TIME1 RELMSE1 TIME2 RELMSE2: time at relMSE $TARGET by a log-log fit; "~" marks an
+# extrapolation (both points already below it, assuming relMSE ~ 1/time); n/r: not reached
+# (relMSE does not fall: a bias against the reference larger than the target).
 t_at() {
-    awk -v t1="$1" -v m1="$2" -v t2="$3" -v m2="$4" 'BEGIN {
-        if (m2 <= 0.01 && m1 <= 0.01) { printf "<%.2g", t1 * m1 / 0.01; exit }
+    awk -v t1="$1" -v m1="$2" -v t2="$3" -v m2="$4" -v T="$TARGET" 'BEGIN {
+        if (m2 <= T && m1 <= T) { printf "~%.3g", t1 * m1 / T; exit }
         if (!(m2 < m1) || t2 <= t1) { print "n/r"; exit }
         b = (log(m2) - log(m1)) / (log(t2) - log(t1))
-        printf "%.3g", exp(log(t1) + (log(0.01) - log(m1)) / b) }'
+        if (b > -0.5) { print "n/r"; exit }
+        printf "%.3g", exp(log(t1) + (log(T) - log(m1)) / b) }'
 }
 
 RES=$OUT/results.md
@@ -84,9 +89,9 @@ RES=$OUT/results.md
     echo "# bench-cycles: xsworker against Cycles ($(date -u +%Y-%m-%d), $(blender --version 2>/dev/null | head -1), $THREADS threads)"
     echo
     echo "ratio = xsworker/Cycles over the whole image per channel +- standard error; regions: 4x4 grid x 3 channels;"
-    echo "out = regions off by more than 1% AND 3 SE; t(0.01) = render seconds to relMSE 0.01 against Cycles' converged pair."
+    echo "out = regions off by more than 1% AND 3 SE; t(T) = render seconds to relMSE T=$TARGET against Cycles' converged pair (fit of 1/16 and 1/4 of the converged spp)."
     echo
-    echo "| scene | ratio R | ratio G | ratio B | max abs(r-1) | max SE | out of 48 | Cycles spp / s | xs spp / s | Cycles t(0.01) s | xs t(0.01) s |"
+    echo "| scene | ratio R | ratio G | ratio B | max abs(r-1) | max SE | out of 48 | Cycles spp / s | xs spp / s | Cycles t($TARGET) s | xs t($TARGET) s |"
     echo "|---|---|---|---|---|---|---|---|---|---|---|"
 } >"$RES"
 while read -r name cspp xspp; do

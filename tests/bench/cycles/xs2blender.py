@@ -19,6 +19,7 @@ import bpy
 
 # Measured unit conventions (tests/bench/cycles/README.md).
 POINT_W_PER_I = 4.0 * math.pi  # Blender point/spot "W" per W/sr of radiant intensity
+SPOT_UNDO_COS = True  # divide out Cycles' extra cos factor of spot lights (README.md)
 AREA_W_PER_LA = 4.0  # Blender area "W" per (radiance * area), measured (README.md)
 
 
@@ -285,6 +286,22 @@ def aim_matrix(pos, d):
     return frame_matrix(x, y, z, pos)
 
 
+def undo_spot_cos(ld, axis):
+    """Cycles 3.4 multiplies a spot's intensity by cos(angle to its axis); ours does not. The
+    light's shader divides it out: at a light sample, Geometry's Normal is the unit direction
+    from the light to the shading point (measured: README.md)."""
+    ld.use_nodes = True
+    nt = ld.node_tree
+    em = nt.nodes.get("Emission")
+    geo = nt.nodes.new("ShaderNodeNewGeometry")
+    dp = nt.nodes.new("ShaderNodeVectorMath")
+    dp.operation = "DOT_PRODUCT"
+    nt.links.new(geo.outputs["Normal"], dp.inputs[0])
+    dp.inputs[1].default_value = axis
+    inv = node_math(nt, "DIVIDE", 1.0, node_math(nt, "ABSOLUTE", dp.outputs["Value"]))
+    nt.links.new(inv, em.inputs["Strength"])
+
+
 def build_lights(scene_json, world_nt, bg):
     env = [0.0, 0.0, 0.0]
     for i, l in enumerate(scene_json.get("lights", [])):
@@ -304,6 +321,8 @@ def build_lights(scene_json, world_nt, bg):
                 # Cycles: smoothstep over cos in [cos(cone), cos(cone) + (1-cos(cone))*blend]
                 ld.spot_blend = (math.cos(inner) - math.cos(cone)) / (1 - math.cos(cone))
                 ld.show_cone = False
+                if SPOT_UNDO_COS:
+                    undo_spot_cos(ld, conv(norm(l["direction"])))
             ld.shadow_soft_size = 0.0
         elif t == "quad":
             u, v = l["edge_u"], l["edge_v"]
@@ -578,6 +597,8 @@ def main():
         else:
             raise SystemExit("xs2blender: shape type %s not supported" % s["type"])
     for i, med in enumerate(sj.get("media", [])):
+        if "transform" in med:
+            raise SystemExit("xs2blender: media[%d].transform is not supported yet" % i)
         if "bounds" in med:
             lo, hi = med["bounds"]["min"], med["bounds"]["max"]
         else:
