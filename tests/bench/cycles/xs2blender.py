@@ -20,6 +20,7 @@ import bpy
 # Measured unit conventions (tests/bench/cycles/README.md).
 POINT_W_PER_I = 4.0 * math.pi  # Blender point/spot "W" per W/sr of radiant intensity
 SPOT_UNDO_COS = True  # divide out Cycles' extra cos factor of spot lights (README.md)
+LIGHT_BLOCKERS = True  # a black quad behind each area light, as ours is opaque (README.md)
 AREA_W_PER_LA = 4.0  # Blender area "W" per (radiance * area), measured (README.md)
 
 
@@ -302,6 +303,13 @@ def undo_spot_cos(ld, axis):
     nt.links.new(inv, em.inputs["Strength"])
 
 
+def black_material():
+    m = bpy.data.materials.get("xs_black")
+    if m is None:
+        m = surface_material("xs_black", {"type": "diffuse", "albedo": [0, 0, 0]})
+    return m
+
+
 def build_lights(scene_json, world_nt, bg):
     env = [0.0, 0.0, 0.0]
     for i, l in enumerate(scene_json.get("lights", [])):
@@ -342,6 +350,15 @@ def build_lights(scene_json, world_nt, bg):
                 ld.spread = math.pi
             if hasattr(ob, "visible_camera"):
                 ob.visible_camera = True
+            if LIGHT_BLOCKERS:
+                # Our quad light is an opaque surface (emitting in front, black behind) that
+                # ends paths and blocks shadow rays; a Cycles area light is not geometry. A
+                # black quad just behind it makes Cycles see the same (README.md).
+                off = [-1e-4 * max(lu, lv) * x for x in n]
+                o = [l["origin"][k] + off[k] for k in range(3)]
+                verts = [o, [o[k] + u[k] for k in range(3)], [o[k] + u[k] + v[k] for k in range(3)],
+                         [o[k] + v[k] for k in range(3)]]
+                mesh_object("quad%d_blocker" % i, verts, [(0, 1, 2, 3)], black_material())
         elif t == "directional":
             col, s = rgb_split(l["irradiance"])
             ld, _ = add_light("SUN", "sun%d" % i, aim_matrix([0, 0, 0], conv(l["direction"])),
