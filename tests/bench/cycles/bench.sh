@@ -30,14 +30,14 @@ quad_light 256 256
 directional 256 256
 environment 256 256
 emissive_sphere 256 256
-emissive_quad 512 512
+emissive_quad 1024 1024
 conductor 256 256
 mesh 256 256
-fog_room 512 512
-fog_const_spot 256 256
-blobs_point 128 256
-height_exp 128 256
-linear 128 256"
+fog_room 768 1024
+fog_const_spot 1024 1024
+blobs_point 128 1024
+height_exp 128 1024
+linear 192 1024"
 
 die() { echo "bench-cycles: $*" >&2; exit 1; }
 
