@@ -104,8 +104,7 @@ run_target('bench-lights', command : [many_lights_sh],
 # The Cycles reference (issue 13): regions compares two renders per channel and 4x4 region;
 # bench-cycles (cycles/bench.sh) renders the scenes of cycles/scenes/ with Blender's Cycles and
 # xsworker and tabulates their agreement. Needs blender; exits 77 without it.
-regions = executable('regions', 'cycles/regions.c', dependencies : [proto_dep],
-)
+regions = executable('regions', 'cycles/regions.c', dependencies : [proto_dep])
 
 cycles_sh = find_program('cycles/bench.sh')
 run_target('bench-cycles', command : [cycles_sh],
