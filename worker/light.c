@@ -370,11 +370,18 @@ static bool equi_target(const xs_light_entry_t *e, xs_v3 *c, double *I)
     }
 }
 
-static double ray_weight(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b)
+/* Area lights take part only in scenes without point or spot lights. Measured on
+ * scenes/sample.json (a spot, a quad light and an emissive sphere in noise fog): with them,
+ * every segment outside the spot's cone paid for an equiangular sample of a dim area light,
+ * 1.73x the CPU time per sample, for relMSE 1.04 instead of 1.08 at 16 spp; in a fog room lit
+ * by one quad light they give relMSE 0.046 instead of 0.121 for 1.85x the time. */
+static double ray_weight(const xs_lights_t *L, const xs_light_entry_t *e, xs_v3 o, xs_v3 d,
+                         double a, double b)
 {
     xs_v3 c;
     double I;
-    if (!equi_target(e, &c, &I) || !xs_light_clip_ray(e, o, d, &a, &b) || !isfinite(b))
+    if ((L->has_point && xs_light_is_area(e)) || !equi_target(e, &c, &I) ||
+        !xs_light_clip_ray(e, o, d, &a, &b) || !isfinite(b))
         return 0.0;
     xs_v3 oc = xs_v3_sub(c, o);
     double delta = xs_v3_dot(oc, d);
@@ -390,13 +397,13 @@ int xs_lights_pick_for_ray(const xs_lights_t *L, xs_v3 o, xs_v3 d, double a, dou
 {
     double sum = 0;
     for (size_t i = 0; i < L->n; i++)
-        sum += ray_weight(&L->e[i], o, d, a, b);
+        sum += ray_weight(L, &L->e[i], o, d, a, b);
     if (!(sum > 0) || !isfinite(sum))
         return -1;
     double target = u * sum, acc = 0;
     int last = -1;
     for (size_t i = 0; i < L->n; i++) {
-        double wi = ray_weight(&L->e[i], o, d, a, b);
+        double wi = ray_weight(L, &L->e[i], o, d, a, b);
         if (wi <= 0)
             continue;
         last = (int)i;
@@ -406,7 +413,7 @@ int xs_lights_pick_for_ray(const xs_lights_t *L, xs_v3 o, xs_v3 d, double a, dou
             return (int)i;
         }
     }
-    *prob = ray_weight(&L->e[last], o, d, a, b) / sum;
+    *prob = ray_weight(L, &L->e[last], o, d, a, b) / sum;
     return last;
 }
 
@@ -415,10 +422,10 @@ double xs_lights_prob_for_ray(const xs_lights_t *L, xs_v3 o, xs_v3 d, double a, 
 {
     double sum = 0;
     for (size_t i = 0; i < L->n; i++)
-        sum += ray_weight(&L->e[i], o, d, a, b);
+        sum += ray_weight(L, &L->e[i], o, d, a, b);
     if (!(sum > 0) || !isfinite(sum))
         return 0.0;
-    return ray_weight(&L->e[entry], o, d, a, b) / sum;
+    return ray_weight(L, &L->e[entry], o, d, a, b) / sum;
 }
 
 /* The sphere's hemisphere equiangular sampling draws from: the one facing the point of the

@@ -113,6 +113,7 @@ double xs_lights_prob_at(const xs_lights_t *L, xs_v3 p, size_t entry);
  * along the ray o + t d, t in [a, b], in proportion to I * (angle the segment subtends) /
  * (distance to the line): the unattenuated single-scattering integral of each light along
  * the segment, an area light counted as a point at its centre of its largest intensity.
+ * Area lights take part only when the scene has no point or spot light (light.c says why).
  * Returns -1 if no such light can contribute. */
 int xs_lights_pick_for_ray(const xs_lights_t *L, xs_v3 o, xs_v3 d, double a, double b,
                            double u_pick, double *prob);

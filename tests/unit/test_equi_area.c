@@ -8,9 +8,9 @@
  * because the random numbers are hashed per pixel; 17 cells (the regions and the whole image) x 3
  * channels x 5 scenes at |z| > 4 give a false alarm about 1 run in 60 000 x 3 = 1 in 3 000 under
  * normality). The scenes: a one-sided quad light, an emissive sphere, a two-sided emissive quad, in
- * homogeneous fog (closed form) and in noise fog (tracking), with a spot light among them. A sanity
- * check makes sure the comparison can fail: the light 5% brighter in one of the two renders is
- * caught.
+ * homogeneous fog (closed form) and in noise fog (tracking), and one with a spot light too (there
+ * the area lights leave equiangular sampling to the spot: light.c). A sanity check makes sure the
+ * comparison can fail: the light 5% brighter in one of the two renders is caught.
  */
 #include <math.h>
 
