@@ -1141,29 +1141,47 @@ static int parse_media(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
     return rc;
 }
 
+static const char *const estimator_names[] = {
+    [XS_ESTIMATOR_PRODUCTION] = "production",
+    [XS_ESTIMATOR_REFERENCE] = "reference",
+    NULL,
+};
+
+const char *xs_estimator_name(xs_estimator_t e)
+{
+    return (unsigned)e < 2 ? estimator_names[e] : "unknown";
+}
+
 static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *in)
 {
-    static const char *const keys[] = {"max_depth", "rr_depth", "method", "step", NULL};
+    static const char *const keys[] = {"max_depth", "rr_depth", "method",
+                                       "step",      "estimator", NULL};
     static const char *const methods[] = {
         [XS_METHOD_TRACKING] = "tracking",
         [XS_METHOD_MARCHING] = "marching",
         NULL,
     };
-    *in = (xs_integrator_t){
-        .max_depth = 8, .rr_depth = 3, .method = XS_METHOD_TRACKING, .step = 0.05};
+    *in = (xs_integrator_t){.max_depth = 8,
+                            .rr_depth = 3,
+                            .method = XS_METHOD_TRACKING,
+                            .step = 0.05,
+                            .estimator = XS_ESTIMATOR_PRODUCTION};
     const cJSON *obj = obj_get(doc, "integrator");
     if (!obj)
         return 0;
     size_t mark = ctx_key(c, "integrator");
-    int method, rc;
+    int method, estimator, rc;
     if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "", keys)) ||
         (rc = get_int(c, obj, "max_depth", false, 8, 1, XS_SCENE_MAX_DEPTH, &in->max_depth)) ||
         (rc = get_int(c, obj, "rr_depth", false, 3, 0, XS_SCENE_MAX_DEPTH, &in->rr_depth)) ||
         (rc = get_enum(c, obj, "method", false, XS_METHOD_TRACKING, "integrator method", methods,
                        &method)) ||
-        (rc = get_number(c, obj, "step", false, 0.05, NUM_POS, &in->step)))
+        (rc = get_number(c, obj, "step", false, 0.05, NUM_POS, &in->step)) ||
+        (rc = get_enum(c, obj, "estimator", false, XS_ESTIMATOR_PRODUCTION, "integrator estimator",
+                       estimator_names, &estimator)))
         return rc;
     in->method = (xs_method_t)method;
+    in->estimator = (xs_estimator_t)estimator;
     ctx_pop(c, mark);
     return 0;
 }
@@ -1765,6 +1783,9 @@ static void h_integrator(hasher_t *hs, const xs_integrator_t *in)
     /* The step only matters to ray marching. */
     if (in->method == XS_METHOD_MARCHING)
         h_f64(hs, in->step);
+    /* Hashed only when not the default, so production scenes keep the hashes they had. */
+    if (in->estimator != XS_ESTIMATOR_PRODUCTION)
+        h_u64(hs, (uint64_t)in->estimator);
 }
 
 uint64_t xs_scene_hash_geometry(const xs_scene_t *scene)

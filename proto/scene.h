@@ -148,12 +148,24 @@ typedef enum xs_method {
     XS_METHOD_MARCHING,
 } xs_method_t;
 
+/* Which path tracer renders the scene: the production one (MIS, equiangular sampling, light
+ * selection, majorant grid) or the brute-force reference that must agree with it in
+ * expectation (worker/integrator_ref.c). */
+typedef enum xs_estimator {
+    XS_ESTIMATOR_PRODUCTION,
+    XS_ESTIMATOR_REFERENCE,
+} xs_estimator_t;
+
 typedef struct xs_integrator {
     int max_depth; /* >= 1; default 8 */
     int rr_depth;  /* >= 0; default 3 */
     xs_method_t method;
     double step;   /* marching step, > 0; default 0.05 */
+    xs_estimator_t estimator; /* default production */
 } xs_integrator_t;
+
+/* "production" or "reference". */
+const char *xs_estimator_name(xs_estimator_t e);
 
 typedef struct xs_scene {
     xs_film_t film;

@@ -199,6 +199,8 @@ static bool roulette(xs_v3 *beta, int depth, int rr_depth, xs_sampler_t *s)
 
 xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_path_stats_t *st)
 {
+    if (w->scene->integrator.estimator == XS_ESTIMATOR_REFERENCE)
+        return xs_integrate_ref(w, o, d, s, st);
     const xs_scene_t *sc = w->scene;
     const xs_media_t *M = &w->media;
     const int max_depth = sc->integrator.max_depth, rr_depth = sc->integrator.rr_depth;

@@ -10,6 +10,7 @@ worker_sources = files(
   'medium.c',
   'world.c',
   'integrator.c',
+  'integrator_ref.c',
   'render.c',
   'cli.c',
   'cli_render.c',

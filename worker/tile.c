@@ -145,6 +145,7 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
     snprintf(buf, sizeof buf, "%016" PRIx64, xs_scene_hash(sc));
     xs_image_set_attr_string(img, "xs.scene_hash", buf);
     xs_image_set_attr_string(img, "xs.mode", xs_mode_name(s->mode));
+    xs_image_set_attr_string(img, "xs.estimator", xs_estimator_name(sc->integrator.estimator));
     xs_image_set_attr_int(img, "xs.max_spp", s->max_spp);
     xs_image_set_attr_int(img, "xs.min_spp", s->min_spp);
     if (s->mode != XS_MODE_GOLD) {

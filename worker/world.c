@@ -5,6 +5,8 @@
 
 #include <stdlib.h>
 
+#include "integrator.h"
+
 int xs_world_new(const xs_scene_t *s, const xs_world_opts_t *opts, xs_world_t **out,
                  xs_error_t *err)
 {
@@ -37,6 +39,8 @@ int xs_world_new(const xs_scene_t *s, const xs_world_opts_t *opts, xs_world_t **
         goto fail;
     w->equiangular = w->media.n && w->lights.has_point &&
                      !(opts && opts->no_equiangular);
+    if (s->integrator.estimator == XS_ESTIMATOR_REFERENCE)
+        w->ref_majorant = xs_ref_majorant(&w->media);
 
     xs_camera_rt_t *c = &w->camera;
     c->eye = s->camera.eye;

@@ -29,6 +29,7 @@ typedef struct xs_world {
     xs_media_t media;
     xs_camera_rt_t camera;
     bool equiangular; /* media and point/spot lights present */
+    double ref_majorant; /* the reference estimator's global majorant (integrator_ref.c) */
 } xs_world_t;
 
 int xs_world_new(const xs_scene_t *scene, const xs_world_opts_t *opts, xs_world_t **out,

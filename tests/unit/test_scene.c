@@ -388,6 +388,7 @@ static void test_full_example(void)
     XS_CHECK_INT(s->integrator.rr_depth, 3);
     XS_CHECK_INT(s->integrator.method, XS_METHOD_TRACKING);
     XS_CHECK_NEAR(s->integrator.step, 0.05, 0);
+    XS_CHECK_INT(s->integrator.estimator, XS_ESTIMATOR_PRODUCTION);
     xs_scene_free(s);
 
     /* A folder reached through a symlink still yields real paths. */
@@ -484,7 +485,7 @@ static void test_defaults(void)
                  "'direction':[0,0,-3],'intensity':[1,1,1],'cone_deg':90}],'shapes':[{'type':"
                  "'mesh','file':'assets/bunny.ply','material':'red','transform':{'scale':"
                  "[1,2,3]}}],'integrator':{'method':'marching','step':0.5,'max_depth':1,"
-                 "'rr_depth':0}}");
+                 "'rr_depth':0,'estimator':'reference'}}");
     if (s) {
         XS_CHECK_NEAR(s->lights[0].falloff_deg, 0, 0);
         XS_CHECK(vec_eq(s->lights[0].direction, 0, 0, -1));
@@ -494,6 +495,8 @@ static void test_defaults(void)
         XS_CHECK_NEAR(s->integrator.step, 0.5, 0);
         XS_CHECK_INT(s->integrator.max_depth, 1);
         XS_CHECK_INT(s->integrator.rr_depth, 0);
+        XS_CHECK_INT(s->integrator.estimator, XS_ESTIMATOR_REFERENCE);
+        XS_CHECK(!strcmp(xs_estimator_name(s->integrator.estimator), "reference"));
     }
     xs_scene_free(s);
 
@@ -664,7 +667,7 @@ static const bad_case_t bad_cases[] = {
     {"{" BASE ",'media':[{'sigma':[1,1,1]}]}", XS_EUNKNOWN_FIELD, "media[0].sigma",
      "unknown field for a medium"},
     {"{" BASE ",'integrator':{'spp':4}}", XS_EUNKNOWN_FIELD, "integrator.spp",
-     "unknown field (expected one of: max_depth, rr_depth, method, step)"},
+     "unknown field (expected one of: max_depth, rr_depth, method, step, estimator)"},
     {"{" BASE "," MATS ",'shapes':[{'type':'mesh','file':'assets/bunny.ply','material':'red',"
      "'transform':{'rotate':[0,1,0]}}]}",
      XS_EUNKNOWN_FIELD, "shapes[0].transform.rotate", "unknown field"},
@@ -775,6 +778,10 @@ static const bad_case_t bad_cases[] = {
     /* Integrator. */
     {"{" BASE ",'integrator':{'method':'euler'}}", XS_EINVALID_FIELD, "integrator.method",
      "unknown integrator method \"euler\" (expected tracking, marching)"},
+    {"{" BASE ",'integrator':{'estimator':'brute'}}", XS_EINVALID_FIELD, "integrator.estimator",
+     "unknown integrator estimator \"brute\" (expected production, reference)"},
+    {"{" BASE ",'integrator':{'estimator':1}}", XS_EINVALID_FIELD, "integrator.estimator",
+     "must be a string"},
     {"{" BASE ",'integrator':{'max_depth':0}}", XS_EINVALID_FIELD, "integrator.max_depth",
      "must be an integer in 1..1000000, got 0"},
     {"{" BASE ",'integrator':{'max_depth':2000000}}", XS_ETOO_LARGE, "integrator.max_depth",
@@ -1134,6 +1141,11 @@ static void test_hashes(void)
     XS_CHECK(m1.all != a.all && m2.all != m1.all && m2.geometry == m1.geometry);
     free(marching2);
     free(marching);
+    /* The estimator changes the full hash; naming the default changes nothing. */
+    h = hash_edit("'method': 'tracking'", "'method': 'tracking', 'estimator': 'reference'");
+    XS_CHECK(h.all != a.all && h.geometry == a.geometry && h.camera == a.camera);
+    h = hash_edit("'method': 'tracking'", "'method': 'tracking', 'estimator': 'production'");
+    XS_CHECK(h.all == a.all);
 
     /* The camera and the film size change the camera hash, not the geometry. */
     h = hash_edit("'fov_deg': 40", "'fov_deg': 41");
