@@ -19,6 +19,7 @@ unit_tests = {
   'test_sampler' : worker_dep,
   'test_physics' : worker_dep,
   'test_render' : worker_dep,
+  'test_estimators' : worker_dep,
   'test_saliency' : worker_dep,
   'test_xsmap' : worker_dep,
   'test_serve_proto' : worker_dep,

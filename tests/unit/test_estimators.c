@@ -1,0 +1,280 @@
+/*
+ * The production estimator against the reference one (integrator.estimator = "reference",
+ * worker/integrator_ref.c) on scenes too complex for closed forms: the sample scene at reduced
+ * size (spot beam through noise fog, area light, a small emissive sphere, environment), a
+ * scene with a quad light, an emissive sphere, a spot light, chromatic noise fog and a rough
+ * conductor, and a chromatic blobs medium lit by a point light, a directional light and an
+ * environment, with a plastic sphere.
+ *
+ * The comparison. Both estimators are unbiased for the same pixel integrals, so for pixel i
+ * the difference D_i = production_i - reference_i (the two rendered with different seeds) has
+ * mean 0, and the pixels are independent (every random number is a hash of seed, pixel and
+ * sample). Over each of 4 x 4 regions and each channel, z = mean(D) / (sd(D) / sqrt(n)) is then
+ * approximately standard normal, with the standard error estimated from the data itself; the
+ * test fails if any |z| > 4. Under agreement one |z| > 4 has probability 6.3e-5, so with
+ * 48 regions x channels per scene and three scenes the false-alarm rate is about
+ * 144 * 6.3e-5 = 0.9% over the choice of seeds (heavy-tailed pixels make |z| smaller, not
+ * larger: an outlier raises sd(D) as much as mean(D)). The renders are deterministic, so the
+ * seeds fixed here either pass or fail every time; they were not chosen to pass.
+ *
+ * The comparison can fail: the same comparison between production with the spot light's
+ * intensity scaled by 1.05 and the reference must find |z| > 4 somewhere.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../../proto/image.h"
+#include "../../worker/render.h"
+#include "../../worker/world.h"
+#include "xs_test.h"
+
+#define REGIONS 4
+#define Z_LIMIT 4.0
+
+static const char *MIXED =
+    "{\"film\": {\"width\": 64, \"height\": 48, \"seed\": 3},"
+    " \"camera\": {\"eye\": [0, 1.3, 4.5], \"look_at\": [0, 0.8, 0], \"fov_deg\": 50},"
+    " \"materials\": {\"floor\": {\"type\": \"diffuse\", \"albedo\": [0.6, 0.55, 0.5]},"
+    "   \"gold\": {\"type\": \"conductor\", \"albedo\": [0.9, 0.7, 0.3], \"roughness\": 0.25},"
+    "   \"lamp\": {\"type\": \"emissive\", \"radiance\": [4, 3, 2]}},"
+    " \"shapes\": [{\"type\": \"quad\", \"origin\": [-3, 0, -3], \"edge_u\": [6, 0, 0],"
+    "   \"edge_v\": [0, 0, 6], \"material\": \"floor\"},"
+    "  {\"type\": \"quad\", \"origin\": [-3, 0, -2], \"edge_u\": [6, 0, 0],"
+    "   \"edge_v\": [0, 3, 0], \"material\": \"floor\"},"
+    "  {\"type\": \"sphere\", \"center\": [0.6, 0.6, 0], \"radius\": 0.6, \"material\": \"gold\"},"
+    "  {\"type\": \"sphere\", \"center\": [-1, 1.4, -0.5], \"radius\": 0.35, \"material\": \"lamp\"}],"
+    " \"lights\": [{\"type\": \"quad\", \"origin\": [-0.6, 2.9, -0.6], \"edge_u\": [1.2, 0, 0],"
+    "   \"edge_v\": [0, 0, 1.2], \"radiance\": [3, 3, 3]},"
+    "  {\"type\": \"spot\", \"position\": [1.5, 2.8, 1.5], \"direction\": [-0.5, -1, -0.5],"
+    "   \"intensity\": [25, 22, 18], \"cone_deg\": 25, \"falloff_deg\": 5}],"
+    " \"media\": [{\"bounds\": {\"min\": [-3, 0, -2], \"max\": [3, 3, 3]},"
+    "   \"sigma_a\": [0.03, 0.03, 0.03], \"sigma_s\": [0.25, 0.3, 0.35], \"g\": 0.3,"
+    "   \"density\": {\"type\": \"noise\", \"octaves\": 3, \"frequency\": 0.9,"
+    "     \"amplitude\": 0.7, \"offset\": 0.5, \"seed\": 11}}],"
+    " \"integrator\": {\"max_depth\": 4, \"rr_depth\": 2}}";
+
+static const char *BLOBS =
+    "{\"film\": {\"width\": 64, \"height\": 48, \"seed\": 4},"
+    " \"camera\": {\"eye\": [0, 1, 4], \"look_at\": [0, 1, 0], \"fov_deg\": 45},"
+    " \"materials\": {\"floor\": {\"type\": \"diffuse\", \"albedo\": [0.5, 0.5, 0.5]},"
+    "   \"plastic\": {\"type\": \"plastic\", \"albedo\": [0.2, 0.4, 0.8], \"roughness\": 0.3}},"
+    " \"shapes\": [{\"type\": \"quad\", \"origin\": [-3, 0, -3], \"edge_u\": [6, 0, 0],"
+    "   \"edge_v\": [0, 0, 6], \"material\": \"floor\"},"
+    "  {\"type\": \"sphere\", \"center\": [-1.2, 0.4, 0.3], \"radius\": 0.4,"
+    "   \"material\": \"plastic\"}],"
+    " \"lights\": [{\"type\": \"point\", \"position\": [0.3, 2.2, 0.8], \"intensity\": [8, 8, 8]},"
+    "  {\"type\": \"directional\", \"direction\": [0.4, -1, -0.3],"
+    "   \"irradiance\": [0.4, 0.35, 0.3]},"
+    "  {\"type\": \"environment\", \"radiance\": [0.1, 0.12, 0.15]}],"
+    " \"media\": [{\"sigma_a\": [0.1, 0.1, 0.1], \"sigma_s\": [1.2, 1.0, 0.8], \"g\": 0.5,"
+    "   \"density\": {\"type\": \"blobs\", \"blobs\": ["
+    "     {\"center\": [0, 1, 0], \"radius\": 0.5, \"density\": 1.0},"
+    "     {\"center\": [0.6, 1.3, -0.3], \"radius\": 0.35, \"density\": 1.5}]}}],"
+    " \"integrator\": {\"max_depth\": 5, \"rr_depth\": 3}}";
+
+/* What to change in a scene before rendering it. */
+typedef struct variant {
+    xs_estimator_t estimator;
+    uint64_t seed;
+    int width, height; /* 0: as the scene says */
+    int spp;
+    int light;         /* index of a light whose intensity is scaled, or -1 */
+    double scale;
+} variant_t;
+
+static char *read_text(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return NULL;
+    fseek(f, 0, SEEK_END);
+    long n = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    char *buf = n >= 0 ? malloc((size_t)n + 1) : NULL;
+    if (buf && fread(buf, 1, (size_t)n, f) != (size_t)n) {
+        free(buf);
+        buf = NULL;
+    }
+    if (buf)
+        buf[n] = '\0';
+    fclose(f);
+    return buf;
+}
+
+/* Renders the scene with the variant's changes; returns the RGB image or NULL. */
+static xs_image_t *render(const char *json, const variant_t *v, double *seconds)
+{
+    xs_error_t err = {0};
+    xs_scene_t *s = NULL;
+    xs_world_t *w = NULL;
+    xs_image_t *img = NULL;
+    if (xs_scene_parse(json, strlen(json), "/tmp", "/tmp", &s, &err)) {
+        fprintf(stderr, "scene parse failed: %s\n", err.message);
+        return NULL;
+    }
+    s->integrator.estimator = v->estimator;
+    s->film.seed = v->seed;
+    if (v->width > 0) {
+        s->film.width = v->width;
+        s->film.height = v->height;
+    }
+    if (v->light >= 0 && (size_t)v->light < s->n_lights) {
+        xs_light_t *l = &s->lights[v->light];
+        l->intensity = xs_v3_scale(l->intensity, v->scale);
+        l->radiance = xs_v3_scale(l->radiance, v->scale);
+        l->irradiance = xs_v3_scale(l->irradiance, v->scale);
+    }
+    if (xs_world_new(s, NULL, &w, &err)) {
+        fprintf(stderr, "world build failed: %s\n", err.message);
+        goto done;
+    }
+    if (xs_image_new(s->film.width, s->film.height, 0, 0, s->film.width, s->film.height, &img))
+        goto done;
+    xs_image_add_channel(img, "R");
+    xs_image_add_channel(img, "G");
+    xs_image_add_channel(img, "B");
+    xs_render_opts_t o = {.x1 = s->film.width, .y1 = s->film.height, .spp = v->spp};
+    xs_render_stats_t st = {0};
+    if (xs_render(w, &o, img, &st, &err)) {
+        fprintf(stderr, "render failed: %s\n", err.message);
+        xs_image_free(img);
+        img = NULL;
+    } else if (seconds) {
+        *seconds = st.seconds;
+    }
+done:
+    xs_world_free(w);
+    xs_scene_free(s);
+    return img;
+}
+
+/* The largest |z| over REGIONS x REGIONS regions and the three channels of a - b (see the top
+ * of the file); prints the worst region. */
+static double max_abs_z(const xs_image_t *a, const xs_image_t *b, const char *what)
+{
+    int W = a->x1 - a->x0, H = a->y1 - a->y0;
+    double worst = 0, worst_mean = 0, worst_se = 0, worst_ref = 0;
+    int wx = 0, wy = 0, wc = 0;
+    for (int ry = 0; ry < REGIONS; ry++)
+        for (int rx = 0; rx < REGIONS; rx++)
+            for (int c = 0; c < 3; c++) {
+                int x0 = rx * W / REGIONS, x1 = (rx + 1) * W / REGIONS;
+                int y0 = ry * H / REGIONS, y1 = (ry + 1) * H / REGIONS;
+                double s1 = 0, s2 = 0, sb = 0;
+                long n = 0;
+                for (int y = y0; y < y1; y++)
+                    for (int x = x0; x < x1; x++) {
+                        double va = *xs_image_at((xs_image_t *)a, c, x, y);
+                        double vb = *xs_image_at((xs_image_t *)b, c, x, y);
+                        double dv = va - vb;
+                        s1 += dv;
+                        s2 += dv * dv;
+                        sb += vb;
+                        n++;
+                    }
+                double mean = s1 / n;
+                double var = (s2 - n * mean * mean) / (n - 1);
+                /* Float rounding: the two estimators sum the same exact value (a directly seen
+                 * environment, say) in different orders, so a difference of a few parts per
+                 * million of the value is not evidence of anything. */
+                double floor_se = 1e-5 * fabs(sb / n);
+                double se = sqrt(fmax(var, 0.0) / n + floor_se * floor_se);
+                double z = se > 0 ? fabs(mean) / se : (mean == 0 ? 0 : INFINITY);
+                if (z >= worst) {
+                    worst = z;
+                    worst_mean = mean;
+                    worst_se = se;
+                    worst_ref = sb / n;
+                    wx = rx;
+                    wy = ry;
+                    wc = c;
+                }
+            }
+    printf("%-34s max |z| %6.2f  (region %d,%d channel %c: mean diff %+.5f, se %.5f, "
+           "reference mean %.5f)\n",
+           what, worst, wx, wy, "RGB"[wc], worst_mean, worst_se, worst_ref);
+    return worst;
+}
+
+typedef struct scene_case {
+    const char *name;
+    const char *json;
+    int width, height, spp_prod, spp_ref;
+} scene_case_t;
+
+/* test_estimators SCENE.json [SPP_PROD SPP_REF]: the comparison on any scene file, for
+ * debugging a disagreement (prints the worst region, checks nothing). */
+static int compare_file(int argc, char **argv)
+{
+    char *json = read_text(argv[1]);
+    if (!json) {
+        fprintf(stderr, "cannot read %s\n", argv[1]);
+        return 2;
+    }
+    int sp = argc > 2 ? atoi(argv[2]) : 64, sr = argc > 3 ? atoi(argv[3]) : 128;
+    variant_t vp = {XS_ESTIMATOR_PRODUCTION, 101, 0, 0, sp, -1, 1};
+    variant_t vr = {XS_ESTIMATOR_REFERENCE, 202, 0, 0, sr, -1, 1};
+    double tp = 0, tr = 0;
+    xs_image_t *p = render(json, &vp, &tp), *r = render(json, &vr, &tr);
+    if (p && r) {
+        max_abs_z(p, r, argv[1]);
+        printf("    production %d spp %.2f s, reference %d spp %.2f s\n", sp, tp, sr, tr);
+    }
+    xs_image_free(p);
+    xs_image_free(r);
+    free(json);
+    return p && r ? 0 : 1;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc > 1)
+        return compare_file(argc, argv);
+    const char *root = getenv("XS_SOURCE_ROOT");
+    char path[4096];
+    snprintf(path, sizeof path, "%s/scenes/sample.json", root ? root : ".");
+    char *sample = read_text(path);
+    XS_CHECK(sample != NULL);
+    if (!sample)
+        return xs_test_finish();
+
+    const scene_case_t cases[] = {
+        {"sample.json at 64x48", sample, 64, 48, 48, 96},
+        {"quad+sphere+spot, noise, gold", MIXED, 0, 0, 48, 96},
+        {"blobs, point+directional+env", BLOBS, 0, 0, 48, 96},
+    };
+    for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
+        const scene_case_t *sc = &cases[k];
+        variant_t vp = {XS_ESTIMATOR_PRODUCTION, 101, sc->width, sc->height, sc->spp_prod, -1, 1};
+        variant_t vr = {XS_ESTIMATOR_REFERENCE, 202, sc->width, sc->height, sc->spp_ref, -1, 1};
+        double tp = 0, tr = 0;
+        xs_image_t *p = render(sc->json, &vp, &tp), *r = render(sc->json, &vr, &tr);
+        XS_CHECK(p && r);
+        if (p && r) {
+            char what[128];
+            snprintf(what, sizeof what, "%s:", sc->name);
+            double z = max_abs_z(p, r, what);
+            printf("    production %d spp %.2f s, reference %d spp %.2f s\n", sc->spp_prod, tp,
+                   sc->spp_ref, tr);
+            XS_CHECK(z <= Z_LIMIT);
+            if (k == 0) {
+                /* The spot light (light 0 of the sample scene) 5% brighter in production
+                 * only: a bias the comparison must see. */
+                variant_t vb = vp;
+                vb.light = 0;
+                vb.scale = 1.05;
+                xs_image_t *pb = render(sc->json, &vb, NULL);
+                XS_CHECK(pb != NULL);
+                if (pb)
+                    XS_CHECK(max_abs_z(pb, r, "  the same, spot light x1.05:") > Z_LIMIT);
+                xs_image_free(pb);
+            }
+        }
+        xs_image_free(p);
+        xs_image_free(r);
+    }
+    free(sample);
+    return xs_test_finish();
+}
