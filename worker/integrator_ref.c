@@ -134,15 +134,23 @@ static xs_v3 ratio_track(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_
 
 /* ---- direct light from delta lights ------------------------------------------------------ */
 
-/* Unoccluded-ness times transmittance from x towards the sampled light. */
-static xs_v3 shadow(const xs_world_t *w, xs_v3 x, const xs_light_sample_t *ls, xs_sampler_t *s,
-                    xs_path_stats_t *st)
+/* Visibility times transmittance from x (on a surface of geometric normal n, or a free point if
+ * n is zero) to the sampled light, along the same offset segment production's shadow rays use
+ * (geometry.h): a geometry query, not an estimator. */
+static xs_v3 shadow(const xs_world_t *w, xs_v3 x, xs_v3 n, const xs_light_sample_t *ls,
+                    xs_sampler_t *s, xs_path_stats_t *st)
 {
-    double tmax = isfinite(ls->dist) ? ls->dist * (1.0 - 1e-5) : INFINITY;
+    xs_geom_seg_t seg;
+    if (isfinite(ls->dist)) {
+        if (!xs_geom_segment(w->geom, x, n, ls->y, ls->ny, &seg))
+            return xs_v3_splat(0.0);
+    } else {
+        xs_geom_ray_out(w->geom, x, n, ls->wi, &seg);
+    }
     st->rays++;
-    if (xs_geom_occluded(w->geom, x, ls->wi, 0.0, tmax))
+    if (xs_geom_occluded(w->geom, seg.o, seg.d, 0.0, seg.tmax))
         return xs_v3_splat(0.0);
-    return ratio_track(w, x, ls->wi, tmax, s);
+    return ratio_track(w, seg.o, seg.d, seg.tmax, s);
 }
 
 static bool is_delta_light(const xs_light_entry_t *e)
@@ -163,7 +171,7 @@ static xs_v3 direct_medium(const xs_world_t *w, xs_v3 p, const xs_coeffs_t *c, x
         double ph = xs_coeffs_phase_eval(c, wo, ls.wi);
         if (!(ph > 0))
             continue;
-        xs_v3 T = shadow(w, p, &ls, s, st);
+        xs_v3 T = shadow(w, p, xs_v3_splat(0.0), &ls, s, st);
         sum = xs_v3_add(sum, xs_v3_scale(xs_v3_mul(ls.value, T), ph));
     }
     return sum;
@@ -183,7 +191,7 @@ static xs_v3 direct_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs
         xs_v3 f = xs_bsdf_eval(b, wo, ls.wi, &pdf_unused);
         if (xs_v3_is_zero(f))
             continue;
-        xs_v3 T = shadow(w, xs_geom_offset(w->geom, p, b->ng, ls.wi), &ls, s, st);
+        xs_v3 T = shadow(w, p, b->ng, &ls, s, st);
         sum = xs_v3_add(sum, xs_v3_mul(xs_v3_mul(f, ls.value), T));
     }
     return sum;

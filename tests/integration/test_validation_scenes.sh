@@ -11,6 +11,9 @@
 #   furnace.json        a white furnace: a non-absorbing medium (albedo 1, g 0.6, noise density)
 #                       in a uniform environment of radiance 1 leaves radiance 1 everywhere.
 # The prepass of the slab gives X = luminance(e^-tau) in every pixel, S = 0 and XS = X / 2.
+# Each scene again with "estimator": "reference" (worker/integrator_ref.c) gives the same
+# answers: the slabs by delta tracking against one majorant (within 4 standard errors, and
+# tight enough that a 2% bias would fail), the furnace exactly (no absorption, weight 1).
 . "$(dirname "$0")/lib.sh"
 V="$XS_SOURCE_ROOT/scenes/validation"
 
@@ -64,6 +67,36 @@ check_channel "$TMP/furnace.exr" G 1 se 0.25  # 4 standard errors over 16 x 16 p
 CHECKS=$((CHECKS + 1))
 awk '$1 == "channel" && $2 == "G" {exit !($3 > 0.99 && $3 < 1.01 && $6 / 16 < 0.004)}' "$TMP/stat" \
     || fail "furnace: mean G not within 1% of 1 or too noisy to tell: $(grep 'channel G' "$TMP/stat")"
+
+# reference_scene NAME: the validation scene with the reference estimator, in $TMP/ref_NAME.json.
+reference_scene() {
+    sed 's/"integrator": {/"integrator": {"estimator": "reference", /' "$V/$1.json" >"$TMP/ref_$1.json"
+    CHECKS=$((CHECKS + 1))
+    grep -q '"estimator": "reference"' "$TMP/ref_$1.json" || fail "$1.json: no integrator object to edit"
+}
+for scene in slab slab_tracking; do
+    reference_scene "$scene"
+    expect_ok "render $scene.json, reference estimator" "$XSWORKER" render "$TMP/ref_$scene.json" \
+        -o "$TMP/ref_$scene.exr" --mode gold --max-spp 1024 --quiet
+    check_channel "$TMP/ref_$scene.exr" R 0.36787944 se 0.125
+    check_channel "$TMP/ref_$scene.exr" G 0.13533528 se 0.125
+    check_channel "$TMP/ref_$scene.exr" B 0.01831564 se 0.125
+    sd=$(awk '$1 == "channel" && $2 == "G" {print $6}' "$TMP/stat")
+    CHECKS=$((CHECKS + 1))
+    awk -v s="$sd" 'BEGIN {exit !(s > 1e-4 && 0.125 * s < 0.02 * 0.13533528)}' \
+        || fail "$scene reference: G spread $sd is not a tracking estimate tight enough for 2%"
+    CHECKS=$((CHECKS + 1))
+    grep -qx "attr xs.estimator reference" "$TMP/stat" || fail "$scene reference: no xs.estimator reference"
+done
+reference_scene furnace
+expect_ok "render furnace.json, reference estimator" "$XSWORKER" render "$TMP/ref_furnace.json" \
+    -o "$TMP/ref_furnace.exr" --mode gold --max-spp 128 --quiet
+check_channel "$TMP/ref_furnace.exr" R 1 se 0.25
+check_channel "$TMP/ref_furnace.exr" G 1 se 0.25
+check_channel "$TMP/ref_furnace.exr" B 1 se 0.25
+CHECKS=$((CHECKS + 1))
+awk '$1 == "channel" && $2 == "G" {exit !($3 > 0.99 && $3 < 1.01 && $6 / 16 < 0.004)}' "$TMP/stat" \
+    || fail "furnace reference: mean G not within 1% of 1 or too noisy: $(grep 'channel G' "$TMP/stat")"
 
 expect_ok "prepass slab.json" "$XSWORKER" prepass "$V/slab.json" -o "$TMP/maps.exr"
 # X = 0.2126 e^-1 + 0.7152 e^-2 + 0.0722 e^-4

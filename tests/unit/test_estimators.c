@@ -32,6 +32,8 @@
 
 #define REGIONS 4
 #define Z_LIMIT 4.0
+#define SPP_PROD 192
+#define SPP_REF 384
 
 static const char *MIXED =
     "{\"film\": {\"width\": 64, \"height\": 48, \"seed\": 3},"
@@ -82,6 +84,7 @@ typedef struct variant {
     int spp;
     int light;         /* index of a light whose intensity is scaled, or -1 */
     double scale;
+    int max_depth;     /* 0: as the scene says */
 } variant_t;
 
 static char *read_text(const char *path)
@@ -103,6 +106,10 @@ static char *read_text(const char *path)
     return buf;
 }
 
+/* Debugging only (compare_file, XS_NO_EQUIANGULAR=1): production without equiangular
+ * sampling, to tell which of its strategies a disagreement comes from. */
+static int no_equiangular;
+
 /* Renders the scene with the variant's changes; returns the RGB image or NULL. */
 static xs_image_t *render(const char *json, const variant_t *v, double *seconds)
 {
@@ -115,6 +122,8 @@ static xs_image_t *render(const char *json, const variant_t *v, double *seconds)
         return NULL;
     }
     s->integrator.estimator = v->estimator;
+    if (v->max_depth > 0)
+        s->integrator.max_depth = v->max_depth;
     s->film.seed = v->seed;
     if (v->width > 0) {
         s->film.width = v->width;
@@ -126,7 +135,8 @@ static xs_image_t *render(const char *json, const variant_t *v, double *seconds)
         l->radiance = xs_v3_scale(l->radiance, v->scale);
         l->irradiance = xs_v3_scale(l->irradiance, v->scale);
     }
-    if (xs_world_new(s, NULL, &w, &err)) {
+    xs_world_opts_t opts = {.no_equiangular = no_equiangular};
+    if (xs_world_new(s, &opts, &w, &err)) {
         fprintf(stderr, "world build failed: %s\n", err.message);
         goto done;
     }
@@ -176,10 +186,14 @@ static double max_abs_z(const xs_image_t *a, const xs_image_t *b, const char *wh
                     }
                 double mean = s1 / n;
                 double var = (s2 - n * mean * mean) / (n - 1);
-                /* Float rounding: the two estimators sum the same exact value (a directly seen
-                 * environment, say) in different orders, so a difference of a few parts per
-                 * million of the value is not evidence of anything. */
-                double floor_se = 1e-5 * fabs(sb / n);
+                /* A floor under the standard error: 1e-3 of the region's value. The data cannot
+                 * show the variance of a contribution that arrives in only a few of the
+                 * region's samples (the reference finds light scattered in a blob's faint tail
+                 * by rare collisions; production by equiangular sampling, every time), so a
+                 * region that is almost deterministic (sky seen through that tail) would
+                 * otherwise give |z| ~ 5 for a difference of 4e-5 of its value. Biases this test
+                 * is meant to find are percents. */
+                double floor_se = 1e-3 * fabs(sb / n);
                 double se = sqrt(fmax(var, 0.0) / n + floor_se * floor_se);
                 double z = se > 0 ? fabs(mean) / se : (mean == 0 ? 0 : INFINITY);
                 if (z >= worst) {
@@ -192,8 +206,8 @@ static double max_abs_z(const xs_image_t *a, const xs_image_t *b, const char *wh
                     wc = c;
                 }
             }
-    printf("%-34s max |z| %6.2f  (region %d,%d channel %c: mean diff %+.5f, se %.5f, "
-           "reference mean %.5f)\n",
+    printf("%-34s max |z| %6.2f  (region %d,%d channel %c: mean diff %+.3g, se %.3g, "
+           "reference mean %.4g)\n",
            what, worst, wx, wy, "RGB"[wc], worst_mean, worst_se, worst_ref);
     return worst;
 }
@@ -202,6 +216,7 @@ typedef struct scene_case {
     const char *name;
     const char *json;
     int width, height, spp_prod, spp_ref;
+    int bias_light; /* the light made 5% brighter for the must-fail checks, or -1 */
 } scene_case_t;
 
 /* test_estimators SCENE.json [SPP_PROD SPP_REF]: the comparison on any scene file, for
@@ -214,8 +229,9 @@ static int compare_file(int argc, char **argv)
         return 2;
     }
     int sp = argc > 2 ? atoi(argv[2]) : 64, sr = argc > 3 ? atoi(argv[3]) : 128;
-    variant_t vp = {XS_ESTIMATOR_PRODUCTION, 101, 0, 0, sp, -1, 1};
-    variant_t vr = {XS_ESTIMATOR_REFERENCE, 202, 0, 0, sr, -1, 1};
+    no_equiangular = getenv("XS_NO_EQUIANGULAR") && atoi(getenv("XS_NO_EQUIANGULAR"));
+    variant_t vp = {XS_ESTIMATOR_PRODUCTION, 101, 0, 0, sp, -1, 1, 0};
+    variant_t vr = {XS_ESTIMATOR_REFERENCE, 202, 0, 0, sr, -1, 1, 0};
     double tp = 0, tr = 0;
     xs_image_t *p = render(json, &vp, &tp), *r = render(json, &vr, &tr);
     if (p && r) {
@@ -233,6 +249,8 @@ int main(int argc, char **argv)
     if (argc > 1)
         return compare_file(argc, argv);
     const char *root = getenv("XS_SOURCE_ROOT");
+    /* XS_EST_SEEDS=K shifts both seeds by K, to measure the false-alarm rate over seeds. */
+    uint64_t shift = getenv("XS_EST_SEEDS") ? (uint64_t)atoll(getenv("XS_EST_SEEDS")) : 0;
     char path[4096];
     snprintf(path, sizeof path, "%s/scenes/sample.json", root ? root : ".");
     char *sample = read_text(path);
@@ -241,14 +259,16 @@ int main(int argc, char **argv)
         return xs_test_finish();
 
     const scene_case_t cases[] = {
-        {"sample.json at 64x48", sample, 64, 48, 48, 96},
-        {"quad+sphere+spot, noise, gold", MIXED, 0, 0, 48, 96},
-        {"blobs, point+directional+env", BLOBS, 0, 0, 48, 96},
+        {"sample.json at 64x48", sample, 64, 48, SPP_PROD, SPP_REF, -1},
+        {"quad+sphere+spot, noise, gold", MIXED, 0, 0, SPP_PROD, SPP_REF, -1},
+        {"blobs, point+directional+env", BLOBS, 0, 0, SPP_PROD, SPP_REF, 0},
     };
     for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
         const scene_case_t *sc = &cases[k];
-        variant_t vp = {XS_ESTIMATOR_PRODUCTION, 101, sc->width, sc->height, sc->spp_prod, -1, 1};
-        variant_t vr = {XS_ESTIMATOR_REFERENCE, 202, sc->width, sc->height, sc->spp_ref, -1, 1};
+        variant_t vp = {XS_ESTIMATOR_PRODUCTION, 101 + shift, sc->width, sc->height, sc->spp_prod,
+                        -1, 1, 0};
+        variant_t vr = {XS_ESTIMATOR_REFERENCE, 202 + shift, sc->width, sc->height, sc->spp_ref,
+                        -1, 1, 0};
         double tp = 0, tr = 0;
         xs_image_t *p = render(sc->json, &vp, &tp), *r = render(sc->json, &vr, &tr);
         XS_CHECK(p && r);
@@ -259,17 +279,38 @@ int main(int argc, char **argv)
             printf("    production %d spp %.2f s, reference %d spp %.2f s\n", sc->spp_prod, tp,
                    sc->spp_ref, tr);
             XS_CHECK(z <= Z_LIMIT);
-            if (k == 0) {
-                /* The spot light (light 0 of the sample scene) 5% brighter in production
-                 * only: a bias the comparison must see. */
+            if (sc->bias_light >= 0) {
+                /* One delta light 5% brighter in production only: a bias the comparison
+                 * must see. */
                 variant_t vb = vp;
-                vb.light = 0;
+                vb.light = sc->bias_light;
                 vb.scale = 1.05;
                 xs_image_t *pb = render(sc->json, &vb, NULL);
                 XS_CHECK(pb != NULL);
-                if (pb)
-                    XS_CHECK(max_abs_z(pb, r, "  the same, spot light x1.05:") > Z_LIMIT);
+                if (pb) {
+                    snprintf(what, sizeof what, "  the same, lights[%d] x 1.05:", sc->bias_light);
+                    XS_CHECK(max_abs_z(pb, r, what) > Z_LIMIT);
+                }
                 xs_image_free(pb);
+                /* max_depth means the same in both: at max_depth 1 (direct light only, as
+                 * SCENE.md says) they agree, and production at 2 against the reference at 1
+                 * is seen. */
+                variant_t v1p = vp, v1r = vr;
+                v1p.max_depth = v1r.max_depth = 1;
+                v1p.spp /= 2;
+                v1r.spp /= 2;
+                xs_image_t *p1 = render(sc->json, &v1p, NULL), *r1 = render(sc->json, &v1r, NULL);
+                v1p.max_depth = 2;
+                xs_image_t *p2 = render(sc->json, &v1p, NULL);
+                XS_CHECK(p1 && r1 && p2);
+                if (p1 && r1 && p2) {
+                    XS_CHECK(max_abs_z(p1, r1, "  the same, max_depth 1:") <= Z_LIMIT);
+                    XS_CHECK(max_abs_z(p2, r1, "  production max_depth 2, reference 1:") >
+                             Z_LIMIT);
+                }
+                xs_image_free(p1);
+                xs_image_free(r1);
+                xs_image_free(p2);
             }
         }
         xs_image_free(p);
