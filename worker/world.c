@@ -39,8 +39,18 @@ int xs_world_new(const xs_scene_t *s, const xs_world_opts_t *opts, xs_world_t **
         goto fail;
     w->equiangular = w->media.n && w->lights.has_point &&
                      !(opts && opts->no_equiangular);
-    if (s->integrator.estimator == XS_ESTIMATOR_REFERENCE)
+    if (s->integrator.estimator == XS_ESTIMATOR_REFERENCE) {
+        /* Tracking against an infinite majorant would never advance. Media boxes are finite,
+         * so the density bounds are too; this only guards against overflow. */
         w->ref_majorant = xs_ref_majorant(&w->media);
+        if (!isfinite(w->ref_majorant)) {
+            rc = xs_error_set(err, XS_EINVALID_FIELD, "integrator.estimator",
+                              "the reference estimator needs a finite bound on the media's "
+                              "extinction, got %g",
+                              w->ref_majorant);
+            goto fail;
+        }
+    }
 
     xs_camera_rt_t *c = &w->camera;
     c->eye = s->camera.eye;

@@ -29,7 +29,8 @@ head -c 8 "$TMP/full.png" | od -An -c | grep -q "P   N   G" || fail "PNG signatu
 
 expect_ok "stat" "$EXRTOOL" stat "$TMP/full.exr"
 for want in "window 0 0 41 27 display 41 27" "channel R" "channel G" "channel B" "channel spp 3 3 3" \
-            "attr xs.mode gold" "attr xs.max_spp 3" "attr xs.scene_hash" "attr xs.render_seconds"; do
+            "attr xs.mode gold" "attr xs.estimator production" "attr xs.max_spp 3" \
+            "attr xs.scene_hash" "attr xs.render_seconds"; do
     grep -qF "$want" "$TMP/out" || fail "full.exr: missing \"$want\" in: $(cat "$TMP/out")"
 done
 mean=$(awk '$1 == "channel" && $2 == "G" {print $3}' "$TMP/out")
@@ -50,5 +51,25 @@ done
 # Rendering the same frame twice gives the same bits.
 expect_ok "again" $R --threads 2 -o "$TMP/again.exr"
 expect_ok "deterministic" "$EXRTOOL" same "$TMP/full.exr" "$TMP/again.exr"
+
+# The reference estimator (integrator.estimator) keeps the same invariant: its frame is the
+# union of its tiles and 1 thread equals 2, and the EXR says which estimator made it.
+sed 's/"integrator": {/"integrator": {"estimator": "reference", /' "$TMP/scene.json" >"$TMP/ref.json"
+RR="$XSWORKER render $TMP/ref.json --mode gold --max-spp 3 --quiet"
+expect_ok "reference, full frame, 2 threads" $RR --threads 2 -o "$TMP/ref_full.exr"
+expect_ok "reference, stat" "$EXRTOOL" stat "$TMP/ref_full.exr"
+grep -qx "attr xs.estimator reference" "$TMP/out" || fail "ref_full.exr: no xs.estimator reference"
+hash_p=$("$EXRTOOL" stat "$TMP/full.exr" | awk '$2 == "xs.scene_hash" {print $3}')
+hash_r=$(awk '$2 == "xs.scene_hash" {print $3}' "$TMP/out")
+[ -n "$hash_r" ] && [ "$hash_p" != "$hash_r" ] || fail "the estimator does not change xs.scene_hash ($hash_p, $hash_r)"
+expect_ok "reference, 1 thread" $RR --threads 1 -o "$TMP/ref_one.exr"
+expect_ok "reference, 1 thread == 2 threads" "$EXRTOOL" same "$TMP/ref_full.exr" "$TMP/ref_one.exr"
+for tile in 0,0,17,9 17,0,41,9 0,9,3,27 3,9,40,27 40,9,41,27; do
+    expect_ok "reference, tile $tile" $RR --threads 1 --tile "$tile" -o "$TMP/ref_tile.exr"
+    expect_ok "reference, tile $tile equals the frame" "$EXRTOOL" same "$TMP/ref_full.exr" "$TMP/ref_tile.exr"
+done
+if "$EXRTOOL" same "$TMP/full.exr" "$TMP/ref_full.exr" 2>/dev/null; then
+    fail "the reference estimator rendered production's bits"
+fi
 
 finish

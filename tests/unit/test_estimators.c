@@ -13,12 +13,36 @@
  * approximately standard normal, with the standard error estimated from the data itself; the
  * test fails if any |z| > 4. Under agreement one |z| > 4 has probability 6.3e-5, so with
  * 48 regions x channels per scene and three scenes the false-alarm rate is about
- * 144 * 6.3e-5 = 0.9% over the choice of seeds (heavy-tailed pixels make |z| smaller, not
- * larger: an outlier raises sd(D) as much as mean(D)). The renders are deterministic, so the
- * seeds fixed here either pass or fail every time; they were not chosen to pass.
+ * 144 * 6.3e-5 = 0.9% over the choice of seeds. Heavy tails cut both ways: an outlier that
+ * is there raises sd(D) as much as mean(D) (smaller |z|), but a rare contribution that is
+ * missing from a nearly deterministic region leaves sd(D) too small (larger |z|), which is why
+ * the standard error has a floor of 1e-3 of the region's value (max_abs_z). The renders are
+ * deterministic, so the seeds fixed here either pass or fail every time; they were not chosen
+ * to pass.
  *
- * The comparison can fail: the same comparison between production with the spot light's
- * intensity scaled by 1.05 and the reference must find |z| > 4 somewhere.
+ * Before 2f55567 (shadow rays offset at both ends) this test failed on production: an
+ * emissive sphere's shadow rays hit the sphere itself, so it lit the floor at ~1% of
+ * Lambert's value (|z| 4.7 on the sample scene and 7.1 on the quad+sphere+spot one).
+ *
+ * Over nine more seed pairs (XS_EST_SEEDS=1..8 and the default) the largest |z| of the 27
+ * scene comparisons was 3.67, the median about 2.3, as 48 draws of |N(0,1)| would give.
+ *
+ * The comparison can fail, and these checks show it (on the blobs scene, where its power is
+ * highest: its light is mostly delta lights, which the reference samples directly):
+ *   - production with the point light 5% brighter against the reference: |z| ~ 18;
+ *   - both at max_depth 1 (direct light only) agree, and production at max_depth 2 against
+ *     the reference at 1 is seen (|z| ~ 19): max_depth means the same thing in both.
+ * Mutations tried by hand while writing this (each made the test fail): the reference's
+ * ratio tracking using 0.9 sigma_t (|z| 4.9), the reference forgetting directional lights
+ * (|z| 110), production's surface MIS weight for area lights raised to 0.9 + 0.1 w (|z| 14
+ * on the sample scene). Its resolution is what the noise allows: 4 standard errors are 0.6%
+ * of a region's value in the blobs scene but 6-8% in the two scenes whose small area lights
+ * and emissive spheres the reference finds only by chance, so there a 5% change of one light
+ * is below what it can see.
+ *
+ * `test_estimators SCENE.json [SPP_PROD SPP_REF]` runs the comparison on any scene and prints
+ * the worst region (XS_NO_EQUIANGULAR=1 switches production's equiangular sampling off), for
+ * chasing a disagreement down.
  */
 #include <math.h>
 #include <stdio.h>
@@ -212,6 +236,40 @@ static double max_abs_z(const xs_image_t *a, const xs_image_t *b, const char *wh
     return worst;
 }
 
+/* The reference's one majorant bounds sigma_t in every channel at 200000 random points of the
+ * media domain (its invariant: delta and ratio tracking are unbiased only then). */
+static void check_majorant(const char *json, const char *name)
+{
+    xs_error_t err = {0};
+    xs_scene_t *s = NULL;
+    xs_world_t *w = NULL;
+    if (xs_scene_parse(json, strlen(json), "/tmp", "/tmp", &s, &err)) {
+        XS_CHECK(0);
+        return;
+    }
+    s->integrator.estimator = XS_ESTIMATOR_REFERENCE;
+    XS_CHECK_INT(xs_world_new(s, NULL, &w, &err), 0);
+    if (w) {
+        const xs_media_t *M = &w->media;
+        double mu = w->ref_majorant, worst = 0;
+        XS_CHECK(mu > 0 && isfinite(mu));
+        xs_sampler_t smp;
+        xs_sampler_init(&smp, 12345);
+        for (int i = 0; i < 200000; i++) {
+            xs_v3 p = {M->lo.x + xs_sample_1d(&smp) * (M->hi.x - M->lo.x),
+                       M->lo.y + xs_sample_1d(&smp) * (M->hi.y - M->lo.y),
+                       M->lo.z + xs_sample_1d(&smp) * (M->hi.z - M->lo.z)};
+            xs_coeffs_t c;
+            xs_media_coeffs(M, p, &c);
+            worst = fmax(worst, xs_v3_maxc(xs_v3_add(c.sigma_a, c.sigma_s)));
+        }
+        printf("%-34s majorant %.4g, largest sigma_t found %.4g\n", name, mu, worst);
+        XS_CHECK(worst <= mu);
+    }
+    xs_world_free(w);
+    xs_scene_free(s);
+}
+
 typedef struct scene_case {
     const char *name;
     const char *json;
@@ -269,6 +327,7 @@ int main(int argc, char **argv)
                         -1, 1, 0};
         variant_t vr = {XS_ESTIMATOR_REFERENCE, 202 + shift, sc->width, sc->height, sc->spp_ref,
                         -1, 1, 0};
+        check_majorant(sc->json, sc->name);
         double tp = 0, tr = 0;
         xs_image_t *p = render(sc->json, &vp, &tp), *r = render(sc->json, &vr, &tr);
         XS_CHECK(p && r);
