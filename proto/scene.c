@@ -1113,8 +1113,8 @@ static int parse_bounds(parse_ctx_t *c, const cJSON *medium_obj, xs_medium_t *m)
 /* One medium; the path already ends in "media[i]". */
 static int parse_medium(parse_ctx_t *c, const cJSON *obj, xs_medium_t *m)
 {
-    static const char *const keys[] = {"bounds",   "sigma_a", "sigma_s", "g",
-                                       "emission", "density", NULL};
+    static const char *const keys[] = {"bounds",  "sigma_a", "sigma_s",   "g",
+                                       "emission", "density", "transform", NULL};
     const xs_vec3_t zero = {0, 0, 0};
     int rc;
     if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "for a medium", keys)) ||
@@ -1124,6 +1124,10 @@ static int parse_medium(parse_ctx_t *c, const cJSON *obj, xs_medium_t *m)
         (rc = get_range(c, obj, "g", false, 0, -1, true, 1, true, &m->g)) ||
         (rc = get_vec3(c, obj, "emission", false, zero, NUM_NONNEG, &m->emission)) ||
         (rc = parse_density(c, obj, &m->density)))
+        return rc;
+    m->transform = (xs_transform_t){.scale = {1, 1, 1}};
+    m->has_transform = obj_get(obj, "transform") != NULL;
+    if ((rc = parse_transform(c, obj, &m->transform)))
         return rc;
     return 0;
 }
@@ -1154,8 +1158,15 @@ const char *xs_estimator_name(xs_estimator_t e)
 
 static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *in)
 {
-    static const char *const keys[] = {"max_depth", "rr_depth", "method",
-                                       "step",      "estimator", NULL};
+    static const char *const keys[] = {"max_depth",
+                                       "rr_depth",
+                                       "method",
+                                       "step",
+                                       "sample_clamp_direct",
+                                       "sample_clamp_indirect",
+                                       "filter_glossy",
+                                       "estimator",
+                                       NULL};
     static const char *const methods[] = {
         [XS_METHOD_TRACKING] = "tracking",
         [XS_METHOD_MARCHING] = "marching",
@@ -1177,6 +1188,11 @@ static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *i
         (rc = get_enum(c, obj, "method", false, XS_METHOD_TRACKING, "integrator method", methods,
                        &method)) ||
         (rc = get_number(c, obj, "step", false, 0.05, NUM_POS, &in->step)) ||
+        (rc = get_number(c, obj, "sample_clamp_direct", false, 0, NUM_NONNEG,
+                         &in->sample_clamp_direct)) ||
+        (rc = get_number(c, obj, "sample_clamp_indirect", false, 0, NUM_NONNEG,
+                         &in->sample_clamp_indirect)) ||
+        (rc = get_number(c, obj, "filter_glossy", false, 0, NUM_NONNEG, &in->filter_glossy)) ||
         (rc = get_enum(c, obj, "estimator", false, XS_ESTIMATOR_PRODUCTION, "integrator estimator",
                        estimator_names, &estimator)))
         return rc;
@@ -1771,6 +1787,12 @@ static void h_media(hasher_t *hs, const xs_scene_t *s)
         h_vec(hs, m->emission);
         h_f64(hs, m->g);
         h_density(hs, &m->density);
+        if (m->has_transform) { /* absent: the hash of scenes from before transforms */
+            h_str(hs, "transform");
+            h_vec(hs, m->transform.scale);
+            h_vec(hs, m->transform.rotate_deg);
+            h_vec(hs, m->transform.translate);
+        }
     }
 }
 
@@ -1783,6 +1805,13 @@ static void h_integrator(hasher_t *hs, const xs_integrator_t *in)
     /* The step only matters to ray marching. */
     if (in->method == XS_METHOD_MARCHING)
         h_f64(hs, in->step);
+    /* Regularisation only when on, so that scenes without it keep their hashes. */
+    if (in->sample_clamp_direct > 0 || in->sample_clamp_indirect > 0 || in->filter_glossy > 0) {
+        h_str(hs, "regularise");
+        h_f64(hs, in->sample_clamp_direct);
+        h_f64(hs, in->sample_clamp_indirect);
+        h_f64(hs, in->filter_glossy);
+    }
     /* Hashed only when not the default, so production scenes keep the hashes they had. */
     if (in->estimator != XS_ESTIMATOR_PRODUCTION)
         h_u64(hs, (uint64_t)in->estimator);

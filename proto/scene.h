@@ -141,6 +141,10 @@ typedef struct xs_medium {
     xs_vec3_t sigma_a, sigma_s, emission; /* >= 0 each */
     double g;             /* Henyey-Greenstein, (-1, 1); the worker clamps to |g| <= 0.99 */
     xs_density_t density; /* default: constant 1 */
+    /* "transform" (as a mesh's): places the medium's local frame, where its bounds and
+     * density are given, in the world; sigma stays per world unit. */
+    bool has_transform;
+    xs_transform_t transform;
 } xs_medium_t;
 
 typedef enum xs_method {
@@ -161,6 +165,12 @@ typedef struct xs_integrator {
     int rr_depth;  /* >= 0; default 3 */
     xs_method_t method;
     double step;   /* marching step, > 0; default 0.05 */
+    /* Opt-in regularisation (biased; 0 = off, the default), named as in Cycles: the largest
+     * RGB component one light contribution may have, for paths of at most one vertex
+     * (direct) and longer ones (indirect); and how much glossy lobes are roughened after
+     * diffuse or rough bounces (worker/integrator.h). */
+    double sample_clamp_direct, sample_clamp_indirect;
+    double filter_glossy;
     xs_estimator_t estimator; /* default production */
 } xs_integrator_t;
 

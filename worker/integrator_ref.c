@@ -13,7 +13,7 @@
  *   - Media: delta tracking for free flight and ratio tracking for the shadow rays, both
  *     against ONE scalar majorant for the whole media domain (xs_ref_majorant: the sum over
  *     media of max-channel sigma_t times the density's own conservative bound over the
- *     medium's whole box). No majorant grid, no closed forms, no equiangular sampling, no
+ *     medium's whole box, in its own frame if a transform places it). No majorant grid, no closed forms, no equiangular sampling, no
  *     ray marching: with integrator.method = "marching" this still tracks the true density,
  *     so it is the unbiased answer that marching approximates, not marching's own answer.
  *   - Collision events (absorption, scattering, null) are chosen with fixed probabilities
@@ -21,6 +21,8 @@
  *     sigma_x / (mu P_x) per channel; an absorption ends the path and collects the medium's
  *     emission sigma_a Le / (mu P_a). That is the textbook null-collision estimator of the
  *     integral form of the RTE, unbiased whenever mu >= sigma_t in every channel.
+ *   - The opt-in regularisation (integrator.sample_clamp_*, filter_glossy) is production's
+ *     alone and biased: the reference ignores it and stays the unbiased answer.
  *   - Russian roulette as production does it (after the vertex's direct light, from rr_depth,
  *     survival min(0.95, max beta)): unbiased.
  *
@@ -51,12 +53,15 @@ double xs_ref_majorant(const xs_media_t *M)
         if (m->empty)
             continue;
         double sigma_t = xs_v3_maxc(xs_v3_add(m->sigma_a, m->sigma_s));
-        /* The box grown by a hair, as the majorant grid grows its cells, so a point that
-         * rounding puts just outside the box is still covered. */
-        xs_v3 pad = xs_v3_scale(xs_v3_sub(m->hi, m->lo), 1e-6);
+        /* The density's own bound over the box it is evaluated in: the world box, or for a
+         * medium placed by a transform its box in its own frame (medium.h). Grown by a hair,
+         * as the majorant grid grows its cells, so a point that rounding puts just outside
+         * is still covered. */
+        xs_v3 lo = m->xf ? m->llo : m->lo, hi = m->xf ? m->lhi : m->hi;
+        xs_v3 pad = xs_v3_scale(xs_v3_sub(hi, lo), 1e-6);
         double rho = m->constant ? m->value
-                                 : xs_density_max_in_box(m->density, xs_v3_sub(m->lo, pad),
-                                                         xs_v3_add(m->hi, pad));
+                                 : xs_density_max_in_box(m->density, xs_v3_sub(lo, pad),
+                                                         xs_v3_add(hi, pad));
         mu += sigma_t * rho;
     }
     /* Slack for the renderer summing sigma_a + sigma_s over media in another order. */

@@ -19,6 +19,8 @@ unit_tests = {
   'test_sampler' : worker_dep,
   'test_physics' : worker_dep,
   'test_lights_far' : worker_dep,
+  'test_medium_xf' : worker_dep,
+  'test_regularise' : worker_dep,
   'test_render' : worker_dep,
   'test_estimators' : worker_dep,
   'test_saliency' : worker_dep,

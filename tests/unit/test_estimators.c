@@ -3,8 +3,8 @@
  * worker/integrator_ref.c) on scenes too complex for closed forms: the sample scene at reduced
  * size (spot beam through noise fog, area light, a small emissive sphere, environment), a
  * scene with a quad light, an emissive sphere, a spot light, chromatic noise fog and a rough
- * conductor, and a chromatic blobs medium lit by a point light, a directional light and an
- * environment, with a plastic sphere.
+ * conductor, and a chromatic blobs medium placed by a transform (scaled, rotated, moved) lit
+ * by a point light, a directional light and an environment, with a plastic sphere.
  *
  * The comparison. Both estimators are unbiased for the same pixel integrals, so for pixel i
  * the difference D_i = production_i - reference_i (the two rendered with different seeds) has
@@ -95,6 +95,8 @@ static const char *BLOBS =
     "   \"irradiance\": [0.4, 0.35, 0.3]},"
     "  {\"type\": \"environment\", \"radiance\": [0.1, 0.12, 0.15]}],"
     " \"media\": [{\"sigma_a\": [0.1, 0.1, 0.1], \"sigma_s\": [1.2, 1.0, 0.8], \"g\": 0.5,"
+    "   \"transform\": {\"scale\": [1.3, 0.8, 1], \"rotate_deg\": [0, 0, 25],"
+    "     \"translate\": [0.1, 0.2, 0]},"
     "   \"density\": {\"type\": \"blobs\", \"blobs\": ["
     "     {\"center\": [0, 1, 0], \"radius\": 0.5, \"density\": 1.0},"
     "     {\"center\": [0.6, 1.3, -0.3], \"radius\": 0.35, \"density\": 1.5}]}}],"
