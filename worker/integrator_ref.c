@@ -13,9 +13,10 @@
  *   - Media: delta tracking for free flight and ratio tracking for the shadow rays, both
  *     against ONE scalar majorant for the whole media domain (xs_ref_majorant: the sum over
  *     media of max-channel sigma_t times the density's own conservative bound over the
- *     medium's whole box, in its own frame if a transform places it). No majorant grid, no closed forms, no equiangular sampling, no
- *     ray marching: with integrator.method = "marching" this still tracks the true density,
- *     so it is the unbiased answer that marching approximates, not marching's own answer.
+ *     medium's whole box, in its own frame if a transform places it). No majorant grid, no
+ *     closed forms, no equiangular sampling, no ray marching: with integrator.method =
+ *     "marching" this still tracks the true density, so it is the unbiased answer that
+ *     marching approximates, not marching's own answer.
  *   - Collision events (absorption, scattering, null) are chosen with fixed probabilities
  *     avg(sigma_x) / sum (no dependence on the path throughput) and weighted by
  *     sigma_x / (mu P_x) per channel; an absorption ends the path and collects the medium's
@@ -32,6 +33,10 @@
  * its transmittance) and absorption collects emission, and whose end adds the emitter it
  * reaches. So both estimators count light that reaches the camera after at most max_depth
  * vertices, and nothing else.
+ *
+ * The invariant: for every pixel the expected value equals production's (without its opt-in
+ * regularisation), which holds as long as the majorant bounds sigma_t everywhere
+ * (tests/unit/test_estimators.c checks both).
  *
  * Every random number is xs_sample_1d: the counter stream of this pixel sample, drawn in the
  * order the path needs them, so the image is a pure function of (scene, pixel, sample) and
@@ -59,9 +64,9 @@ double xs_ref_majorant(const xs_media_t *M)
          * is still covered. */
         xs_v3 lo = m->xf ? m->llo : m->lo, hi = m->xf ? m->lhi : m->hi;
         xs_v3 pad = xs_v3_scale(xs_v3_sub(hi, lo), 1e-6);
-        double rho = m->constant ? m->value
-                                 : xs_density_max_in_box(m->density, xs_v3_sub(lo, pad),
-                                                         xs_v3_add(hi, pad));
+        double rho =
+            m->constant ? m->value
+                        : xs_density_max_in_box(m->density, xs_v3_sub(lo, pad), xs_v3_add(hi, pad));
         mu += sigma_t * rho;
     }
     /* Slack for the renderer summing sigma_a + sigma_s over media in another order. */
@@ -94,8 +99,8 @@ static ref_event_t delta_track(const xs_world_t *w, xs_v3 o, xs_v3 d, double tma
         if (!(t < t_end))
             return REF_PASSED;
         xs_media_coeffs(M, xs_v3_madd(o, d, t), c);
-        xs_v3 sigma_n = xs_v3_max(
-            xs_v3_sub(xs_v3_splat(mu), xs_v3_add(c->sigma_a, c->sigma_s)), xs_v3_splat(0.0));
+        xs_v3 sigma_n = xs_v3_max(xs_v3_sub(xs_v3_splat(mu), xs_v3_add(c->sigma_a, c->sigma_s)),
+                                  xs_v3_splat(0.0));
         double pa = xs_v3_avg(c->sigma_a), ps = xs_v3_avg(c->sigma_s), pn = xs_v3_avg(sigma_n);
         double sum = pa + ps + pn;
         double u = xs_sample_1d(s) * sum;
@@ -129,8 +134,8 @@ static xs_v3 ratio_track(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_
             return T;
         xs_coeffs_t c;
         xs_media_coeffs(&w->media, xs_v3_madd(o, d, t), &c);
-        xs_v3 ratio = xs_v3_sub(xs_v3_splat(1.0),
-                                xs_v3_scale(xs_v3_add(c.sigma_a, c.sigma_s), 1.0 / mu));
+        xs_v3 ratio =
+            xs_v3_sub(xs_v3_splat(1.0), xs_v3_scale(xs_v3_add(c.sigma_a, c.sigma_s), 1.0 / mu));
         T = xs_v3_mul(T, xs_v3_max(ratio, xs_v3_splat(0.0)));
         if (xs_v3_is_zero(T))
             return T;
@@ -234,8 +239,7 @@ static bool survive(xs_v3 *beta, int depth, int rr_depth, xs_sampler_t *s)
     return true;
 }
 
-xs_v3 xs_integrate_ref(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s,
-                       xs_path_stats_t *st)
+xs_v3 xs_integrate_ref(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_path_stats_t *st)
 {
     const xs_scene_t *sc = w->scene;
     const int max_depth = sc->integrator.max_depth, rr_depth = sc->integrator.rr_depth;

@@ -70,7 +70,8 @@ static const char *MIXED =
     "  {\"type\": \"quad\", \"origin\": [-3, 0, -2], \"edge_u\": [6, 0, 0],"
     "   \"edge_v\": [0, 3, 0], \"material\": \"floor\"},"
     "  {\"type\": \"sphere\", \"center\": [0.6, 0.6, 0], \"radius\": 0.6, \"material\": \"gold\"},"
-    "  {\"type\": \"sphere\", \"center\": [-1, 1.4, -0.5], \"radius\": 0.35, \"material\": \"lamp\"}],"
+    "  {\"type\": \"sphere\", \"center\": [-1, 1.4, -0.5], \"radius\": 0.35,"
+    "   \"material\": \"lamp\"}],"
     " \"lights\": [{\"type\": \"quad\", \"origin\": [-0.6, 2.9, -0.6], \"edge_u\": [1.2, 0, 0],"
     "   \"edge_v\": [0, 0, 1.2], \"radiance\": [3, 3, 3]},"
     "  {\"type\": \"spot\", \"position\": [1.5, 2.8, 1.5], \"direction\": [-0.5, -1, -0.5],"
@@ -108,9 +109,9 @@ typedef struct variant {
     uint64_t seed;
     int width, height; /* 0: as the scene says */
     int spp;
-    int light;         /* index of a light whose intensity is scaled, or -1 */
+    int light; /* index of a light whose intensity is scaled, or -1 */
     double scale;
-    int max_depth;     /* 0: as the scene says */
+    int max_depth; /* 0: as the scene says */
 } variant_t;
 
 static char *read_text(const char *path)
@@ -325,10 +326,10 @@ int main(int argc, char **argv)
     };
     for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
         const scene_case_t *sc = &cases[k];
-        variant_t vp = {XS_ESTIMATOR_PRODUCTION, 101 + shift, sc->width, sc->height, sc->spp_prod,
-                        -1, 1, 0};
-        variant_t vr = {XS_ESTIMATOR_REFERENCE, 202 + shift, sc->width, sc->height, sc->spp_ref,
-                        -1, 1, 0};
+        variant_t vp = {
+            XS_ESTIMATOR_PRODUCTION, 101 + shift, sc->width, sc->height, sc->spp_prod, -1, 1, 0};
+        variant_t vr = {
+            XS_ESTIMATOR_REFERENCE, 202 + shift, sc->width, sc->height, sc->spp_ref, -1, 1, 0};
         check_majorant(sc->json, sc->name);
         double tp = 0, tr = 0;
         xs_image_t *p = render(sc->json, &vp, &tp), *r = render(sc->json, &vr, &tr);
@@ -366,8 +367,7 @@ int main(int argc, char **argv)
                 XS_CHECK(p1 && r1 && p2);
                 if (p1 && r1 && p2) {
                     XS_CHECK(max_abs_z(p1, r1, "  the same, max_depth 1:") <= Z_LIMIT);
-                    XS_CHECK(max_abs_z(p2, r1, "  production max_depth 2, reference 1:") >
-                             Z_LIMIT);
+                    XS_CHECK(max_abs_z(p2, r1, "  production max_depth 2, reference 1:") > Z_LIMIT);
                 }
                 xs_image_free(p1);
                 xs_image_free(r1);
