@@ -1145,6 +1145,17 @@ static int parse_media(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
     return rc;
 }
 
+static const char *const estimator_names[] = {
+    [XS_ESTIMATOR_PRODUCTION] = "production",
+    [XS_ESTIMATOR_REFERENCE] = "reference",
+    NULL,
+};
+
+const char *xs_estimator_name(xs_estimator_t e)
+{
+    return (unsigned)e < 2 ? estimator_names[e] : "unknown";
+}
+
 static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *in)
 {
     static const char *const keys[] = {"max_depth",
@@ -1154,19 +1165,23 @@ static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *i
                                        "sample_clamp_direct",
                                        "sample_clamp_indirect",
                                        "filter_glossy",
+                                       "estimator",
                                        NULL};
     static const char *const methods[] = {
         [XS_METHOD_TRACKING] = "tracking",
         [XS_METHOD_MARCHING] = "marching",
         NULL,
     };
-    *in = (xs_integrator_t){
-        .max_depth = 8, .rr_depth = 3, .method = XS_METHOD_TRACKING, .step = 0.05};
+    *in = (xs_integrator_t){.max_depth = 8,
+                            .rr_depth = 3,
+                            .method = XS_METHOD_TRACKING,
+                            .step = 0.05,
+                            .estimator = XS_ESTIMATOR_PRODUCTION};
     const cJSON *obj = obj_get(doc, "integrator");
     if (!obj)
         return 0;
     size_t mark = ctx_key(c, "integrator");
-    int method, rc;
+    int method, estimator, rc;
     if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "", keys)) ||
         (rc = get_int(c, obj, "max_depth", false, 8, 1, XS_SCENE_MAX_DEPTH, &in->max_depth)) ||
         (rc = get_int(c, obj, "rr_depth", false, 3, 0, XS_SCENE_MAX_DEPTH, &in->rr_depth)) ||
@@ -1177,9 +1192,12 @@ static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *i
                          &in->sample_clamp_direct)) ||
         (rc = get_number(c, obj, "sample_clamp_indirect", false, 0, NUM_NONNEG,
                          &in->sample_clamp_indirect)) ||
-        (rc = get_number(c, obj, "filter_glossy", false, 0, NUM_NONNEG, &in->filter_glossy)))
+        (rc = get_number(c, obj, "filter_glossy", false, 0, NUM_NONNEG, &in->filter_glossy)) ||
+        (rc = get_enum(c, obj, "estimator", false, XS_ESTIMATOR_PRODUCTION, "integrator estimator",
+                       estimator_names, &estimator)))
         return rc;
     in->method = (xs_method_t)method;
+    in->estimator = (xs_estimator_t)estimator;
     ctx_pop(c, mark);
     return 0;
 }
@@ -1794,6 +1812,9 @@ static void h_integrator(hasher_t *hs, const xs_integrator_t *in)
         h_f64(hs, in->sample_clamp_indirect);
         h_f64(hs, in->filter_glossy);
     }
+    /* Hashed only when not the default, so production scenes keep the hashes they had. */
+    if (in->estimator != XS_ESTIMATOR_PRODUCTION)
+        h_u64(hs, (uint64_t)in->estimator);
 }
 
 uint64_t xs_scene_hash_geometry(const xs_scene_t *scene)

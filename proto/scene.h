@@ -152,6 +152,14 @@ typedef enum xs_method {
     XS_METHOD_MARCHING,
 } xs_method_t;
 
+/* Which path tracer renders the scene: the production one (MIS, equiangular sampling, light
+ * selection, majorant grid) or the brute-force reference that must agree with it in
+ * expectation (worker/integrator_ref.c). */
+typedef enum xs_estimator {
+    XS_ESTIMATOR_PRODUCTION,
+    XS_ESTIMATOR_REFERENCE,
+} xs_estimator_t;
+
 typedef struct xs_integrator {
     int max_depth; /* >= 1; default 8 */
     int rr_depth;  /* >= 0; default 3 */
@@ -163,7 +171,11 @@ typedef struct xs_integrator {
      * diffuse or rough bounces (worker/integrator.h). */
     double sample_clamp_direct, sample_clamp_indirect;
     double filter_glossy;
+    xs_estimator_t estimator; /* default production */
 } xs_integrator_t;
+
+/* "production" or "reference". */
+const char *xs_estimator_name(xs_estimator_t e);
 
 typedef struct xs_scene {
     xs_film_t film;
