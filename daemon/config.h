@@ -45,7 +45,12 @@ typedef struct xs_config {
     int slurm_cpus;         /* CPUs (and render threads) per array task */
     int slurm_max_array;    /* most tasks in one array (also capped by Slurm's MaxArraySize) */
 
-    double tile_timeout;  /* seconds a tile may take before its worker is killed */
+    /* A tile's timeout (tile_timeout.h): clamp(factor x its predicted seconds, floor,
+     * tile_timeout), tile_timeout alone until a tile of the job has finished. */
+    double tile_timeout;  /* the ceiling: seconds a tile may take before its worker is killed */
+    double tile_timeout_floor;
+    double tile_timeout_factor;
+    double drain_seconds; /* SIGTERM: seconds running tiles may take to finish (daemon.h) */
     int tile_attempts;    /* attempts of one tile before the job fails */
     double prepass_timeout;
     double worker_start_timeout; /* seconds from spawn to the worker's ready line */

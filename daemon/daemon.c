@@ -53,7 +53,65 @@ static void on_signal(uv_signal_t *h, int signum)
 {
     xs_daemon_t *d = h->data;
     fprintf(stderr, "xsd: %s received\n", strsignal(signum));
-    xs_daemon_shutdown(d);
+    xs_daemon_drain(d);
+}
+
+static void drain_timer_closed(uv_handle_t *h)
+{
+    xs_daemon_t *d = h->data;
+    d->drain_timer_open = false;
+}
+
+/* Every 100 ms while draining: is everything under way finished, or the time up? */
+static void on_drain_tick(uv_timer_t *t)
+{
+    xs_daemon_t *d = t->data;
+    int busy = xs_sched_busy(d);
+    if (!busy) {
+        fprintf(stderr, "xsd: drained: nothing is under way any more\n");
+        xs_daemon_shutdown(d);
+    } else if (xs_now() >= d->drain_deadline) {
+        fprintf(stderr,
+                "xsd: the drain's %g s are up with %d jobs still working: their tiles are "
+                "stopped and resumed by the next start\n",
+                d->cfg->drain_seconds, busy);
+        xs_daemon_shutdown(d);
+    }
+}
+
+double xs_daemon_drain_left(const xs_daemon_t *d)
+{
+    if (!d->draining || d->stopping)
+        return 0;
+    double left = d->drain_deadline - xs_now();
+    return left > 0 ? left : 0;
+}
+
+void xs_daemon_drain(xs_daemon_t *d)
+{
+    if (d->stopping)
+        return;
+    if (d->draining) {
+        fprintf(stderr, "xsd: a second signal: the drain is given up\n");
+        xs_daemon_shutdown(d);
+        return;
+    }
+    int busy = xs_sched_busy(d);
+    if (d->cfg->drain_seconds <= 0 || !busy) {
+        xs_daemon_shutdown(d);
+        return;
+    }
+    d->draining = true;
+    d->drain_deadline = xs_now() + d->cfg->drain_seconds;
+    fprintf(stderr,
+            "xsd: draining: new jobs are refused, no tile is handed out, and the %d jobs at "
+            "work may finish what they are doing within %g s (signal again to stop at once)\n",
+            busy, d->cfg->drain_seconds);
+    xs_sched_drain(d);
+    uv_timer_init(d->loop, &d->drain_timer);
+    d->drain_timer.data = d;
+    d->drain_timer_open = true;
+    uv_timer_start(&d->drain_timer, on_drain_tick, 100, 100);
 }
 
 void xs_daemon_shutdown(xs_daemon_t *d)
@@ -61,6 +119,8 @@ void xs_daemon_shutdown(xs_daemon_t *d)
     if (d->stopping)
         return;
     d->stopping = true;
+    if (d->drain_timer_open && !uv_is_closing((uv_handle_t *)&d->drain_timer))
+        uv_close((uv_handle_t *)&d->drain_timer, drain_timer_closed);
     xs_persist_retry_close();
     fprintf(stderr, "xsd: shutting down: listeners closed, workers stopped (their tiles are "
                     "resumed by the next start)\n");
@@ -115,6 +175,10 @@ int xs_daemon_run(const xs_config_t *cfg)
     if ((rc = xs_isolation_prepare_state(cfg->state_dir, d->jobs_dir))) {
         fprintf(stderr, "xsd: --worker-user: cannot open %s to the workers: %s\n", cfg->state_dir,
                 strerror(-rc));
+        goto out;
+    }
+    if (xs_isolation_check_reach(cfg, cfg->state_dir, d->jobs_dir, &err)) {
+        fprintf(stderr, "xsd: %s\n", err.message);
         goto out;
     }
     snprintf(path, sizeof path, "%s/xsd.db", cfg->state_dir);

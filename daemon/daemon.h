@@ -10,6 +10,15 @@
  * folder), end every stream, let queued log writes and thread-pool tasks finish, close every
  * handle, close the store and return 0. Nothing is freed while a callback may still use it:
  * the loop runs until its last handle has closed.
+ *
+ * Drain (drain-seconds N > 0): the first SIGTERM or SIGINT stops at once only when nothing is
+ * under way; otherwise xsd drains first. New work is refused (POST /v1/jobs and /v1/batches
+ * answer 503 with Retry-After), no job starts and no tile is handed out, while the attempts
+ * under way (and a prepass, tiling or stitching in flight) run to their end and are stored as
+ * usual; every other request is still served and /v1/health says "draining". When nothing is
+ * under way any more, or after N seconds, the shutdown above follows (what still runs at the
+ * deadline is killed, as without a drain, and resumed by the next start). A second signal
+ * during the drain gives it up and shuts down at once.
  */
 #ifndef XS_DAEMON_DAEMON_H
 #define XS_DAEMON_DAEMON_H
@@ -48,6 +57,10 @@ typedef struct xs_daemon {
     char *cache_dir; /* STATE/cache */
     double t_start;
     bool stopping;
+    bool draining;         /* see Drain above */
+    double drain_deadline; /* xs_now() at which the drain gives up */
+    uv_timer_t drain_timer;
+    bool drain_timer_open;
     int submits_in_flight;
 } xs_daemon_t;
 
@@ -56,6 +69,12 @@ int xs_daemon_run(const xs_config_t *cfg);
 
 /* Begins the shutdown described above (also what the signals call). */
 void xs_daemon_shutdown(xs_daemon_t *d);
+
+/* Begins the drain described above (a second call, or drain-seconds 0, shuts down). */
+void xs_daemon_drain(xs_daemon_t *d);
+
+/* Seconds left before the drain's deadline, 0 when not draining. */
+double xs_daemon_drain_left(const xs_daemon_t *d);
 
 /* Wall-clock seconds since the epoch. */
 double xs_now(void);

@@ -28,3 +28,14 @@ int xs_farm_workers(const xs_farm_t *f)
 {
     return f ? f->ops->workers(f) : 0;
 }
+
+void xs_farm_drain(xs_farm_t *f)
+{
+    if (f && f->ops->drain)
+        f->ops->drain(f);
+}
+
+int xs_farm_busy(const xs_farm_t *f)
+{
+    return f && f->ops->busy ? f->ops->busy(f) : 0;
+}

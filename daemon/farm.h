@@ -76,6 +76,9 @@ typedef struct xs_farm_ops {
                  xs_farm_t **out);
     void (*stop)(xs_farm_t *f);
     int (*workers)(const xs_farm_t *f);
+    /* Optional (NULL: the backend cannot drain, and a drain does not wait for it). */
+    void (*drain)(xs_farm_t *f);
+    int (*busy)(const xs_farm_t *f);
 } xs_farm_ops_t;
 
 struct xs_farm {
@@ -92,5 +95,14 @@ void xs_farm_stop(xs_farm_t *f);
 
 /* Worker processes (local) or array tasks (Slurm) running now. */
 int xs_farm_workers(const xs_farm_t *f);
+
+/* The daemon drains before it stops (daemon.h): the farm hands out no more tiles and lets its
+ * idle workers go, while the attempts under way run to their end and report as usual. When
+ * the last tile is done all_done follows as always. Local backend only; a no-op for the
+ * others. NULL is fine. */
+void xs_farm_drain(xs_farm_t *f);
+
+/* Attempts under way now that a drain waits for (0 for backends that cannot drain). */
+int xs_farm_busy(const xs_farm_t *f);
 
 #endif

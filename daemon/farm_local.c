@@ -7,6 +7,7 @@
 #include "farm_local.h"
 
 #include <cjson/cJSON.h>
+#include <math.h>
 #include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -16,6 +17,7 @@
 #include "../proto/buf.h"
 #include "child.h"
 #include "store.h"
+#include "tile_timeout.h"
 
 typedef struct worker {
     struct worker *next;
@@ -26,6 +28,7 @@ typedef struct worker {
     int tile;     /* assigned tile, -1 when idle */
     int log_tile; /* where its stderr goes */
     bool ready, exited, released;
+    double timeout; /* seconds the current tile was given */
     char last_err[512];
     char kill_reason[256];
 } worker_t;
@@ -41,6 +44,7 @@ typedef struct local_farm {
     int n_alloc; /* worker structs not yet freed */
     int startup_failures;
     bool stopping, released, closing, all_done_sent;
+    bool draining; /* no more tiles are handed out (xs_farm_drain) */
     uv_timer_t defer;
 } local_farm_t;
 
@@ -107,8 +111,7 @@ static void on_timeout(uv_timer_t *t)
     const xs_config_t *cfg = w->farm->o.cfg;
     if (w->tile >= 0)
         snprintf(w->kill_reason, sizeof w->kill_reason,
-                 "tile %d did not finish within the tile timeout of %g s", w->tile,
-                 cfg->tile_timeout);
+                 "tile %d did not finish within its timeout of %.3g s", w->tile, w->timeout);
     else
         snprintf(w->kill_reason, sizeof w->kill_reason,
                  "the worker did not become ready within %g s", cfg->worker_start_timeout);
@@ -134,12 +137,18 @@ static void assign(local_farm_t *f, worker_t *w, int t)
     tile->state = XS_STORE_TILE_RENDERING;
     w->tile = t;
     w->log_tile = t;
-    wlogf(w, t, "== tile %d (attempt %d) ==\nxsd: worker pid %d, rect [%d,%d)x[%d,%d)\n", t,
-          tile->attempts, w->pid, tile->x0, tile->x1, tile->y0, tile->y1);
+    xs_tile_timeout_t tt;
+    xs_tile_timeout(f->o.cfg, f->o.tiles, f->o.n_tiles, t, &tt);
+    w->timeout = tt.seconds;
+    char why[300];
+    xs_tile_timeout_describe(&tt, why, sizeof why);
+    wlogf(w, t,
+          "== tile %d (attempt %d) ==\nxsd: worker pid %d, rect [%d,%d)x[%d,%d), timeout %s\n",
+          t, tile->attempts, w->pid, tile->x0, tile->x1, tile->y0, tile->y1, why);
     char line[256];
     int n = snprintf(line, sizeof line, "{\"tile\":%d,\"rect\":[%d,%d,%d,%d],\"attempt\":%d}\n", t,
                      tile->x0, tile->y0, tile->x1, tile->y1, tile->attempts);
-    uv_timer_start(&w->timer, on_timeout, (uint64_t)(f->o.cfg->tile_timeout * 1000), 0);
+    uv_timer_start(&w->timer, on_timeout, (uint64_t)ceil(tt.seconds * 1000), 0);
     if (f->cbs.tile_started)
         f->cbs.tile_started(f->ctx, t, w->pid);
     if (xs_child_write(w->child, line, (size_t)n)) {
@@ -292,6 +301,18 @@ static int spawn_worker(local_farm_t *f)
     return 0;
 }
 
+/* Draining: workers without a tile are let go (stdin closed: they exit by themselves), so
+ * that only the attempts under way keep running. */
+static void release_idle(local_farm_t *f)
+{
+    for (worker_t *w = f->workers; w; w = w->next)
+        if (!w->exited && !w->released && w->tile < 0) {
+            w->released = true;
+            uv_timer_stop(&w->timer);
+            xs_child_close_stdin(w->child);
+        }
+}
+
 static void dispatch(local_farm_t *f)
 {
     if (f->stopping || f->released)
@@ -302,6 +323,10 @@ static void dispatch(local_farm_t *f)
             queued++;
         else if (f->o.tiles[i].state == XS_STORE_TILE_RENDERING)
             rendering++;
+    }
+    if (f->draining && queued) {
+        release_idle(f);
+        return;
     }
     int next = 0;
     for (worker_t *w = f->workers; w && queued; w = w->next) {
@@ -406,5 +431,33 @@ static int local_workers(const xs_farm_t *f)
     return f ? ((const local_farm_t *)f)->n_live : 0;
 }
 
-const xs_farm_ops_t xs_farm_local_ops = {
-    .name = "local", .start = local_start, .stop = local_stop_op, .workers = local_workers};
+static void local_drain(xs_farm_t *base)
+{
+    local_farm_t *f = (local_farm_t *)base;
+    if (f->draining || f->stopping || f->released)
+        return;
+    f->draining = true;
+    int busy = 0;
+    for (worker_t *w = f->workers; w; w = w->next)
+        busy += !w->exited && w->tile >= 0;
+    xs_joblog_printf(f->o.log, f->o.job_id, f->dir, XS_JOBLOG_WORKERS,
+                     "xsd: draining: no more tiles are handed out; %d under way may finish\n",
+                     busy);
+    dispatch(f);
+}
+
+static int local_busy(const xs_farm_t *base)
+{
+    const local_farm_t *f = (const local_farm_t *)base;
+    int n = 0;
+    for (const worker_t *w = f->workers; w; w = w->next)
+        n += !w->exited && w->tile >= 0;
+    return n;
+}
+
+const xs_farm_ops_t xs_farm_local_ops = {.name = "local",
+                                         .start = local_start,
+                                         .stop = local_stop_op,
+                                         .workers = local_workers,
+                                         .drain = local_drain,
+                                         .busy = local_busy};

@@ -16,6 +16,7 @@
 #include <string.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 static struct {
@@ -155,6 +156,131 @@ int xs_isolation_prepare_state(const char *state_dir, const char *jobs_dir)
     if (stat(jobs_dir, &st) || chmod(jobs_dir, (st.st_mode & 07777) | 0111))
         return -errno;
     return 0;
+}
+
+/* In the checking child: can this process reach path with mode (X_OK, R_OK | X_OK) through
+ * folders it may enter? On failure "FIELD\tsentence" into msg and false. */
+static bool reach(const char *field, const char *user, const char *path, int mode,
+                  const char *verb, char *msg, size_t n)
+{
+    char prefix[PATH_MAX];
+    size_t len = strlen(path);
+    if (len >= sizeof prefix) {
+        snprintf(msg, n, "%s\t%s: the path is too long to check", field, path);
+        return false;
+    }
+    const char *bad = NULL, *bad_verb = NULL;
+    int bad_errno = 0;
+    /* Every folder on the way, "/", "/a", "/a/b", then the path itself with its own mode. */
+    for (size_t i = 0; i < len && !bad; i++) {
+        if (path[i] != '/' || (i && path[i - 1] == '/'))
+            continue;
+        size_t k = i ? i : 1;
+        memcpy(prefix, path, k);
+        prefix[k] = 0;
+        if (access(prefix, X_OK)) {
+            bad = prefix;
+            bad_verb = "enter";
+            bad_errno = errno;
+        }
+    }
+    if (!bad && access(path, mode)) {
+        bad = path;
+        bad_verb = verb;
+        bad_errno = errno;
+    }
+    if (!bad)
+        return true;
+    struct stat st;
+    char how[128] = "";
+    if (!stat(bad, &st)) {
+        struct passwd *pw = getpwuid(st.st_uid);
+        snprintf(how, sizeof how, " (mode %04o, owner %s)", (unsigned)(st.st_mode & 07777),
+                 pw ? pw->pw_name : "?");
+    }
+    if (bad == path)
+        snprintf(msg, n, "%s\tworker-user '%s' cannot %s %s%s: %s", field, user, bad_verb, bad,
+                 how, strerror(bad_errno));
+    else
+        snprintf(msg, n, "%s\tworker-user '%s' cannot reach %s: it cannot %s the folder %s%s: %s",
+                 field, user, path, bad_verb, bad, how, strerror(bad_errno));
+    return false;
+}
+
+int xs_isolation_check_reach(const xs_config_t *cfg, const char *state_dir, const char *jobs_dir,
+                             xs_error_t *err)
+{
+    if (!iso.drop || (cfg->backend && strcmp(cfg->backend, "local")))
+        return 0;
+    const char *user = cfg->worker_user;
+    int fds[2];
+    if (pipe(fds))
+        return xs_error_set(err, -errno, "--worker-user", "cannot check what '%s' may reach: %s",
+                            user, strerror(errno));
+    fflush(NULL);
+    pid_t pid = fork();
+    if (pid < 0) {
+        int e = errno;
+        close(fds[0]);
+        close(fds[1]);
+        return xs_error_set(err, -e, "--worker-user", "cannot check what '%s' may reach: %s",
+                            user, strerror(e));
+    }
+    if (pid == 0) {
+        /* The child: the same drop as the wrapper (xs_isolation_exec_main), then looks. */
+        close(fds[0]);
+        char msg[2 * PATH_MAX + 512] = "";
+        size_t n = sizeof msg;
+        if (setgroups(0, NULL) || setgid(iso.gid) || setuid(iso.uid))
+            snprintf(msg, n, "--worker-user\tcannot switch to '%s' (uid %lld): %s", user,
+                     (long long)iso.uid, strerror(errno));
+        else if (reach("--worker", user, cfg->worker_path, X_OK, "execute", msg, n) &&
+                 reach("--state", user, state_dir, X_OK, "enter", msg, n) &&
+                 reach("--state", user, jobs_dir, X_OK, "enter", msg, n))
+            reach("--scene-root", user, cfg->scene_root, R_OK | X_OK, "read", msg, n);
+        size_t len = strlen(msg), off = 0;
+        while (off < len) {
+            ssize_t w = write(fds[1], msg + off, len - off);
+            if (w <= 0)
+                break;
+            off += (size_t)w;
+        }
+        _exit(0);
+    }
+    close(fds[1]);
+    char msg[2 * PATH_MAX + 512];
+    size_t got = 0;
+    for (;;) {
+        ssize_t r = read(fds[0], msg + got, sizeof msg - 1 - got);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r <= 0)
+            break;
+        got += (size_t)r;
+        if (got >= sizeof msg - 1)
+            break;
+    }
+    msg[got] = 0;
+    close(fds[0]);
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR)
+        ;
+    if (!got && WIFEXITED(status) && WEXITSTATUS(status) == 0)
+        return 0;
+    if (!got)
+        return xs_error_set(err, XS_EUSAGE, "--worker-user",
+                            "the check of what '%s' may reach ended abnormally (status %d)",
+                            user, status);
+    char *tab = strchr(msg, '\t');
+    const char *text = msg;
+    if (tab) {
+        *tab = 0;
+        text = tab + 1;
+    }
+    return xs_error_set(err, XS_EUSAGE, tab ? msg : "--worker-user",
+                        "%s; the workers run as '%s' and could not start: fix the permissions "
+                        "or choose paths that user can reach",
+                        text, user);
 }
 
 bool xs_isolation_is_exec(int argc, char **argv)

@@ -52,6 +52,15 @@ int xs_isolation_prepare_dir(const char *job_dir);
 /* Makes the state and jobs folders traversable by worker-user; nothing without one. */
 int xs_isolation_prepare_state(const char *state_dir, const char *jobs_dir);
 
+/* Start-up, before the loop runs (blocking: it forks and waits): with worker-user, checks as
+ * that user (a child that drops to it exactly as the wrapper does) that it can execute the
+ * worker and enter every folder on the way to it, enter the state and jobs folders, and read
+ * and enter the scene root. Without it, or for the slurm backend, there is nothing to check.
+ * 0, or XS_EUSAGE with err naming the path, what the user cannot do with it and its mode and
+ * owner, so that xsd refuses to start instead of failing every job with "Permission denied". */
+int xs_isolation_check_reach(const xs_config_t *cfg, const char *state_dir, const char *jobs_dir,
+                             xs_error_t *err);
+
 /* True when argv asks for the wrapper mode. */
 bool xs_isolation_is_exec(int argc, char **argv);
 

@@ -139,7 +139,15 @@ static void publish_tile(xs_run_t *r, int t, const char *error)
 
 /* Moves the job in the store and tells subscribers; a refused transition is logged (it means
  * the job was changed from outside, e.g. cancelled, and the run is being halted). */
+static int set_state_err(xs_run_t *r, int state, const char *error, xs_error_t *out);
+
 static int set_state(xs_run_t *r, int state, const char *error)
+{
+    return set_state_err(r, state, error, NULL);
+}
+
+/* set_state, with the store's error copied to *out (may be NULL). */
+static int set_state_err(xs_run_t *r, int state, const char *error, xs_error_t *out)
 {
     xs_error_t err = {0};
     int rc = xs_store_job_set_state(r->d->store, r->id, xs_store_job_state_name(state), error,
@@ -147,6 +155,8 @@ static int set_state(xs_run_t *r, int state, const char *error)
     if (rc)
         fprintf(stderr, "xsd: job %s: cannot enter %s: %s\n", r->pub,
                 xs_store_job_state_name(state), err.message);
+    if (out)
+        *out = err;
     xs_jobs_publish_state(r->d, r->id);
     /* The scheduler starts one queued job per look (the next queued one is this one until it
      * leaves queued): now that it has, let it fill the next of max-jobs slots. */
@@ -182,9 +192,12 @@ static void end_run(xs_run_t *r, int state, const char *error)
         if (r->tiles[t].stored_state == XS_STORE_TILE_RENDERING &&
             r->tiles[t].state == XS_STORE_TILE_QUEUED)
             set_tile(r, t, XS_STORE_TILE_QUEUED, NULL, 0);
-    int rc = set_state(r, state, error);
-    if (rc && rc != XS_ECONFLICT) /* not stored (disk full?): keep trying */
-        xs_persist_retry_final(r->d, r->id, r->pub, state, error);
+    xs_error_t serr = {0};
+    int rc = set_state_err(r, state, error, &serr);
+    if (rc && rc != XS_ECONFLICT) { /* not stored (disk full?): keep trying */
+        xs_persist_retry_final_err(r->d, r->id, r->pub, state, error, serr.message);
+        xs_jobs_publish_state(r->d, r->id); /* the state from memory (persist_retry.h) */
+    }
     xs_sched_run_ended(r->d, r);
     maybe_free(r);
 }
@@ -354,6 +367,12 @@ static void start_farm(xs_run_t *r)
     r->phase = XS_RUN_RENDERING;
     r->t_render = xs_now();
     r->samples_at_render = r->samples_done;
+    if (r->d->draining) {
+        /* No tile starts now: the next xsd renders them. */
+        xs_joblog_printf(r->d->log, r->id, r->dir, XS_JOBLOG_WORKERS,
+                         "xsd: draining: the tiles are left for the next start\n");
+        return;
+    }
     xs_farm_opts_t o = {.loop = r->d->loop,
                         .cfg = r->d->cfg,
                         .log = r->d->log,
@@ -741,6 +760,21 @@ void xs_run_halt(xs_run_t *r)
     maybe_free(r);
 }
 
+void xs_run_drain(xs_run_t *r)
+{
+    if (!r->halted && !r->ended)
+        xs_farm_drain(r->farm);
+}
+
+bool xs_run_busy(const xs_run_t *r)
+{
+    if (r->halted || r->ended)
+        return false;
+    if (r->phase != XS_RUN_RENDERING)
+        return true;
+    return xs_farm_busy(r->farm) > 0;
+}
+
 int xs_run_workers(const xs_run_t *r)
 {
     return r ? xs_farm_workers(r->farm) : 0;
@@ -848,6 +882,7 @@ void xs_jobs_publish_state(xs_daemon_t *d, int64_t id)
         xs_store_job_clear(&j);
         return;
     }
+    xs_persist_retry_overlay(&j);
     cJSON *o = xs_job_json(&j, xs_sched_find(d, id), "state");
     bool final = xs_store_job_state_final(j.state);
     xs_store_job_clear(&j);

@@ -72,6 +72,15 @@ void xs_run_halt(xs_run_t *r);
 /* Live worker processes of the run. */
 int xs_run_workers(const xs_run_t *r);
 
+/* The daemon drains (daemon.h): the run's farm hands out no more tiles; a run that reaches
+ * rendering later starts no farm at all. Steps in flight (prepass, tiling, tile checks,
+ * stitching, attempts under way) go on. */
+void xs_run_drain(xs_run_t *r);
+
+/* Does the run still have work under way that a drain waits for? False once it is halted or
+ * ended, or rendering with no attempt under way. */
+bool xs_run_busy(const xs_run_t *r);
+
 /* The API's job object for j; run (may be NULL) adds the live fields; event, when not NULL,
  * is put first as "event" (the form of /events lines). */
 cJSON *xs_job_json(const xs_store_job_t *j, const xs_run_t *run, const char *event);

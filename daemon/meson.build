@@ -16,6 +16,7 @@ daemon_sources = files(
   'stitch.c',
   'farm.c',
   'farm_local.c',
+  'tile_timeout.c',
   'farm_slurm.c',
   'slurm_util.c',
   'slurm_files.c',

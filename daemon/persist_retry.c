@@ -20,6 +20,7 @@ typedef struct pending {
     int state;
     char pub[32];
     char *error;
+    double since; /* when the state was reached */
     int tries;
     struct pending *next;
 } pending_t;
@@ -31,6 +32,7 @@ static struct {
     bool timer_open;
     uint64_t base_ms, cap_ms, delay_ms; /* delay_ms: the wait of the round scheduled */
     uint64_t attempts;
+    char last_error[XS_ERROR_MESSAGE_MAX]; /* the store's, for /v1/health */
 } rq;
 
 static uint64_t base_ms(void)
@@ -79,8 +81,10 @@ static void on_round(uv_timer_t *t)
         rq.attempts++;
         int rc = xs_store_job_set_state(p->d->store, p->id, xs_store_job_state_name(p->state),
                                         p->error, &err);
-        if (rc && rc != XS_ECONFLICT)
+        if (rc && rc != XS_ECONFLICT) {
+            snprintf(rq.last_error, sizeof rq.last_error, "%s", err.message);
             break; /* still refused: the rest would be too */
+        }
         if (rc)
             fprintf(stderr, "xsd: job %s: not stored as %s after all: %s\n", p->pub,
                     xs_store_job_state_name(p->state), err.message);
@@ -95,6 +99,7 @@ static void on_round(uv_timer_t *t)
     }
     if (!rq.head) {
         rq.delay_ms = 0;
+        rq.last_error[0] = 0;
         return;
     }
     uint64_t next = stored ? base_ms() : rq.delay_ms * 2;
@@ -104,8 +109,73 @@ static void on_round(uv_timer_t *t)
 void xs_persist_retry_final(xs_daemon_t *d, int64_t id, const char *pub, int state,
                             const char *error)
 {
+    xs_persist_retry_final_err(d, id, pub, state, error, NULL);
+}
+
+static pending_t *find(int64_t id)
+{
+    for (pending_t *p = rq.head; p; p = p->next)
+        if (p->id == id)
+            return p;
+    return NULL;
+}
+
+bool xs_persist_retry_has(int64_t id)
+{
+    return find(id) != NULL;
+}
+
+bool xs_persist_retry_overlay(xs_store_job_t *j)
+{
+    const pending_t *p = find(j->id);
+    if (!p)
+        return false;
+    j->state = xs_store_job_state_name(p->state);
+    j->paused_from = NULL;
+    if (p->error)
+        j->error = p->error;
+    if (xs_store_job_state_final(j->state) && j->finished <= 0)
+        j->finished = p->since;
+    return true;
+}
+
+void xs_persist_retry_forget(int64_t id)
+{
+    for (pending_t **pp = &rq.head, *prev = NULL; *pp; prev = *pp, pp = &(*pp)->next) {
+        pending_t *p = *pp;
+        if (p->id != id)
+            continue;
+        *pp = p->next;
+        if (rq.tail == &p->next)
+            rq.tail = prev ? &prev->next : NULL;
+        if (!rq.head)
+            rq.tail = NULL;
+        rq.n--;
+        pending_free(p);
+        return;
+    }
+}
+
+int xs_persist_retry_reason(char *buf, size_t n)
+{
+    if (!rq.n)
+        return 0;
+    snprintf(buf, n,
+             "the store cannot record the state of %d job%s (%s %s first), retried with "
+             "backoff: %s",
+             rq.n, rq.n == 1 ? "" : "s", rq.head->pub, xs_store_job_state_name(rq.head->state),
+             rq.last_error[0] ? rq.last_error : "its write was refused");
+    return rq.n;
+}
+
+void xs_persist_retry_final_err(xs_daemon_t *d, int64_t id, const char *pub, int state,
+                                const char *error, const char *store_error)
+{
     if (d->stopping)
         return; /* the next start resumes the job from the store */
+    if (store_error)
+        snprintf(rq.last_error, sizeof rq.last_error, "%s", store_error);
+    xs_persist_retry_forget(id); /* one pending state per job: the latest */
     pending_t *p = calloc(1, sizeof *p);
     if (!p)
         return;
@@ -114,6 +184,7 @@ void xs_persist_retry_final(xs_daemon_t *d, int64_t id, const char *pub, int sta
     p->state = state;
     snprintf(p->pub, sizeof p->pub, "%s", pub);
     p->error = error ? strdup(error) : NULL;
+    p->since = xs_now();
     if (!rq.timer_open) {
         uv_timer_init(d->loop, &rq.timer);
         uv_unref((uv_handle_t *)&rq.timer);
@@ -140,6 +211,7 @@ void xs_persist_retry_close(void)
     while (rq.head)
         pop_head();
     rq.delay_ms = 0;
+    rq.last_error[0] = 0;
     if (rq.timer_open && !uv_is_closing((uv_handle_t *)&rq.timer)) {
         uv_timer_stop(&rq.timer);
         uv_close((uv_handle_t *)&rq.timer, on_timer_closed);

@@ -2,8 +2,11 @@
  * A job's final state that the store could not record (the state folder's disk is full, an
  * I/O error) is retried until it sticks, so that once space comes back the job shows failed
  * (or done) and can be retried, instead of staying "rendering" in the store with no run
- * behind it. Until then the job reads as it was stored; a restart of the daemon would resume
- * it from there, which is also correct.
+ * behind it. Until then the API tells the truth from memory: the read paths lay the states
+ * not yet stored over what the store says (xs_persist_retry_overlay: GET /v1/jobs/{id}, the
+ * list, the events, the job controls), and /v1/health says "degraded" with the store's last
+ * error (xs_persist_retry_reason). A restart of the daemon meanwhile forgets the overlay and
+ * resumes the job from the store, which is also correct.
  *
  * One timer serves every stuck job. Each round tries the jobs oldest first and stops at the
  * first write the store still refuses (the others would be refused the same way, and each
@@ -16,13 +19,35 @@
 #ifndef XS_DAEMON_PERSIST_RETRY_H
 #define XS_DAEMON_PERSIST_RETRY_H
 
+#include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #include "daemon.h"
+#include "store.h"
 
 /* Keeps trying to store job id (public id pub) as state (a store state number) with error. */
 void xs_persist_retry_final(xs_daemon_t *d, int64_t id, const char *pub, int state,
                             const char *error);
+
+/* The same, with the store's error message for the write that was refused (NULL: none). */
+void xs_persist_retry_final_err(xs_daemon_t *d, int64_t id, const char *pub, int state,
+                                const char *error, const char *store_error);
+
+/* When job j (as read from the store) has a state not stored yet: j's state, error and
+ * finished become that state's (the strings borrowed from the retry, valid until the next
+ * loop turn) and true is returned; otherwise j is left alone. */
+bool xs_persist_retry_overlay(xs_store_job_t *j);
+
+/* Does job id have a state not stored yet? */
+bool xs_persist_retry_has(int64_t id);
+
+/* Drops job id's pending state (the job was changed since, e.g. cancelled). */
+void xs_persist_retry_forget(int64_t id);
+
+/* The jobs whose state is not stored yet (0: the store is keeping up) and, when there are
+ * some, a sentence for /v1/health into buf: how many, and the store's last error. */
+int xs_persist_retry_reason(char *buf, size_t n);
 
 /* Stops every pending retry (the next start resumes those jobs from the store). */
 void xs_persist_retry_close(void);

@@ -17,6 +17,7 @@
 #include "batch.h"
 #include "daemon.h"
 #include "jobs.h"
+#include "persist_retry.h"
 #include "reply.h"
 #include "scheduler.h"
 #include "stitch.h"
@@ -50,12 +51,15 @@ static bool parse_id(xs_conn_t *c, const char *text, int64_t *id)
     return false;
 }
 
-/* Reads the job; answers the error itself. */
+/* Reads the job, with a state the store could not record yet laid over it
+ * (persist_retry.h); answers the error itself. */
 static bool get_job(xs_daemon_t *d, xs_conn_t *c, int64_t id, xs_store_job_t *j)
 {
     xs_error_t err = {0};
-    if (!xs_store_job_get(d->store, id, j, &err))
+    if (!xs_store_job_get(d->store, id, j, &err)) {
+        xs_persist_retry_overlay(j);
         return true;
+    }
     xs_store_job_clear(j);
     if (err.code == XS_ENOT_FOUND) {
         char pub[XS_STORE_PUBLIC_ID_MAX];
@@ -167,6 +171,29 @@ static bool send_file(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, cons
 
 /* --- handlers --- */
 
+/* While the daemon drains (daemon.h) new work is refused with 503 and a Retry-After of the
+ * seconds the drain may still take (the earliest a restarted daemon can answer); true when
+ * the request was answered so. */
+static bool refuse_draining(xs_daemon_t *d, xs_conn_t *c, const char *what)
+{
+    if (!d->draining)
+        return false;
+    double left = xs_daemon_drain_left(d);
+    long after = (long)ceil(left) + 1;
+    xs_error_t err = {0};
+    xs_error_set(&err, XS_ESHUTTING_DOWN, NULL,
+                 "xsd is draining before it stops: no new %s are accepted; the tiles under way "
+                 "finish within %.0f s, then the daemon stops; submit again after its restart",
+                 what, ceil(left));
+    xs_buf_t body = XS_BUF_INIT;
+    xs_http_error_json(&body, &err);
+    char hdr[64];
+    snprintf(hdr, sizeof hdr, "Retry-After: %ld\r\n", after);
+    xs_conn_respond(c, 503, "application/json", body.data, body.len, hdr);
+    xs_buf_free(&body);
+    return true;
+}
+
 typedef struct submit_req {
     xs_daemon_t *d;
     xs_conn_t *conn;
@@ -195,6 +222,8 @@ static void on_submitted(void *ctx, int rc, const xs_error_t *err, int64_t id)
 static bool h_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
 {
     (void)caps;
+    if (refuse_draining(d, c, "jobs"))
+        return false;
     submit_req_t *s = calloc(1, sizeof *s);
     if (!s) {
         xs_conn_fail(c, XS_ENOMEM, NULL, "out of memory");
@@ -216,15 +245,31 @@ static bool h_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_
 typedef struct list_ctx {
     xs_daemon_t *d;
     cJSON *arr;
+    /* When states the store has not recorded yet are laid over its own (persist_retry.h),
+     * the state filter and the limit apply here, after the overlay, not in the store. */
+    const char *const *states;
+    int n_states;
+    long limit, n;
 } list_ctx_t;
 
 static int list_one(const xs_store_job_t *job, void *arg)
 {
     list_ctx_t *l = arg;
-    cJSON *o = xs_job_json(job, xs_sched_find(l->d, job->id), NULL);
+    xs_store_job_t j = *job;
+    if (xs_persist_retry_overlay(&j) || l->n_states) {
+        bool want = !l->n_states;
+        for (int i = 0; i < l->n_states && !want; i++)
+            want = !strcmp(l->states[i], j.state);
+        if (!want)
+            return 0;
+    }
+    if (l->limit > 0 && l->n >= l->limit)
+        return 1;
+    cJSON *o = xs_job_json(&j, xs_sched_find(l->d, j.id), NULL);
     if (!o)
         return XS_ENOMEM;
     cJSON_AddItemToArray(l->arr, o);
+    l->n++;
     return 0;
 }
 
@@ -264,9 +309,18 @@ static bool h_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t 
         }
     }
     cJSON *o = cJSON_CreateObject();
-    list_ctx_t l = {d, cJSON_AddArrayToObject(o, "jobs")};
+    list_ctx_t l = {d, cJSON_AddArrayToObject(o, "jobs"), NULL, 0, 0, 0};
     xs_error_t err = {0};
-    if (xs_store_job_list(d->store, states, n_states, (int)limit, list_one, &l, &err)) {
+    if (xs_persist_retry_pending()) {
+        /* A job's true state may differ from the stored one: filter after the overlay. */
+        l.states = states;
+        l.n_states = n_states;
+        l.limit = limit;
+        n_states = 0;
+        limit = 0;
+    }
+    int rc = xs_store_job_list(d->store, states, n_states, (int)limit, list_one, &l, &err);
+    if (rc < 0) {
         cJSON_Delete(o);
         xs_conn_respond_error(c, &err);
         return false;
@@ -292,6 +346,18 @@ static bool control(xs_daemon_t *d, xs_conn_t *c, const char *idtext, control_fn
     if (!parse_id(c, idtext, &id))
         return false;
     xs_error_t err = {0};
+    if (fn != xs_sched_cancel && xs_persist_retry_has(id)) {
+        /* The store still holds the job's old state: acting on it would contradict what
+         * GET answers. A cancel is fine (it is stored instead, and wins). */
+        xs_store_job_t j = {0};
+        if (get_job(d, c, id, &j))
+            xs_conn_fail(c, XS_ECONFLICT, "state",
+                         "job %s is %s, but the store cannot record that yet (see "
+                         "/v1/health); try again once it can",
+                         idtext, j.state);
+        xs_store_job_clear(&j);
+        return false;
+    }
     if (fn(d, id, &err)) {
         if (err.code == XS_ENOT_FOUND)
             xs_conn_fail(c, XS_ENOT_FOUND, "id", "no job %s", idtext);
@@ -299,6 +365,8 @@ static bool control(xs_daemon_t *d, xs_conn_t *c, const char *idtext, control_fn
             xs_conn_respond_error(c, &err);
         return false;
     }
+    if (fn == xs_sched_cancel)
+        xs_persist_retry_forget(id);
     respond_job(d, c, id, 200, NULL);
     return false;
 }
@@ -637,7 +705,18 @@ static bool h_health(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_
     (void)req;
     (void)caps;
     cJSON *o = cJSON_CreateObject();
-    cJSON_AddStringToObject(o, "status", "ok");
+    char reason[XS_ERROR_MESSAGE_MAX + 200];
+    int unstored = xs_persist_retry_reason(reason, sizeof reason);
+    if (d->draining) {
+        cJSON_AddStringToObject(o, "status", "draining");
+        cJSON_AddNumberToObject(o, "drain_seconds_left", xs_daemon_drain_left(d));
+    } else {
+        cJSON_AddStringToObject(o, "status", unstored ? "degraded" : "ok");
+    }
+    if (unstored) {
+        cJSON_AddStringToObject(o, "reason", reason);
+        cJSON_AddNumberToObject(o, "unstored_jobs", unstored);
+    }
     cJSON_AddStringToObject(o, "version", "0.1.0");
     cJSON_AddNumberToObject(o, "uptime_seconds", xs_now() - d->t_start);
     cJSON_AddNumberToObject(o, "workers", xs_sched_workers(d));
@@ -674,6 +753,8 @@ static bool h_metrics(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps
 static bool h_batch_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps)
 {
     (void)caps;
+    if (refuse_draining(d, c, "batches"))
+        return false;
     return xs_batch_route_submit(d, c, req);
 }
 

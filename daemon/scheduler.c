@@ -131,7 +131,7 @@ static void on_kick(uv_timer_t *t)
 {
     xs_sched_t *s = t->data;
     xs_daemon_t *d = s->d;
-    if (s->shutting_down)
+    if (s->shutting_down || d->draining)
         return;
     int active = active_runs(s);
     while (active < d->cfg->max_jobs) {
@@ -333,6 +333,20 @@ int xs_sched_set_priority(xs_daemon_t *d, int64_t id, int priority, xs_error_t *
     xs_jobs_publish_state(d, id);
     xs_sched_kick(d);
     return 0;
+}
+
+void xs_sched_drain(xs_daemon_t *d)
+{
+    for (xs_run_t *r = d->sched ? d->sched->runs : NULL; r; r = r->next)
+        xs_run_drain(r);
+}
+
+int xs_sched_busy(xs_daemon_t *d)
+{
+    int n = 0;
+    for (xs_run_t *r = d->sched ? d->sched->runs : NULL; r; r = r->next)
+        n += xs_run_busy(r);
+    return n;
 }
 
 void xs_sched_shutdown(xs_daemon_t *d)

@@ -47,6 +47,12 @@ int xs_sched_resume(xs_daemon_t *d, int64_t id, xs_error_t *err);
 int xs_sched_retry(xs_daemon_t *d, int64_t id, xs_error_t *err);
 int xs_sched_set_priority(xs_daemon_t *d, int64_t id, int priority, xs_error_t *err);
 
+/* Drain (daemon.h): no new run starts; every run drains (xs_run_drain). */
+void xs_sched_drain(xs_daemon_t *d);
+
+/* Runs with work under way that a drain waits for (xs_run_busy). */
+int xs_sched_busy(xs_daemon_t *d);
+
 /* Shutdown: halts every run; no new run starts. */
 void xs_sched_shutdown(xs_daemon_t *d);
 
