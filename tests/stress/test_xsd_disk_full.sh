@@ -6,6 +6,11 @@
 # tile file and the cause (no space left / file too large), the daemon must keep answering,
 # and once the space is back a retry of the job and a new job end done, bit-identical to
 # `xsworker render`. XS_DISK_NO_TMPFS=1 forces the file-size limit.
+# With the tmpfs, the store itself cannot record the failure while the disk is full: the API
+# must still tell the truth from memory (daemon/persist_retry.h): the job reads failed (its
+# answer and the list, filtered or not) while the database still says rendering, and
+# /v1/health says degraded naming the store's error; once space is back, health is ok again,
+# the database says failed, and a restarted xsd still answers failed.
 . "$(dirname "$0")/stress_lib.sh"
 
 DISK="$TMP/disk"
@@ -59,13 +64,46 @@ if $mounted; then
     # says it first, and the daemon must keep answering meanwhile.
     failed_logged() { grep -q "job $id failed:" "$XSD_LOG"; }
     check "the job fails while the disk is full" wait_until 120 failed_logged
+    # stored_state ID: the state in the database itself (a read works on a full disk).
+    stored_state() {
+        python3 -c 'import sqlite3, sys
+db = sqlite3.connect("file:" + sys.argv[1] + "?mode=ro", uri=True)
+print(db.execute("select state from jobs where id = ?", (int(sys.argv[2][2:]),)).fetchone()[0])' \
+            "$STATE/xsd.db" "$1"
+    }
+    unstored() { grep -q "job $id: will keep trying to store it as failed" "$XSD_LOG"; }
+    check "the store could not record the failure" unstored
+    check "the database still says rendering ($(stored_state "$id"))" test "$(stored_state "$id")" = rendering
     h=$(api GET /v1/health)
-    check "the daemon keeps serving with the disk full: $h" test "$(printf '%s' "$h" | jget status)" = ok
-    api GET "/v1/jobs/$id" >/dev/null
+    check "health answers with the disk full: $(status)" test "$(status)" = 200
+    check "health says degraded while the store cannot keep up: $h" \
+        test "$(printf '%s' "$h" | jget status)" = degraded
+    check "... with the store's error as the reason: $h" grep -q "disk is full" <<<"$(printf '%s' "$h" | jget reason)"
+    check "... naming the job: $h" grep -q "$id" <<<"$(printf '%s' "$h" | jget reason)"
+    api GET "/v1/jobs/$id" >"$TMP/job-full"
     check "job status still answers with the disk full: $(status)" test "$(status)" = 200
+    check "the job reads failed from memory with the disk full: $(cat "$TMP/job-full")" \
+        test "$(jget state <"$TMP/job-full")" = failed
+    check "... with its error" grep -q "No space left on device" <<<"$(jget error <"$TMP/job-full")"
+    check "... and a finish time" test "$(jget finished <"$TMP/job-full")" != null
+    listed() { api GET "/v1/jobs$1" | python3 -c '
+import json, sys
+print(" ".join(j["state"] for j in json.load(sys.stdin)["jobs"] if j["id"] == sys.argv[1]))' "$id"; }
+    check "the list says failed ($(listed ''))" test "$(listed '')" = failed
+    check "the list of failed jobs has it ($(listed '?state=failed'))" test "$(listed '?state=failed')" = failed
+    check "the list of rendering jobs has not ($(listed '?state=rendering'))" test -z "$(listed '?state=rendering')"
+    api POST "/v1/jobs/$id/retry" >"$TMP/retry-full"
+    check "a retry before the failure is stored is refused: $(status) $(cat "$TMP/retry-full")" test "$(status)" = 409
     rm -f "$DISK/filler"
-    # Space is back: the failure reaches the store (daemon/persist_retry.h).
-    wait_state "$id" failed 30
+    # Space is back: the failure reaches the store (daemon/persist_retry.h; its waits are at
+    # most 30 s) and health is ok again.
+    health_ok() { [ "$(api GET /v1/health | jget status)" = ok ]; }
+    check "health is ok again once the space is back: $(api GET /v1/health)" wait_until 60 health_ok
+    check "the database now says failed ($(stored_state "$id"))" test "$(stored_state "$id")" = failed
+    check "the job still reads failed" test "$(job_state "$id")" = failed
+    stop_xsd
+    start_xsd --workers 1 --tile-attempts 2 --lag-ms 0
+    check "after a restart the job is still failed (stored): $(job_state "$id")" test "$(job_state "$id")" = failed
 else
     wait_state "$id" failed 120
     h=$(api GET /v1/health)

@@ -3,8 +3,11 @@
 # first instruction (a worker script records /proc/self/limits); the CPU limit kills a worker
 # that spins past it, and the job fails naming the signal; as root with --worker-user nobody
 # the workers run as nobody, the job folder is theirs, the state folder is not listable by
-# others, and the job still equals `xsworker render` bit for bit. Bad worker-user values and
-# token files readable by group or others stop xsd at start-up.
+# others, and the job still equals `xsworker render` bit for bit, wherever the checkout lives
+# (the worker is copied to a folder nobody can reach: a checkout under a 0700 folder must not
+# matter). xsd refuses to start, naming the path, when worker-user cannot execute the worker
+# or enter the state folder (a 0700 folder on the way, a worker only its owner may run). Bad
+# worker-user values and token files readable by group or others stop xsd at start-up.
 . "$(dirname "$0")/stress_lib.sh"
 
 asan=false
@@ -60,6 +63,49 @@ if [ "$(id -u)" = 0 ] && id nobody >/dev/null 2>&1; then
     chmod 711 "$TMP"
     chmod 755 "$ROOT"
     chmod 644 "$ROOT"/*.json
+    # The build's xsworker may sit in a folder nobody cannot enter (a checkout under a 0700
+    # folder): the workers run a copy in a folder they can reach.
+    mkdir -m 755 "$TMP/bin"
+    cp "$XSWORKER" "$TMP/bin/xsworker"
+    chmod 755 "$TMP/bin/xsworker"
+    sed -i "s|exec \"$XSWORKER\"|exec \"$TMP/bin/xsworker\"|" "$TMP/record.sh"
+    check "the worker script runs the copy" grep -q "exec \"$TMP/bin/xsworker\"" "$TMP/record.sh"
+
+    # 3a. Refusals before the loop starts: a worker in a 0700 folder, a worker only root may
+    # run, a state folder inside a 0700 folder. Exit 1, the path and the cause named, no
+    # daemon left listening.
+    mkdir -m 700 "$TMP/private"
+    cp "$XSWORKER" "$TMP/private/xsworker"
+    cp "$XSWORKER" "$TMP/bin/xsworker-root-only"
+    chmod 700 "$TMP/bin/xsworker-root-only"
+    refused() { # WHAT NEEDLE FLAGS...: xsd must refuse to start, saying NEEDLE
+        local what=$1 needle=$2
+        shift 2
+        timeout 20 "$XSD" --socket "$SOCK" --state "$STATE" --scene-root "$ROOT" --worker-user nobody \
+            "$@" >"$TMP/out" 2>&1
+        local rc=$?
+        check "$what: xsd exits non-zero (exit $rc): $(cat "$TMP/out")" test "$rc" != 0 -a "$rc" != 124
+        check "$what: the message names the path and the cause: $(cat "$TMP/out")" grep -qF -- "$needle" "$TMP/out"
+        check "$what: no socket is left" test ! -S "$SOCK"
+    }
+    refused "a worker inside a 0700 folder" \
+        "--worker: worker-user 'nobody' cannot reach $TMP/private/xsworker: it cannot enter the folder $TMP/private (mode 0700, owner root): Permission denied" \
+        --worker "$TMP/private/xsworker"
+    refused "a worker only root may execute" \
+        "--worker: worker-user 'nobody' cannot execute $TMP/bin/xsworker-root-only (mode 0700, owner root): Permission denied" \
+        --worker "$TMP/bin/xsworker-root-only"
+    timeout 20 "$XSD" --socket "$SOCK" --state "$TMP/private/state" --scene-root "$ROOT" \
+        --worker-user nobody --worker "$TMP/bin/xsworker" >"$TMP/out" 2>&1
+    rc=$?
+    check "a state folder inside a 0700 folder: exit $rc: $(cat "$TMP/out")" test "$rc" != 0 -a "$rc" != 124
+    check "... naming it: $(cat "$TMP/out")" grep -qF -- "--state: worker-user 'nobody' cannot reach $TMP/private/state: it cannot enter the folder $TMP/private (mode 0700, owner root)" "$TMP/out"
+    mkdir -m 700 "$TMP/scenes-private"
+    refused "a scene root nobody cannot read" \
+        "--scene-root: worker-user 'nobody' cannot read $TMP/scenes-private (mode 0700, owner root)" \
+        --worker "$TMP/bin/xsworker" --scene-root "$TMP/scenes-private"
+    count isolation unreachable_paths_refused 4
+
+    # 3b. The job renders as nobody.
     start_xsd --workers 2 --worker "$TMP/record.sh" --worker-user nobody
     chmod 733 "$TMP" # the limits script of workers running as nobody writes here
     reference "$ROOT/tiny.json" xs 8 "$TMP/ref-xs.exr"
