@@ -32,6 +32,7 @@ unit_tests = {
   'test_slurm_util' : daemon_dep,
   'test_stats' : daemon_dep,
   'test_persist_retry' : daemon_dep,
+  'test_tile_timeout' : daemon_dep,
 }
 foreach name, dep : unit_tests
   if fs.exists(name + '.c')

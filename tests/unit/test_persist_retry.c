@@ -111,6 +111,22 @@ static void test_backoff(void)
     XS_CHECK_INT(xs_persist_retry_pending(), 3);
     XS_CHECK_INT(xs_persist_retry_delay_ms(), 20);
 
+    /* Until stored, the read paths see the failure from memory, and health has a reason. */
+    xs_store_job_t j = {0};
+    XS_CHECK_INT(xs_store_job_get(d.store, ids[1], &j, &err), 0);
+    XS_CHECK_STR(j.state, "rendering");
+    XS_CHECK(xs_persist_retry_overlay(&j));
+    XS_CHECK_STR(j.state, "failed");
+    XS_CHECK_STR(j.error, "no space left");
+    XS_CHECK(j.finished > 0);
+    xs_store_job_clear(&j);
+    XS_CHECK(xs_persist_retry_has(ids[0]));
+    char reason[600];
+    XS_CHECK_INT(xs_persist_retry_reason(reason, sizeof reason), 3);
+    xs_store_public_id(ids[0], pub);
+    XS_CHECK_CONTAINS(reason, "cannot record the state of 3 jobs");
+    XS_CHECK_CONTAINS(reason, pub);
+
     /* Refused rounds at 20, 60, 140, 300, 460, ... ms: about 7 in 1.1 s, one write each. */
     run_for(&loop, 1100);
     uint64_t tried = xs_persist_retry_attempts();
@@ -125,6 +141,8 @@ static void test_backoff(void)
     XS_CHECK_INT(seen[2], 80);
     XS_CHECK_INT(seen[3], 160);
     XS_CHECK_INT(xs_persist_retry_pending(), 3);
+    xs_persist_retry_reason(reason, sizeof reason);
+    XS_CHECK_CONTAINS(reason, "readonly"); /* the store's own error, from a refused round */
     refuse(d.store, 0);
     for (int i = 0; i < 3; i++)
         check_job(d.store, ids[i], "rendering", NULL);
@@ -136,6 +154,10 @@ static void test_backoff(void)
     XS_CHECK_INT(xs_persist_retry_attempts(), tried + 3);
     for (int i = 0; i < 3; i++)
         check_job(d.store, ids[i], "failed", "no space left");
+    XS_CHECK_INT(xs_persist_retry_reason(reason, sizeof reason), 0);
+    XS_CHECK_INT(xs_store_job_get(d.store, ids[1], &j, &err), 0);
+    XS_CHECK(!xs_persist_retry_overlay(&j));
+    xs_store_job_clear(&j);
 
     /* Reset on success: a job stored in a round brings the wait back to 20 ms for the one
      * still refused behind it (a job the store does not have is refused every time). */
