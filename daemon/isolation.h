@@ -24,7 +24,10 @@
  * xsd to run as root, or to be xsd's own user. With it, xsd makes the state folder 0711 and the
  * jobs folder traversable, and chowns each job's folder and its tiles/ to the user, which
  * must be able to read the scene root; the database, the cache and other jobs' files stay the
- * daemon's. When xsd runs as root without worker-user it warns at start-up.
+ * daemon's. Before the loop starts xsd checks, as that user, that it can reach all of this
+ * (xs_isolation_check_reach) and refuses to start otherwise, so that a worker in a folder the
+ * user cannot enter is one clear error at start-up, not a "Permission denied" in every job.
+ * When xsd runs as root without worker-user it warns at start-up.
  */
 #ifndef XS_DAEMON_ISOLATION_H
 #define XS_DAEMON_ISOLATION_H
