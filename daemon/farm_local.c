@@ -111,7 +111,7 @@ static void on_timeout(uv_timer_t *t)
     const xs_config_t *cfg = w->farm->o.cfg;
     if (w->tile >= 0)
         snprintf(w->kill_reason, sizeof w->kill_reason,
-                 "tile %d did not finish within its timeout of %.3g s", w->tile, w->timeout);
+                 "tile %d did not finish within the tile timeout of %.3g s", w->tile, w->timeout);
     else
         snprintf(w->kill_reason, sizeof w->kill_reason,
                  "the worker did not become ready within %g s", cfg->worker_start_timeout);

@@ -46,7 +46,7 @@ check "its first attempt was given a measured timeout: $(grep timeout "$TMP/log-
 t1=$(sed -n '/(attempt 1)/,/(attempt 2)/p' "$TMP/log-last" | sed -n 's/.*, timeout \([0-9.e+]*\) s (\([0-9.]*\) x .*predicted from the slowest finished tile.*/\1/p' | head -1)
 check "... of the floor or a few seconds ($t1 s)" awk -v t="${t1:-1e9}" 'BEGIN { exit !(t >= 2 && t < 20) }'
 check "the worker was killed at that timeout: $(grep 'did not finish' "$TMP/log-last")" \
-    grep -q "tile $last did not finish within its timeout of $t1 s" "$TMP/log-last"
+    grep -q "tile $last did not finish within the tile timeout of $t1 s" "$TMP/log-last"
 check "the tile's second attempt finished" grep -q "== tile $last (attempt 2) ==" "$TMP/log-last"
 check "... with a doubled factor" grep -q "timeout .* (8 x .* predicted" "$TMP/log-last"
 api GET "/v1/jobs/$id/log?tile=0" >"$TMP/log-0"
