@@ -2,11 +2,14 @@
  * Light sampling for next-event estimation. The scene's lights, plus every emissive sphere
  * and quad shape, become one flat table of entries (all environment lights merged into one,
  * since they add up to one constant radiance at infinity). One entry is chosen per estimate.
- * With up to XS_LIGHTS_LOCAL_MAX entries the choice is made *at the shading point*: 90% in
+ * With up to XS_LIGHTS_TREE_MIN entries the choice is made *at the shading point*: 90% in
  * proportion to each light's unoccluded irradiance estimate there (so the street lamp next to
- * a point wins over the ones down the road), 10% by the global rule; with more entries, and as
- * that global rule, half in proportion to estimated power and half uniformly. Either way no
- * light that can contribute is ever given probability zero, so the estimate stays unbiased.
+ * a point wins over the ones down the road), 10% by the global rule (half in proportion to
+ * estimated power, half uniformly); scenes with that few lights keep this O(n) rule bit for
+ * bit. With more entries a light BVH (light_tree.h) chooses among the bounded lights at the
+ * shading point in O(log n), the infinite ones apart with a fixed probability. Either way no
+ * light that can contribute is ever given probability zero, so the estimate stays unbiased,
+ * and xs_lights_prob_at returns exactly the probability xs_lights_pick_at used.
  *
  *   point, spot   delta lights: radiant intensity I, so the incident value is I / r^2;
  *                 a spot's intensity falls off smoothly over the outer falloff_deg of its cone
@@ -57,7 +60,17 @@ typedef struct xs_light_entry {
     double power;      /* estimated emitted power (luminance), for the local rule */
 } xs_light_entry_t;
 
-#define XS_LIGHTS_LOCAL_MAX 64
+/* Above this many entries the light tree replaces the local rule. Measured with
+ * tests/bench/many_lights.sh --lamps N (a road of N spot lamps, 160x90, CPU time to equal
+ * relMSE at 16 and 64 spp): with one light per leaf the tree needed 1.2-1.6x the local rule's
+ * time at 8 to 64 lamps; with 16-light leaves it breaks even at 64 (1.0-1.2x faster) and is
+ * 1.1x faster at 100, where the global rule it replaces is 10-16x slower. So scenes up to 64
+ * entries keep the local rule, bit for bit. */
+#ifndef XS_LIGHTS_TREE_MIN /* overridable only to measure the threshold */
+#define XS_LIGHTS_TREE_MIN 64
+#endif
+
+struct xs_light_tree;
 
 typedef struct xs_lights {
     xs_light_entry_t *e;
@@ -68,6 +81,7 @@ typedef struct xs_lights {
     int *of_shape;     /* scene shape index -> entry (emissive spheres, quads), or -1 */
     bool has_point;    /* any point or spot light */
     bool has_area;     /* any quad light, emissive quad or emissive sphere */
+    struct xs_light_tree *tree; /* with more than XS_LIGHTS_TREE_MIN entries, else NULL */
 } xs_lights_t;
 
 typedef struct xs_light_sample {
@@ -123,6 +137,11 @@ xs_v3 xs_lights_hit_le(const xs_lights_t *L, int entry, xs_v3 p, xs_v3 w, double
 /* Radiance of the environment (0 if none) and the MIS pdf of sampling a direction of it from
  * point p. */
 xs_v3 xs_lights_env_le(const xs_lights_t *L, xs_v3 p, double *pdf);
+
+/* Unoccluded irradiance-like estimate of entry e at point p (luminance): the local rule's
+ * weight, and the light tree's at its leaves. 0 only where e cannot light p (outside a spot's
+ * cone, behind a one-sided quad's plane). */
+double xs_light_local_weight(const xs_light_entry_t *e, xs_v3 p);
 
 /* A spot's angular factor for the unit direction from the light to the point. */
 double xs_light_spot_factor(const xs_light_entry_t *e, xs_v3 dir_from_light);

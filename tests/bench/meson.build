@@ -72,6 +72,10 @@ run_target('bench-farm', command : [farm_sh], env : farm_env,
 slurm_sh = find_program('slurm.sh')
 run_target('bench-slurm', command : [slurm_sh],
   env : farm_env + {'EXRTOOL' : exrtool.full_path()}, depends : [xsd, xsworker, exrtool])
+# The same on deploy/slurm/cluster-up.sh's private 3-node cluster (issue 16), with the
+# overhead per tile and the share of tasks per node.
+run_target('bench-slurm-nodes', command : [slurm_sh, '--nodes', '3'],
+  env : farm_env + {'EXRTOOL' : exrtool.full_path()}, depends : [xsd, xsworker, exrtool])
 
 # Noise per second (issue 14): noise.sh against the renderer of the commit before the issue's
 # work, built from git into build/bench-noise/base-src (or --base XSWORKER); `--quick` halves
@@ -86,3 +90,26 @@ noise_env = {
 run_target('bench-noise', command : [noise_sh], env : noise_env, depends : [xsworker, exrtool])
 run_target('bench-noise-quick', command : [noise_sh, '--quick'], env : noise_env,
   depends : [xsworker, exrtool])
+
+# Light selection for many lights (issue 14): many_lights.sh renders a road with 100 lamps with
+# the previous xsworker (built from git, the commit before the light tree) and the current one
+# and prints the CPU time each needs to reach the same relMSE against a converged reference.
+# A few minutes on one core; `tests/bench/many_lights.sh --help`.
+many_lights_sh = find_program('many_lights.sh')
+run_target('bench-lights', command : [many_lights_sh],
+  env : {'XSWORKER' : xsworker.full_path(), 'XS_SOURCE_ROOT' : meson.project_source_root(),
+         'XS_BUILD_ROOT' : meson.project_build_root()},
+  depends : [xsworker])
+
+# The Cycles reference (issue 13): regions compares two renders per channel and 4x4 region;
+# bench-cycles (cycles/bench.sh) renders the scenes of cycles/scenes/ with Blender's Cycles and
+# xsworker and tabulates their agreement. Needs blender; exits 77 without it.
+regions = executable('regions', 'cycles/regions.c', dependencies : [proto_dep])
+
+cycles_sh = find_program('cycles/bench.sh')
+run_target('bench-cycles', command : [cycles_sh],
+  env : {'XSWORKER' : xsworker.full_path(), 'REGIONS' : regions.full_path(),
+         'EXRTOOL' : exrtool.full_path(),
+         'XS_SOURCE_ROOT' : meson.project_source_root(),
+         'XS_BUILD_ROOT' : meson.project_build_root()},
+  depends : [xsworker, regions, exrtool])
