@@ -20,8 +20,13 @@ JOB='{"scene_path": "small.json", "render": {"mode": "gold", "max_spp": '"$spp"'
 cat >"$TMP/slow.sh" <<SH
 #!/usr/bin/env bash
 [ "\$1" = serve ] || exec "$XSWORKER" "\$@"
+# The holding loop ends with the worker (\$\$ is the worker once this script execs it) or
+# with the test's folder, so that no poller outlives the test.
 exec < <(while IFS= read -r line; do
-    while [ ! -e "$TMP/go" ]; do sleep 0.05; done
+    while [ ! -e "$TMP/go" ]; do
+        kill -0 \$\$ 2>/dev/null && [ -d "$TMP" ] || exit 0
+        sleep 0.05
+    done
     printf '%s\n' "\$line"
 done)
 exec "$XSWORKER" "\$@"
