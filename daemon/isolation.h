@@ -24,7 +24,10 @@
  * xsd to run as root, or to be xsd's own user. With it, xsd makes the state folder 0711 and the
  * jobs folder traversable, and chowns each job's folder and its tiles/ to the user, which
  * must be able to read the scene root; the database, the cache and other jobs' files stay the
- * daemon's. When xsd runs as root without worker-user it warns at start-up.
+ * daemon's. Before the loop starts xsd checks, as that user, that it can reach all of this
+ * (xs_isolation_check_reach) and refuses to start otherwise, so that a worker in a folder the
+ * user cannot enter is one clear error at start-up, not a "Permission denied" in every job.
+ * When xsd runs as root without worker-user it warns at start-up.
  */
 #ifndef XS_DAEMON_ISOLATION_H
 #define XS_DAEMON_ISOLATION_H
@@ -51,6 +54,15 @@ int xs_isolation_prepare_dir(const char *job_dir);
 
 /* Makes the state and jobs folders traversable by worker-user; nothing without one. */
 int xs_isolation_prepare_state(const char *state_dir, const char *jobs_dir);
+
+/* Start-up, before the loop runs (blocking: it forks and waits): with worker-user, checks as
+ * that user (a child that drops to it exactly as the wrapper does) that it can execute the
+ * worker and enter every folder on the way to it, enter the state and jobs folders, and read
+ * and enter the scene root. Without it, or for the slurm backend, there is nothing to check.
+ * 0, or XS_EUSAGE with err naming the path, what the user cannot do with it and its mode and
+ * owner, so that xsd refuses to start instead of failing every job with "Permission denied". */
+int xs_isolation_check_reach(const xs_config_t *cfg, const char *state_dir, const char *jobs_dir,
+                             xs_error_t *err);
 
 /* True when argv asks for the wrapper mode. */
 bool xs_isolation_is_exec(int argc, char **argv);
