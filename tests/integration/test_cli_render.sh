@@ -22,8 +22,9 @@ cat >"$TMP/scene.json" <<'JSON'
  "integrator": {"max_depth": 4, "rr_depth": 2}}
 JSON
 
-R="$XSWORKER render $TMP/scene.json --mode gold --max-spp 3 --quiet"
-expect_ok "full frame, 2 threads" $R --threads 2 -o "$TMP/full.exr" --png "$TMP/full.png"
+# Arrays, so that a checkout or temporary folder whose path has spaces still works.
+R=("$XSWORKER" render "$TMP/scene.json" --mode gold --max-spp 3 --quiet)
+expect_ok "full frame, 2 threads" "${R[@]}" --threads 2 -o "$TMP/full.exr" --png "$TMP/full.png"
 [ -s "$TMP/full.png" ] || fail "no PNG preview written"
 head -c 8 "$TMP/full.png" | od -An -c | grep -q "P   N   G" || fail "PNG signature missing"
 
@@ -36,20 +37,20 @@ done
 mean=$(awk '$1 == "channel" && $2 == "G" {print $3}' "$TMP/out")
 awk -v m="$mean" 'BEGIN {exit !(m > 0.005)}' || fail "image is black (mean G $mean)"
 
-expect_ok "full frame, 1 thread" $R --threads 1 -o "$TMP/one.exr"
+expect_ok "full frame, 1 thread" "${R[@]}" --threads 1 -o "$TMP/one.exr"
 expect_ok "1 thread == 2 threads" "$EXRTOOL" same "$TMP/full.exr" "$TMP/one.exr"
 
 i=0
 for tile in 0,0,17,9 17,0,41,9 0,9,3,27 3,9,40,27 40,9,41,27; do
     i=$((i + 1))
-    expect_ok "tile $tile" $R --threads 1 --tile "$tile" -o "$TMP/tile$i.exr"
+    expect_ok "tile $tile" "${R[@]}" --threads 1 --tile "$tile" -o "$TMP/tile$i.exr"
     expect_ok "tile $tile equals the frame" "$EXRTOOL" same "$TMP/full.exr" "$TMP/tile$i.exr"
 done
 "$EXRTOOL" stat "$TMP/tile2.exr" | grep -qF "window 17 0 41 9 display 41 27" ||
     fail "tile data window wrong: $("$EXRTOOL" stat "$TMP/tile2.exr" | head -1)"
 
 # Rendering the same frame twice gives the same bits.
-expect_ok "again" $R --threads 2 -o "$TMP/again.exr"
+expect_ok "again" "${R[@]}" --threads 2 -o "$TMP/again.exr"
 expect_ok "deterministic" "$EXRTOOL" same "$TMP/full.exr" "$TMP/again.exr"
 
 # Opt-in regularisation is recorded in the header, is absent by default, and a regularised
@@ -58,29 +59,29 @@ grep -q "xs.sample_clamp\|xs.filter_glossy" "$TMP/out" && fail "regularisation a
 sed 's/"integrator": {"max_depth": 4, "rr_depth": 2}/"integrator": {"max_depth": 4, "rr_depth": 2, "sample_clamp_direct": 4, "sample_clamp_indirect": 1, "filter_glossy": 0.5}/' \
     "$TMP/scene.json" >"$TMP/reg.json"
 grep -q filter_glossy "$TMP/reg.json" || fail "could not write the regularised scene"
-RR="$XSWORKER render $TMP/reg.json --mode gold --max-spp 3 --quiet"
-expect_ok "regularised frame" $RR --threads 2 -o "$TMP/reg.exr"
+RR=("$XSWORKER" render "$TMP/reg.json" --mode gold --max-spp 3 --quiet)
+expect_ok "regularised frame" "${RR[@]}" --threads 2 -o "$TMP/reg.exr"
 expect_ok "stat regularised" "$EXRTOOL" stat "$TMP/reg.exr"
 for want in "attr xs.sample_clamp_direct 4" "attr xs.sample_clamp_indirect 1" "attr xs.filter_glossy 0.5"; do
     grep -qF "$want" "$TMP/out" || fail "reg.exr: missing \"$want\" in: $(cat "$TMP/out")"
 done
-expect_ok "regularised tile" $RR --threads 1 --tile 3,9,40,27 -o "$TMP/regtile.exr"
+expect_ok "regularised tile" "${RR[@]}" --threads 1 --tile 3,9,40,27 -o "$TMP/regtile.exr"
 expect_ok "regularised tile equals the frame" "$EXRTOOL" same "$TMP/reg.exr" "$TMP/regtile.exr"
 
 # The reference estimator (integrator.estimator) keeps the same invariant: its frame is the
 # union of its tiles and 1 thread equals 2, and the EXR says which estimator made it.
 sed 's/"integrator": {/"integrator": {"estimator": "reference", /' "$TMP/scene.json" >"$TMP/ref.json"
-RF="$XSWORKER render $TMP/ref.json --mode gold --max-spp 3 --quiet"
-expect_ok "reference, full frame, 2 threads" $RF --threads 2 -o "$TMP/ref_full.exr"
+RF=("$XSWORKER" render "$TMP/ref.json" --mode gold --max-spp 3 --quiet)
+expect_ok "reference, full frame, 2 threads" "${RF[@]}" --threads 2 -o "$TMP/ref_full.exr"
 expect_ok "reference, stat" "$EXRTOOL" stat "$TMP/ref_full.exr"
 grep -qx "attr xs.estimator reference" "$TMP/out" || fail "ref_full.exr: no xs.estimator reference"
 hash_p=$("$EXRTOOL" stat "$TMP/full.exr" | awk '$2 == "xs.scene_hash" {print $3}')
 hash_r=$(awk '$2 == "xs.scene_hash" {print $3}' "$TMP/out")
 [ -n "$hash_r" ] && [ "$hash_p" != "$hash_r" ] || fail "the estimator does not change xs.scene_hash ($hash_p, $hash_r)"
-expect_ok "reference, 1 thread" $RF --threads 1 -o "$TMP/ref_one.exr"
+expect_ok "reference, 1 thread" "${RF[@]}" --threads 1 -o "$TMP/ref_one.exr"
 expect_ok "reference, 1 thread == 2 threads" "$EXRTOOL" same "$TMP/ref_full.exr" "$TMP/ref_one.exr"
 for tile in 0,0,17,9 17,0,41,9 0,9,3,27 3,9,40,27 40,9,41,27; do
-    expect_ok "reference, tile $tile" $RF --threads 1 --tile "$tile" -o "$TMP/ref_tile.exr"
+    expect_ok "reference, tile $tile" "${RF[@]}" --threads 1 --tile "$tile" -o "$TMP/ref_tile.exr"
     expect_ok "reference, tile $tile equals the frame" "$EXRTOOL" same "$TMP/ref_full.exr" "$TMP/ref_tile.exr"
 done
 if "$EXRTOOL" same "$TMP/full.exr" "$TMP/ref_full.exr" 2>/dev/null; then
