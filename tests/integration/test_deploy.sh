@@ -19,8 +19,9 @@ verify() {
 
 if command -v systemd-analyze >/dev/null; then
     mkdir -p "$TMP/unit" "$TMP/broken"
-    sed "s|^ExecStart=/usr/local/bin/xsd |ExecStart=$XSD |" "$UNIT" >"$TMP/unit/xsd.service"
-    check "the copy runs the built xsd" grep -q "^ExecStart=$XSD --config /etc/xsfarm/xsd.conf$" \
+    # The path in quotes, as systemd allows, so that a checkout whose path has spaces works.
+    sed "s|^ExecStart=/usr/local/bin/xsd |ExecStart=\"$XSD\" |" "$UNIT" >"$TMP/unit/xsd.service"
+    check "the copy runs the built xsd" grep -qxF "ExecStart=\"$XSD\" --config /etc/xsfarm/xsd.conf" \
         "$TMP/unit/xsd.service"
     verify "$TMP/unit/xsd.service"
     rc=$? # kept before the message's $(cat ...) runs and resets $?
@@ -37,7 +38,8 @@ if command -v systemd-analyze >/dev/null; then
     sed 's/^Restart=on-failure/Restart=sometimes/' "$TMP/unit/xsd.service" >"$TMP/broken/xsd.service"
     verify "$TMP/broken/xsd.service"
     check "a bad value is caught" test $? -ne 0
-    sed "s|^ExecStart=$XSD |ExecStart=$TMP/nope/xsd |" "$TMP/unit/xsd.service" >"$TMP/broken/xsd.service"
+    sed "s|^ExecStart=\"$XSD\" |ExecStart=$TMP/nope/xsd |" "$TMP/unit/xsd.service" >"$TMP/broken/xsd.service"
+    check "the broken copy names the missing binary" grep -q "^ExecStart=$TMP/nope/xsd " "$TMP/broken/xsd.service"
     verify "$TMP/broken/xsd.service"
     check "a missing binary is caught" test $? -ne 0
 else
