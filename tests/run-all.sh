@@ -11,7 +11,9 @@ cd "$(dirname "$0")/.."
 
 bash deploy/install-deps.sh || { echo "tests: dependency installation failed"; exit 1; }
 
-export LSAN_OPTIONS="suppressions=$PWD/tests/lsan.supp:print_suppressions=0"
+# The path in quotes, which the sanitizers' option parser allows: a checkout whose path has
+# spaces would otherwise make every sanitized program stop with "expected '=' in LSAN_OPTIONS".
+export LSAN_OPTIONS="suppressions='$PWD/tests/lsan.supp':print_suppressions=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0"
 
