@@ -111,12 +111,8 @@ static xs_v3 shadow(const xs_world_t *w, xs_v3 x, xs_v3 n, const xs_light_sample
                     xs_sampler_t *s, xs_path_stats_t *st)
 {
     xs_geom_seg_t seg;
-    if (isfinite(ls->dist)) {
-        if (!xs_geom_segment(w->geom, x, n, ls->y, ls->ny, &seg))
-            return xs_v3_splat(0.0);
-    } else {
-        xs_geom_ray_out(w->geom, x, n, ls->wi, &seg);
-    }
+    if (!xs_world_light_segment(w, x, n, ls, &seg))
+        return xs_v3_splat(0.0);
     st->rays++;
     if (xs_geom_occluded(w->geom, seg.o, seg.d, 0.0, seg.tmax))
         return xs_v3_splat(0.0);

@@ -31,12 +31,8 @@ static xs_v3 direct_all(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3 
             if (xs_v3_is_zero(f))
                 continue;
             xs_geom_seg_t seg;
-            if (isfinite(ls.dist)) {
-                if (!xs_geom_segment(w->geom, p, b->ng, ls.y, ls.ny, &seg))
-                    continue;
-            } else {
-                xs_geom_ray_out(w->geom, p, b->ng, ls.wi, &seg);
-            }
+            if (!xs_world_light_segment(w, p, b->ng, &ls, &seg))
+                continue;
             if (xs_geom_occluded(w->geom, seg.o, seg.d, 0.0, seg.tmax))
                 continue;
             acc = xs_v3_add(acc, xs_v3_mul(f, ls.value));

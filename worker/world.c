@@ -77,3 +77,12 @@ void xs_world_free(xs_world_t *w)
     xs_geom_free(w->geom);
     free(w);
 }
+
+bool xs_world_light_segment(const xs_world_t *w, xs_v3 x, xs_v3 n, const xs_light_sample_t *ls,
+                            xs_geom_seg_t *seg)
+{
+    if (isfinite(ls->dist))
+        return xs_geom_segment(w->geom, x, n, ls->y, ls->ny, seg);
+    xs_geom_ray_out(w->geom, x, n, ls->wi, seg);
+    return true;
+}

@@ -36,6 +36,12 @@ int xs_world_new(const xs_scene_t *scene, const xs_world_opts_t *opts, xs_world_
                  xs_error_t *err);
 void xs_world_free(xs_world_t *w);
 
+/* The shadow segment from x (on a surface of geometric normal n, or a free point if n is
+ * zero) to a light sample: between the two points, offset at both ends (xs_geom_segment), or
+ * out to infinity for directional and environment samples. False if it is empty. */
+bool xs_world_light_segment(const xs_world_t *w, xs_v3 x, xs_v3 n, const xs_light_sample_t *ls,
+                            xs_geom_seg_t *seg);
+
 /* Primary ray through film position (fx, fy) in pixels (row 0 at the top): unit direction. */
 static inline xs_v3 xs_camera_dir(const xs_camera_rt_t *c, double fx, double fy)
 {
