@@ -275,6 +275,16 @@ static xs_v3 farther(xs_v3 base, xs_v3 a, xs_v3 b)
     return xs_v3_len(xs_v3_sub(a, base)) >= xs_v3_len(xs_v3_sub(b, base)) ? a : b;
 }
 
+/* A quad (shape or light): checked at its corner farthest from the camera, for its shorter
+ * edge. */
+static void precision_quad(xs_geom_t *g, const char *what, size_t i, const char *kind, xs_v3 o,
+                           xs_v3 u, xs_v3 v)
+{
+    xs_v3 far = farther(g->base, farther(g->base, o, xs_v3_add(o, u)),
+                        farther(g->base, xs_v3_add(o, v), xs_v3_add(xs_v3_add(o, u), v)));
+    precision_case(g, what, i, kind, far, fmin(xs_v3_len(u), xs_v3_len(v)));
+}
+
 static void check_precision(xs_geom_t *g, const xs_scene_t *s)
 {
     for (size_t i = 0; i < s->n_shapes; i++) {
@@ -285,21 +295,13 @@ static void check_precision(xs_geom_t *g, const xs_scene_t *s)
             xs_v3 far = len > 0 ? xs_v3_madd(sh->center, dir, sh->radius / len) : sh->center;
             precision_case(g, "shapes", i, "a sphere", far, 2 * sh->radius);
         } else if (sh->type == XS_SHAPE_QUAD) {
-            xs_v3 o = sh->origin, u = sh->edge_u, v = sh->edge_v;
-            xs_v3 far = farther(g->base, farther(g->base, o, xs_v3_add(o, u)),
-                                farther(g->base, xs_v3_add(o, v), xs_v3_add(xs_v3_add(o, u), v)));
-            precision_case(g, "shapes", i, "a quad", far, fmin(xs_v3_len(u), xs_v3_len(v)));
+            precision_quad(g, "shapes", i, "a quad", sh->origin, sh->edge_u, sh->edge_v);
         }
     }
-    for (size_t i = 0; i < s->n_lights; i++) {
-        const xs_light_t *l = &s->lights[i];
-        if (l->type != XS_LIGHT_QUAD)
-            continue;
-        xs_v3 o = l->origin, u = l->edge_u, v = l->edge_v;
-        xs_v3 far = farther(g->base, farther(g->base, o, xs_v3_add(o, u)),
-                            farther(g->base, xs_v3_add(o, v), xs_v3_add(xs_v3_add(o, u), v)));
-        precision_case(g, "lights", i, "a quad light", far, fmin(xs_v3_len(u), xs_v3_len(v)));
-    }
+    for (size_t i = 0; i < s->n_lights; i++)
+        if (s->lights[i].type == XS_LIGHT_QUAD)
+            precision_quad(g, "lights", i, "a quad light", s->lights[i].origin,
+                           s->lights[i].edge_u, s->lights[i].edge_v);
     /* Meshes: a typical triangle's size, the bounding box diagonal over sqrt(triangles). */
     for (unsigned k = 0; k < g->n_info; k++) {
         const geom_info_t *info = &g->info[k];
