@@ -6,6 +6,7 @@
 #ifndef XS_TEST_SCENE_UTIL_H
 #define XS_TEST_SCENE_UTIL_H
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -73,6 +74,41 @@ static inline xs_stat3_t xs_tw_stats(const xs_tw_t *t, int spp)
         r.se[c] = sqrt(fmax(var, 0.0) / (r.n > 1 ? r.n - 1 : 1));
     }
     return r;
+}
+
+/* Replicates (tests that compare two renderers by region): per-pixel means of `reps`
+ * independent renders were summed into mean[] and their squares into var[] (3 values a
+ * pixel); this turns them into the mean of the replicates and the variance of that mean,
+ * estimated from their spread. */
+static inline void xs_reps_finish(double *mean, double *var, int n_values, int reps)
+{
+    for (int i = 0; i < n_values; i++) {
+        double m = mean[i] / reps;
+        var[i] = fmax(0.0, var[i] - reps * m * m) / (reps - 1) / reps;
+        mean[i] = m;
+    }
+}
+
+/* Largest |z| of a - b over the 4x4 regions and the whole image of a w x h RGB image, per
+ * channel, the variance of each region's difference summed from its pixels' own. */
+static inline double xs_reps_worst_z(const double *am, const double *av, const double *bm,
+                                     const double *bv, int w, int h)
+{
+    double worst = 0;
+    for (int k = 0; k < 17; k++)
+        for (int c = 0; c < 3; c++) {
+            int nr = k == 16 ? 1 : 4, rx = k == 16 ? 0 : k % 4, ry = k == 16 ? 0 : k / 4;
+            double d = 0, var = 0;
+            for (int y = ry * h / nr; y < (ry + 1) * h / nr; y++)
+                for (int x = rx * w / nr; x < (rx + 1) * w / nr; x++) {
+                    int i = 3 * (y * w + x) + c;
+                    d += am[i] - bm[i];
+                    var += av[i] + bv[i];
+                }
+            if (var > 0)
+                worst = fmax(worst, fabs(d) / sqrt(var));
+        }
+    return worst;
 }
 
 #endif

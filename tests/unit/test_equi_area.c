@@ -122,11 +122,8 @@ static px_stats_t *render_case(const area_case_t *c, int seed, double red, bool 
             free(r);
             return NULL;
         }
-    for (int i = 0; r && i < 3 * W * H; i++) {
-        double m = r->mean[i] / REPS;
-        r->var[i] = fmax(0.0, r->var[i] - REPS * m * m) / (REPS - 1) / REPS;
-        r->mean[i] = m;
-    }
+    if (r)
+        xs_reps_finish(r->mean, r->var, 3 * W * H, REPS);
     return r;
 }
 
@@ -134,21 +131,7 @@ static px_stats_t *render_case(const area_case_t *c, int seed, double red, bool 
  * the variance of the difference of region means summed from the pixels' own variances. */
 static double worst_z(const px_stats_t *a, const px_stats_t *b)
 {
-    double worst = 0;
-    for (int k = 0; k < 17; k++)
-        for (int c = 0; c < 3; c++) {
-            int nr = k == 16 ? 1 : 4, rx = k == 16 ? 0 : k % 4, ry = k == 16 ? 0 : k / 4;
-            double d = 0, var = 0;
-            for (int y = ry * H / nr; y < (ry + 1) * H / nr; y++)
-                for (int x = rx * W / nr; x < (rx + 1) * W / nr; x++) {
-                    int i = 3 * (y * W + x) + c;
-                    d += a->mean[i] - b->mean[i];
-                    var += a->var[i] + b->var[i];
-                }
-            if (var > 0)
-                worst = fmax(worst, fabs(d) / sqrt(var));
-        }
-    return worst;
+    return xs_reps_worst_z(a->mean, a->var, b->mean, b->var, W, H);
 }
 
 static void test_unbiased(void)
