@@ -5,6 +5,7 @@
 #include "stitch.h"
 
 #include <errno.h>
+#include <inttypes.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -13,6 +14,7 @@
 #include "../proto/buf.h"
 #include "../proto/exr.h"
 #include "../proto/png.h"
+#include "../proto/lightsum.h"
 #include "../proto/tilesum.h"
 
 enum kind { CHECK, RUN, PREVIEW };
@@ -46,6 +48,56 @@ static const char *const channels_maps[] = {"xs.X", "xs.S", "xs.XS"};
 static void tile_path(char *buf, size_t n, const char *dir, size_t t)
 {
     snprintf(buf, n, "%s/tiles/tile-%04zu.exr", dir, t);
+}
+
+static int64_t attr_int(const xs_image_t *img, const char *name);
+
+/* The light-tracing share s that tile t carries (worker/lighttrace.h): beside the tile, named
+ * as worker/tile.h says, with its checksum. */
+static bool read_share(const task_t *k, size_t t, int s, xs_image_t **out)
+{
+    *out = NULL;
+    char path[4200];
+    snprintf(path, sizeof path, "%s/tiles/tile-%04zu.light-%d.exr", k->dir, t, s);
+    char why[600];
+    if (!xs_tilesum_verify(path, why, sizeof why)) {
+        fprintf(stderr, "xsd: light share %s is unsound: %s\n", path, why);
+        return false;
+    }
+    xs_image_t *img = NULL;
+    xs_error_t err = {0};
+    if (xs_exr_read(path, &img, &err) ||
+        xs_lightsum_check(img, k->width, k->height, s, &err)) {
+        fprintf(stderr, "xsd: light share %s is unusable: %s\n", path, err.message);
+        xs_image_free(img);
+        return false;
+    }
+    *out = img;
+    return true;
+}
+
+/* Reads the shares tile t (its image `img`) carries into shares[] (NULL: only checks them). A
+ * tile rendered with light tracing says how many light paths its frame has. */
+static bool read_tile_shares(const task_t *k, size_t t, const xs_image_t *img,
+                             xs_image_t **shares)
+{
+    if (attr_int(img, "xs.light_paths") <= 0 || attr_int(img, "xs.light_added") == 1)
+        return true;
+    const xs_stitch_tile_t *r = &k->tiles[t];
+    for (int s = 0; s < XS_LIGHTSUM_SHARES; s++) {
+        if (!xs_lightsum_carries(k->width, k->height, s, r->x0, r->y0, r->x1, r->y1))
+            continue;
+        xs_image_t *sh;
+        if (!read_share(k, t, s, &sh))
+            return false;
+        if (shares) {
+            xs_image_free(shares[s]);
+            shares[s] = sh;
+        } else {
+            xs_image_free(sh);
+        }
+    }
+    return true;
 }
 
 /* Reads tile t and checks it; *out is the image when sound, else NULL. */
@@ -111,6 +163,8 @@ static void check_work(task_t *k)
             continue;
         xs_image_t *img;
         k->sound[t] = read_sound(k, t, &img);
+        if (img && !read_tile_shares(k, t, img, NULL))
+            k->sound[t] = false;
         if (img) {
             k->samples[t] = attr_int(img, "xs.samples");
             k->seconds[t] = attr_double(img, "xs.render_seconds");
@@ -150,8 +204,9 @@ static void run_work(task_t *k)
 {
     xs_image_t *frame = NULL;
     xs_error_t err = {0};
-    int64_t samples = 0, nonfinite = 0;
-    double seconds = 0;
+    int64_t samples = 0, nonfinite = 0, light_paths = 0;
+    double seconds = 0, light_seconds = 0;
+    xs_image_t *shares[XS_LIGHTSUM_SHARES] = {0};
     k->bad = calloc(k->n ? k->n : 1, sizeof *k->bad);
     if (!k->bad) {
         k->rc = XS_ENOMEM;
@@ -159,10 +214,22 @@ static void run_work(task_t *k)
     }
     for (size_t t = 0; t < k->n; t++) {
         xs_image_t *img;
-        if (!read_sound(k, t, &img)) {
+        if (!read_sound(k, t, &img) || !read_tile_shares(k, t, img, shares)) {
+            xs_image_free(img);
             k->bad[k->n_bad++] = (int)t;
             continue;
         }
+        int64_t lp = attr_int(img, "xs.light_paths");
+        if (t > 0 && lp != light_paths) {
+            k->rc = XS_EBAD_FILE;
+            snprintf(k->error, sizeof k->error,
+                     "stitch: tile %zu has %" PRId64 " light paths, tile 0 %" PRId64, t, lp,
+                     light_paths);
+            xs_image_free(img);
+            break;
+        }
+        light_paths = lp;
+        light_seconds += attr_double(img, "xs.light_seconds");
         if (!frame && !k->n_bad) {
             if ((k->rc = xs_image_new(k->width, k->height, 0, 0, k->width, k->height, &frame))) {
                 xs_image_free(img);
@@ -186,10 +253,24 @@ static void run_work(task_t *k)
         seconds += attr_double(img, "xs.render_seconds");
         xs_image_free(img);
     }
-    if (k->n_bad || !frame) {
+    bool added = frame && attr_int(frame, "xs.light_added") == 1;
+    for (int s = 0; !k->rc && !k->n_bad && frame && light_paths > 0 && !added &&
+         s < XS_LIGHTSUM_SHARES; s++)
+        if (!shares[s]) {
+            k->rc = XS_EBAD_FILE;
+            snprintf(k->error, sizeof k->error, "stitch: no tile carried light share %d", s);
+        }
+    if (!k->rc && !k->n_bad && frame && light_paths > 0 && !added &&
+        (k->rc = xs_lightsum_add(frame, shares, XS_LIGHTSUM_SHARES, &err)))
+        snprintf(k->error, sizeof k->error, "stitch: %s", err.message);
+    for (int s = 0; s < XS_LIGHTSUM_SHARES; s++)
+        xs_image_free(shares[s]);
+    if (k->rc || k->n_bad || !frame) {
         xs_image_free(frame);
         return;
     }
+    if (light_paths > 0)
+        xs_image_set_attr_double(frame, "xs.light_seconds", light_seconds);
     xs_image_set_attr_int(frame, "xs.samples", samples);
     xs_image_set_attr_int(frame, "xs.nonfinite_samples", nonfinite);
     xs_image_set_attr_double(frame, "xs.render_seconds", seconds);

@@ -7,6 +7,7 @@ proto_sources = files(
   'png.c',
   'fsutil.c',
   'tilesum.c',
+  'lightsum.c',
   'buf.c',
   'http.c',
   'job.c',

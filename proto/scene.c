@@ -1166,7 +1166,14 @@ static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *i
                                        "sample_clamp_indirect",
                                        "filter_glossy",
                                        "estimator",
+                                       "light_tracing",
+                                       "light_paths",
                                        NULL};
+    static const char *const lt_names[] = {
+        [XS_LIGHT_TRACING_AUTO] = "auto",
+        [XS_LIGHT_TRACING_OFF] = "off",
+        NULL,
+    };
     static const char *const methods[] = {
         [XS_METHOD_TRACKING] = "tracking",
         [XS_METHOD_MARCHING] = "marching",
@@ -1176,12 +1183,14 @@ static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *i
                             .rr_depth = 3,
                             .method = XS_METHOD_TRACKING,
                             .step = 0.05,
-                            .estimator = XS_ESTIMATOR_PRODUCTION};
+                            .estimator = XS_ESTIMATOR_PRODUCTION,
+                            .light_tracing = XS_LIGHT_TRACING_AUTO,
+                            .light_paths = 1.0};
     const cJSON *obj = obj_get(doc, "integrator");
     if (!obj)
         return 0;
     size_t mark = ctx_key(c, "integrator");
-    int method, estimator, rc;
+    int method, estimator, light_tracing, rc;
     if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "", keys)) ||
         (rc = get_int(c, obj, "max_depth", false, 8, 1, XS_SCENE_MAX_DEPTH, &in->max_depth)) ||
         (rc = get_int(c, obj, "rr_depth", false, 3, 0, XS_SCENE_MAX_DEPTH, &in->rr_depth)) ||
@@ -1194,8 +1203,13 @@ static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *i
                          &in->sample_clamp_indirect)) ||
         (rc = get_number(c, obj, "filter_glossy", false, 0, NUM_NONNEG, &in->filter_glossy)) ||
         (rc = get_enum(c, obj, "estimator", false, XS_ESTIMATOR_PRODUCTION, "integrator estimator",
-                       estimator_names, &estimator)))
+                       estimator_names, &estimator)) ||
+        (rc = get_enum(c, obj, "light_tracing", false, XS_LIGHT_TRACING_AUTO,
+                       "integrator light_tracing", lt_names, &light_tracing)) ||
+        (rc = get_range(c, obj, "light_paths", false, 1.0, 0, true, 64, false,
+                        &in->light_paths)))
         return rc;
+    in->light_tracing = (xs_light_tracing_t)light_tracing;
     in->method = (xs_method_t)method;
     in->estimator = (xs_estimator_t)estimator;
     ctx_pop(c, mark);
@@ -1815,6 +1829,11 @@ static void h_integrator(hasher_t *hs, const xs_integrator_t *in)
     /* Hashed only when not the default, so production scenes keep the hashes they had. */
     if (in->estimator != XS_ESTIMATOR_PRODUCTION)
         h_u64(hs, (uint64_t)in->estimator);
+    if (in->light_tracing != XS_LIGHT_TRACING_AUTO || in->light_paths != 1.0) {
+        h_str(hs, "light_tracing");
+        h_u64(hs, (uint64_t)in->light_tracing);
+        h_f64(hs, in->light_paths);
+    }
 }
 
 uint64_t xs_scene_hash_geometry(const xs_scene_t *scene)

@@ -160,6 +160,12 @@ typedef enum xs_estimator {
     XS_ESTIMATOR_REFERENCE,
 } xs_estimator_t;
 
+/* integrator.light_tracing: light tracing of caustics (worker/lighttrace.h). */
+typedef enum xs_light_tracing {
+    XS_LIGHT_TRACING_AUTO, /* on wherever point or spot lights can reach a glossy shape */
+    XS_LIGHT_TRACING_OFF,
+} xs_light_tracing_t;
+
 typedef struct xs_integrator {
     int max_depth; /* >= 1; default 8 */
     int rr_depth;  /* >= 0; default 3 */
@@ -172,6 +178,8 @@ typedef struct xs_integrator {
     double sample_clamp_direct, sample_clamp_indirect;
     double filter_glossy;
     xs_estimator_t estimator; /* default production */
+    xs_light_tracing_t light_tracing; /* default auto */
+    double light_paths; /* light paths per camera sample, > 0; default 1 */
 } xs_integrator_t;
 
 /* "production" or "reference". */

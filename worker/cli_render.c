@@ -173,7 +173,7 @@ int xs_cli_render(int argc, char **argv)
 
     int rc = XS_EXIT_FAILED;
     xs_world_t *world = NULL;
-    xs_image_t *img = NULL, *maps = NULL;
+    xs_image_t *img = NULL, *maps = NULL, *shares[XS_LT_SHARES] = {0};
     xs_tile_ctx_t ctx = {0};
     int code = xs_world_new(scene, NULL, &world, &err);
     if (code) {
@@ -198,11 +198,11 @@ int xs_cli_render(int argc, char **argv)
         goto done;
     }
     xs_render_stats_t st = {0};
-    if (xs_tile_render(&ctx, x0, y0, x1, y1, !a.quiet && isatty(2), &img, &st, &err)) {
+    if (xs_tile_render(&ctx, x0, y0, x1, y1, !a.quiet && isatty(2), &img, shares, &st, &err)) {
         xs_cli_fail("render: %s", err.message);
         goto done;
     }
-    if (xs_exr_write(a.out, img, &err)) {
+    if (xs_tile_write_shares(a.out, shares, &err) || xs_exr_write(a.out, img, &err)) {
         xs_cli_fail("%s", err.message);
         goto done;
     }
@@ -218,6 +218,12 @@ int xs_cli_render(int argc, char **argv)
                 pt && pt->type == XS_ATTR_DOUBLE ? pt->d : 0.0,
                 pp && pp->type == XS_ATTR_DOUBLE ? pp->d : 0.0);
     }
+    if (!a.quiet && ctx.lt_paths) {
+        const xs_image_attr_t *lt = xs_image_get_attr(img, "xs.light_seconds");
+        fprintf(stderr, "xsworker: light tracing: %" PRIu64 " paths, %.2f s%s\n", ctx.lt_paths,
+                lt && lt->type == XS_ATTR_DOUBLE ? lt->d : 0.0,
+                a.have_tile ? " (the shares this tile carries, beside -o)" : "");
+    }
     if (!a.quiet)
         fprintf(stderr, "xsworker: %dx%d px, %" PRIu64 " samples in %.2f s on %d threads "
                 "(%.2f Msamples/s)\n", x1 - x0, y1 - y0, st.samples, st.seconds, st.threads,
@@ -227,6 +233,8 @@ int xs_cli_render(int argc, char **argv)
                 st.nonfinite);
     rc = XS_EXIT_OK;
 done:
+    for (int k = 0; k < XS_LT_SHARES; k++)
+        xs_image_free(shares[k]);
     xs_tile_ctx_close(&ctx);
     xs_image_free(maps);
     xs_image_free(img);

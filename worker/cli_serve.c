@@ -134,15 +134,17 @@ static int serve_tile(xs_tile_ctx_t *ctx, const char *dir, int tile, const int r
     char path[4200];
     fprintf(stderr, "xsworker[%d]: tile %d attempt %d: [%d,%d)x[%d,%d)\n", (int)getpid(), tile,
             attempt, rect[0], rect[2], rect[1], rect[3]);
-    xs_image_t *img = NULL;
+    xs_image_t *img = NULL, *shares[XS_LT_SHARES] = {0};
     xs_render_stats_t st = {0};
     xs_error_t terr = {0};
     char file[64];
     int rc = 0;
     snprintf(file, sizeof file, "tiles/tile-%04d.exr", tile);
     snprintf(path, sizeof path, "%s/%s", dir, file);
-    if (xs_tile_render(ctx, rect[0], rect[1], rect[2], rect[3], false, &img, &st, &terr) ||
-        xs_exr_write(path, img, &terr) || xs_tilesum_write(path, &terr)) {
+    if (xs_tile_render(ctx, rect[0], rect[1], rect[2], rect[3], false, &img, shares, &st,
+                       &terr) ||
+        xs_tile_write_shares(path, shares, &terr) || xs_exr_write(path, img, &terr) ||
+        xs_tilesum_write(path, &terr)) {
         fprintf(stderr, "xsworker[%d]: tile %d failed: %s\n", (int)getpid(), tile, terr.message);
         emit_error(tile, terr.message);
         rc = -1;
@@ -154,6 +156,8 @@ static int serve_tile(xs_tile_ctx_t *ctx, const char *dir, int tile, const int r
     }
     fflush(stderr);
     xs_image_free(img);
+    for (int k = 0; k < XS_LT_SHARES; k++)
+        xs_image_free(shares[k]);
     return rc;
 }
 

@@ -30,6 +30,7 @@ typedef struct geom_info {
     xs_v3 *quad_normal;  /* quads: unit normal edge_u x edge_v */
     xs_v3 *quad_origin;  /* quads: a corner, world space, for putting hits back on the plane */
     xs_mesh_t mesh;      /* meshes */
+    xs_v3 mesh_lo, mesh_hi; /* meshes: world bounds of the vertices */
 } geom_info_t;
 
 struct xs_geom {
@@ -226,10 +227,13 @@ static int build_mesh(xs_geom_t *g, const xs_shape_t *sh, size_t shape_index, xs
     }
     memcpy(v, mesh.positions, mesh.n_vertices * 3 * sizeof(float));
     memcpy(idx, mesh.indices, mesh.n_triangles * 3 * sizeof(unsigned));
+    xs_v3 mlo = xs_v3_splat(INFINITY), mhi = xs_v3_splat(-INFINITY);
     for (size_t i = 0; i < mesh.n_vertices; i++) {
         xs_v3 p = {mesh.positions[3 * i] + g->base.x, mesh.positions[3 * i + 1] + g->base.y,
                    mesh.positions[3 * i + 2] + g->base.z};
         grow_bounds(g, p, p);
+        mlo = xs_v3_min(mlo, p);
+        mhi = xs_v3_max(mhi, p);
     }
     rtcCommitGeometry(geo);
     unsigned id = rtcAttachGeometry(g->scene, geo);
@@ -244,6 +248,8 @@ static int build_mesh(xs_geom_t *g, const xs_shape_t *sh, size_t shape_index, xs
     info->material = sh->material;
     info->shape = (int)shape_index;
     info->mesh = mesh;
+    info->mesh_lo = mlo;
+    info->mesh_hi = mhi;
     g->n_triangles += mesh.n_triangles;
     g->n_degenerate += mesh.n_degenerate;
     return check_embree(g, err, "building a mesh");
@@ -570,4 +576,18 @@ void xs_geom_stats(const xs_geom_t *g, size_t *n_triangles, size_t *n_degenerate
 {
     *n_triangles = g->n_triangles;
     *n_degenerate = g->n_degenerate;
+}
+
+bool xs_geom_mesh_bounds(const xs_geom_t *g, int shape, xs_v3 *lo, xs_v3 *hi)
+{
+    for (unsigned i = 0; i < g->n_info; i++)
+        if (g->info[i].kind == KIND_MESH && g->info[i].shape == shape) {
+            /* The float vertices are within their rounding of these; pad by the error bound. */
+            xs_v3 e = xs_v3_splat(xs_geom_error(g, g->info[i].mesh_hi) +
+                                  xs_geom_error(g, g->info[i].mesh_lo));
+            *lo = xs_v3_sub(g->info[i].mesh_lo, e);
+            *hi = xs_v3_add(g->info[i].mesh_hi, e);
+            return true;
+        }
+    return false;
 }

@@ -90,6 +90,9 @@ bool xs_geom_segment(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 q, xs_v3 nq,
 /* A ray from p (surface normal np, or zero) in unit direction w to infinity. */
 void xs_geom_ray_out(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 w, xs_geom_seg_t *seg);
 
+/* World bounds of mesh shape `shape` (scene shape index); false if it is not a loaded mesh. */
+bool xs_geom_mesh_bounds(const xs_geom_t *g, int shape, xs_v3 *lo, xs_v3 *hi);
+
 /* The point Embree's coordinates are relative to (the camera's eye). */
 xs_v3 xs_geom_base(const xs_geom_t *g);
 

@@ -297,14 +297,17 @@ static xs_v3 equiangular(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_
     return xs_v3_scale(v, ph * mis / (pdf_e * q_ray));
 }
 
-/* Direct light at a surface vertex. */
+/* Direct light at a surface vertex. lt_glossy: the vertex is glossy and the path's first
+ * vertex was not, so point and spot lights are light tracing's here (lighttrace.h). */
 static xs_v3 nee_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3 wo,
-                         xs_sampler_t *s, xs_path_stats_t *st)
+                         bool lt_glossy, xs_sampler_t *s, xs_path_stats_t *st)
 {
     double u0 = xs_sample_dim(s, XS_DIM_NEE_PICK), u1 = xs_sample_dim(s, XS_DIM_NEE_UV),
            u2 = xs_sample_dim(s, XS_DIM_NEE_UV + 1);
     xs_light_sample_t ls;
     if (!xs_lights_sample(&w->lights, p, u0, u1, u2, &ls))
+        return xs_v3_splat(0.0);
+    if (lt_glossy && xs_lt_light_tracings(w, ls.entry))
         return xs_v3_splat(0.0);
     double pdf_b;
     xs_v3 f = xs_bsdf_eval(b, wo, ls.wi, &pdf_b);
@@ -384,6 +387,8 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
     double min_pdf = INFINITY;  /* smallest pdf of the path's non-delta bounces (filter glossy) */
     medium_vertex_t mv = {0};   /* the ray's origin, when it is a scattering event */
     int depth = 0;
+    bool first_glossy = false;  /* the first vertex is a glossy surface (lighttrace.h) */
+    bool prev_lt = false;       /* the ray left a glossy vertex of a path whose first was not */
 
     for (;;) {
         xs_hit_t hit;
@@ -425,6 +430,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                     prev_pdf = xs_coeffs_phase_sample(&f.c, wo, s, &wi);
                     min_pdf = fmin(min_pdf, prev_pdf);
                     mv = (medium_vertex_t){true, seg, f.t, f.pdf_t, f.c};
+                    prev_lt = false;
                     o = f.p;
                     d = wi;
                     continue;
@@ -444,6 +450,8 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         if (hit.light >= 0) {
             double pdf_l;
             int entry = w->lights.of_light[hit.light];
+            if (prev_lt && xs_lt_light_tracings(w, entry))
+                break; /* light tracing's path (lighttrace.h) */
             xs_v3 le = xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng, &pdf_l);
             double mis = hit_weight(w, &mv, prev_pdf, pdf_l, entry, &hit);
             add_light(&L, xs_v3_scale(xs_v3_mul(beta, le), mis), depth, in);
@@ -454,6 +462,8 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
             /* Emissive spheres and quads are in the light table: MIS with light sampling.
              * Emissive meshes are not, and keep the full weight. */
             int entry = hit.shape >= 0 ? w->lights.of_shape[hit.shape] : -1;
+            if (prev_lt && xs_lt_light_tracings(w, entry))
+                break; /* light tracing's path (lighttrace.h) */
             double mis = 1.0;
             if (entry >= 0 && !isinf(prev_pdf)) {
                 double pdf_l;
@@ -476,8 +486,13 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
             if (blur_pdf < 1.0)
                 xs_bsdf_blur(&b, 0.5 * sqrt(1.0 - blur_pdf));
         }
+        bool glossy = w->lt.on && xs_lt_material_glossy(mat);
+        if (depth == 1)
+            first_glossy = glossy;
         if (!xs_bsdf_is_delta(&b))
-            add_light(&L, xs_v3_mul(beta, nee_surface(w, &b, hit.p, wo, s, st)), depth, in);
+            add_light(&L, xs_v3_mul(beta, nee_surface(w, &b, hit.p, wo, glossy && !first_glossy,
+                                                      s, st)),
+                      depth, in);
         else
             (void)xs_sample_1d(s); /* keep the dimension layout of non-delta vertices close */
         if (!roulette(&beta, depth, rr_depth, s))
@@ -493,6 +508,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         prev_pdf = bs.delta ? INFINITY : bs.pdf;
         min_pdf = fmin(min_pdf, prev_pdf);
         mv.valid = false;
+        prev_lt = glossy && !first_glossy;
         /* Offset along the geometric normal to the side the new direction leaves on. */
         xs_v3 ng = xs_v3_dot(hit.ng, bs.wi) >= 0 ? hit.ng : xs_v3_neg(hit.ng);
         o = xs_geom_offset(w->geom, hit.p, ng, bs.wi);

@@ -8,6 +8,7 @@ worker_sources = files(
   'geometry.c',
   'bsdf.c',
   'light.c',
+  'lighttrace.c',
   'light_tree.c',
   'medium.c',
   'world.c',

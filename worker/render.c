@@ -5,6 +5,8 @@
  */
 #include "render.h"
 
+#include "../proto/lightsum.h"
+
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdio.h>
@@ -165,13 +167,26 @@ int xs_render(const xs_world_t *w, const xs_render_opts_t *o, xs_image_t *img,
     for (int i = 0; i < started; i++)
         pthread_join(tids[i], NULL);
     free(tids);
+    xs_lt_stats_t ls = {0};
+    int W = w->camera.width, H = w->camera.height;
+    if (!o->camera_only && w->lt.on && o->x0 == 0 && o->y0 == 0 && o->x1 == W && o->y1 == H) {
+        xs_image_t *shares[XS_LT_SHARES];
+        uint64_t n_paths = xs_lt_paths(w, atomic_load(&j.samples));
+        int rc = xs_lt_trace_rect(w, 0, 0, W, H, n_paths, o->threads, shares, &ls, err);
+        if (!rc)
+            rc = xs_lightsum_add(img, shares, XS_LT_SHARES, err);
+        for (int k = 0; k < XS_LT_SHARES; k++)
+            xs_image_free(shares[k]);
+        if (rc)
+            return rc;
+    }
     double secs = now_seconds() - t0;
     if (o->progress)
         draw_progress(rows, rows, secs, true);
     if (stats) {
         stats->samples = atomic_load(&j.samples);
-        stats->rays = atomic_load(&j.rays);
-        stats->nonfinite = atomic_load(&j.nonfinite);
+        stats->rays = atomic_load(&j.rays) + ls.rays;
+        stats->nonfinite = atomic_load(&j.nonfinite) + ls.dropped;
         stats->bad_rays = xs_geom_bad_rays(w->geom);
         stats->seconds = secs;
         stats->threads = started ? started : 1;

@@ -29,6 +29,10 @@ typedef struct xs_render_opts {
      * prefix_n..spp-1. The float means make that a deterministic function of the maps. */
     const float *prefix[3];
     int prefix_n;
+    /* Only the camera paths' part: no light tracing (lighttrace.h). Without it a whole-film
+     * rectangle also gets the light-tracing shares added (light_paths per camera sample times
+     * the frame's samples); a smaller one never has them (tile.h carries them). */
+    bool camera_only;
 } xs_render_opts_t;
 
 typedef struct xs_render_stats {
@@ -43,7 +47,9 @@ typedef struct xs_render_stats {
 /*
  * Renders the rectangle into img, which must cover it (its data window) and have channels
  * named "R", "G", "B"; a channel named "spp" is filled with the sample counts and one named
- * "depth" with the pixel-centre primary hit distance (+inf for none) if present.
+ * "depth" with the pixel-centre primary hit distance (+inf for none) if present. A whole
+ * frame includes light tracing unless camera_only (see xs_render_opts_t); img's data window
+ * must then be the whole film.
  */
 int xs_render(const xs_world_t *w, const xs_render_opts_t *o, xs_image_t *img,
               xs_render_stats_t *stats, xs_error_t *err);

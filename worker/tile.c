@@ -9,6 +9,8 @@
 #include <string.h>
 
 #include "prepass.h"
+#include "../proto/exr.h"
+#include "../proto/tilesum.h"
 #include "../proto/xsmap.h"
 
 static int check_maps(const xs_tile_ctx_t *ctx, xs_error_t *err)
@@ -73,6 +75,10 @@ int xs_tile_ctx_init(xs_tile_ctx_t *ctx, const xs_world_t *world, const xs_sampl
         V = ctx->maps->data[xs_image_channel(ctx->maps, XS_CH_VAR)];
     }
     xs_spp_map_mode(s, X, S, V, pilot_spp, W, H, ctx->XS, ctx->spp);
+    uint64_t samples = 0;
+    for (size_t i = 0; i < n; i++)
+        samples += ctx->spp[i];
+    ctx->lt_paths = xs_lt_paths(world, samples);
     return 0;
 fail:
     xs_tile_ctx_close(ctx);
@@ -87,10 +93,45 @@ void xs_tile_ctx_close(xs_tile_ctx_t *ctx)
     memset(ctx, 0, sizeof *ctx);
 }
 
+/* The light-tracing shares the rectangle carries (lighttrace.h): a whole frame gets them
+ * added, a smaller tile hands them to the caller. */
+static int light_shares(const xs_tile_ctx_t *ctx, xs_image_t *img, xs_image_t **shares,
+                        xs_render_stats_t *st, xs_error_t *err)
+{
+    const xs_world_t *w = ctx->world;
+    int W = w->camera.width, H = w->camera.height;
+    bool whole = img->x0 == 0 && img->y0 == 0 && img->x1 == W && img->y1 == H;
+    xs_image_t *mine[XS_LT_SHARES];
+    xs_lt_stats_t ls = {0};
+    int rc = xs_lt_trace_rect(w, img->x0, img->y0, img->x1, img->y1, ctx->lt_paths,
+                              ctx->threads, mine, &ls, err);
+    if (!rc && whole)
+        rc = xs_lightsum_add(img, mine, XS_LT_SHARES, err);
+    for (int k = 0; k < XS_LT_SHARES; k++) {
+        if (!rc && !whole && shares) {
+            shares[k] = mine[k];
+            continue;
+        }
+        xs_image_free(mine[k]);
+    }
+    st->rays += ls.rays;
+    st->nonfinite += ls.dropped;
+    st->seconds += ls.seconds;
+    xs_image_set_attr_int(img, "xs.light_paths", (int64_t)ctx->lt_paths);
+    xs_image_set_attr_double(img, "xs.light_seconds", ls.seconds);
+    if (whole) /* a one-tile job's tile: nothing is left for the stitcher to add */
+        xs_image_set_attr_int(img, "xs.light_added", 1);
+    return rc;
+}
+
 int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, bool progress,
-                   xs_image_t **out, xs_render_stats_t *stats, xs_error_t *err)
+                   xs_image_t **out, xs_image_t *shares[XS_LT_SHARES], xs_render_stats_t *stats,
+                   xs_error_t *err)
 {
     *out = NULL;
+    if (shares)
+        for (int k = 0; k < XS_LT_SHARES; k++)
+            shares[k] = NULL;
     const xs_scene_t *sc = ctx->world->scene;
     const xs_sampling_t *s = &ctx->sampling;
     int W = sc->film.width, H = sc->film.height;
@@ -110,7 +151,8 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
             return xs_error_set(err, XS_ENOMEM, NULL, "cannot add channel %s", channels[i]);
         }
     xs_render_opts_t ro = {.x0 = x0, .y0 = y0, .x1 = x1, .y1 = y1, .threads = ctx->threads,
-                           .spp = s->max_spp, .spp_map = ctx->spp, .progress = progress};
+                           .spp = s->max_spp, .spp_map = ctx->spp, .progress = progress,
+                           .camera_only = true};
     if (s->mode == XS_MODE_XS_ADAPTIVE) {
         /* Continue from the pilot's samples rather than tracing them again (prepass.h). */
         const char *pn[3] = {XS_CH_PILOT_R, XS_CH_PILOT_G, XS_CH_PILOT_B};
@@ -125,6 +167,10 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
     }
     xs_render_stats_t st = {0};
     if ((rc = xs_render(ctx->world, &ro, img, &st, err))) {
+        xs_image_free(img);
+        return rc;
+    }
+    if (ctx->lt_paths && (rc = light_shares(ctx, img, shares, &st, err))) {
         xs_image_free(img);
         return rc;
     }
@@ -174,5 +220,32 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
     if (stats)
         *stats = st;
     *out = img;
+    return 0;
+}
+
+int xs_tile_share_path(char *buf, size_t n, const char *tile_path, int share)
+{
+    size_t len = strlen(tile_path);
+    if (len >= 4 && !strcmp(tile_path + len - 4, ".exr"))
+        len -= 4;
+    int w = snprintf(buf, n, "%.*s.light-%d.exr", (int)len, tile_path, share);
+    return w < 0 || (size_t)w >= n ? -1 : 0;
+}
+
+int xs_tile_write_shares(const char *tile_path, xs_image_t *const shares[XS_LT_SHARES],
+                         xs_error_t *err)
+{
+    for (int k = 0; k < XS_LT_SHARES; k++) {
+        if (!shares[k])
+            continue;
+        char path[4200];
+        if (xs_tile_share_path(path, sizeof path, tile_path, k))
+            return xs_error_set(err, XS_EINVALID_FIELD, NULL, "path too long: %s", tile_path);
+        int rc = xs_exr_write(path, shares[k], err);
+        if (!rc)
+            rc = xs_tilesum_write(path, err);
+        if (rc)
+            return rc;
+    }
     return 0;
 }

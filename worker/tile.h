@@ -15,6 +15,7 @@
 
 #include "../proto/image.h"
 #include "../proto/xsmap.h"
+#include "lighttrace.h"
 #include "render.h"
 #include "world.h"
 
@@ -25,6 +26,7 @@ typedef struct xs_tile_ctx {
     uint16_t *spp;    /* whole film */
     float *XS;        /* whole film */
     int threads;
+    uint64_t lt_paths; /* light paths of the frame (lighttrace.h), 0 without light tracing */
 } xs_tile_ctx_t;
 
 /*
@@ -36,8 +38,23 @@ int xs_tile_ctx_init(xs_tile_ctx_t *ctx, const xs_world_t *world, const xs_sampl
                      xs_image_t *maps, bool whole_frame, int threads, xs_error_t *err);
 void xs_tile_ctx_close(xs_tile_ctx_t *ctx);
 
-/* Renders [x0,x1)x[y0,y1) into a new image with the channels and attributes above. */
+/* Renders [x0,x1)x[y0,y1) into a new image with the channels and attributes above, and
+ * traces the light-tracing shares whose anchors it holds (lighttrace.h). A whole frame comes
+ * out complete, its shares added (proto/lightsum.h), and shares[] all NULL; a smaller tile
+ * comes out with the camera's part only, and shares[s] is the share s it carries (the
+ * caller writes it and frees it) or NULL. shares may be NULL for a whole frame only. */
 int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, bool progress,
-                   xs_image_t **out, xs_render_stats_t *stats, xs_error_t *err);
+                   xs_image_t **out, xs_image_t *shares[XS_LT_SHARES], xs_render_stats_t *stats,
+                   xs_error_t *err);
+
+/* Where the share s a tile carries is written: the tile's path with its ".exr" replaced by
+ * ".light-S.exr" (tiles/tile-0003.exr -> tiles/tile-0003.light-1.exr). -1 if it does not fit. */
+int xs_tile_share_path(char *buf, size_t n, const char *tile_path, int share);
+
+/* Writes the shares (NULL entries skipped) next to tile_path, each as EXR plus its checksum
+ * (proto/tilesum.h); the caller writes the tile itself afterwards, so a tile on disk always
+ * has its shares. */
+int xs_tile_write_shares(const char *tile_path, xs_image_t *const shares[XS_LT_SHARES],
+                         xs_error_t *err);
 
 #endif

@@ -37,6 +37,9 @@ int xs_world_new(const xs_scene_t *s, const xs_world_opts_t *opts, xs_world_t **
     rc = xs_media_init(&w->media, s, lo, hi, opts ? &opts->media : NULL, err);
     if (rc)
         goto fail;
+    rc = xs_lt_init(&w->lt, s, w->geom, &w->lights, err);
+    if (rc)
+        goto fail;
     w->equiangular = w->media.n && (w->lights.has_point || w->lights.has_area) &&
                      !(opts && opts->no_equiangular);
     if (s->integrator.estimator == XS_ESTIMATOR_REFERENCE) {
@@ -72,6 +75,7 @@ void xs_world_free(xs_world_t *w)
 {
     if (!w)
         return;
+    xs_lt_close(&w->lt);
     xs_media_close(&w->media);
     xs_lights_close(&w->lights);
     xs_geom_free(w->geom);

@@ -9,6 +9,7 @@
 #include "../proto/scene.h"
 #include "geometry.h"
 #include "light.h"
+#include "lighttrace.h"
 #include "medium.h"
 
 typedef struct xs_camera_rt {
@@ -30,6 +31,7 @@ typedef struct xs_world {
     xs_camera_rt_t camera;
     bool equiangular; /* media and point/spot lights present */
     double ref_majorant; /* the reference estimator's global majorant (integrator_ref.c) */
+    xs_lt_t lt;          /* light tracing of caustics (lighttrace.h) */
 } xs_world_t;
 
 int xs_world_new(const xs_scene_t *scene, const xs_world_opts_t *opts, xs_world_t **out,

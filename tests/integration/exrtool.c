@@ -24,6 +24,10 @@
  *                                    differ by more than F (default 0.005) of the larger one.
  *                                    Prints the worst cells. See cmd_regions for the
  *                                    false-alarm rate.
+ *   exrtool stitch OUT TILE...          pastes tile EXRs into one frame and adds the light-
+ *                                    tracing shares found beside them (TILE.light-S.exr,
+ *                                    worker/tile.h) as the daemon's stitcher does
+ *                                    (proto/lightsum.h); writes OUT
  */
 #include <libpng16/png.h>
 #include <math.h>
@@ -33,6 +37,7 @@
 #include <string.h>
 
 #include "../../proto/exr.h"
+#include "../../proto/lightsum.h"
 
 static int cmd_same(const char *a, const char *b)
 {
@@ -386,8 +391,79 @@ done:
     return rc;
 }
 
+static int cmd_stitch(const char *out, int n, char **tiles)
+{
+    xs_error_t err = {0};
+    xs_image_t *frame = NULL, *shares[XS_LIGHTSUM_SHARES] = {0};
+    int rc = 1, found = 0;
+    for (int i = 0; i < n; i++) {
+        xs_image_t *t = NULL;
+        if (xs_exr_read(tiles[i], &t, &err)) {
+            fprintf(stderr, "exrtool: %s\n", err.message);
+            goto done;
+        }
+        if (!frame) {
+            if (xs_image_new(t->width, t->height, 0, 0, t->width, t->height, &frame)) {
+                xs_image_free(t);
+                goto done;
+            }
+            for (int c = 0; c < t->n_channels; c++)
+                xs_image_add_channel(frame, t->names[c]);
+        }
+        for (int c = 0; c < frame->n_channels; c++) {
+            int tc = xs_image_channel(t, frame->names[c]);
+            for (int y = t->y0; tc >= 0 && y < t->y1; y++)
+                for (int x = t->x0; x < t->x1; x++)
+                    *xs_image_at(frame, c, x, y) = *xs_image_at(t, tc, x, y);
+        }
+        xs_image_free(t);
+        size_t len = strlen(tiles[i]);
+        if (len >= 4 && !strcmp(tiles[i] + len - 4, ".exr"))
+            len -= 4;
+        for (int k = 0; k < XS_LIGHTSUM_SHARES; k++) {
+            char path[4200];
+            snprintf(path, sizeof path, "%.*s.light-%d.exr", (int)len, tiles[i], k);
+            FILE *f = fopen(path, "rb");
+            if (!f)
+                continue;
+            fclose(f);
+            if (shares[k]) {
+                fprintf(stderr, "exrtool: two tiles carry light share %d\n", k);
+                goto done;
+            }
+            if (xs_exr_read(path, &shares[k], &err)) {
+                fprintf(stderr, "exrtool: %s\n", err.message);
+                goto done;
+            }
+            found++;
+        }
+    }
+    if (found && found != XS_LIGHTSUM_SHARES) {
+        fprintf(stderr, "exrtool: %d of %d light shares beside the tiles\n", found,
+                XS_LIGHTSUM_SHARES);
+        goto done;
+    }
+    if (found && xs_lightsum_add(frame, shares, XS_LIGHTSUM_SHARES, &err)) {
+        fprintf(stderr, "exrtool: %s\n", err.message);
+        goto done;
+    }
+    if (xs_exr_write(out, frame, &err)) {
+        fprintf(stderr, "exrtool: %s\n", err.message);
+        goto done;
+    }
+    printf("stitched %d tiles, %d light shares\n", n, found);
+    rc = 0;
+done:
+    for (int k = 0; k < XS_LIGHTSUM_SHARES; k++)
+        xs_image_free(shares[k]);
+    xs_image_free(frame);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
+    if (argc >= 4 && !strcmp(argv[1], "stitch"))
+        return cmd_stitch(argv[2], argc - 3, argv + 3);
     if (argc == 3 && !strcmp(argv[1], "image"))
         return cmd_image(argv[2]);
     if (argc == 5 && !strcmp(argv[1], "preview"))
@@ -399,6 +475,6 @@ int main(int argc, char **argv)
     if (argc >= 4 && argc % 2 == 0 && !strcmp(argv[1], "regions"))
         return cmd_regions(argc, argv);
     fprintf(stderr, "usage: exrtool same FULL PART | stat FILE | image FILE | preview EXR PNG E"
-                    " | regions A B [--grid G] [--z Z] [--floor F]\n");
+                    " | regions A B [--grid G] [--z Z] [--floor F] | stitch OUT TILE...\n");
     return 2;
 }

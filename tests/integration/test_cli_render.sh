@@ -40,12 +40,25 @@ awk -v m="$mean" 'BEGIN {exit !(m > 0.005)}' || fail "image is black (mean G $me
 expect_ok "full frame, 1 thread" "${R[@]}" --threads 1 -o "$TMP/one.exr"
 expect_ok "1 thread == 2 threads" "$EXRTOOL" same "$TMP/full.exr" "$TMP/one.exr"
 
+# The chrome sphere under the spot light makes light tracing carry caustics (worker/
+# lighttrace.h): a tile holds the camera paths' part, the tiles whose rectangles hold a share's
+# anchor write that share beside them, and pasting the tiles and adding the shares
+# (exrtool stitch, as the daemon does) gives the frame bit for bit.
+"$EXRTOOL" stat "$TMP/full.exr" | grep -q "attr xs.light_paths 3321" ||
+    fail "the frame has no light tracing: $("$EXRTOOL" stat "$TMP/full.exr" | grep light)"
 i=0
+tiles=()
 for tile in 0,0,17,9 17,0,41,9 0,9,3,27 3,9,40,27 40,9,41,27; do
     i=$((i + 1))
     expect_ok "tile $tile" "${R[@]}" --threads 1 --tile "$tile" -o "$TMP/tile$i.exr"
-    expect_ok "tile $tile equals the frame" "$EXRTOOL" same "$TMP/full.exr" "$TMP/tile$i.exr"
+    tiles+=("$TMP/tile$i.exr")
 done
+ls "$TMP"/tile4.light-*.exr >/dev/null 2>&1 || fail "tile 3,9,40,27 wrote no light shares"
+[ "$(ls "$TMP"/tile*.light-*.exr | wc -l)" = 4 ] || fail "not 4 light shares: $(ls "$TMP")"
+expect_ok "stitch the tiles" "$EXRTOOL" stitch "$TMP/stitched.exr" "${tiles[@]}"
+expect_ok "tiles + shares equal the frame" "$EXRTOOL" same "$TMP/full.exr" "$TMP/stitched.exr"
+# Without the shares a tile is not the frame: light tracing is not a no-op here.
+expect_exit 1 "values differ" "camera part alone differs" "$EXRTOOL" same "$TMP/full.exr" "$TMP/tile4.exr"
 "$EXRTOOL" stat "$TMP/tile2.exr" | grep -qF "window 17 0 41 9 display 41 27" ||
     fail "tile data window wrong: $("$EXRTOOL" stat "$TMP/tile2.exr" | head -1)"
 

@@ -39,8 +39,9 @@
 # shipped quad lights on their own.
 # A sphere 0.02 across seen from 3e5 units, which single precision cannot hold: a warning that
 # names the precision on stderr and in the EXR header, not a silent image.
-# And the farm's invariants on a moved scene (translated by 1e3 and rotated): a --tile render
-# is bit-identical to the full frame over its window, and --threads 1 to --threads 2.
+# And the farm's invariants on a moved scene (translated by 1e3 and rotated): the --tile renders
+# of two tilings, stitched with their light-tracing shares, are bit-identical to the full frame,
+# and --threads 1 to --threads 2.
 # scenetool's own checks run first: its self-test, and "transform then --inverse" giving every
 # scene's numbers back within 1e-9.
 set -euo pipefail
@@ -363,16 +364,28 @@ for name in sample statue; do
         continue
     fi
     ok=1
-    for tile in 0,0,24,20 24,0,64,20 0,20,64,48 13,7,51,33; do
-        render "$WORK/$name.moved.json" "$WORK/$name.tile.exr" 8 --tile "$tile"
-        if [ "$RC" -ne 0 ]; then
-            CHECKS=$((CHECKS + 1))
-            fail "$name moved: tile $tile: exit $RC: $(cat "$WORK/$name.tile.exr.err")"
-            ok=0
-            continue
-        fi
-        check "$name moved: tile $tile is bit-identical to the full frame" \
-            "$EXRTOOL" same "$full" "$WORK/$name.tile.exr" || ok=0
+    # Two tilings of the frame; each tile's light-tracing shares land beside it, and pasting
+    # the tiles and adding the shares (exrtool stitch, as the daemon does) is the frame.
+    for tiling in "0,0,24,20 24,0,64,20 0,20,64,48" \
+                  "0,0,64,7 0,7,13,48 13,7,51,33 51,7,64,48 13,33,51,48"; do
+        rm -f "$WORK/$name".tile*.exr
+        files=()
+        k=0
+        for tile in $tiling; do
+            k=$((k + 1))
+            render "$WORK/$name.moved.json" "$WORK/$name.tile$k.exr" 8 --tile "$tile"
+            if [ "$RC" -ne 0 ]; then
+                CHECKS=$((CHECKS + 1))
+                fail "$name moved: tile $tile: exit $RC: $(cat "$WORK/$name.tile$k.exr.err")"
+                ok=0
+                continue
+            fi
+            files+=("$WORK/$name.tile$k.exr")
+        done
+        check "$name moved: tiles $tiling stitch" \
+            "$EXRTOOL" stitch "$WORK/$name.stitched.exr" "${files[@]}" || ok=0
+        check "$name moved: tiles $tiling are bit-identical to the full frame" \
+            "$EXRTOOL" same "$full" "$WORK/$name.stitched.exr" || ok=0
     done
     RC=0
     "$XSWORKER" render "$WORK/$name.moved.json" -o "$WORK/$name.t1.exr" --mode gold --max-spp 8 \

@@ -2,7 +2,9 @@
  * Numerical stability of the renderer (issue "The renderer", check 6): extreme densities,
  * near-singular phase functions, scene scales from 1e-3 to 1e5, a camera inside a medium,
  * grazing rays along a quad, degenerate triangles, a light inside a medium and a high sample
- * count. Every pixel must be finite and non-negative, the furnace must still hold where it
+ * count; and the newer strategies (light tracing through chrome, a mirror and glass,
+ * equiangular sampling of quad lights and emissive spheres) at extreme g and densities with
+ * tiny and huge lights. Every pixel must be finite and non-negative, the furnace must still hold where it
  * applies, and every case must finish (meson's timeout bounds the run).
  */
 #include <stdio.h>
@@ -32,6 +34,36 @@ static void check_finite_frame(const xs_tw_t *t, int spp, const char *label, dou
     XS_CHECK_INT(bad, 0);
     if (mean_out)
         *mean_out = sum / ((double)f->width * f->height);
+}
+
+/* The same check on a whole frame through xs_render, which adds light tracing's shares. */
+static void check_finite_render(const xs_tw_t *t, int spp, const char *label)
+{
+    const xs_film_t *f = &t->scene->film;
+    xs_image_t *img = NULL;
+    xs_error_t err = {0};
+    XS_CHECK(xs_image_new(f->width, f->height, 0, 0, f->width, f->height, &img) == 0);
+    if (!img)
+        return;
+    xs_image_add_channel(img, "R");
+    xs_image_add_channel(img, "G");
+    xs_image_add_channel(img, "B");
+    xs_render_opts_t o = {.x1 = f->width, .y1 = f->height, .spp = spp, .threads = 2};
+    xs_render_stats_t st = {0};
+    int rc = xs_render(t->world, &o, img, &st, &err);
+    if (rc)
+        fprintf(stderr, "%s: render failed: %s\n", label, err.message);
+    XS_CHECK_INT(rc, 0);
+    long bad = 0;
+    for (int c = 0; c < 3; c++)
+        for (size_t i = 0; i < xs_image_pixels(img); i++)
+            if (!isfinite(img->data[c][i]) || img->data[c][i] < 0)
+                bad++;
+    if (bad || st.nonfinite)
+        fprintf(stderr, "%s: %ld bad values, %llu non-finite samples dropped\n", label, bad,
+                (unsigned long long)st.nonfinite);
+    XS_CHECK_INT(bad, 0);
+    xs_image_free(img);
 }
 
 static char *furnace_json(double scale, double sigma, double g, const char *density,
@@ -243,6 +275,60 @@ static void test_degenerate_mesh(void)
     rmdir(dir);
 }
 
+/* Light tracing (a spot on a chrome sphere and a mirror) and equiangular sampling of area
+ * lights in fog, at extreme phase functions and densities, with tiny and huge lights: every
+ * value finite and non-negative. */
+static void test_new_strategies(void)
+{
+    static const double gs[] = {-0.999, 0.0, 0.999};
+    static const double dens[] = {1e-5, 1.0, 300.0};
+    /* light size: quad light edge, emissive sphere radius, spot cone (degrees) */
+    static const double sizes[][3] = {{1e-4, 1e-4, 0.5}, {0.5, 0.1, 20}, {2e3, 50, 89}};
+    char json[4096], label[160];
+    for (size_t a = 0; a < 3; a++)
+        for (size_t b = 0; b < 3; b++)
+            for (size_t c = 0; c < 3; c++) {
+                const double *z = sizes[c];
+                snprintf(json, sizeof json,
+                         "{\"film\": {\"width\": 10, \"height\": 8, \"seed\": 4},"
+                         " \"camera\": {\"eye\": [0, 1, 4], \"look_at\": [0, 0.5, 0], \"fov_deg\": 50},"
+                         " \"materials\": {\"d\": {\"type\": \"diffuse\", \"albedo\": [0.7, 0.7, 0.7]},"
+                         "  \"c\": {\"type\": \"conductor\", \"albedo\": [0.9, 0.9, 0.9], \"roughness\": 0.1},"
+                         "  \"m\": {\"type\": \"conductor\", \"albedo\": [1, 1, 1]},"
+                         "  \"g\": {\"type\": \"dielectric\", \"ior\": 1.5},"
+                         "  \"e\": {\"type\": \"emissive\", \"radiance\": [5, 5, 5]}},"
+                         " \"shapes\": [{\"type\": \"quad\", \"origin\": [-3, 0, -3], \"edge_u\": [6, 0, 0],"
+                         "  \"edge_v\": [0, 0, 6], \"material\": \"d\"},"
+                         "  {\"type\": \"sphere\", \"center\": [0.5, 0.5, 0], \"radius\": 0.5, \"material\": \"c\"},"
+                         "  {\"type\": \"sphere\", \"center\": [-0.7, 0.3, 0.5], \"radius\": 0.3, \"material\": \"g\"},"
+                         "  {\"type\": \"quad\", \"origin\": [-3, 0, -1], \"edge_u\": [2, 0, 0],"
+                         "  \"edge_v\": [0, 2, 0], \"material\": \"m\"},"
+                         "  {\"type\": \"sphere\", \"center\": [1.2, 1.5, -0.5], \"radius\": %.17g, \"material\": \"e\"}],"
+                         " \"lights\": [{\"type\": \"spot\", \"position\": [-1, 2.5, 1], \"direction\": [0.5, -1, -0.3],"
+                         "  \"intensity\": [20, 20, 20], \"cone_deg\": %.17g, \"falloff_deg\": %.17g},"
+                         "  {\"type\": \"quad\", \"origin\": [%.17g, 2.9, %.17g], \"edge_u\": [%.17g, 0, 0],"
+                         "  \"edge_v\": [0, 0, %.17g], \"radiance\": [3, 3, 3]}],"
+                         " \"media\": [{\"bounds\": {\"min\": [-3, 0, -3], \"max\": [3, 3, 3]},"
+                         "  \"sigma_a\": [0.01, 0.01, 0.01], \"sigma_s\": [%.17g, %.17g, %.17g], \"g\": %.17g}],"
+                         " \"integrator\": {\"max_depth\": 6, \"rr_depth\": 3}}",
+                         z[1], z[2], 0.2 * z[2], -0.5 * z[0], -0.5 * z[0], z[0], z[0],
+                         0.1 * dens[b], 0.1 * dens[b], 0.1 * dens[b], gs[a]);
+                snprintf(label, sizeof label, "g %g, density %g, lights %g/%g/%g", gs[a], dens[b],
+                         z[0], z[1], z[2]);
+                xs_tw_t t;
+                if (xs_tw_open(&t, json)) {
+                    fprintf(stderr, "%s: scene refused\n", label);
+                    XS_CHECK(0);
+                    continue;
+                }
+                /* The chrome sphere and the mirror are under the spot unless its cone is tiny
+                 * (then nothing glossy can be lit by it, and light tracing stays off). */
+                XS_CHECK(t.world->lt.on == (z[2] > 1));
+                check_finite_render(&t, 4, label);
+                xs_tw_close(&t);
+            }
+}
+
 int main(void)
 {
     XS_RUN(test_density_range);
@@ -250,5 +336,6 @@ int main(void)
     XS_RUN(test_scales);
     XS_RUN(test_inside_and_grazing);
     XS_RUN(test_degenerate_mesh);
+    XS_RUN(test_new_strategies);
     return xs_test_finish();
 }

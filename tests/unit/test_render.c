@@ -52,7 +52,10 @@ static xs_image_t *new_target(const xs_scene_t *s, int x0, int y0, int x1, int y
 static void render_rect(const xs_tw_t *t, xs_image_t *img, int x0, int y0, int x1, int y1,
                         int threads, int spp)
 {
-    xs_render_opts_t o = {.x0 = x0, .y0 = y0, .x1 = x1, .y1 = y1, .threads = threads, .spp = spp};
+    /* The camera paths' part only: a whole frame would also get light tracing's shares, which
+     * tiles carry apart (test_lighttrace.c checks those bits). */
+    xs_render_opts_t o = {.x0 = x0, .y0 = y0, .x1 = x1, .y1 = y1, .threads = threads, .spp = spp,
+                          .camera_only = true};
     xs_error_t err = {0};
     XS_CHECK_INT(xs_render(t->world, &o, img, NULL, &err), 0);
 }

@@ -668,7 +668,13 @@ static const bad_case_t bad_cases[] = {
      "unknown field for a medium"},
     {"{" BASE ",'integrator':{'spp':4}}", XS_EUNKNOWN_FIELD, "integrator.spp",
      "unknown field (expected one of: max_depth, rr_depth, method, step, sample_clamp_direct, "
-     "sample_clamp_indirect, filter_glossy, estimator)"},
+     "sample_clamp_indirect, filter_glossy, estimator, light_tracing, light_paths)"},
+    {"{" BASE ",'integrator':{'light_tracing':'on'}}", XS_EINVALID_FIELD,
+     "integrator.light_tracing", "unknown integrator light_tracing \"on\" (expected auto, off)"},
+    {"{" BASE ",'integrator':{'light_paths':0}}", XS_EINVALID_FIELD, "integrator.light_paths",
+     "must be finite and in (0, 64], got 0"},
+    {"{" BASE ",'integrator':{'light_paths':100}}", XS_EINVALID_FIELD, "integrator.light_paths",
+     "must be finite and in (0, 64], got 100"},
     {"{" BASE "," MATS ",'shapes':[{'type':'mesh','file':'assets/bunny.ply','material':'red',"
      "'transform':{'rotate':[0,1,0]}}]}",
      XS_EUNKNOWN_FIELD, "shapes[0].transform.rotate", "unknown field"},
