@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # xsd end to end: jobs submitted over the Unix socket (inline scene and scene_path) and over
 # TCP with a bearer token finish, and their results equal `xsworker render` of the same scene
-# and mode bit for bit, for 1, 2 and 3 workers; the prepass cache is used on the second run;
+# and mode bit for bit, for 1, 2 and 3 workers (light-tracing shares included); the prepass cache is used on the second run;
 # /v1/health and /metrics answer, the latter as valid Prometheus text; SIGTERM exits 0.
 . "$(dirname "$0")/xsd_lib.sh"
 
@@ -22,6 +22,12 @@ for w in 1 2 3; do
     same_bits "$TMP/ref-gold.exr" "$TMP/g$w.exr" "gold, $w workers"
     same_bits "$TMP/ref-xs.exr" "$TMP/x$w.exr" "xs (inline scene), $w workers"
     same_bits "$TMP/ref-xsa.exr" "$TMP/a$w.exr" "xs-adaptive, $w workers"
+    # The scene's plastic sphere under its point light makes light tracing carry caustics:
+    # several tiles, each share traced by the tile holding its anchor, added by the stitcher.
+    ls "$STATE"/jobs/"$g"/tiles/tile-*.light-*.exr >/dev/null 2>&1 ||
+        [ "$w" = 1 ] || fail "gold, $w workers: no light-tracing shares beside the tiles"
+    "$EXRTOOL" stat "$TMP/g$w.exr" | grep -q "attr xs.light_paths 3072" ||
+        fail "gold, $w workers: the result has no light tracing"
     job=$(api GET "/v1/jobs/$x")
     check "tiles done = total with $w workers: $job" \
         test "$(printf '%s' "$job" | jget tiles.done)" = "$(printf '%s' "$job" | jget tiles.total)"
