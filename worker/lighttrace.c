@@ -137,7 +137,7 @@ int xs_lt_init(xs_lt_t *lt, const xs_scene_t *sc, const xs_geom_t *g, const xs_l
     memset(lt, 0, sizeof *lt);
     const xs_integrator_t *in = &sc->integrator;
     if (in->light_tracing == XS_LIGHT_TRACING_OFF || in->estimator != XS_ESTIMATOR_PRODUCTION ||
-        in->filter_glossy > 0 || !(L->has_point || L->has_area))
+        !(L->has_point || L->has_area))
         return 0;
     size_t n_glossy = 0;
     for (size_t i = 0; i < sc->n_shapes; i++)

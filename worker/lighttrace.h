@@ -82,8 +82,13 @@ typedef struct xs_lt {
 bool xs_lt_material_glossy(const xs_material_t *m);
 
 /* Builds the emission targets. Off (no error) when integrator.light_tracing is "off", the
- * reference estimator or filter_glossy is in use, or no point, spot or area light can light a
- * glossy shape. */
+ * reference estimator is in use, or no point, spot or area light can light a glossy shape.
+ *
+ * The opt-in regularisation keeps its meaning beside it: the partition is by material, not by
+ * lobe, so filter_glossy roughens the glossy vertices the path tracer keeps (those after a
+ * glossy first vertex, and continuations), light tracing's paths use the true lobes, and no
+ * path is counted twice or lost; the sample clamps apply to the path tracer's contributions
+ * only (light-traced caustics have no fireflies to clamp). */
 int xs_lt_init(xs_lt_t *lt, const xs_scene_t *scene, const struct xs_geom *geom,
                const struct xs_lights *lights, xs_error_t *err);
 void xs_lt_close(xs_lt_t *lt);

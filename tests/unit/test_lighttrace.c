@@ -52,6 +52,7 @@ static const double LX = 0.5, FOV = 30;
 
 static void mirror_scene(char *buf, size_t n, double sx, double sy, double sz, const char *lt)
 {
+    /* lt: the value of integrator.light_tracing, optionally followed by more fields. */
     snprintf(buf, n,
              "{\"film\": {\"width\": %d, \"height\": %d, \"seed\": 5},"
              " \"camera\": {\"eye\": [%.17g, %.17g, %.17g], \"look_at\": [%.17g, %.17g, %.17g],"
@@ -64,7 +65,7 @@ static void mirror_scene(char *buf, size_t n, double sx, double sy, double sz, c
              "  \"edge_v\": [0, 0, 8], \"material\": \"mirror\"}],"
              " \"lights\": [{\"type\": \"point\", \"position\": [%.17g, %.17g, %.17g],"
              "  \"intensity\": [%g, %g, %g]}],"
-             " \"integrator\": {\"max_depth\": 2, \"rr_depth\": 5, \"light_tracing\": \"%s\"}}",
+             " \"integrator\": {\"max_depth\": 2, \"rr_depth\": 5, \"light_tracing\": %s}}",
              MW, MH, sx, sy + CAM, sz, sx, sy, sz, FOV, RHO, RHO, RHO, sx - 4, sy, sz - 4, sx - 4,
              sy + MIRROR, sz - 4, sx + LX, sy + LH, sz, INTENSITY, INTENSITY, INTENSITY, lt);
 }
@@ -115,7 +116,7 @@ static void test_mirror(void)
     static const double shifts[][3] = {{0, 0, 0}, {1e3, -500, 200}};
     char json[4096];
     for (size_t k = 0; k < sizeof shifts / sizeof *shifts; k++) {
-        mirror_scene(json, sizeof json, shifts[k][0], shifts[k][1], shifts[k][2], "auto");
+        mirror_scene(json, sizeof json, shifts[k][0], shifts[k][1], shifts[k][2], "\"auto\"");
         xs_image_t *img = render_frame(json, 256, 2);
         XS_CHECK(img != NULL);
         if (!img)
@@ -128,7 +129,17 @@ static void test_mirror(void)
         xs_image_free(img);
     }
     /* Without light tracing the mirror's light is missing: far below the closed form. */
-    mirror_scene(json, sizeof json, 0, 0, 0, "off");
+    /* filter_glossy (biased, opt-in) leaves light-traced paths alone: still the closed form. */
+    mirror_scene(json, sizeof json, 0, 0, 0, "\"auto\", \"filter_glossy\": 1");
+    xs_image_t *fg = render_frame(json, 256, 2);
+    XS_CHECK(fg != NULL);
+    if (fg) {
+        double rel, z = mirror_z(fg, &rel);
+        printf("mirror caustic, filter_glossy 1: %+.4f (z %+.2f)\n", rel, z);
+        XS_CHECK(fabs(z) <= 4 && fabs(rel) <= 0.01);
+        xs_image_free(fg);
+    }
+    mirror_scene(json, sizeof json, 0, 0, 0, "\"off\"");
     xs_image_t *img = render_frame(json, 16, 2);
     XS_CHECK(img != NULL);
     if (img) {

@@ -131,9 +131,11 @@ static void test_indirect_clamp(void)
 }
 
 /* A mirror sphere hanging over a floor, lit only by a spot light under it pointing up at it:
- * all the floor's light comes via the mirror, a caustic that appears only once the mirror is
- * blurred after the floor's diffuse bounce; pixels that see the mirror directly do not change
- * at all. */
+ * all the floor's light comes via the mirror, a caustic the path tracer alone finds only once
+ * the mirror is blurred after the floor's diffuse bounce; pixels that see the mirror directly
+ * do not change at all. Light tracing is off here, to see the filter's own effect on the path
+ * tracer: on (the default), that caustic is light-traced exactly (test_lighttrace.c's mirror)
+ * and the path tracer leaves it alone, blurred or not. */
 static void mirror_scene(char *buf, size_t n, const char *extra, double fov)
 {
     snprintf(buf, n,
@@ -146,7 +148,7 @@ static void mirror_scene(char *buf, size_t n, const char *extra, double fov)
              " [0, 1.5, 0], \"radius\": 0.8, \"material\": \"m\"}],"
              " \"lights\": [{\"type\": \"spot\", \"position\": [0, 0.2, 0], \"direction\":"
              " [0, 1, 0], \"intensity\": [30, 30, 30], \"cone_deg\": 30, \"falloff_deg\": 2}],"
-             " \"integrator\": {\"max_depth\": 3, \"rr_depth\": 8%s}}",
+             " \"integrator\": {\"max_depth\": 3, \"rr_depth\": 8, \"light_tracing\": \"off\"%s}}",
              fov, extra);
 }
 
