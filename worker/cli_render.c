@@ -38,7 +38,10 @@ static void render_usage(FILE *f)
             "         [--exposure E] [--scene-root DIR] [--quiet]\n"
             "  --scene-root DIR: folder asset files must stay inside (default: the scene's)\n"
             "  --exposure E: the --png preview shows 2^E times the linear image (default 0)\n"
-            "  --spp-gamma G: spp = ceil(max_spp * XS^G) (default 1, the paper's linear rule)\n");
+            "  --spp-gamma G: spp = ceil(max_spp * XS^G) (default 1, the paper's linear rule)\n"
+            "  --tile: the camera paths' part of the rectangle; the light-tracing shares whose\n"
+            "          anchors it holds go beside OUT as OUT.light-S.exr (the frame is the tiles\n"
+            "          pasted plus the four shares added in order, as xsd's stitcher does)\n");
 }
 
 static int parse_render_args(int argc, char **argv, render_args_t *a)
