@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "light_tree.h"
+#include "sph_rect.h"
 #include "sampling.h"
 
 static double entry_power(const xs_light_entry_t *e, double scene_radius)
@@ -43,6 +44,7 @@ static void set_quad(xs_light_entry_t *e, xs_v3 o, xs_v3 eu, xs_v3 ev, xs_v3 rad
     e->normal = xs_v3_norm(c);
     e->radiance = radiance;
     e->two_sided = two_sided;
+    e->rect = fabs(xs_v3_dot(eu, ev)) <= 1e-9 * xs_v3_len(eu) * xs_v3_len(ev);
 }
 
 int xs_lights_init(xs_lights_t *L, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 scene_hi,
@@ -520,8 +522,11 @@ bool xs_light_sample_entry(const xs_lights_t *L, size_t i, xs_v3 p, double u1, d
         return true;
     }
     case XS_LK_QUAD: {
-        xs_v3 y = xs_v3_add(e->origin, xs_v3_add(xs_v3_scale(e->edge_u, u1),
-                                                 xs_v3_scale(e->edge_v, u2)));
+        xs_sph_rect_t sr;
+        bool solid = e->rect && xs_sph_rect_init(&sr, e->origin, e->edge_u, e->edge_v, p);
+        xs_v3 y = solid ? xs_sph_rect_sample(&sr, u1, u2)
+                        : xs_v3_add(e->origin, xs_v3_add(xs_v3_scale(e->edge_u, u1),
+                                                         xs_v3_scale(e->edge_v, u2)));
         xs_v3 d = xs_v3_sub(y, p);
         double r2 = xs_v3_dot(d, d);
         if (!(r2 > 0))
@@ -533,7 +538,7 @@ bool xs_light_sample_entry(const xs_lights_t *L, size_t i, xs_v3 p, double u1, d
             cos_l = fabs(cos_l);
         if (cos_l <= 0 || !(e->area > 0))
             return false;
-        s->pdf = r2 / (e->area * cos_l);
+        s->pdf = solid ? 1.0 / sr.S : r2 / (e->area * cos_l);
         s->value = xs_v3_scale(e->radiance, 1.0 / s->pdf);
         s->delta = false;
         s->y = y;
@@ -612,7 +617,10 @@ xs_v3 xs_lights_hit_le(const xs_lights_t *L, int entry, xs_v3 p, xs_v3 w, double
             cos_l = fabs(cos_l);
         if (cos_l <= 0)
             return xs_v3_splat(0.0);
-        *pdf = xs_lights_prob_at(L, p, (size_t)entry) * t * t / (e->area * cos_l);
+        xs_sph_rect_t sr;
+        bool solid = e->rect && xs_sph_rect_init(&sr, e->origin, e->edge_u, e->edge_v, p);
+        *pdf = xs_lights_prob_at(L, p, (size_t)entry) *
+               (solid ? 1.0 / sr.S : t * t / (e->area * cos_l));
         return e->radiance;
     }
     if (e->kind == XS_LK_SPHERE) {

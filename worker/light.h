@@ -13,7 +13,9 @@
  *
  *   point, spot   delta lights: radiant intensity I, so the incident value is I / r^2;
  *                 a spot's intensity falls off smoothly over the outer falloff_deg of its cone
- *   quad          area light sampled uniformly by area; a quad *light* emits on the side of
+ *   quad          area light; a rectangle is sampled uniformly by the solid angle it subtends
+ *                 (sph_rect.h) where that is large enough to matter, other quads and far
+ *                 rectangles uniformly by area; a quad *light* emits on the side of
  *                 edge_u x edge_v only, an emissive quad *shape* on both sides
  *   sphere        an emissive sphere shape, sampled uniformly in the cone it subtends
  *   directional   delta in direction: irradiance E on a surface facing it
@@ -52,6 +54,7 @@ typedef struct xs_light_entry {
     xs_v3 origin, edge_u, edge_v, normal; /* quad */
     double area;
     bool two_sided;  /* quad shapes */
+    bool rect;       /* quad with orthogonal edges: sampled by solid angle (sph_rect.h) */
     double radius;   /* sphere */
     xs_v3 radiance;  /* quad, sphere, environment */
     xs_v3 direction; /* directional: direction light travels */

@@ -9,6 +9,7 @@ worker_sources = files(
   'bsdf.c',
   'light.c',
   'lighttrace.c',
+  'sph_rect.c',
   'light_tree.c',
   'medium.c',
   'world.c',

@@ -24,6 +24,7 @@ unit_tests = {
   'test_equi_area' : worker_dep,
   'test_light_tree' : worker_dep,
   'test_lighttrace' : worker_dep,
+  'test_sph_rect' : worker_dep,
   'test_render' : worker_dep,
   'test_estimators' : worker_dep,
   'test_saliency' : worker_dep,
