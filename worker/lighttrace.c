@@ -30,10 +30,11 @@ bool xs_lt_material_glossy(const xs_material_t *m)
 {
     switch (m->type) {
     case XS_MAT_CONDUCTOR:
-    case XS_MAT_PLASTIC:
         return m->roughness <= XS_LT_GLOSSY_ROUGHNESS;
     case XS_MAT_DIELECTRIC:
         return true;
+    case XS_MAT_PLASTIC: /* a diffuse base under a coat of a few percent: the path tracer's */
+        return false;
     default:
         return false;
     }
@@ -153,11 +154,12 @@ int xs_lt_init(xs_lt_t *lt, const xs_scene_t *sc, const xs_geom_t *g, const xs_l
         xs_lt_close(lt);
         return xs_error_set(err, XS_ENOMEM, NULL, "out of memory for light tracing");
     }
-    double total = 0;
+    double total = 0, all = 0;
     for (size_t e = 0; e < L->n; e++) {
         const xs_light_entry_t *le = &L->e[e];
         if (!lt_entry(le))
             continue;
+        all += xs_light_is_point_like(le) ? 4.0 * XS_PI * xs_luminance(le->intensity) : le->power;
         for (size_t i = 0; i < sc->n_shapes; i++) {
             if (!xs_lt_material_glossy(&sc->materials[sc->shapes[i].material]))
                 continue;
@@ -194,6 +196,7 @@ int xs_lt_init(xs_lt_t *lt, const xs_scene_t *sc, const xs_geom_t *g, const xs_l
     lt->cdf[lt->n_cones] = 1.0;
     free(w);
     lt->on = true;
+    lt->glossy_share = all > 0 ? fmin(1.0, total / all) : 1.0;
     return 0;
 }
 
@@ -213,8 +216,15 @@ uint64_t xs_lt_paths(const xs_world_t *w, uint64_t camera_samples)
 {
     if (!w->lt.on)
         return 0;
-    double n = w->scene->integrator.light_paths * (double)camera_samples;
-    return n >= 1.0 ? (uint64_t)llround(n) : 1u;
+    /* As many light paths as camera samples once XS_LT_FULL_SHARE of the light heads for
+     * glossy shapes, fewer in proportion below that: caustics carry about that share of the
+     * light, and light paths spent on a sliver of it cost more time than the noise they take
+     * away (balls_b.json, 0.007% of its light towards its metal spheres: 1.5x the CPU time for
+     * 12% less relMSE with one path per sample). */
+    double share = fmin(1.0, w->lt.glossy_share / XS_LT_FULL_SHARE);
+    double n = w->scene->integrator.light_paths * (double)camera_samples * share;
+    double floor_n = fmin((double)camera_samples, XS_LT_MIN_PATHS);
+    return n >= floor_n ? (uint64_t)llround(n) : (uint64_t)fmax(1.0, floor_n);
 }
 
 /* ---- emission ---------------------------------------------------------------------------- */

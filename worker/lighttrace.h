@@ -21,8 +21,10 @@
  * (delta vertices, which next-event estimation could never connect to a point light) were
  * missing altogether before; they belong to light tracing now.
  *
- * "Glossy" is a property of the material alone (xs_lt_material_glossy): conductors and
- * plastics of roughness at most XS_LT_GLOSSY_ROUGHNESS, and dielectrics.
+ * "Glossy" is a property of the material alone (xs_lt_material_glossy): conductors of
+ * roughness at most XS_LT_GLOSSY_ROUGHNESS, and dielectrics. Plastics are not: their diffuse
+ * base under a thin coat lights the room as a diffuse surface does, which the path tracer
+ * handles better.
  *
  * Emission: a light and a glossy shape are chosen together (in proportion to the light's power
  * times the solid angle of the shape's bounding sphere seen from the light's centre), then a
@@ -31,7 +33,9 @@
  * sums over every cone of that light that contains it, so overlapping shapes stay unbiased.
  *
  * Budget and determinism. A frame's light paths number n = integrator.light_paths times its
- * camera samples; path j draws its random numbers from (seed, stream XS_LT_STREAM, j). They
+ * camera samples times min(1, share / XS_LT_FULL_SHARE), share the part of the lights' power
+ * that heads for glossy shapes (at least XS_LT_MIN_PATHS, or the camera samples if fewer;
+ * xs_lt_paths); path j draws its random numbers from (seed, stream XS_LT_STREAM, j). They
  * are split into XS_LT_SHARES fixed shares of consecutive indices. A share's splats are summed
  * as fixed-point integers (2^-XS_LT_FIXED_BITS units), which is exact and so independent of
  * the thread count and of the order paths finish, then divided into a float image. A frame is
@@ -55,6 +59,8 @@
 #define XS_LT_GLOSSY_ROUGHNESS 0.3
 #define XS_LT_STREAM 0x4c54u /* "LT": the light paths' random stream */
 #define XS_LT_FIXED_BITS 36
+#define XS_LT_FULL_SHARE 0.01 /* share of the light towards glossy shapes for a full budget */
+#define XS_LT_MIN_PATHS 4096.0 /* fewest light paths of a frame (or its camera samples) */
 #define XS_LT_SHARES XS_LIGHTSUM_SHARES
 
 struct xs_world;
@@ -76,6 +82,7 @@ typedef struct xs_lt {
     xs_lt_cone_t *cones;  /* n_cones, grouped by entry */
     size_t n_cones;
     double *cdf;          /* n_cones + 1 */
+    double glossy_share;  /* share of the lights' power in the cones (the budget's measure) */
 } xs_lt_t;
 
 /* True if light reaching a surface of this material is light tracing's to carry. */
@@ -98,7 +105,7 @@ void xs_lt_close(xs_lt_t *lt);
  * vertex was not glossy. */
 bool xs_lt_light_tracings(const struct xs_world *w, int entry);
 
-/* Number of light paths of a frame with this many camera samples (0 when off). */
+/* Number of light paths of a frame with this many camera samples (0 when off); see above. */
 uint64_t xs_lt_paths(const struct xs_world *w, uint64_t camera_samples);
 
 typedef struct xs_lt_stats {

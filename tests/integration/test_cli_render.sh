@@ -78,8 +78,13 @@ expect_ok "stat regularised" "$EXRTOOL" stat "$TMP/reg.exr"
 for want in "attr xs.sample_clamp_direct 4" "attr xs.sample_clamp_indirect 1" "attr xs.filter_glossy 0.5"; do
     grep -qF "$want" "$TMP/out" || fail "reg.exr: missing \"$want\" in: $(cat "$TMP/out")"
 done
-expect_ok "regularised tile" "${RR[@]}" --threads 1 --tile 3,9,40,27 -o "$TMP/regtile.exr"
-expect_ok "regularised tile equals the frame" "$EXRTOOL" same "$TMP/reg.exr" "$TMP/regtile.exr"
+rtiles=()
+for tile in 0,0,41,9 0,9,3,27 3,9,40,27 40,9,41,27; do
+    expect_ok "regularised tile $tile" "${RR[@]}" --threads 1 --tile "$tile" -o "$TMP/reg-$tile.exr"
+    rtiles+=("$TMP/reg-$tile.exr")
+done
+expect_ok "stitch the regularised tiles" "$EXRTOOL" stitch "$TMP/regstitched.exr" "${rtiles[@]}"
+expect_ok "regularised tiles equal the frame" "$EXRTOOL" same "$TMP/reg.exr" "$TMP/regstitched.exr"
 
 # The reference estimator (integrator.estimator) keeps the same invariant: its frame is the
 # union of its tiles and 1 thread equals 2, and the EXR says which estimator made it.

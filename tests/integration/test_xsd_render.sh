@@ -8,6 +8,9 @@
 reference "$ROOT/scene.json" gold 4 "$TMP/ref-gold.exr"
 reference "$ROOT/scene.json" xs 4 "$TMP/ref-xs.exr"
 reference "$ROOT/scene.json" xs-adaptive 4 "$TMP/ref-xsa.exr"
+"$JSONTOOL" set materials.red '{"type": "conductor", "albedo": [0.9, 0.9, 0.9], "roughness": 0.1}' \
+    <"$ROOT/scene.json" >"$ROOT/chrome.json"
+reference "$ROOT/chrome.json" xs 4 "$TMP/ref-chrome.exr"
 INLINE=$(python3 -c 'import json,sys; print(json.dumps({"scene": json.load(open(sys.argv[1])), "render": {"mode": "xs", "max_spp": 4}}))' "$ROOT/scene.json")
 
 for w in 1 2 3; do
@@ -22,12 +25,16 @@ for w in 1 2 3; do
     same_bits "$TMP/ref-gold.exr" "$TMP/g$w.exr" "gold, $w workers"
     same_bits "$TMP/ref-xs.exr" "$TMP/x$w.exr" "xs (inline scene), $w workers"
     same_bits "$TMP/ref-xsa.exr" "$TMP/a$w.exr" "xs-adaptive, $w workers"
-    # The scene's plastic sphere under its point light makes light tracing carry caustics:
+    # The chrome variant's sphere under the point light makes light tracing carry caustics:
     # several tiles, each share traced by the tile holding its anchor, added by the stitcher.
-    ls "$STATE"/jobs/"$g"/tiles/tile-*.light-*.exr >/dev/null 2>&1 ||
-        [ "$w" = 1 ] || fail "gold, $w workers: no light-tracing shares beside the tiles"
-    "$EXRTOOL" stat "$TMP/g$w.exr" | grep -q "attr xs.light_paths 3072" ||
-        fail "gold, $w workers: the result has no light tracing"
+    c=$(submit '{"scene_path": "chrome.json", "render": {"mode": "xs", "max_spp": 4}}')
+    wait_state "$c" done 60
+    fetch_result "$c" "$TMP/c$w.exr"
+    same_bits "$TMP/ref-chrome.exr" "$TMP/c$w.exr" "chrome (light tracing), $w workers"
+    ls "$STATE"/jobs/"$c"/tiles/tile-*.light-*.exr >/dev/null 2>&1 ||
+        fail "chrome, $w workers: no light-tracing shares beside the tiles"
+    "$EXRTOOL" stat "$TMP/c$w.exr" | grep -q "attr xs.light_paths" ||
+        fail "chrome, $w workers: the result has no light tracing"
     job=$(api GET "/v1/jobs/$x")
     check "tiles done = total with $w workers: $job" \
         test "$(printf '%s' "$job" | jget tiles.done)" = "$(printf '%s' "$job" | jget tiles.total)"
@@ -98,7 +105,7 @@ for m in 'xsfarm_jobs{state="done"}' xsfarm_queue_length xsfarm_tiles_rendered_t
     'xsfarm_http_request_duration_seconds_bucket{le="+Inf"}'; do
     check "metrics have $m" grep -qF "$m " "$TMP/metrics"
 done
-check "eleven done jobs counted" grep -q '^xsfarm_jobs{state="done"} 11$' "$TMP/metrics"
+check "fourteen done jobs counted" grep -q '^xsfarm_jobs{state="done"} 14$' "$TMP/metrics"
 stop_xsd
 check "the socket is removed at exit" test ! -e "$SOCK"
 finish

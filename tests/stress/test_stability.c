@@ -321,9 +321,9 @@ static void test_new_strategies(void)
                     XS_CHECK(0);
                     continue;
                 }
-                /* The chrome sphere and the mirror are under the spot unless its cone is tiny
-                 * (then nothing glossy can be lit by it, and light tracing stays off). */
-                XS_CHECK(t.world->lt.on == (z[2] > 1));
+                /* The quad light and the emissive sphere light the chrome sphere, the mirror
+                 * and the glass whatever the spot's cone. */
+                XS_CHECK(t.world->lt.on);
                 check_finite_render(&t, 4, label);
                 xs_tw_close(&t);
             }

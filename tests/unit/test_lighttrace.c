@@ -10,7 +10,7 @@
  *    mirror): with light_tracing "off" the image lacks it, which the test also checks, so the
  *    comparison can fail. Rendered where it sits and moved far from the origin.
  * 2. Unbiasedness on a glossy sphere (roughness 0.15, the sample scene's chrome) and a
- *    plastic one under a spot, a point, a quad light and an emissive sphere, in fog: light
+ *    plastic one (the path tracer's) under a spot, a point, a quad light and an emissive sphere, in fog: light
  *    tracing on against off, 4x4 regions and the whole image, replicates
  *    with independent seeds, |z| <= 5 (17 cells x 3 channels; under normality a false alarm
  *    in about 1 of 30 000 runs, and the seeds are fixed, so a run is reproducible).
