@@ -361,6 +361,47 @@ static double hit_weight(const xs_world_t *w, const medium_vertex_t *mv, double 
     return xs_mis_power(prev_pdf, pdf_l);
 }
 
+/* Where a ray ends, when that is on light: the weighted radiance it brings back (the MIS
+ * weight applied; 0 for light tracing's paths), and true; false where it ends on a surface
+ * that scatters. */
+static bool ray_end_light(const xs_world_t *w, bool found, const xs_hit_t *hit, xs_v3 o, xs_v3 d,
+                          const medium_vertex_t *mv, double prev_pdf, bool prev_lt, xs_v3 *out)
+{
+    *out = xs_v3_splat(0.0);
+    if (!found) {
+        double pdf_l;
+        xs_v3 le = xs_lights_env_le(&w->lights, o, &pdf_l);
+        double mis = isinf(prev_pdf) ? 1.0 : xs_mis_power(prev_pdf, pdf_l);
+        *out = xs_v3_scale(le, mis);
+        return true;
+    }
+    if (hit->light >= 0) {
+        double pdf_l;
+        int entry = w->lights.of_light[hit->light];
+        if (prev_lt && xs_lt_light_tracings(w, entry))
+            return true; /* light tracing's path (lighttrace.h) */
+        xs_v3 le = xs_lights_hit_le(&w->lights, entry, o, d, hit->t, hit->ng, &pdf_l);
+        *out = xs_v3_scale(le, hit_weight(w, mv, prev_pdf, pdf_l, entry, hit));
+        return true;
+    }
+    const xs_material_t *mat = &w->scene->materials[hit->material];
+    if (mat->type != XS_MAT_EMISSIVE)
+        return false;
+    /* Emissive spheres and quads are in the light table: MIS with light sampling. Emissive
+     * meshes are not, and keep the full weight. */
+    int entry = hit->shape >= 0 ? w->lights.of_shape[hit->shape] : -1;
+    if (prev_lt && xs_lt_light_tracings(w, entry))
+        return true;
+    double mis = 1.0;
+    if (entry >= 0 && !isinf(prev_pdf)) {
+        double pdf_l;
+        xs_lights_hit_le(&w->lights, entry, o, d, hit->t, hit->ng, &pdf_l);
+        mis = hit_weight(w, mv, prev_pdf, pdf_l, entry, hit);
+    }
+    *out = xs_v3_scale(mat->radiance, mis);
+    return true;
+}
+
 static bool roulette(xs_v3 *beta, int depth, int rr_depth, xs_sampler_t *s)
 {
     double u = xs_sample_dim(s, XS_DIM_RR);
@@ -410,6 +451,21 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                 if (w->equiangular)
                     add_light(&L, xs_v3_mul(beta, equiangular(w, o, d, tmax, beta, s, st)),
                               depth + 1, in);
+                /* A segment that ends on an emitter's surface brings its light back attenuated
+                 * by a ratio-tracking estimate of the transmittance, whatever the free flight
+                 * below decides: the same mean as counting it only when the flight gets
+                 * through (probability T, weight 1), without that binary noise, which is what
+                 * a lamp seen through fog shows at low spp. The flight then only decides
+                 * whether the path scatters on the way. Not for rays that escape to the
+                 * environment: there the light scattered in is about what the sky sends (a
+                 * furnace: exactly), and the binary choice between the two is the quieter. */
+                xs_v3 end_le;
+                bool ends_lit = found &&
+                                ray_end_light(w, found, &hit, o, d, &mv, prev_pdf, prev_lt, &end_le);
+                if (ends_lit && !xs_v3_is_zero(end_le))
+                    add_light(&L, xs_v3_mul(xs_v3_mul(beta, end_le),
+                                            xs_media_transmittance(M, o, d, tmax, s)),
+                              depth, in);
                 xs_flight_t f;
                 if (clamping) { /* the segment's emission as one contribution */
                     xs_v3 Le = {0, 0, 0};
@@ -420,6 +476,8 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                 }
                 if (f.absorbed)
                     break;
+                if (ends_lit && !f.scattered)
+                    break; /* its light is counted above */
                 if (f.scattered) {
                     depth++;
                     xs_v3 wo = xs_v3_neg(d);
@@ -440,39 +498,12 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         if (xs_v3_maxc(beta) <= 0)
             break;
 
-        if (!found) {
-            double pdf_l;
-            xs_v3 le = xs_lights_env_le(&w->lights, o, &pdf_l);
-            double mis = isinf(prev_pdf) ? 1.0 : xs_mis_power(prev_pdf, pdf_l);
-            add_light(&L, xs_v3_scale(xs_v3_mul(beta, le), mis), depth, in);
-            break;
-        }
-        if (hit.light >= 0) {
-            double pdf_l;
-            int entry = w->lights.of_light[hit.light];
-            if (prev_lt && xs_lt_light_tracings(w, entry))
-                break; /* light tracing's path (lighttrace.h) */
-            xs_v3 le = xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng, &pdf_l);
-            double mis = hit_weight(w, &mv, prev_pdf, pdf_l, entry, &hit);
-            add_light(&L, xs_v3_scale(xs_v3_mul(beta, le), mis), depth, in);
+        xs_v3 end_le;
+        if (ray_end_light(w, found, &hit, o, d, &mv, prev_pdf, prev_lt, &end_le)) {
+            add_light(&L, xs_v3_mul(beta, end_le), depth, in);
             break;
         }
         const xs_material_t *mat = &sc->materials[hit.material];
-        if (mat->type == XS_MAT_EMISSIVE) {
-            /* Emissive spheres and quads are in the light table: MIS with light sampling.
-             * Emissive meshes are not, and keep the full weight. */
-            int entry = hit.shape >= 0 ? w->lights.of_shape[hit.shape] : -1;
-            if (prev_lt && xs_lt_light_tracings(w, entry))
-                break; /* light tracing's path (lighttrace.h) */
-            double mis = 1.0;
-            if (entry >= 0 && !isinf(prev_pdf)) {
-                double pdf_l;
-                xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng, &pdf_l);
-                mis = hit_weight(w, &mv, prev_pdf, pdf_l, entry, &hit);
-            }
-            add_light(&L, xs_v3_scale(xs_v3_mul(beta, mat->radiance), mis), depth, in);
-            break;
-        }
         if (last)
             break;
         depth++;

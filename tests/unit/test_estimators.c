@@ -57,7 +57,11 @@
 #define REGIONS 4
 #define Z_LIMIT 4.0
 #define SPP_PROD 192
-#define SPP_REF 384
+/* The reference is the noisier of the two, and its misses of rare light make |z| too large
+ * where production is quiet: once production had light tracing and solid-angle rectangles,
+ * the sample scene's left-wall region reached |z| 3.99 against 384 reference spp (against a
+ * 4096-spp reference, production's worst |z| there is 2.0), so the reference takes 768. */
+#define SPP_REF 768
 
 static const char *MIXED =
     "{\"film\": {\"width\": 64, \"height\": 48, \"seed\": 3},"
