@@ -46,3 +46,9 @@ foreach name, dep : unit_tests
       env : {'XS_SOURCE_ROOT' : meson.project_source_root()})
   endif
 endforeach
+
+# proto/fsutil.c's test watches and fails the system calls of the atomic write, by name at
+# link time (see the file's comment).
+test('test_fsutil', executable('test_fsutil', 'test_fsutil.c', dependencies : [proto_dep],
+    link_args : ['-Wl,--wrap=write,--wrap=fsync,--wrap=close,--wrap=rename']),
+  suite : 'unit', timeout : 60)
