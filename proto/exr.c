@@ -430,33 +430,16 @@ int xs_exr_write(const char *path, const xs_image_t *img, xs_error_t *err)
                                 img->attrs[a].name);
     }
 
-    char tmp[PATH_MAX];
-    int n = snprintf(tmp, sizeof(tmp), "%s.tmp.%ld", path, (long)getpid());
-    if (n < 0 || (size_t)n >= sizeof(tmp))
-        return xs_errno_fail(err, path, "temporary name", ENAMETOOLONG);
-
-    exr_stream_t st = {.fd = -1, .lock = PTHREAD_MUTEX_INITIALIZER};
-    st.fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (st.fd < 0)
-        return xs_errno_fail(err, tmp, "cannot create", errno);
-
-    int rc = exr_encode(&st, path, img, err);
-    if (rc == 0 && fsync(st.fd) < 0)
-        rc = xs_errno_fail(err, tmp, "fsync", errno);
-    if (close(st.fd) < 0 && rc == 0)
-        rc = xs_errno_fail(err, tmp, "close", errno);
-    if (rc == 0 && rename(tmp, path) < 0)
-        rc = xs_errno_fail(err, path, "rename", errno);
-    if (rc < 0) {
-        unlink(tmp);
+    xs_atomic_t out;
+    int rc = xs_atomic_open(&out, path, 0644, err);
+    if (rc < 0)
+        return rc;
+    exr_stream_t st = {.fd = out.fd, .lock = PTHREAD_MUTEX_INITIALIZER};
+    if ((rc = exr_encode(&st, path, img, err)) < 0) {
+        xs_atomic_abort(&out);
         return rc;
     }
-    /* The file is in place; a failed directory sync only leaves the rename's durability in
-     * doubt, but the caller asked for a durable write, so it hears about it. */
-    rc = xs_fsync_parent(path);
-    if (rc < 0)
-        return xs_errno_fail(err, path, "syncing the directory", -rc);
-    return 0;
+    return xs_atomic_commit(&out, err);
 }
 
 /* Copies the file's plain-valued attributes (string, int, double, float) into img. */

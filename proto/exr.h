@@ -5,8 +5,9 @@
  *
  * Writing: scanline file, ZIP compression, FLOAT pixels, every channel of the image, the
  * image's data window inside its display window, and its attributes as header attributes.
- * The write is atomic for readers: it writes PATH.tmp.<pid>, fsyncs it and renames it over
- * PATH, so a reader (or the stitcher after a crash) never sees a half-written file.
+ * The write is atomic and durable (xs_atomic_*, fsutil.h): a temporary file, fsynced, renamed
+ * over PATH, the folder fsynced, so a reader (or the stitcher after a crash) never sees a
+ * half-written file.
  *
  * Reading: any scanline or tiled EXR with HALF/FLOAT/UINT channels; pixels become float.
  */

@@ -3,8 +3,8 @@
  *
  * The worker writes a tone-mapped preview (and heat maps of sample counts or error) next to
  * each EXR for the web UI; `xsworker saliency` reads PNGs back as linear RGB. Writes are
- * atomic like EXR writes: PATH.tmp.<pid>, fsync, rename over PATH, fsync the directory, and
- * the temp file is removed on any failure.
+ * atomic and durable like EXR writes (xs_atomic_*, fsutil.h): a temporary file, fsync, rename
+ * over PATH, fsync the directory, and the temporary file is removed on any failure.
  *
  * libpng reports errors by longjmp. Each function that calls setjmp here touches, after the
  * setjmp, only objects that are not local to it (the caller's state struct, reached through
@@ -153,28 +153,30 @@ static int png_encode(png_writer_t *wr, FILE *fp, const png_job_t *job)
 
 static int png_write_file(const char *path, const png_job_t *job, xs_error_t *err)
 {
-    char tmp[PATH_MAX];
-    int n = snprintf(tmp, sizeof(tmp), "%s.tmp.%ld", path, (long)getpid());
-    if (n < 0 || (size_t)n >= sizeof(tmp))
-        return xs_errno_fail(err, path, "temporary name", ENAMETOOLONG);
-    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0)
-        return xs_errno_fail(err, tmp, "cannot create", errno);
-    FILE *fp = fdopen(fd, "wb");
+    xs_atomic_t out;
+    int rc = xs_atomic_open(&out, path, 0644, err);
+    if (rc < 0)
+        return rc;
+    /* libpng writes through stdio; the stream gets its own descriptor so that closing it
+     * leaves out.fd to the commit. */
+    int fd = dup(out.fd);
+    FILE *fp = fd < 0 ? NULL : fdopen(fd, "wb");
     if (!fp) {
-        int rc = xs_errno_fail(err, tmp, "fdopen", errno);
-        close(fd);
-        unlink(tmp);
+        rc = xs_errno_fail(err, out.tmp, "fdopen", errno);
+        if (fd >= 0)
+            close(fd);
+        xs_atomic_abort(&out);
         return rc;
     }
 
     png_writer_t wr = {0};
     errno = 0;
-    int rc = png_encode(&wr, fp, job);
+    rc = png_encode(&wr, fp, job);
     if (rc < 0) {
         /* A failed fwrite inside libpng leaves errno; prefer it to libpng's "Write Error". */
         if (ferror(fp) && errno)
-            rc = xs_errno_fail(err, tmp, wr.status.msg[0] ? wr.status.msg : "encoding", errno);
+            rc = xs_errno_fail(err, out.tmp, wr.status.msg[0] ? wr.status.msg : "encoding",
+                               errno);
         else
             rc = xs_error_set(err, rc, NULL, "%s: %s", path,
                               wr.status.msg[0] ? wr.status.msg : xs_strerror(rc));
@@ -183,23 +185,14 @@ static int png_write_file(const char *path, const png_job_t *job, xs_error_t *er
     free(wr.row);
 
     if (rc == 0 && fflush(fp) != 0)
-        rc = xs_errno_fail(err, tmp, "write", errno);
-    if (rc == 0 && fsync(fileno(fp)) < 0)
-        rc = xs_errno_fail(err, tmp, "fsync", errno);
+        rc = xs_errno_fail(err, out.tmp, "write", errno);
     if (fclose(fp) != 0 && rc == 0)
-        rc = xs_errno_fail(err, tmp, "close", errno);
-    if (rc == 0 && rename(tmp, path) < 0)
-        rc = xs_errno_fail(err, path, "rename", errno);
+        rc = xs_errno_fail(err, out.tmp, "close", errno);
     if (rc < 0) {
-        unlink(tmp);
+        xs_atomic_abort(&out);
         return rc;
     }
-    /* The file is in place; a failed directory sync only leaves the rename's durability in
-     * doubt, but the caller asked for a durable write, so it hears about it. */
-    rc = xs_fsync_parent(path);
-    if (rc < 0)
-        return xs_errno_fail(err, path, "syncing the directory", -rc);
-    return 0;
+    return xs_atomic_commit(&out, err);
 }
 
 /* One channel, or three, of an image mapped to bytes, for the row functions. */

@@ -51,33 +51,12 @@ int xs_tilesum_write(const char *path, xs_error_t *err)
     int rc = xs_tilesum_file(path, &h, &n, err);
     if (rc)
         return rc;
-    char sum[4200], tmp[4300], line[128];
+    char sum[4200], line[128];
     if (snprintf(sum, sizeof sum, "%s.sum", path) >= (int)sizeof sum)
         return xs_error_set(err, XS_EINTERNAL, NULL, "%s: path too long", path);
-    snprintf(tmp, sizeof tmp, "%s.tmp-%d", sum, (int)getpid());
     int len = snprintf(line, sizeof line, "xs-tilesum-1 fnv1a64 %016" PRIx64 " %" PRIu64 "\n",
                        h, n);
-    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0)
-        return xs_errno_fail(err, tmp, "cannot create", errno);
-    if (write(fd, line, (size_t)len) != len || fsync(fd)) {
-        int e = errno ? errno : EIO;
-        close(fd);
-        unlink(tmp);
-        return xs_errno_fail(err, tmp, "cannot write", e);
-    }
-    if (close(fd)) {
-        int e = errno;
-        unlink(tmp);
-        return xs_errno_fail(err, tmp, "cannot write", e);
-    }
-    if (rename(tmp, sum)) {
-        int e = errno;
-        unlink(tmp);
-        return xs_errno_fail(err, sum, "cannot rename into place", e);
-    }
-    xs_fsync_parent(sum);
-    return 0;
+    return xs_write_atomic(sum, line, (size_t)len, 0644, err);
 }
 
 bool xs_tilesum_verify(const char *path, char *why, size_t why_len)
