@@ -21,6 +21,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "../proto/fsutil.h"
 #include "isolation.h"
 #include "persist_retry.h"
 #include "scheduler.h"
@@ -40,33 +41,6 @@ void xs_jobs_limits(const xs_config_t *cfg, xs_job_limits_t *lim)
     lim->max_json_bytes = cfg->max_body;
 }
 
-static int write_atomic(const char *path, const char *data, size_t len)
-{
-    char tmp[4200];
-    snprintf(tmp, sizeof tmp, "%s.tmp.%d", path, (int)getpid());
-    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0)
-        return -errno;
-    int rc = 0;
-    for (size_t off = 0; off < len;) {
-        ssize_t n = write(fd, data + off, len - off);
-        if (n < 0) {
-            rc = -errno;
-            break;
-        }
-        off += (size_t)n;
-    }
-    if (!rc && fsync(fd))
-        rc = -errno;
-    if (close(fd) && !rc)
-        rc = -errno;
-    if (!rc && rename(tmp, path))
-        rc = -errno;
-    if (rc)
-        unlink(tmp);
-    return rc;
-}
-
 int xs_jobs_write_folder(const char *dir, const xs_job_t *job, const char *job_json,
                          xs_error_t *err)
 {
@@ -81,7 +55,7 @@ int xs_jobs_write_folder(const char *dir, const xs_job_t *job, const char *job_j
     if (!scene)
         return xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
     snprintf(path, sizeof path, "%s/scene.json", dir);
-    int rc = write_atomic(path, scene, strlen(scene));
+    int rc = xs_write_atomic(path, scene, strlen(scene), 0644, NULL);
     free(scene);
     if (rc)
         return xs_error_set(err, rc, NULL, "cannot write %s: %s", path, strerror(-rc));
@@ -93,10 +67,10 @@ int xs_jobs_write_folder(const char *dir, const xs_job_t *job, const char *job_j
                      job->render.min_spp, job->render.weights[0], job->render.weights[1],
                      xs_job_op_name(job->render.op));
     snprintf(path, sizeof path, "%s/render.json", dir);
-    if ((rc = write_atomic(path, render, (size_t)n)))
+    if ((rc = xs_write_atomic(path, render, (size_t)n, 0644, NULL)))
         return xs_error_set(err, rc, NULL, "cannot write %s: %s", path, strerror(-rc));
     snprintf(path, sizeof path, "%s/job.json", dir);
-    if ((rc = write_atomic(path, job_json, strlen(job_json))))
+    if ((rc = xs_write_atomic(path, job_json, strlen(job_json), 0644, NULL)))
         return xs_error_set(err, rc, NULL, "cannot write %s: %s", path, strerror(-rc));
     return 0;
 }

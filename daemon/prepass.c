@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "../proto/exr.h"
+#include "../proto/fsutil.h"
 #include "../proto/scene.h"
 #include "child.h"
 
@@ -77,47 +78,28 @@ static bool maps_fit(const xs_prepass_t *p, const xs_image_t *m, const char *ful
     return true;
 }
 
-/* Copies src to dst through dst.tmp.<pid>, fsynced, renamed: readers see all or nothing. */
+/* Copies src to dst with xs_atomic_* (fsutil.h): readers see all or nothing. 0 or -errno. */
 static int copy_atomic(const char *src, const char *dst)
 {
-    char tmp[4200];
-    snprintf(tmp, sizeof tmp, "%s.tmp.%d", dst, (int)getpid());
     int in = open(src, O_RDONLY | O_CLOEXEC);
     if (in < 0)
         return -errno;
-    int out = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (out < 0) {
-        int e = -errno;
-        close(in);
-        return e;
-    }
+    xs_atomic_t out;
+    int rc = xs_atomic_open(&out, dst, 0644, NULL);
     char buf[1 << 16];
-    ssize_t n;
-    int rc = 0;
-    while ((n = read(in, buf, sizeof buf)) > 0) {
-        for (ssize_t off = 0; off < n;) {
-            ssize_t w = write(out, buf + off, (size_t)(n - off));
-            if (w < 0) {
-                rc = -errno;
-                break;
-            }
-            off += w;
-        }
-        if (rc)
-            break;
+    ssize_t n = 0;
+    while (!rc && (n = read(in, buf, sizeof buf)) != 0) {
+        if (n < 0 && errno != EINTR)
+            rc = -errno;
+        else if (n > 0)
+            rc = xs_atomic_write(&out, buf, (size_t)n, NULL);
     }
-    if (n < 0)
-        rc = -errno;
-    if (!rc && fsync(out))
-        rc = -errno;
     close(in);
-    if (close(out) && !rc)
-        rc = -errno;
-    if (!rc && rename(tmp, dst))
-        rc = -errno;
-    if (rc)
-        unlink(tmp);
-    return rc;
+    if (rc) {
+        xs_atomic_abort(&out);
+        return rc;
+    }
+    return xs_atomic_commit(&out, NULL);
 }
 
 static void plan_work(uv_work_t *w)

@@ -9,31 +9,23 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "../proto/fsutil.h"
+
+/* The mode is set with fchmod, so the task script is executable whatever the umask. */
 static int write_file(const char *path, const char *data, size_t len, mode_t mode, char *err,
                       size_t n)
 {
-    char tmp[4300];
-    snprintf(tmp, sizeof tmp, "%s.tmp.%d", path, (int)getpid());
-    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, mode);
-    int rc = fd < 0 ? -1 : 0;
-    for (size_t off = 0; !rc && off < len;) {
-        ssize_t w = write(fd, data + off, len - off);
-        if (w < 0)
-            rc = -1;
-        else
-            off += (size_t)w;
-    }
-    if (!rc && fsync(fd))
-        rc = -1;
-    if (fd >= 0 && close(fd))
-        rc = -1;
-    if (!rc && (chmod(tmp, mode) || rename(tmp, path)))
-        rc = -1;
-    if (rc) {
-        snprintf(err, n, "cannot write %s: %s", path, strerror(errno));
-        unlink(tmp);
-    }
-    return rc;
+    xs_atomic_t a;
+    int rc = xs_atomic_open(&a, path, mode, NULL);
+    if (!rc && (rc = xs_atomic_write(&a, data, len, NULL)) == 0 && fchmod(a.fd, mode))
+        rc = -errno;
+    if (rc)
+        xs_atomic_abort(&a);
+    else
+        rc = xs_atomic_commit(&a, NULL);
+    if (rc)
+        snprintf(err, n, "cannot write %s: %s", path, strerror(-rc));
+    return rc ? -1 : 0;
 }
 
 int xs_slurm_write_job_files(const char *dir, const char *tiles_tsv, const char *script,

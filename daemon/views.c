@@ -4,7 +4,6 @@
 #include <errno.h>
 #include <math.h>
 #include <signal.h>
-#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,8 +17,6 @@
 #include "daemon.h"
 #include "reply.h"
 #include "web.h"
-
-static atomic_uint tmp_seq;
 
 typedef struct map_spec {
     const char *name, *channel, *source;
@@ -47,7 +44,7 @@ typedef struct map_req {
 static void map_work(uv_work_t *w)
 {
     map_req_t *m = w->data;
-    char src[4300], png[4300], tmp[4400];
+    char src[4300], png[4300];
     snprintf(src, sizeof src, "%s/%s", m->dir, m->spec->source);
     snprintf(png, sizeof png, "%s/map-%s.png", m->dir, m->spec->name);
     struct stat s_src, s_png;
@@ -86,20 +83,17 @@ static void map_work(uv_work_t *w)
     } else if (!strcmp(m->spec->name, "spp")) {
         maxv = m->max_spp > 0 ? m->max_spp : 1;
     }
-    snprintf(tmp, sizeof tmp, "%s/.map-%s-%u.png", m->dir, m->spec->name,
-             atomic_fetch_add(&tmp_seq, 1));
-    m->rc = m->spec->heat ? xs_png_write_heat(tmp, img, ch, maxv, &err)
-                          : xs_png_write_grey(tmp, img, ch, maxv, &err);
+    /* The write is atomic with a temporary name of its own (fsutil.h), so requests for the
+     * same map may race: each reads back a whole file. */
+    m->rc = m->spec->heat ? xs_png_write_heat(png, img, ch, maxv, &err)
+                          : xs_png_write_grey(png, img, ch, maxv, &err);
     xs_image_free(img);
     if (m->rc) {
         snprintf(m->error, sizeof m->error, "%s", err.message);
-        unlink(tmp);
         return;
     }
-    if ((m->rc = xs_buf_read_file(tmp, &m->png, &m->len)))
+    if ((m->rc = xs_buf_read_file(png, &m->png, &m->len)))
         snprintf(m->error, sizeof m->error, "cannot read the map back");
-    if (rename(tmp, png))
-        unlink(tmp);
 }
 
 static void map_after(uv_work_t *w, int status)
