@@ -16,6 +16,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "../proto/fsutil.h"
+
 #define MAX_SCENE_BYTES (1u << 30)
 
 /* ---- small helpers ---- */
@@ -77,27 +79,28 @@ static int on_download(void *ud, const char *data, size_t len)
     return 0;
 }
 
-/* GET /v1/jobs/ID<suffix> into out ("-" for stdout). */
+/* GET /v1/jobs/ID<suffix> into out ("-" for stdout); a file is written with xs_atomic_*
+ * (fsutil.h), so a failed or interrupted download leaves out as it was. */
 int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char *out)
 {
-    char path[512], tmp[4200] = "";
+    char path[512];
     int rc = xsc_api_job_path(path, sizeof path, id, suffix);
     if (rc)
         return rc;
     download_t d = {.fp = stdout};
+    xs_atomic_t file = {.fd = -1};
     bool to_stdout = !strcmp(out, "-");
     if (!to_stdout) {
-        if (snprintf(tmp, sizeof tmp, "%s.part-XXXXXX", out) >= (int)sizeof tmp)
+        rc = xs_atomic_open(&file, out, 0666, NULL);
+        if (rc == -ENAMETOOLONG)
             return xsc_usage_error("%s: the path is too long", out);
-        int fd = mkstemp(tmp);
-        if (fd < 0)
-            return xsc_usage_error("cannot write %s: %s", out, strerror(errno));
-        mode_t mask = umask(0);
-        umask(mask);
-        if (fchmod(fd, 0666 & ~mask) || !(d.fp = fdopen(fd, "wb"))) {
-            rc = xsc_usage_error("cannot write %s: %s", out, strerror(errno));
+        /* stdio gets a descriptor of its own, so that fclose leaves file.fd to the commit. */
+        int fd = rc ? -1 : dup(file.fd);
+        if (fd >= 0 && !(d.fp = fdopen(fd, "wb")))
             close(fd);
-            unlink(tmp);
+        if (rc || !d.fp) {
+            rc = xsc_usage_error("cannot write %s: %s", out, strerror(rc ? -rc : errno));
+            xs_atomic_abort(&file);
             return rc;
         }
     }
@@ -125,12 +128,14 @@ int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char 
         xsc_say("cannot write %s: %s", out, strerror(errno));
         rc = XSC_EXIT_FAILED;
     }
-    if (!rc && rename(tmp, out)) {
-        xsc_say("cannot write %s: %s", out, strerror(errno));
+    if (rc) {
+        xs_atomic_abort(&file);
+        return rc;
+    }
+    if ((rc = xs_atomic_commit(&file, NULL))) {
+        xsc_say("cannot write %s: %s", out, strerror(-rc));
         rc = XSC_EXIT_FAILED;
     }
-    if (rc)
-        unlink(tmp);
     return rc;
 }
 

@@ -1,6 +1,7 @@
 # xsclient: the command-line client of xsd. Everything is in the static library, so tests
 # link exactly the code that ships; main.c only calls xsc_main. Of proto/ it links only the
-# socket folder rule it shares with xsd (proto/sockdir_rule.h).
+# socket folder rule it shares with xsd (proto/sockdir_rule.h) and the atomic file writes
+# (proto/fsutil.h, with the error codes they report in).
 client_sources = files(
   'http_client.c',
   'api.c',
@@ -16,7 +17,7 @@ client_sources = files(
 xsclient_lib = static_library('xsclient', client_sources,
   dependencies : [cjson_dep, http_parser_dep, m_dep])
 
-client_dep = declare_dependency(link_with : [xsclient_lib, sockdir_rule_lib],
+client_dep = declare_dependency(link_with : [xsclient_lib, sockdir_rule_lib, proto_base_lib],
   include_directories : include_directories('.'),
   dependencies : [cjson_dep, http_parser_dep, m_dep])
 

@@ -1,11 +1,14 @@
+# Error codes and atomic file writes (error.h, fsutil.h), libc only: every binary links them,
+# xsclient without the rest of proto/.
+proto_base_sources = files('error.c', 'fsutil.c')
+proto_base_lib = static_library('xsprotobase', proto_base_sources)
+
 proto_sources = files(
-  'error.c',
   'scene.c',
   'path.c',
   'image.c',
   'exr.c',
   'png.c',
-  'fsutil.c',
   'tilesum.c',
   'buf.c',
   'http.c',
@@ -16,12 +19,12 @@ proto_sources = files(
 )
 
 # The socket folder rule (sockdir_rule.h), libc only: xsd through proto_dep, and xsclient,
-# which links nothing else of proto/.
+# which links only this and proto_base_lib of proto/.
 sockdir_rule_lib = static_library('xssockdir', files('sockdir_rule.c'))
 
 proto_lib = static_library('xsproto', proto_sources,
   dependencies : [cjson_dep, png_dep, exrcore_dep, m_dep, http_parser_dep])
 
-proto_dep = declare_dependency(link_with : [proto_lib, sockdir_rule_lib],
+proto_dep = declare_dependency(link_with : [proto_lib, proto_base_lib, sockdir_rule_lib],
   include_directories : include_directories('.'),
   dependencies : [cjson_dep, png_dep, exrcore_dep, m_dep, http_parser_dep])

@@ -34,7 +34,8 @@ if fuzz_build
   fuzz_cov_args = ['-fsanitize=fuzzer-no-link,address,undefined',
                    '-fno-sanitize-recover=undefined']
   fuzz_link_args = ['-fsanitize=fuzzer,address,undefined']
-  fuzz_proto_lib = static_library('xsproto_fuzz', proto_sources, c_args : fuzz_cov_args,
+  fuzz_proto_lib = static_library('xsproto_fuzz', proto_sources + proto_base_sources,
+    c_args : fuzz_cov_args,
     dependencies : [cjson_dep, png_dep, exrcore_dep, m_dep, http_parser_dep])
   fuzz_proto_dep = declare_dependency(link_with : fuzz_proto_lib,
     include_directories : include_directories('../../proto'),
