@@ -28,7 +28,8 @@ foreach name : ['test_cli_scenes', 'test_cli_exposure']
 endforeach
 foreach name : ['test_xsd_render', 'test_xsd_faults', 'test_xsd_restart', 'test_xsd_control',
                 'test_xsd_errors', 'test_client_xsd', 'test_xsd_batch', 'test_xsd_batch_control',
-                'test_web_api', 'test_xsd_batch_loop', 'test_xsd_defaults', 'test_demo']
+                'test_web_api', 'test_xsd_batch_loop', 'test_xsd_defaults', 'test_demo',
+                'test_xsd_crash_writes']
   test(name, find_program(name + '.sh'), suite : 'integration', timeout : 300,
     env : xsd_env, depends : [xsd, xsworker, xsclient, exrtool, jsontool])
 endforeach
