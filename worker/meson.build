@@ -25,6 +25,7 @@ worker_sources = files(
   'tile.c',
   'cli_serve.c',
   'serve_proto.c',
+  'filter.c',
   'metrics.c',
   'metric_flip.c',
   'metric_vdp.c',

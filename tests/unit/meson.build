@@ -30,6 +30,7 @@ unit_tests = {
   'test_serve_proto' : worker_dep,
   'test_prepass' : worker_dep,
   'test_metrics' : worker_dep,
+  'test_filter' : worker_dep,
   'test_vdp_calib' : worker_dep,
   'test_store' : daemon_dep,
   'test_tiler' : daemon_dep,
