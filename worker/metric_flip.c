@@ -37,6 +37,7 @@
 #include <string.h>
 
 #include "metrics.h"
+#include "filter.h"
 #include "metrics_internal.h"
 
 /* ---- Colour spaces ---- */
@@ -232,14 +233,14 @@ static int flip_filters_init(flip_filters_t *f, double ppd)
     f->g = p;
     f->dx = p + nf;
     f->ddx = p + 2 * nf;
-    double gsum = 0.0, dpos = 0.0, ddpos = 0.0, ddneg = 0.0;
+    double gauss[2 * FLIP_MAX_RADIUS + 1];
+    double gsum = xs_filter_gauss(gauss, f->f_r, sigma_f), dpos = 0.0, ddpos = 0.0, ddneg = 0.0;
     for (int i = -f->f_r; i <= f->f_r; i++) {
-        double x = i, g = exp(-x * x / (2.0 * sigma_f * sigma_f));
+        double x = i, g = gauss[i + f->f_r];
         double d = -x * g, dd = (x * x / (sigma_f * sigma_f) - 1.0) * g;
         f->g[i + f->f_r] = (float)g;
         f->dx[i + f->f_r] = (float)d;
         f->ddx[i + f->f_r] = (float)dd;
-        gsum += g;
         if (d > 0)
             dpos += d;
         if (dd > 0)
@@ -247,6 +248,8 @@ static int flip_filters_init(flip_filters_t *f, double ppd)
         else
             ddneg -= dd;
     }
+    /* g is normalised after its rounding to float (by the double sum of the unrounded
+     * values): FLIP's values depend on it to the last bit, so it stays. */
     for (int i = 0; i < nf; i++) {
         f->g[i] = (float)(f->g[i] / gsum);
         f->dx[i] = dpos > 0 ? (float)(f->dx[i] / dpos) : 0.0f;
@@ -305,8 +308,13 @@ typedef struct flip_prepared {
 } flip_prepared_t;
 
 /* Scratch: 5 planes (3 YyCxCz, 1 filter output, 1 convolution temporary) + 1 for a second
- * CSF term. */
+ * CSF term, then the convolution's padded row (flip_pad_floats). */
 #define FLIP_SCRATCH_PLANES 6
+
+static size_t flip_pad_floats(const flip_filters_t *f, size_t n)
+{
+    return n + 2 * (size_t)(f->csf_r > f->f_r ? f->csf_r : f->f_r);
+}
 
 static void flip_prepare(const flip_filters_t *f, const xs_rgb_view_t *v,
                          const flip_display_t *disp, flip_prepared_t *out, float *scratch)
@@ -315,6 +323,7 @@ static void flip_prepare(const flip_filters_t *f, const xs_rgb_view_t *v,
     size_t n = (size_t)w * (size_t)h;
     float *ycc[3] = {scratch, scratch + n, scratch + 2 * n};
     float *filt = scratch + 3 * n, *tmp = scratch + 4 * n, *term = scratch + 5 * n;
+    float *pad = scratch + FLIP_SCRATCH_PLANES * n;
 
     for (size_t i = 0; i < n; i++) {
         double rgb[3] = {to_display(disp, v->r[i]), to_display(disp, v->g[i]),
@@ -333,12 +342,12 @@ static void flip_prepare(const flip_filters_t *f, const xs_rgb_view_t *v,
     /* edge = |(dx (x) g) * y, (g (x) dx) * y|, point likewise with ddx. out->lab[] is still
      * free and serves as the second component's buffer. */
     float *gx = out->lab[0], *gy = out->lab[1];
-    xs_metric__conv_sep(y, gx, tmp, w, h, f->dx, r, f->g, r);
-    xs_metric__conv_sep(y, gy, tmp, w, h, f->g, r, f->dx, r);
+    xs_filter_sep(y, gx, tmp, pad, w, h, f->dx, r, f->g, r, XS_FILTER_EDGE_CLAMP);
+    xs_filter_sep(y, gy, tmp, pad, w, h, f->g, r, f->dx, r, XS_FILTER_EDGE_CLAMP);
     for (size_t i = 0; i < n; i++)
         out->edge[i] = sqrtf(gx[i] * gx[i] + gy[i] * gy[i]);
-    xs_metric__conv_sep(y, gx, tmp, w, h, f->ddx, r, f->g, r);
-    xs_metric__conv_sep(y, gy, tmp, w, h, f->g, r, f->ddx, r);
+    xs_filter_sep(y, gx, tmp, pad, w, h, f->ddx, r, f->g, r, XS_FILTER_EDGE_CLAMP);
+    xs_filter_sep(y, gy, tmp, pad, w, h, f->g, r, f->ddx, r, XS_FILTER_EDGE_CLAMP);
     for (size_t i = 0; i < n; i++)
         out->point[i] = sqrtf(gx[i] * gx[i] + gy[i] * gy[i]);
 
@@ -348,7 +357,7 @@ static void flip_prepare(const flip_filters_t *f, const xs_rgb_view_t *v,
         for (int t = 0; t < f->csf_terms[c]; t++) {
             const float *k = f->csf_k[c][t];
             float wgt = (float)f->csf_w[c][t];
-            xs_metric__conv_sep(ycc[c], t == 0 ? filt : term, tmp, w, h, k, rc, k, rc);
+            xs_filter_sep(ycc[c], t == 0 ? filt : term, tmp, pad, w, h, k, rc, k, rc, XS_FILTER_EDGE_CLAMP);
             if (t == 0)
                 for (size_t i = 0; i < n; i++)
                     filt[i] *= wgt;
@@ -403,7 +412,8 @@ static int flip_work_init(flip_work_t *w, size_t n, double ppd)
     int rc = flip_filters_init(&w->filters, ppd);
     if (rc < 0)
         return rc;
-    w->buf = malloc(n * (2 * 5 + FLIP_SCRATCH_PLANES) * sizeof(float));
+    w->buf = malloc((n * (2 * 5 + FLIP_SCRATCH_PLANES) + flip_pad_floats(&w->filters, n)) *
+                    sizeof(float));
     if (!w->buf) {
         flip_filters_free(&w->filters);
         return XS_ENOMEM;

@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "filter.h"
 #include "metrics_internal.h"
 
 int xs_rgb_view_from_image(const xs_image_t *img, xs_rgb_view_t *v, xs_error_t *err)
@@ -109,80 +110,6 @@ double xs_metric_fraction_over(const float *map, size_t n, double threshold)
     return (double)over / (double)n;
 }
 
-/* ---- Convolution ---- */
-
-void xs_metric__gauss_kernel(float *k, int r, double sigma)
-{
-    double sum = 0.0;
-    for (int i = -r; i <= r; i++)
-        sum += exp(-(double)(i * i) / (2.0 * sigma * sigma));
-    for (int i = -r; i <= r; i++)
-        k[i + r] = (float)(exp(-(double)(i * i) / (2.0 * sigma * sigma)) / sum);
-}
-
-static inline int clampi(int v, int lo, int hi)
-{
-    return v < lo ? lo : v > hi ? hi : v;
-}
-
-void xs_metric__conv_sep(const float *in, float *out, float *tmp, int w, int h, const float *kx,
-                         int rx, const float *ky, int ry)
-{
-    /* Both passes run tap by tap over whole rows so the inner loops are plain multiply-adds
-     * along memory that the compiler vectorises; float accumulation is ample for the <= a few
-     * dozen positive-and-negative taps of the metric kernels. */
-    float *pad = malloc(((size_t)w + 2 * (size_t)rx) * sizeof *pad);
-    float *acc = malloc((size_t)w * sizeof *acc);
-    if (!pad || !acc) {
-        /* No scratch: the same sums in a slower order rather than a failure. */
-        for (int y = 0; y < h; y++)
-            for (int x = 0; x < w; x++) {
-                float a = 0.0f;
-                for (int i = -rx; i <= rx; i++)
-                    a += kx[i + rx] * in[(size_t)y * (size_t)w + (size_t)clampi(x + i, 0, w - 1)];
-                tmp[(size_t)y * (size_t)w + (size_t)x] = a;
-            }
-        for (int y = 0; y < h; y++)
-            for (int x = 0; x < w; x++) {
-                float a = 0.0f;
-                for (int j = -ry; j <= ry; j++)
-                    a += ky[j + ry] * tmp[(size_t)clampi(y + j, 0, h - 1) * (size_t)w + (size_t)x];
-                out[(size_t)y * (size_t)w + (size_t)x] = a;
-            }
-        free(pad);
-        free(acc);
-        return;
-    }
-    for (int y = 0; y < h; y++) {
-        const float *row = in + (size_t)y * (size_t)w;
-        for (int i = 0; i < rx; i++) {
-            pad[i] = row[0];
-            pad[(size_t)rx + (size_t)w + (size_t)i] = row[w - 1];
-        }
-        memcpy(pad + rx, row, (size_t)w * sizeof *row);
-        float *dst = tmp + (size_t)y * (size_t)w;
-        for (int x = 0; x < w; x++)
-            dst[x] = 0.0f;
-        for (int i = 0; i <= 2 * rx; i++) {
-            const float k = kx[i], *src = pad + i;
-            for (int x = 0; x < w; x++)
-                dst[x] += k * src[x];
-        }
-    }
-    for (int y = 0; y < h; y++) {
-        for (int x = 0; x < w; x++)
-            acc[x] = 0.0f;
-        for (int j = -ry; j <= ry; j++) {
-            const float k = ky[j + ry], *src = tmp + (size_t)clampi(y + j, 0, h - 1) * (size_t)w;
-            for (int x = 0; x < w; x++)
-                acc[x] += k * src[x];
-        }
-        memcpy(out + (size_t)y * (size_t)w, acc, (size_t)w * sizeof *acc);
-    }
-    free(pad);
-    free(acc);
-}
-
 /* ---- SSIM ---- */
 
 static double luminance_clamped(const xs_rgb_view_t *v, size_t i)
@@ -198,37 +125,16 @@ static double luminance_clamped(const xs_rgb_view_t *v, size_t i)
 #define SSIM_K2 0.03
 #define SSIM_L 1.0
 
-/* SSIM's window sums in double: with float storage the variances of a flat region carry
- * rounding errors of ~1e-7, a visible 1e-4 against C2 = 9e-4. Clamp-to-edge borders; only
- * the small-image fallback ever reads them. */
-static void conv_sep_d(const double *in, double *out, double *tmp, int w, int h, const double *k,
-                       int r)
-{
-    for (int y = 0; y < h; y++)
-        for (int x = 0; x < w; x++) {
-            double a = 0.0;
-            for (int i = -r; i <= r; i++)
-                a += k[i + r] * in[(size_t)y * (size_t)w + (size_t)clampi(x + i, 0, w - 1)];
-            tmp[(size_t)y * (size_t)w + (size_t)x] = a;
-        }
-    for (int y = 0; y < h; y++) {
-        double *dst = out + (size_t)y * (size_t)w;
-        for (int x = 0; x < w; x++)
-            dst[x] = 0.0;
-        for (int j = -r; j <= r; j++) {
-            const double *src = tmp + (size_t)clampi(y + j, 0, h - 1) * (size_t)w;
-            for (int x = 0; x < w; x++)
-                dst[x] += k[j + r] * src[x];
-        }
-    }
-}
-
+/* SSIM's window sums run in double (xs_filter_sep_d): with float storage the variances of a
+ * flat region carry rounding errors of ~1e-7, a visible 1e-4 against C2 = 9e-4. Clamp-to-edge
+ * borders; only the small-image fallback ever reads them. */
 int xs_metric_ssim(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double *ssim)
 {
     size_t n = view_pixels(ref, test);
     int w = ref->width, h = ref->height;
     enum { X, Y, IN, TMP, MX, MY, MXX, MYY, MXY, NBUF };
-    double *buf = malloc(n * NBUF * sizeof *buf);
+    /* NBUF planes, then the convolution's padded row. */
+    double *buf = malloc((n * NBUF + (size_t)w + 2 * SSIM_RADIUS) * sizeof *buf);
     if (!buf)
         return XS_ENOMEM;
     double *p[NBUF];
@@ -238,19 +144,18 @@ int xs_metric_ssim(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double *
         p[X][i] = luminance_clamped(ref, i);
         p[Y][i] = luminance_clamped(test, i);
     }
-    double k[2 * SSIM_RADIUS + 1], ksum = 0.0;
-    for (int i = -SSIM_RADIUS; i <= SSIM_RADIUS; i++)
-        ksum += k[i + SSIM_RADIUS] = exp(-(double)(i * i) / (2.0 * SSIM_SIGMA * SSIM_SIGMA));
-    for (int i = 0; i <= 2 * SSIM_RADIUS; i++)
-        k[i] /= ksum;
+    double k[2 * SSIM_RADIUS + 1];
+    xs_filter_gauss_norm(k, SSIM_RADIUS, SSIM_SIGMA);
     /* Window means of x, y, x^2, y^2, xy. */
-    conv_sep_d(p[X], p[MX], p[TMP], w, h, k, SSIM_RADIUS);
-    conv_sep_d(p[Y], p[MY], p[TMP], w, h, k, SSIM_RADIUS);
+    const int r = SSIM_RADIUS;
+    double *pad = buf + n * NBUF;
+    xs_filter_sep_d(p[X], p[MX], p[TMP], pad, w, h, k, r, k, r, XS_FILTER_EDGE_CLAMP);
+    xs_filter_sep_d(p[Y], p[MY], p[TMP], pad, w, h, k, r, k, r, XS_FILTER_EDGE_CLAMP);
     const int prod[3][2] = {{X, X}, {Y, Y}, {X, Y}};
     for (int q = 0; q < 3; q++) {
         for (size_t i = 0; i < n; i++)
             p[IN][i] = p[prod[q][0]][i] * p[prod[q][1]][i];
-        conv_sep_d(p[IN], p[MXX + q], p[TMP], w, h, k, SSIM_RADIUS);
+        xs_filter_sep_d(p[IN], p[MXX + q], p[TMP], pad, w, h, k, r, k, r, XS_FILTER_EDGE_CLAMP);
     }
 
     const double c1 = (SSIM_K1 * SSIM_L) * (SSIM_K1 * SSIM_L);
