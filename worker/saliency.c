@@ -56,6 +56,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "filter.h"
 #include "saliency_internal.h"
 
 #define LEVELS XS_SALIENCY_LEVELS
@@ -96,17 +97,6 @@ typedef struct sal_ctx {
     float *arena;
 } sal_ctx_t;
 
-/* Index i folded into [0, n) by half-sample symmetric reflection (-1 -> 0, n -> n - 1), the
- * edge rule of every filter here; it repeats for filters wider than the image. */
-static inline int reflect(int i, int n)
-{
-    int period = 2 * n;
-    i %= period;
-    if (i < 0)
-        i += period;
-    return i < n ? i : period - 1 - i;
-}
-
 static inline float clamp01(float v)
 {
     /* Written so that NaN, failing both comparisons, becomes 0. */
@@ -138,7 +128,7 @@ static void reduce_horizontal(const float *row, int sw, float *d, int dw)
                 p[k] = row[x0 + k];
         } else {
             for (int k = 0; k < 6; k++)
-                p[k] = row[reflect(x0 + k, sw)];
+                p[k] = row[xs_filter_reflect(x0 + k, sw)];
         }
         d[x] = K0 * (p[0] + p[5]) + K1 * (p[1] + p[4]) + K2 * (p[2] + p[3]);
     }
@@ -151,7 +141,7 @@ static void reduce(const float *src, int sw, int sh, float *dst, int dw, int dh,
     for (int j = 0; j < dh; j++) {
         const float *r[6];
         for (int k = 0; k < 6; k++)
-            r[k] = src + (size_t)reflect(2 * j - 2 + k, sh) * sw;
+            r[k] = src + (size_t)xs_filter_reflect(2 * j - 2 + k, sh) * sw;
         reduce_vertical(r, sw, row);
         reduce_horizontal(row, sw, dst + (size_t)j * dw, dw);
     }
@@ -229,37 +219,10 @@ static void upsample(const float *src, int sw, int sh, float *dst, int dw, int d
 static void pad_row(const float *src, int w, float *pad)
 {
     for (int i = 0; i < GABOR_R; i++) {
-        pad[i] = src[reflect(i - GABOR_R, w)];
-        pad[GABOR_R + w + i] = src[reflect(w + i, w)];
+        pad[i] = src[xs_filter_reflect(i - GABOR_R, w)];
+        pad[GABOR_R + w + i] = src[xs_filter_reflect(w + i, w)];
     }
     memcpy(pad + GABOR_R, src, (size_t)w * sizeof *src);
-}
-
-/* dst = src filtered by the Gabor envelope g(u) g(v) (a normalised Gaussian), edges reflected.
- * tmp: w * h floats, pad: w + 2 GABOR_R floats. */
-static void envelope_blur(const float *g, const float *src, int w, int h, float *dst, float *tmp,
-                          float *pad)
-{
-    for (int y = 0; y < h; y++) {
-        pad_row(src + (size_t)y * w, w, pad);
-        float *t = tmp + (size_t)y * w;
-        for (int x = 0; x < w; x++) {
-            float s = 0.0f;
-            for (int j = 0; j < GABOR_TAPS; j++)
-                s += g[j] * pad[x + j];
-            t[x] = s;
-        }
-    }
-    for (int y = 0; y < h; y++) {
-        float *d = dst + (size_t)y * w;
-        memset(d, 0, (size_t)w * sizeof *d);
-        for (int j = 0; j < GABOR_TAPS; j++) {
-            const float *t = tmp + (size_t)reflect(y + j - GABOR_R, h) * w;
-            float gj = g[j];
-            for (int x = 0; x < w; x++)
-                d[x] += gj * t[x];
-        }
-    }
 }
 
 /*
@@ -289,7 +252,7 @@ static void gabor_energy(const gabor_t *gb, const float *img, const float *blur,
         memset(zr, 0, (size_t)w * sizeof *zr);
         memset(zi, 0, (size_t)w * sizeof *zi);
         for (int j = 0; j < GABOR_TAPS; j++) {
-            size_t off = (size_t)reflect(y + j - GABOR_R, h) * w;
+            size_t off = (size_t)xs_filter_reflect(y + j - GABOR_R, h) * w;
             const float *pr = ar + off, *pi = ai + off;
             float c = gb->vr[j], s = gb->vi[j];
             for (int x = 0; x < w; x++) {
@@ -311,16 +274,10 @@ static void gabor_energy(const gabor_t *gb, const float *img, const float *blur,
  * memory); the wave vector is perpendicular to it: (kx, ky) = k (sin theta, cos theta). */
 static void init_gabor(sal_ctx_t *ctx)
 {
-    double g[GABOR_TAPS], sum = 0.0;
-    for (int j = 0; j < GABOR_TAPS; j++) {
-        double u = j - GABOR_R;
-        g[j] = exp(-u * u / (2.0 * GABOR_SIGMA * GABOR_SIGMA));
-        sum += g[j];
-    }
-    for (int j = 0; j < GABOR_TAPS; j++) {
-        g[j] /= sum;
+    double g[GABOR_TAPS];
+    xs_filter_gauss_norm(g, GABOR_R, GABOR_SIGMA);
+    for (int j = 0; j < GABOR_TAPS; j++)
         ctx->envelope[j] = (float)g[j];
-    }
     const double k = 2.0 * M_PI / GABOR_PERIOD;
     for (int o = 0; o < N_ORIENT; o++) {
         double theta = o * M_PI / 4.0;
@@ -468,7 +425,7 @@ static int build_level1(sal_ctx_t *ctx, const float *r, const float *g, const fl
     for (int j = 0; j < ctx->h[1]; j++) {
         const float *rows[N_PYR][6];
         for (int k = 0; k < 6; k++) {
-            int y = reflect(2 * j - 2 + k, h), slot = y % RING;
+            int y = xs_filter_reflect(2 * j - 2 + k, h), slot = y % RING;
             float *base = ring + (size_t)slot * N_PYR * w;
             if (tag[slot] != y) {
                 size_t off = (size_t)y * w;
@@ -508,9 +465,10 @@ static void pyramid_task(sal_ctx_t *ctx, int p)
         /* The local mean under the Gabor envelope, for the DC correction of the even filter. */
         float *tmp = scratch + ctx->w[1];
         float *pad = tmp + (size_t)ctx->w[C_FIRST] * ctx->h[C_FIRST];
+        const float *g = ctx->envelope;
         for (int l = C_FIRST; l < LEVELS; l++)
-            envelope_blur(ctx->envelope, ctx->pyr[PYR_I][l], ctx->w[l], ctx->h[l], ctx->blur[l],
-                          tmp, pad);
+            xs_filter_sep(ctx->pyr[PYR_I][l], ctx->blur[l], tmp, pad, ctx->w[l], ctx->h[l], g,
+                          GABOR_R, g, GABOR_R, XS_FILTER_EDGE_REFLECT);
     }
     free(scratch);
 }
