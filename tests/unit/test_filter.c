@@ -44,20 +44,26 @@ static void test_gauss(void)
     XS_CHECK_NEAR(k[5], exp(-1.0 / (2.0 * (7.0 / 3.0) * (7.0 / 3.0))), 1e-17);
 }
 
-/* The reference: each output sums over the vertical taps of (the sum over the horizontal taps),
- * both from 0 in tap order, as filter.h promises. */
-static double direct(const double *in, int w, int h, const double *kx, int rx, const double *ky,
-                     int ry, xs_filter_edge_t e, int x, int y)
+/* The reference, in double and in float at once: each output sums over the vertical taps of
+ * (the sum over the horizontal taps), both from 0 in tap order, as filter.h promises. */
+static void direct(const double *in, const float *fin, int w, int h, const double *kx,
+                   const float *fkx, int rx, const double *ky, const float *fky, int ry,
+                   xs_filter_edge_t e, int x, int y, double *v, float *fv)
 {
-    double v = 0.0;
+    *v = 0.0;
+    *fv = 0.0f;
     for (int j = 0; j <= 2 * ry; j++) {
-        int yy = xs_filter_edge_index(y + j - ry, h, e);
+        size_t row = (size_t)xs_filter_edge_index(y + j - ry, h, e) * w;
         double r = 0.0;
-        for (int i = 0; i <= 2 * rx; i++)
-            r += kx[i] * in[(size_t)yy * w + xs_filter_edge_index(x + i - rx, w, e)];
-        v += ky[j] * r;
+        float fr = 0.0f;
+        for (int i = 0; i <= 2 * rx; i++) {
+            size_t at = row + xs_filter_edge_index(x + i - rx, w, e);
+            r += kx[i] * in[at];
+            fr += fkx[i] * fin[at];
+        }
+        *v += ky[j] * r;
+        *fv += fky[j] * fr;
     }
-    return v;
 }
 
 static void check_case(int w, int h, int rx, int ry, xs_filter_edge_t e)
@@ -88,17 +94,11 @@ static void check_case(int w, int h, int rx, int ry, xs_filter_edge_t e)
     int bad = 0, fbad = 0;
     for (int y = 0; y < h; y++)
         for (int x = 0; x < w; x++) {
-            bad += out[(size_t)y * w + x] != direct(in, w, h, kx, rx, ky, ry, e, x, y);
-            /* float: the same sums in float. */
-            float v = 0.0f;
-            for (int j = 0; j <= 2 * ry; j++) {
-                int yy = xs_filter_edge_index(y + j - ry, h, e);
-                float r = 0.0f;
-                for (int i = 0; i <= 2 * rx; i++)
-                    r += fkx[i] * fin[(size_t)yy * w + xs_filter_edge_index(x + i - rx, w, e)];
-                v += fky[j] * r;
-            }
-            fbad += fout[(size_t)y * w + x] != v;
+            double v;
+            float fv;
+            direct(in, fin, w, h, kx, fkx, rx, ky, fky, ry, e, x, y, &v, &fv);
+            bad += out[(size_t)y * w + x] != v;
+            fbad += fout[(size_t)y * w + x] != fv;
         }
     if (bad || fbad)
         fprintf(stderr, "w %d h %d rx %d ry %d edge %d: %d double, %d float values differ\n", w, h,
