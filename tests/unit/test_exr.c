@@ -235,16 +235,7 @@ static void test_long_channel_names(void)
 
 static int dir_entries(void)
 {
-    DIR *d = opendir(tmpdir);
-    int n = 0;
-    if (!d)
-        return -1;
-    for (struct dirent *e; (e = readdir(d));) {
-        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
-            n++;
-    }
-    closedir(d);
-    return n;
+    return xs_test_dir_entries(tmpdir);
 }
 
 static void test_atomic(void)

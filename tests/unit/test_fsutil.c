@@ -146,14 +146,7 @@ static void tmp_path(char *buf, size_t n, const char *name)
 
 static int dir_entries(void)
 {
-    DIR *d = opendir(tmpdir);
-    int n = 0;
-    if (!d)
-        return -1;
-    for (struct dirent *e; (e = readdir(d));)
-        n += strcmp(e->d_name, ".") && strcmp(e->d_name, "..");
-    closedir(d);
-    return n;
+    return xs_test_dir_entries(tmpdir);
 }
 
 /* The whole file as a string ("" when it cannot be read). */

@@ -32,16 +32,7 @@ static void tmp_path(char *buf, size_t n, const char *name)
 
 static int dir_entries(void)
 {
-    DIR *d = opendir(tmpdir);
-    int n = 0;
-    if (!d)
-        return -1;
-    for (struct dirent *e; (e = readdir(d));) {
-        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
-            n++;
-    }
-    closedir(d);
-    return n;
+    return xs_test_dir_entries(tmpdir);
 }
 
 /* The 8-bit code a linear value read back from a PNG came from. */

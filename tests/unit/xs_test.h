@@ -6,6 +6,7 @@
 #ifndef XS_TEST_H
 #define XS_TEST_H
 
+#include <dirent.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -83,6 +84,20 @@ static int xs_test_checks;
         fn();                                                                                  \
         fprintf(stderr, "%s %s\n", xs_test_failures == xs_before_ ? "ok  " : "FAIL", #fn);     \
     } while (0)
+
+/* The number of entries in a folder, "." and ".." aside; -1 when it cannot be read. The
+ * atomic-write tests count them to find temporary files left behind. */
+static inline int xs_test_dir_entries(const char *dir)
+{
+    DIR *d = opendir(dir);
+    int n = 0;
+    if (!d)
+        return -1;
+    for (struct dirent *e; (e = readdir(d));)
+        n += strcmp(e->d_name, ".") && strcmp(e->d_name, "..");
+    closedir(d);
+    return n;
+}
 
 static inline int xs_test_finish(void)
 {
