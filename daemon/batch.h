@@ -24,6 +24,7 @@
 #include <stdbool.h>
 
 #include "../proto/http.h"
+#include "../proto/vocab.h"
 #include "daemon.h"
 #include "server.h"
 
@@ -33,14 +34,7 @@ bool xs_batch_route_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req);
 bool xs_batch_route_get(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, const char *id);
 
 /* What DELETE, POST .../pause, .../resume, .../retry and PATCH {"priority": P} do to each job
- * of the batch they apply to. */
-typedef enum xs_batch_op {
-    XS_BATCH_CANCEL,
-    XS_BATCH_PAUSE,
-    XS_BATCH_RESUME,
-    XS_BATCH_RETRY,
-    XS_BATCH_PRIORITY,
-} xs_batch_op_t;
+ * of the batch they apply to: xs_batch_op_t, proto/vocab.h. */
 
 /* op over the jobs of batch id; priority only for XS_BATCH_PRIORITY, whose body routes.c has
  * already checked. */

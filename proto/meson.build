@@ -1,6 +1,6 @@
-# Error codes and atomic file writes (error.h, fsutil.h), libc only: every binary links them,
-# xsclient without the rest of proto/.
-proto_base_sources = files('error.c', 'fsutil.c')
+# Error codes, atomic file writes and the vocabulary (error.h, fsutil.h, vocab.h), libc only:
+# every binary links them, xsclient without the rest of proto/.
+proto_base_sources = files('error.c', 'fsutil.c', 'vocab.c')
 proto_base_lib = static_library('xsprotobase', proto_base_sources)
 
 proto_sources = files(

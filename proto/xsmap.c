@@ -8,30 +8,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const mode_names[] = {"gold", "xs", "x", "s", "xs-adaptive"};
-
-int xs_mode_parse(const char *name)
-{
-    for (int i = 0; i < (int)(sizeof mode_names / sizeof *mode_names); i++)
-        if (!strcmp(name, mode_names[i]))
-            return i;
-    return -1;
-}
-
-const char *xs_mode_name(xs_mode_t m)
-{
-    return (unsigned)m < sizeof mode_names / sizeof *mode_names ? mode_names[m] : "?";
-}
-
-int xs_op_parse(const char *name)
-{
-    if (!strcmp(name, "add"))
-        return XS_OP_ADD;
-    if (!strcmp(name, "mul"))
-        return XS_OP_MUL;
-    return -1;
-}
-
 void xs_sampling_weights(const xs_sampling_t *s, double *wx, double *ws)
 {
     switch (s->mode) {

@@ -31,19 +31,7 @@
 #include <stdint.h>
 
 #include "error.h"
-
-typedef enum xs_mode {
-    XS_MODE_GOLD,
-    XS_MODE_XS,
-    XS_MODE_X,
-    XS_MODE_S,
-    XS_MODE_XS_ADAPTIVE,
-} xs_mode_t;
-
-typedef enum xs_op {
-    XS_OP_ADD,
-    XS_OP_MUL,
-} xs_op_t;
+#include "vocab.h"
 
 typedef struct xs_sampling {
     xs_mode_t mode;
@@ -53,11 +41,6 @@ typedef struct xs_sampling {
     uint64_t budget; /* xs-adaptive: total samples; 0 = what xs would spend */
     double spp_gamma; /* spp from XS^spp_gamma; 0 or 1: the paper's linear rule */
 } xs_sampling_t;
-
-/* Parses a mode or op name; -1 if unknown. */
-int xs_mode_parse(const char *name);
-const char *xs_mode_name(xs_mode_t m);
-int xs_op_parse(const char *name);
 
 /* The weights a mode actually uses (x and s override the given ones). */
 void xs_sampling_weights(const xs_sampling_t *s, double *wx, double *ws);

@@ -5,13 +5,8 @@
 #ifndef XS_WORKER_CLI_H
 #define XS_WORKER_CLI_H
 
-/* Exit codes shared by all three binaries. */
-enum {
-    XS_EXIT_OK = 0,
-    XS_EXIT_FAILED = 1,  /* the job or render failed */
-    XS_EXIT_USAGE = 2,   /* bad usage or input */
-    XS_EXIT_UNREACHABLE = 3,
-};
+/* Exit codes: XS_EXIT_*, shared by all three binaries (proto/vocab.h). */
+#include "../proto/vocab.h"
 
 int xs_worker_main(int argc, char **argv);
 
