@@ -63,9 +63,9 @@ int xs_jobs_write_folder(const char *dir, const xs_job_t *job, const char *job_j
     int n = snprintf(render, sizeof render,
                      "{\"mode\":\"%s\",\"max_spp\":%d,\"min_spp\":%d,\"weights\":[%.17g,%.17g],"
                      "\"op\":\"%s\"}\n",
-                     xs_job_mode_name(job->render.mode), job->render.max_spp,
+                     xs_mode_name(job->render.mode), job->render.max_spp,
                      job->render.min_spp, job->render.weights[0], job->render.weights[1],
-                     xs_job_op_name(job->render.op));
+                     xs_op_name(job->render.op));
     snprintf(path, sizeof path, "%s/render.json", dir);
     if ((rc = xs_write_atomic(path, render, (size_t)n, 0644, NULL)))
         return xs_error_set(err, rc, NULL, "cannot write %s: %s", path, strerror(-rc));

@@ -54,16 +54,16 @@ void xs_submit_store_row(const xs_job_t *job, const char *job_json, xs_store_job
     *row = (xs_store_job_t){
         .name = job->name,
         .priority = job->priority,
-        .mode = xs_job_mode_name(job->render.mode),
+        .mode = xs_mode_name(job->render.mode),
         .max_spp = job->render.max_spp,
         .min_spp = job->render.min_spp,
         .wx = job->render.weights[0],
         .ws = job->render.weights[1],
-        .op = xs_job_op_name(job->render.op),
+        .op = xs_op_name(job->render.op),
         .width = job->film.width,
         .height = job->film.height,
         .job_json = job_json,
-        .samples_total = job->render.mode == XS_JOB_MODE_GOLD
+        .samples_total = job->render.mode == XS_MODE_GOLD
                              ? (int64_t)job->film.width * job->film.height * job->render.max_spp
                              : 0,
     };

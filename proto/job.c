@@ -34,27 +34,6 @@
 /* What the spp channel of the output (16-bit counts) can hold. */
 #define JOB_SPP_CAP 65535
 
-static const char *const mode_names[] = {
-    [XS_JOB_MODE_GOLD] = "gold",
-    [XS_JOB_MODE_XS] = "xs",
-    [XS_JOB_MODE_X] = "x",
-    [XS_JOB_MODE_S] = "s",
-    [XS_JOB_MODE_XS_ADAPTIVE] = "xs-adaptive",
-    NULL,
-};
-
-static const char *const op_names[] = {[XS_JOB_OP_ADD] = "add", [XS_JOB_OP_MUL] = "mul", NULL};
-
-const char *xs_job_mode_name(xs_job_mode_t mode)
-{
-    return (unsigned)mode <= XS_JOB_MODE_XS_ADAPTIVE ? mode_names[mode] : "unknown";
-}
-
-const char *xs_job_op_name(xs_job_op_t op)
-{
-    return (unsigned)op <= XS_JOB_OP_MUL ? op_names[op] : "unknown";
-}
-
 void xs_job_limits_default(xs_job_limits_t *l)
 {
     l->max_spp = XS_JOB_DEFAULT_MAX_SPP;
@@ -298,26 +277,26 @@ static int parse_render(const cJSON *doc, const xs_job_limits_t *lim, xs_job_ren
     int rc = get_object(doc, "render", &obj, err);
     if (rc)
         return rc;
-    *r = (xs_job_render_t){.mode = XS_JOB_MODE_XS,
+    *r = (xs_job_render_t){.mode = XS_MODE_XS,
                            .max_spp = 16,
                            .min_spp = 1,
                            .weights = {0.5, 0.5},
-                           .op = XS_JOB_OP_ADD};
+                           .op = XS_OP_ADD};
     if (!obj)
         return 0;
 
     int mode = 0, op = 0;
     long long max_spp, min_spp;
     if ((rc = check_keys(obj, "render", keys, err)) ||
-        (rc = get_enum(obj, "render", "mode", XS_JOB_MODE_XS, "mode", mode_names, &mode, err)) ||
+        (rc = get_enum(obj, "render", "mode", XS_MODE_XS, "mode", xs_mode_names, &mode, err)) ||
         (rc = get_int(obj, "render", "max_spp", 16, 1, lim->max_spp, true, "", &max_spp, err)))
         return rc;
     if ((rc = get_int(obj, "render", "min_spp", 1, 0, max_spp, false, " (at most max_spp)",
                       &min_spp, err)) ||
-        (rc = get_enum(obj, "render", "op", XS_JOB_OP_ADD, "op", op_names, &op, err)))
+        (rc = get_enum(obj, "render", "op", XS_OP_ADD, "op", xs_op_names, &op, err)))
         return rc;
-    r->mode = (xs_job_mode_t)mode;
-    r->op = (xs_job_op_t)op;
+    r->mode = (xs_mode_t)mode;
+    r->op = (xs_op_t)op;
     r->max_spp = (int)max_spp;
     r->min_spp = (int)min_spp;
 
@@ -774,10 +753,10 @@ int xs_job_to_json(const xs_job_t *job, char **out, xs_error_t *err)
               cJSON_AddNumberToObject(film, "width", job->film.width) &&
               cJSON_AddNumberToObject(film, "height", job->film.height) &&
               cJSON_AddNumberToObject(film, "seed", (double)job->film.seed) &&
-              cJSON_AddStringToObject(render, "mode", xs_job_mode_name(job->render.mode)) &&
+              cJSON_AddStringToObject(render, "mode", xs_mode_name(job->render.mode)) &&
               cJSON_AddNumberToObject(render, "max_spp", job->render.max_spp) &&
               cJSON_AddNumberToObject(render, "min_spp", job->render.min_spp) &&
-              cJSON_AddStringToObject(render, "op", xs_job_op_name(job->render.op));
+              cJSON_AddStringToObject(render, "op", xs_op_name(job->render.op));
     for (int i = 0; ok && i < 2; i++) {
         cJSON *w = cJSON_CreateNumber(job->render.weights[i]);
         ok = w && cJSON_AddItemToArray(weights, w);

@@ -20,6 +20,7 @@
 
 #include "error.h"
 #include "scene.h"
+#include "vocab.h"
 
 #define XS_JOB_DEFAULT_MAX_SPP 65535
 #define XS_JOB_DEFAULT_MAX_JSON_BYTES ((size_t)64 << 20)
@@ -28,25 +29,12 @@
 #define XS_JOB_PRIORITY_MIN (-1000)
 #define XS_JOB_PRIORITY_MAX 1000
 
-typedef enum xs_job_mode {
-    XS_JOB_MODE_GOLD,        /* max_spp everywhere */
-    XS_JOB_MODE_XS,          /* spp from the XS-map */
-    XS_JOB_MODE_X,           /* spp from the X-map alone */
-    XS_JOB_MODE_S,           /* spp from the saliency map alone */
-    XS_JOB_MODE_XS_ADAPTIVE, /* XS with a pilot pass */
-} xs_job_mode_t;
-
-typedef enum xs_job_op {
-    XS_JOB_OP_ADD, /* wx X + ws S */
-    XS_JOB_OP_MUL, /* X^wx S^ws */
-} xs_job_op_t;
-
 typedef struct xs_job_render {
-    xs_job_mode_t mode; /* default xs */
+    xs_mode_t mode;     /* default xs (vocab.h) */
     int max_spp;        /* 1..limits.max_spp, default 16 */
     int min_spp;        /* 0..max_spp, default 1 */
     double weights[2];  /* [wx, ws], finite, >= 0, default [0.5, 0.5] */
-    xs_job_op_t op;     /* default add */
+    xs_op_t op;         /* default add */
 } xs_job_render_t;
 
 typedef struct xs_job_limits {
@@ -113,9 +101,5 @@ char *xs_job_scene_text(const xs_job_t *job);
 int xs_job_to_json(const xs_job_t *job, char **out, xs_error_t *err);
 
 void xs_job_free(xs_job_t *job);
-
-/* "gold", "xs", "x", "s", "xs-adaptive" / "add", "mul". */
-const char *xs_job_mode_name(xs_job_mode_t mode);
-const char *xs_job_op_name(xs_job_op_t op);
 
 #endif

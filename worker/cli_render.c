@@ -133,15 +133,13 @@ static int parse_render_args(int argc, char **argv, render_args_t *a)
     if (a->min_spp > a->max_spp)
         return xs_cli_fail("render: --min-spp %d is larger than --max-spp %d", a->min_spp,
                            a->max_spp);
-    if (strcmp(a->op, "add") && strcmp(a->op, "mul"))
+    if (xs_op_parse(a->op) < 0)
         return xs_cli_fail("render: --op must be add or mul, got \"%s\"", a->op);
-    static const char *modes[] = {"gold", "xs", "x", "s", "xs-adaptive"};
-    bool known = false;
-    for (size_t i = 0; i < sizeof modes / sizeof *modes; i++)
-        known |= !strcmp(a->mode, modes[i]);
-    if (!known)
-        return xs_cli_fail("render: --mode must be one of gold, xs, x, s, xs-adaptive, got \"%s\"",
-                           a->mode);
+    if (xs_mode_parse(a->mode) < 0) {
+        char list[128];
+        xs_vocab_join(list, sizeof list, xs_mode_names, ", ");
+        return xs_cli_fail("render: --mode must be one of %s, got \"%s\"", list, a->mode);
+    }
     return 0;
 }
 

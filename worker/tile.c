@@ -153,7 +153,7 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
         xs_sampling_weights(s, &wx, &ws);
         snprintf(buf, sizeof buf, "%g,%g", wx, ws);
         xs_image_set_attr_string(img, "xs.weights", buf);
-        xs_image_set_attr_string(img, "xs.op", s->op == XS_OP_MUL ? "mul" : "add");
+        xs_image_set_attr_string(img, "xs.op", xs_op_name(s->op));
         if (s->spp_gamma > 0 && s->spp_gamma != 1.0)
             xs_image_set_attr_double(img, "xs.spp_gamma", s->spp_gamma);
     }

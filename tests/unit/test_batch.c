@@ -118,7 +118,7 @@ static void test_camera_path(void)
         XS_CHECK(num_at(b, k, "scene.camera.fov_deg") == 30 + 5 * (double)k);
         XS_CHECK(num_at(b, k, "scene.camera.look_at[1]") == 1);
         XS_CHECK_INT(b->jobs[k].frame, (long long)k);
-        XS_CHECK_INT(b->jobs[k].job->render.mode, XS_JOB_MODE_GOLD);
+        XS_CHECK_INT(b->jobs[k].job->render.mode, XS_MODE_GOLD);
         XS_CHECK(b->jobs[k].job->scene->camera.eye.x == 0.5 * (double)k);
     }
     XS_CHECK_STR(b->jobs[0].job->name, "fly-0000");

@@ -216,12 +216,12 @@ static void test_inline_defaults(void)
         return;
     }
     XS_CHECK_STR(job->name, "job");
-    XS_CHECK_INT(job->render.mode, XS_JOB_MODE_XS);
+    XS_CHECK_INT(job->render.mode, XS_MODE_XS);
     XS_CHECK_INT(job->render.max_spp, 16);
     XS_CHECK_INT(job->render.min_spp, 1);
     XS_CHECK_NEAR(job->render.weights[0], 0.5, 0);
     XS_CHECK_NEAR(job->render.weights[1], 0.5, 0);
-    XS_CHECK_INT(job->render.op, XS_JOB_OP_ADD);
+    XS_CHECK_INT(job->render.op, XS_OP_ADD);
     XS_CHECK_INT(job->priority, 0);
     XS_CHECK_INT(job->film.width, 64);
     XS_CHECK_INT(job->film.height, 48);
@@ -283,7 +283,7 @@ static void test_scene_path_job(void)
     snprintf(want, sizeof want, "%s/balls.json", root);
     XS_CHECK_STR(job->scene_file, want);
     XS_CHECK(job->scene_json == NULL);
-    XS_CHECK_INT(job->render.mode, XS_JOB_MODE_GOLD);
+    XS_CHECK_INT(job->render.mode, XS_MODE_GOLD);
     XS_CHECK_INT(job->render.max_spp, 64);
     XS_CHECK_INT(job->priority, -5);
     XS_CHECK(job->film_width_set && !job->film_height_set);
@@ -317,9 +317,9 @@ static void test_scene_path_job(void)
     XS_CHECK(job != NULL);
     if (job) {
         XS_CHECK_STR(job->name, "road");
-        XS_CHECK_INT(job->render.mode, XS_JOB_MODE_XS_ADAPTIVE);
+        XS_CHECK_INT(job->render.mode, XS_MODE_XS_ADAPTIVE);
         XS_CHECK_INT(job->render.min_spp, 0);
-        XS_CHECK_INT(job->render.op, XS_JOB_OP_MUL);
+        XS_CHECK_INT(job->render.op, XS_OP_MUL);
         XS_CHECK_NEAR(job->render.weights[1], 2, 0);
         XS_CHECK(job->film.width == 16 && job->film.height == 9 && job->film.seed == 77);
         char *t = xs_job_scene_text(job);
