@@ -71,10 +71,9 @@ static const struct {
     [XS_BATCH_PRIORITY] = {"change the priority of", "unfinished"},
 };
 
-/* Whether op applies to a job in state (a store state name). */
-static bool op_applies(xs_batch_op_t op, const char *state)
+/* Whether op applies to a job in state st. */
+static bool op_applies(xs_batch_op_t op, xs_job_state_t st)
 {
-    int st = xs_store_job_state_index(state);
     switch (op) {
     case XS_BATCH_PAUSE:
         return st == XS_STORE_JOB_QUEUED || st == XS_STORE_JOB_PREPASS ||
@@ -85,7 +84,7 @@ static bool op_applies(xs_batch_op_t op, const char *state)
         return st == XS_STORE_JOB_FAILED;
     case XS_BATCH_CANCEL:
     case XS_BATCH_PRIORITY:
-        return !xs_store_job_state_final(state);
+        return !xs_job_state_final(st);
     }
     return false;
 }
@@ -99,7 +98,7 @@ typedef struct ids {
 static int collect_matching(const xs_store_job_t *j, void *arg)
 {
     ids_t *ids = arg;
-    if (!op_applies(ids->op, j->state))
+    if (!op_applies(ids->op, j->state_id))
         return 0;
     if (ids->n == ids->cap) {
         size_t cap = ids->cap ? ids->cap * 2 : 16;
@@ -172,7 +171,7 @@ static int op_one(op_req_t *q, int64_t id, xs_error_t *e)
         /* A job that finished since it was collected keeps its priority. */
         xs_store_job_t j = {0};
         int rc = xs_store_job_get(q->d->store, id, &j, e);
-        bool final = !rc && xs_store_job_state_final(j.state);
+        bool final = !rc && xs_job_state_final(j.state_id);
         xs_store_job_clear(&j);
         if (rc)
             return rc;
@@ -239,7 +238,7 @@ static void prio_read(xs_read_task_t *t, xs_store_t *st)
         xs_store_job_t j = {0};
         c->err[k] = (xs_error_t){0};
         c->rc[k] = xs_store_job_get(st, q->ids.v[q->ids.n - 1 - k], &j, &c->err[k]);
-        c->final[k] = !c->rc[k] && xs_store_job_state_final(j.state);
+        c->final[k] = !c->rc[k] && xs_job_state_final(j.state_id);
         xs_store_job_clear(&j);
     }
 }

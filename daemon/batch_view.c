@@ -135,7 +135,7 @@ static int batch_json(xs_store_t *st, const xs_store_batch_t *b, const live_set_
     cJSON *counts = cJSON_AddObjectToObject(o, "counts");
     cJSON_AddNumberToObject(counts, "total", (double)a.n);
     for (int s = 0; s < XS_STORE_JOB_N_STATES; s++)
-        cJSON_AddNumberToObject(counts, xs_store_job_state_name(s), (double)a.counts[s]);
+        cJSON_AddNumberToObject(counts, xs_job_state_name(s), (double)a.counts[s]);
     cJSON *tiles = cJSON_AddObjectToObject(o, "tiles");
     cJSON_AddNumberToObject(tiles, "total", (double)a.tiles_total);
     cJSON_AddNumberToObject(tiles, "done", (double)a.tiles_done);
@@ -144,7 +144,7 @@ static int batch_json(xs_store_t *st, const xs_store_batch_t *b, const live_set_
     cJSON_AddNumberToObject(samples, "done", (double)a.samples_done);
     add_time(o, "created", b->created);
     add_time(o, "started", a.started);
-    add_time(o, "finished", xs_store_job_state_final(state) ? a.finished : 0);
+    add_time(o, "finished", xs_job_state_final(xs_job_state_parse(state)) ? a.finished : 0);
     if (jobs)
         cJSON_AddItemToObject(o, "jobs", jobs);
     *out = o;

@@ -79,8 +79,8 @@ static void set_tile(xs_run_t *r, int t, int state, const char *error, int pid)
 {
     xs_error_t err = {0};
     xs_farm_tile_t *tile = &r->tiles[t];
-    if (xs_store_tile_set_state(r->d->store, r->id, t, xs_store_tile_state_name(state),
-                                tile->attempts, error, pid, &err))
+    if (xs_store_tile_set_state(r->d->store, r->id, t, (xs_tile_state_t)state, tile->attempts,
+                                error, pid, &err))
         fprintf(stderr, "xsd: job %s: cannot store tile %d: %s\n", r->pub, t, err.message);
     else
         tile->stored_state = state;
@@ -93,7 +93,7 @@ static void publish_tile(xs_run_t *r, int t, const char *error)
     cJSON_AddStringToObject(o, "event", "tile");
     cJSON_AddStringToObject(o, "id", r->pub);
     cJSON_AddNumberToObject(o, "tile", t);
-    cJSON_AddStringToObject(o, "state", xs_store_tile_state_name(tile->state));
+    cJSON_AddStringToObject(o, "state", xs_tile_state_name(tile->state));
     cJSON_AddNumberToObject(o, "attempts", tile->attempts);
     cJSON_AddNumberToObject(o, "samples", (double)tile->samples);
     cJSON_AddNumberToObject(o, "seconds", tile->seconds);
@@ -124,11 +124,10 @@ static int set_state(xs_run_t *r, int state, const char *error)
 static int set_state_err(xs_run_t *r, int state, const char *error, xs_error_t *out)
 {
     xs_error_t err = {0};
-    int rc = xs_store_job_set_state(r->d->store, r->id, xs_store_job_state_name(state), error,
-                                    &err);
+    int rc = xs_store_job_set_state(r->d->store, r->id, (xs_job_state_t)state, error, &err);
     if (rc)
-        fprintf(stderr, "xsd: job %s: cannot enter %s: %s\n", r->pub,
-                xs_store_job_state_name(state), err.message);
+        fprintf(stderr, "xsd: job %s: cannot enter %s: %s\n", r->pub, xs_job_state_name(state),
+                err.message);
     if (out)
         *out = err;
     xs_jobs_publish_state(r->d, r->id);
@@ -244,7 +243,7 @@ static void start_stitch(xs_run_t *r)
     xs_store_job_t j = {0};
     xs_error_t err = {0};
     if (!xs_store_job_get(r->d->store, r->id, &j, &err) &&
-        strcmp(j.state, xs_store_job_state_name(XS_STORE_JOB_STITCHING)))
+        j.state_id != XS_JOB_STITCHING)
         set_state(r, XS_STORE_JOB_STITCHING, NULL);
     xs_store_job_clear(&j);
     xs_stitch_tile_t *tiles = malloc((size_t)(r->n_tiles ? r->n_tiles : 1) * sizeof *tiles);
@@ -472,7 +471,7 @@ static void enter_rendering(xs_run_t *r)
         fail(r, err.message);
         return;
     }
-    int state = xs_store_job_state_index(j.state);
+    int state = j.state_id;
     r->samples_total = j.samples_total;
     xs_store_job_clear(&j);
     if (state == XS_STORE_JOB_QUEUED || state == XS_STORE_JOB_PREPASS)
@@ -509,7 +508,7 @@ static void enter_rendering(xs_run_t *r)
         return;
     }
     for (size_t t = 0; t < n; t++) {
-        int s = xs_store_tile_state_index(st[t].state);
+        int s = st[t].state_id;
         if (s == XS_STORE_TILE_RENDERING)
             s = XS_STORE_TILE_QUEUED;
         r->tiles[t] = (xs_farm_tile_t){.x0 = st[t].x0, .y0 = st[t].y0, .x1 = st[t].x1,
@@ -626,7 +625,7 @@ static void prep_after(uv_work_t *w, int status)
         fail(r, err.message);
         return;
     }
-    int state = xs_store_job_state_index(j.state);
+    int state = j.state_id;
     xs_store_job_clear(&j);
     bool gold = r->sampling.mode == XS_MODE_GOLD;
     if (!gold && (state == XS_STORE_JOB_QUEUED || state == XS_STORE_JOB_PREPASS || !maps)) {
@@ -662,7 +661,7 @@ int xs_run_start(xs_daemon_t *d, int64_t id, xs_run_t **out, xs_error_t *err)
         xs_store_job_clear(&j);
         return rc;
     }
-    int state = xs_store_job_state_index(j.state);
+    int state = j.state_id;
     if (state != XS_STORE_JOB_QUEUED && state != XS_STORE_JOB_PREPASS &&
         state != XS_STORE_JOB_RENDERING && state != XS_STORE_JOB_STITCHING) {
         xs_store_job_clear(&j);
@@ -858,7 +857,7 @@ void xs_jobs_publish_state(xs_daemon_t *d, int64_t id)
     }
     xs_persist_retry_overlay(&j);
     cJSON *o = xs_job_json(&j, xs_sched_find(d, id), "state");
-    bool final = xs_store_job_state_final(j.state);
+    bool final = xs_job_state_final(j.state_id);
     xs_store_job_clear(&j);
     if (!o)
         return;

@@ -74,7 +74,7 @@ int xs_metrics_render(const xs_metrics_t *m, const xs_metrics_gauges_t *g, doubl
     int rc = 0;
     rc |= family(out, "xsfarm_jobs", "gauge", "Jobs in the store by state.");
     for (int s = 0; s < XS_STORE_JOB_N_STATES; s++)
-        rc |= xs_buf_printf(out, "xsfarm_jobs{state=\"%s\"} %lld\n", xs_store_job_state_name(s),
+        rc |= xs_buf_printf(out, "xsfarm_jobs{state=\"%s\"} %lld\n", xs_job_state_name(s),
                             (long long)g->jobs[s]);
     rc |= family(out, "xsfarm_queue_length", "gauge", "Jobs waiting to start (state queued).");
     rc |= xs_buf_printf(out, "xsfarm_queue_length %lld\n",

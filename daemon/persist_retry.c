@@ -79,18 +79,18 @@ static void on_round(uv_timer_t *t)
         xs_error_t err = {0};
         p->tries++;
         rq.attempts++;
-        int rc = xs_store_job_set_state(p->d->store, p->id, xs_store_job_state_name(p->state),
-                                        p->error, &err);
+        int rc = xs_store_job_set_state(p->d->store, p->id, (xs_job_state_t)p->state, p->error,
+                                        &err);
         if (rc && rc != XS_ECONFLICT) {
             snprintf(rq.last_error, sizeof rq.last_error, "%s", err.message);
             break; /* still refused: the rest would be too */
         }
         if (rc)
             fprintf(stderr, "xsd: job %s: not stored as %s after all: %s\n", p->pub,
-                    xs_store_job_state_name(p->state), err.message);
+                    xs_job_state_name(p->state), err.message);
         else
             fprintf(stderr, "xsd: job %s: stored as %s at retry %d\n", p->pub,
-                    xs_store_job_state_name(p->state), p->tries);
+                    xs_job_state_name(p->state), p->tries);
         stored = true;
         xs_daemon_t *d = p->d;
         int64_t id = p->id;
@@ -130,11 +130,13 @@ bool xs_persist_retry_overlay(xs_store_job_t *j)
     const pending_t *p = find(j->id);
     if (!p)
         return false;
-    j->state = xs_store_job_state_name(p->state);
+    j->state = xs_job_state_name(p->state);
+    j->state_id = (xs_job_state_t)p->state;
     j->paused_from = NULL;
+    j->paused_from_id = -1;
     if (p->error)
         j->error = p->error;
-    if (xs_store_job_state_final(j->state) && j->finished <= 0)
+    if (xs_job_state_final(j->state_id) && j->finished <= 0)
         j->finished = p->since;
     return true;
 }
@@ -163,7 +165,7 @@ int xs_persist_retry_reason(char *buf, size_t n)
     snprintf(buf, n,
              "the store cannot record the state of %d job%s (%s %s first), retried with "
              "backoff: %s",
-             rq.n, rq.n == 1 ? "" : "s", rq.head->pub, xs_store_job_state_name(rq.head->state),
+             rq.n, rq.n == 1 ? "" : "s", rq.head->pub, xs_job_state_name(rq.head->state),
              rq.last_error[0] ? rq.last_error : "its write was refused");
     return rq.n;
 }
@@ -197,7 +199,7 @@ void xs_persist_retry_final_err(xs_daemon_t *d, int64_t id, const char *pub, int
     if (!uv_is_active((uv_handle_t *)&rq.timer))
         schedule(base_ms());
     fprintf(stderr, "xsd: job %s: will keep trying to store it as %s\n", pub,
-            xs_store_job_state_name(state));
+            xs_job_state_name(state));
 }
 
 static void on_timer_closed(uv_handle_t *h)

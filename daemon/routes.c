@@ -259,7 +259,7 @@ static int list_one(const xs_store_job_t *job, void *arg)
     if (xs_persist_retry_overlay(&j) || l->n_states) {
         bool want = !l->n_states;
         for (int i = 0; i < l->n_states && !want; i++)
-            want = !strcmp(l->states[i], j.state);
+            want = xs_job_state_parse(l->states[i]) == (int)j.state_id;
         if (!want)
             return 0;
     }
@@ -286,16 +286,16 @@ static bool h_list(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t 
             char buf[256];
             snprintf(buf, sizeof buf, "%s", q->value);
             for (char *tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
-                int s = xs_store_job_state_index(tok);
+                int s = xs_job_state_parse(tok);
                 if (s < 0) {
-                    xs_conn_fail(c, XS_EINVALID_FIELD, "state",
-                                 "unknown state '%s' (queued, prepass, rendering, stitching, "
-                                 "paused, done, failed, cancelled)",
-                                 tok);
+                    char all[128];
+                    xs_vocab_join(all, sizeof all, xs_job_state_names, ", ");
+                    xs_conn_fail(c, XS_EINVALID_FIELD, "state", "unknown state '%s' (%s)", tok,
+                                 all);
                     return false;
                 }
                 if (n_states < (int)(sizeof states / sizeof *states))
-                    states[n_states++] = xs_store_job_state_name(s);
+                    states[n_states++] = xs_job_state_name(s);
             }
         } else if (!strcmp(q->key, "limit")) {
             if (!query_int(q->value, 1, 1000000, &limit)) {
@@ -456,7 +456,7 @@ static bool h_events(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_
     if (!parse_id(c, caps[0], &id) || !get_job(d, c, id, &j))
         return false;
     cJSON *o = xs_job_json(&j, xs_sched_find(d, id), "state");
-    bool final = xs_store_job_state_final(j.state);
+    bool final = xs_job_state_final(j.state_id);
     xs_store_job_clear(&j);
     char *s = o ? cJSON_PrintUnformatted(o) : NULL;
     cJSON_Delete(o);
@@ -491,7 +491,7 @@ static bool h_log(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t c
     xs_store_job_t j = {0};
     if (!parse_id(c, caps[0], &id) || !get_job(d, c, id, &j))
         return false;
-    bool final = xs_store_job_state_final(j.state);
+    bool final = xs_job_state_final(j.state_id);
     int64_t n_tiles = j.tiles_total;
     xs_store_job_clear(&j);
     int tile = XS_JOBLOG_ALL;
@@ -584,7 +584,7 @@ static bool h_result(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_
     xs_store_job_t j = {0};
     if (!parse_id(c, caps[0], &id) || !get_job(d, c, id, &j))
         return false;
-    bool done = !strcmp(j.state, "done");
+    bool done = j.state_id == XS_JOB_DONE;
     char state[32];
     snprintf(state, sizeof state, "%s", j.state);
     xs_store_job_clear(&j);
@@ -606,7 +606,7 @@ static bool h_maps(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t 
     xs_store_job_t j = {0};
     if (!parse_id(c, caps[0], &id) || !get_job(d, c, id, &j))
         return false;
-    bool gold = !strcmp(j.mode, "gold");
+    bool gold = xs_mode_parse(j.mode) == XS_MODE_GOLD;
     xs_store_job_clear(&j);
     if (gold) {
         xs_conn_fail(c, XS_ENOT_FOUND, "mode", "job %s renders in gold mode, which has no maps",
@@ -660,8 +660,8 @@ static bool h_preview(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps
             return false;
         }
     }
-    bool final = !strcmp(j.state, "done");
-    bool gold = !strcmp(j.mode, "gold");
+    bool final = j.state_id == XS_JOB_DONE;
+    bool gold = xs_mode_parse(j.mode) == XS_MODE_GOLD;
     int W = j.width, H = j.height;
     xs_store_job_clear(&j);
     xs_store_tile_t *t = NULL;
@@ -682,7 +682,7 @@ static bool h_preview(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps
     }
     for (size_t i = 0; i < n; i++)
         st[i] = (xs_stitch_tile_t){t[i].x0, t[i].y0, t[i].x1, t[i].y1,
-                                   !strcmp(t[i].state, "done")};
+                                   t[i].state_id == XS_TILE_DONE};
     xs_store_tiles_free(t, n);
     char dir[4200];
     xs_daemon_job_dir(d, id, dir, sizeof dir);

@@ -119,7 +119,7 @@ static void start_job(xs_sched_t *s, int64_t id)
         char pub[XS_STORE_PUBLIC_ID_MAX];
         xs_store_public_id(id, pub);
         fprintf(stderr, "xsd: cannot start job %s: %s\n", pub, err.message);
-        xs_store_job_set_state(s->d->store, id, "failed", err.message, NULL);
+        xs_store_job_set_state(s->d->store, id, XS_JOB_FAILED, err.message, NULL);
         xs_jobs_publish_state(s->d, id);
         return;
     }
@@ -182,7 +182,7 @@ typedef struct recover_ctx {
 static int recover_one(const xs_store_job_t *job, void *arg)
 {
     recover_ctx_t *c = arg;
-    int st = xs_store_job_state_index(job->state);
+    int st = job->state_id;
     if (st == XS_STORE_JOB_PREPASS || st == XS_STORE_JOB_RENDERING ||
         st == XS_STORE_JOB_STITCHING) {
         size_t n = 0;
@@ -229,7 +229,7 @@ int xs_sched_cancel(xs_daemon_t *d, int64_t id, xs_error_t *err)
     int rc = get_job(d, id, &j, err);
     if (rc)
         return rc;
-    if (xs_store_job_state_final(j.state)) {
+    if (xs_job_state_final(j.state_id)) {
         rc = xs_error_set(err, XS_ECONFLICT, "state", "job %s is already %s", j.public_id,
                           j.state);
         xs_store_job_clear(&j);
@@ -240,7 +240,7 @@ int xs_sched_cancel(xs_daemon_t *d, int64_t id, xs_error_t *err)
     if (r)
         xs_run_halt(r);
     waiting_remove(d->sched, id);
-    if ((rc = xs_store_job_set_state(d->store, id, "cancelled", NULL, err)))
+    if ((rc = xs_store_job_set_state(d->store, id, XS_JOB_CANCELLED, NULL, err)))
         return rc;
     xs_jobs_publish_state(d, id);
     xs_sched_kick(d);
@@ -253,7 +253,7 @@ int xs_sched_pause(xs_daemon_t *d, int64_t id, xs_error_t *err)
     int rc = get_job(d, id, &j, err);
     if (rc)
         return rc;
-    int st = xs_store_job_state_index(j.state);
+    int st = j.state_id;
     if (st != XS_STORE_JOB_QUEUED && st != XS_STORE_JOB_PREPASS && st != XS_STORE_JOB_RENDERING) {
         rc = xs_error_set(err, XS_ECONFLICT, "state",
                           "job %s is %s; only queued, prepass and rendering jobs can be paused",
@@ -262,7 +262,7 @@ int xs_sched_pause(xs_daemon_t *d, int64_t id, xs_error_t *err)
         return rc;
     }
     xs_store_job_clear(&j);
-    if ((rc = xs_store_job_set_state(d->store, id, "paused", NULL, err)))
+    if ((rc = xs_store_job_set_state(d->store, id, XS_JOB_PAUSED, NULL, err)))
         return rc;
     xs_run_t *r = xs_sched_find(d, id);
     if (r)
@@ -279,18 +279,17 @@ int xs_sched_resume(xs_daemon_t *d, int64_t id, xs_error_t *err)
     int rc = get_job(d, id, &j, err);
     if (rc)
         return rc;
-    if (strcmp(j.state, "paused")) {
+    if (j.state_id != XS_JOB_PAUSED) {
         rc = xs_error_set(err, XS_ECONFLICT, "state", "job %s is %s, not paused", j.public_id,
                           j.state);
         xs_store_job_clear(&j);
         return rc;
     }
-    char target[32];
-    snprintf(target, sizeof target, "%s", j.paused_from ? j.paused_from : "queued");
+    xs_job_state_t target = j.paused_from_id >= 0 ? (xs_job_state_t)j.paused_from_id : XS_JOB_QUEUED;
     xs_store_job_clear(&j);
     if ((rc = xs_store_job_set_state(d->store, id, target, NULL, err)))
         return rc;
-    if (strcmp(target, "queued"))
+    if (target != XS_JOB_QUEUED)
         waiting_add(d->sched, id);
     xs_jobs_publish_state(d, id);
     xs_sched_kick(d);
@@ -303,7 +302,7 @@ int xs_sched_retry(xs_daemon_t *d, int64_t id, xs_error_t *err)
     int rc = get_job(d, id, &j, err);
     if (rc)
         return rc;
-    if (strcmp(j.state, "failed")) {
+    if (j.state_id != XS_JOB_FAILED) {
         rc = xs_error_set(err, XS_ECONFLICT, "state",
                           "job %s is %s; only a failed job can be retried", j.public_id,
                           j.state);
@@ -315,7 +314,7 @@ int xs_sched_retry(xs_daemon_t *d, int64_t id, xs_error_t *err)
     size_t n = 0;
     if ((rc = xs_store_tiles_retry_failed(d->store, id, &n, err)))
         return rc;
-    const char *target = n_tiles ? "rendering" : "queued";
+    xs_job_state_t target = n_tiles ? XS_JOB_RENDERING : XS_JOB_QUEUED;
     if ((rc = xs_store_job_set_state(d->store, id, target, NULL, err)))
         return rc;
     if (n_tiles)

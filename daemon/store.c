@@ -22,59 +22,7 @@
 #include <string.h>
 #include <time.h>
 
-/* ---- states ---- */
-
-static const char *const job_state_names[XS_STORE_JOB_N_STATES] = {
-#define JOB_NAME(name, str) str,
-    XS_STORE_JOB_STATE_MAP(JOB_NAME)
-#undef JOB_NAME
-};
-
-static const char *const tile_state_names[XS_STORE_TILE_N_STATES] = {
-#define TILE_NAME(name, str) str,
-    XS_STORE_TILE_STATE_MAP(TILE_NAME)
-#undef TILE_NAME
-};
-
-const char *xs_store_job_state_name(int state)
-{
-    return state >= 0 && state < XS_STORE_JOB_N_STATES ? job_state_names[state] : NULL;
-}
-
-const char *xs_store_tile_state_name(int state)
-{
-    return state >= 0 && state < XS_STORE_TILE_N_STATES ? tile_state_names[state] : NULL;
-}
-
-int xs_store_job_state_index(const char *state)
-{
-    for (int i = 0; state && i < XS_STORE_JOB_N_STATES; i++) {
-        if (strcmp(state, job_state_names[i]) == 0)
-            return i;
-    }
-    return -1;
-}
-
-int xs_store_tile_state_index(const char *state)
-{
-    for (int i = 0; state && i < XS_STORE_TILE_N_STATES; i++) {
-        if (strcmp(state, tile_state_names[i]) == 0)
-            return i;
-    }
-    return -1;
-}
-
-static int job_state_final(int state)
-{
-    return state == XS_STORE_JOB_DONE || state == XS_STORE_JOB_FAILED ||
-           state == XS_STORE_JOB_CANCELLED;
-}
-
-int xs_store_job_state_final(const char *state)
-{
-    int i = xs_store_job_state_index(state);
-    return i >= 0 && job_state_final(i);
-}
+/* ---- states (proto/vocab.h; the columns hold their wire strings) ---- */
 
 #define BIT(s) (1u << XS_STORE_JOB_##s)
 
@@ -703,17 +651,19 @@ static int job_from_row(const xs_store_t *s, sqlite3_stmt *st, xs_store_job_t *j
                         xs_error_t *err)
 {
     memset(job, 0, sizeof *job);
-    int state = xs_store_job_state_index((const char *)sqlite3_column_text(st, C_STATE));
+    int state = xs_job_state_parse((const char *)sqlite3_column_text(st, C_STATE));
     int paused_from =
-        xs_store_job_state_index((const char *)sqlite3_column_text(st, C_PAUSED_FROM));
+        xs_job_state_parse((const char *)sqlite3_column_text(st, C_PAUSED_FROM));
     job->id = sqlite3_column_int64(st, C_ID);
     if (state < 0)
         return xs_error_set(err, XS_EBAD_FILE, NULL,
                             "job store: job %" PRId64 " has an unknown state", job->id);
     const unsigned char *pub = sqlite3_column_text(st, C_PUBLIC_ID);
     snprintf(job->public_id, sizeof job->public_id, "%s", pub ? (const char *)pub : "");
-    job->state = job_state_names[state];
-    job->paused_from = paused_from >= 0 ? job_state_names[paused_from] : NULL;
+    job->state = xs_job_state_names[state];
+    job->paused_from = paused_from >= 0 ? xs_job_state_names[paused_from] : NULL;
+    job->state_id = (xs_job_state_t)state;
+    job->paused_from_id = paused_from;
     job->priority = sqlite3_column_int(st, C_PRIORITY);
     job->max_spp = sqlite3_column_int(st, C_MAX_SPP);
     job->min_spp = sqlite3_column_int(st, C_MIN_SPP);
@@ -727,7 +677,7 @@ static int job_from_row(const xs_store_t *s, sqlite3_stmt *st, xs_store_job_t *j
     job->state_since = sqlite3_column_double(st, C_STATE_SINCE);
     for (int i = 0; i < N_TIMED; i++)
         job->timings[timed_states[i]] = sqlite3_column_double(st, C_T_FIRST + i);
-    if (!job_state_final(state) && now > job->state_since)
+    if (!xs_job_state_final(state) && now > job->state_since)
         job->timings[state] += now - job->state_since;
     job->worker_restarts = sqlite3_column_int(st, C_RESTARTS);
     job->samples_total = sqlite3_column_int64(st, C_SAMPLES_TOTAL);
@@ -746,7 +696,7 @@ static int job_tile_counts(const xs_store_t *s, xs_store_job_t *job, xs_error_t 
     memset(job->tiles, 0, sizeof job->tiles);
     job->tiles_total = 0;
     while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
-        int t = xs_store_tile_state_index((const char *)sqlite3_column_text(st, 0));
+        int t = xs_tile_state_parse((const char *)sqlite3_column_text(st, 0));
         int64_t n = sqlite3_column_int64(st, 1);
         if (t >= 0)
             job->tiles[t] = n;
@@ -953,13 +903,13 @@ int xs_store_job_list(xs_store_t *store, const char *const *states, int n_states
     /* The state filter is a fixed IN list of eight parameters (one per state there is);
      * repeated states bind the same value twice, unused slots stay NULL and match nothing. */
     for (int i = 0; i < n_states; i++) {
-        int idx = xs_store_job_state_index(states[i]);
+        int idx = xs_job_state_parse(states[i]);
         if (idx < 0) {
             stmt_done(st);
             return xs_error_set(err, XS_EINVALID_FIELD, "state", "unknown job state \"%s\"",
                                 states[i] ? states[i] : "(null)");
         }
-        sqlite3_bind_text(st, 2 + idx, job_state_names[idx], -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 2 + idx, xs_job_state_names[idx], -1, SQLITE_STATIC);
     }
     sqlite3_bind_int64(st, 1, limit > 0 ? limit : -1);
     return list_run(store, which, cb, ctx, err);
@@ -970,13 +920,12 @@ int xs_store_unfinished(xs_store_t *store, xs_store_job_cb cb, void *ctx, xs_err
     return list_run(store, S_JOB_UNFINISHED, cb, ctx, err);
 }
 
-int xs_store_job_set_state(xs_store_t *store, int64_t id, const char *new_state, const char *error,
-                           xs_error_t *err)
+int xs_store_job_set_state(xs_store_t *store, int64_t id, xs_job_state_t new_state,
+                           const char *error, xs_error_t *err)
 {
-    int to = xs_store_job_state_index(new_state);
-    if (to < 0)
-        return xs_error_set(err, XS_EINVALID_FIELD, "state", "unknown job state \"%s\"",
-                            new_state ? new_state : "(null)");
+    int to = (int)new_state;
+    if (!xs_job_state_name(to))
+        return xs_error_set(err, XS_EINVALID_FIELD, "state", "unknown job state %d", to);
     int rc = tx_begin(store, 1, err);
     if (rc < 0)
         return rc;
@@ -987,8 +936,8 @@ int xs_store_job_set_state(xs_store_t *store, int64_t id, const char *new_state,
     int from = -1, paused_from = -1;
     double since = 0.0, started = 0.0;
     if (src == SQLITE_ROW) {
-        from = xs_store_job_state_index((const char *)sqlite3_column_text(st, 0));
-        paused_from = xs_store_job_state_index((const char *)sqlite3_column_text(st, 1));
+        from = xs_job_state_parse((const char *)sqlite3_column_text(st, 0));
+        paused_from = xs_job_state_parse((const char *)sqlite3_column_text(st, 1));
         since = sqlite3_column_double(st, 2);
         started = sqlite3_column_double(st, 3);
         if (from < 0)
@@ -1008,7 +957,7 @@ int xs_store_job_set_state(xs_store_t *store, int64_t id, const char *new_state,
             char pub[XS_STORE_PUBLIC_ID_MAX];
             xs_store_public_id(id, pub);
             rc = xs_error_set(err, XS_ECONFLICT, NULL, "job %s is %s and cannot become %s", pub,
-                              job_state_names[from], job_state_names[to]);
+                              xs_job_state_names[from], xs_job_state_names[to]);
         }
     }
     if (rc == 0) {
@@ -1018,18 +967,18 @@ int xs_store_job_set_state(xs_store_t *store, int64_t id, const char *new_state,
                       to == XS_STORE_JOB_STITCHING;
         st = stmt(store, S_JOB_STATE_SET);
         sqlite3_bind_int64(st, 1, id);
-        sqlite3_bind_text(st, 2, job_state_names[to], -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 2, xs_job_state_names[to], -1, SQLITE_STATIC);
         sqlite3_bind_double(st, 3, now);
         for (int i = 0; i < N_TIMED; i++)
             sqlite3_bind_double(st, 4 + i, timed_states[i] == from ? spent : 0.0);
         bind_time(st, 9, started > 0.0 ? started : running ? now : 0.0);
-        bind_time(st, 10, job_state_final(to) ? now : 0.0);
+        bind_time(st, 10, xs_job_state_final(to) ? now : 0.0);
         /* ?11 chooses the error: 1 replace with ?12, 2 clear (a retry), 0 keep. */
-        int error_op = error ? 1 : (from == XS_STORE_JOB_FAILED && !job_state_final(to)) ? 2 : 0;
+        int error_op = error ? 1 : (from == XS_STORE_JOB_FAILED && !xs_job_state_final(to)) ? 2 : 0;
         sqlite3_bind_int(st, 11, error_op);
         rc = bind_text(store, st, 12, error, err);
         if (to == XS_STORE_JOB_PAUSED)
-            sqlite3_bind_text(st, 13, job_state_names[from], -1, SQLITE_STATIC);
+            sqlite3_bind_text(st, 13, xs_job_state_names[from], -1, SQLITE_STATIC);
         if (rc == 0)
             rc = run(store, S_JOB_STATE_SET, err, "changing a job's state");
         else
@@ -1096,7 +1045,7 @@ int xs_store_counts(xs_store_t *store, int64_t counts[XS_STORE_JOB_N_STATES], xs
     sqlite3_stmt *st = stmt(store, S_JOB_COUNTS);
     int src;
     while ((src = sqlite3_step(st)) == SQLITE_ROW) {
-        int i = xs_store_job_state_index((const char *)sqlite3_column_text(st, 0));
+        int i = xs_job_state_parse((const char *)sqlite3_column_text(st, 0));
         if (i >= 0)
             counts[i] = sqlite3_column_int64(st, 1);
     }
@@ -1179,17 +1128,16 @@ int xs_store_tiles_delete(xs_store_t *store, int64_t job_id, xs_error_t *err)
     return run(store, S_TILES_DELETE, err, "deleting tiles");
 }
 
-int xs_store_tile_set_state(xs_store_t *store, int64_t job_id, int tile, const char *state,
+int xs_store_tile_set_state(xs_store_t *store, int64_t job_id, int tile, xs_tile_state_t state,
                             int attempts, const char *error, int pid, xs_error_t *err)
 {
-    int t = xs_store_tile_state_index(state);
-    if (t < 0)
-        return xs_error_set(err, XS_EINVALID_FIELD, "state", "unknown tile state \"%s\"",
-                            state ? state : "(null)");
+    int t = (int)state;
+    if (!xs_tile_state_name(t))
+        return xs_error_set(err, XS_EINVALID_FIELD, "state", "unknown tile state %d", t);
     sqlite3_stmt *st = stmt(store, S_TILE_SET_STATE);
     sqlite3_bind_int64(st, 1, job_id);
     sqlite3_bind_int(st, 2, tile);
-    sqlite3_bind_text(st, 3, tile_state_names[t], -1, SQLITE_STATIC);
+    sqlite3_bind_text(st, 3, xs_tile_state_names[t], -1, SQLITE_STATIC);
     sqlite3_bind_int(st, 4, attempts);
     int rc = bind_text(store, st, 5, error, err);
     if (rc < 0) {
@@ -1237,8 +1185,9 @@ int xs_store_tiles_get(xs_store_t *store, int64_t job_id, xs_store_tile_t **tile
         t->y1 = sqlite3_column_int(st, 4);
         t->cost = sqlite3_column_double(st, 5);
         t->samples = sqlite3_column_int64(st, 6);
-        int state = xs_store_tile_state_index((const char *)sqlite3_column_text(st, 7));
-        t->state = state >= 0 ? tile_state_names[state] : NULL;
+        int state = xs_tile_state_parse((const char *)sqlite3_column_text(st, 7));
+        t->state = state >= 0 ? xs_tile_state_names[state] : NULL;
+        t->state_id = (xs_tile_state_t)state;
         t->attempts = sqlite3_column_int(st, 8);
         t->pid = sqlite3_column_int(st, 10);
         t->started = sqlite3_column_double(st, 11);
@@ -1458,7 +1407,7 @@ int xs_store_batch_summary(xs_store_t *store, int64_t batch_id, xs_store_batch_s
     sqlite3_bind_int64(st, 1, batch_id);
     int src;
     while ((src = sqlite3_step(st)) == SQLITE_ROW) {
-        int state = xs_store_job_state_index((const char *)sqlite3_column_text(st, 0));
+        int state = xs_job_state_parse((const char *)sqlite3_column_text(st, 0));
         int64_t n = sqlite3_column_int64(st, 1);
         out->n += n;
         if (state >= 0)

@@ -48,50 +48,28 @@
 #include <stdint.h>
 
 #include "../proto/error.h"
+#include "../proto/vocab.h"
 
 typedef struct xs_store xs_store_t;
 
-/* Job states, in the order of counts and timings arrays: (enum name, API string). */
-#define XS_STORE_JOB_STATE_MAP(XX)                                                                 \
-    XX(QUEUED, "queued")                                                                           \
-    XX(PREPASS, "prepass")                                                                         \
-    XX(RENDERING, "rendering")                                                                     \
-    XX(STITCHING, "stitching")                                                                     \
-    XX(PAUSED, "paused")                                                                           \
-    XX(DONE, "done")                                                                               \
-    XX(FAILED, "failed")                                                                           \
-    XX(CANCELLED, "cancelled")
-
-/* Tile states. */
-#define XS_STORE_TILE_STATE_MAP(XX)                                                                \
-    XX(QUEUED, "queued")                                                                           \
-    XX(RENDERING, "rendering")                                                                     \
-    XX(DONE, "done")                                                                               \
-    XX(FAILED, "failed")
-
-enum {
-#define XS_STORE_JOB_ENUM(name, str) XS_STORE_JOB_##name,
-    XS_STORE_JOB_STATE_MAP(XS_STORE_JOB_ENUM)
-#undef XS_STORE_JOB_ENUM
-        XS_STORE_JOB_N_STATES
-};
-
-enum {
-#define XS_STORE_TILE_ENUM(name, str) XS_STORE_TILE_##name,
-    XS_STORE_TILE_STATE_MAP(XS_STORE_TILE_ENUM)
-#undef XS_STORE_TILE_ENUM
-        XS_STORE_TILE_N_STATES
-};
-
-/* The API string of a state index ("queued"), or NULL when out of range. */
-const char *xs_store_job_state_name(int state);
-const char *xs_store_tile_state_name(int state);
-/* The index of a state string, or -1 for anything else (NULL included). */
-int xs_store_job_state_index(const char *state);
-int xs_store_tile_state_index(const char *state);
-
-/* Is this job state final (done, failed, cancelled)? Unknown strings are not. */
-int xs_store_job_state_final(const char *state);
+/* The job and tile states are proto/vocab.h's (XS_JOB_*, XS_TILE_*, their wire strings in
+ * the columns). XS_STORE_JOB_* and XS_STORE_TILE_* are the names the daemon used before
+ * there was one vocabulary, kept as the same constants while files being edited elsewhere
+ * (farm*.c, scheduler.c) still spell them so; new code writes XS_JOB_* and XS_TILE_*. */
+#define XS_STORE_JOB_QUEUED XS_JOB_QUEUED
+#define XS_STORE_JOB_PREPASS XS_JOB_PREPASS
+#define XS_STORE_JOB_RENDERING XS_JOB_RENDERING
+#define XS_STORE_JOB_STITCHING XS_JOB_STITCHING
+#define XS_STORE_JOB_PAUSED XS_JOB_PAUSED
+#define XS_STORE_JOB_DONE XS_JOB_DONE
+#define XS_STORE_JOB_FAILED XS_JOB_FAILED
+#define XS_STORE_JOB_CANCELLED XS_JOB_CANCELLED
+#define XS_STORE_JOB_N_STATES XS_JOB_N_STATES
+#define XS_STORE_TILE_QUEUED XS_TILE_QUEUED
+#define XS_STORE_TILE_RENDERING XS_TILE_RENDERING
+#define XS_STORE_TILE_DONE XS_TILE_DONE
+#define XS_STORE_TILE_FAILED XS_TILE_FAILED
+#define XS_STORE_TILE_N_STATES XS_TILE_N_STATES
 
 /* Public ids: "j-" and the decimal id, zero-padded to at least six digits. */
 #define XS_STORE_PUBLIC_ID_MAX 24
@@ -109,8 +87,10 @@ typedef struct xs_store_job {
     int64_t id;
     char public_id[XS_STORE_PUBLIC_ID_MAX];
     const char *name; /* NULL when the job has none */
-    const char *state;
+    const char *state;       /* the wire string of state_id */
     const char *paused_from; /* the state a paused job resumes to; NULL unless paused */
+    xs_job_state_t state_id;
+    int paused_from_id; /* an xs_job_state_t, -1 unless paused */
     int priority;
     const char *mode; /* gold, xs, x, s, xs-adaptive (not checked here) */
     int max_spp, min_spp;
@@ -145,7 +125,8 @@ typedef struct xs_store_tile {
     int x0, y0, x1, y1; /* half-open pixel rectangle */
     double cost;
     int64_t samples;
-    const char *state;
+    const char *state; /* the wire string of state_id */
+    xs_tile_state_t state_id;
     int attempts;
     const char *last_error; /* NULL when none */
     int pid;                /* the worker rendering it, 0 when none */
@@ -223,10 +204,10 @@ int xs_store_unfinished(xs_store_t *store, xs_store_job_cb cb, void *ctx, xs_err
  *   failed    -> rendering, queued (retry)
  *   done, cancelled -> nothing
  * "queued" from a running state is how recovery restarts a job from scratch. XS_ENOT_FOUND
- * for an unknown job, XS_EINVALID_FIELD for an unknown state.
+ * for an unknown job, XS_EINVALID_FIELD for a value that is not a state.
  */
-int xs_store_job_set_state(xs_store_t *store, int64_t id, const char *new_state, const char *error,
-                           xs_error_t *err);
+int xs_store_job_set_state(xs_store_t *store, int64_t id, xs_job_state_t new_state,
+                           const char *error, xs_error_t *err);
 
 /* How many times job_set_state on this connection has written (or tried to write) a state.
  * Every job's state is changed only there, so the states read on another connection are still
@@ -259,9 +240,9 @@ int xs_store_tiles_delete(xs_store_t *store, int64_t job_id, xs_error_t *err);
 /* Records a tile's new state, attempt count and worker pid (0: none). error, when not
  * NULL, replaces last_error (a later success keeps the last error for the log). started is
  * set on entering rendering, finished on entering done or failed (and cleared on entering
- * queued or rendering). XS_ENOT_FOUND for an unknown tile, XS_EINVALID_FIELD for an unknown
- * state. */
-int xs_store_tile_set_state(xs_store_t *store, int64_t job_id, int tile, const char *state,
+ * queued or rendering). XS_ENOT_FOUND for an unknown tile, XS_EINVALID_FIELD for a value
+ * that is not a state. */
+int xs_store_tile_set_state(xs_store_t *store, int64_t job_id, int tile, xs_tile_state_t state,
                             int attempts, const char *error, int pid, xs_error_t *err);
 
 /* All of a job's tiles in index order (*tiles_out heap, xs_store_tiles_free; NULL and 0

@@ -98,7 +98,7 @@ static bool parse_pairs(xs_daemon_t *d, xs_conn_t *c, const cJSON *arr, pair_t *
         bool ok = false;
         if (p[i].gold == p[i].test)
             xs_conn_fail(c, XS_EINVALID_FIELD, field, "gold and test are the same job");
-        else if (strcmp(jobs[0].state, "done") || strcmp(jobs[1].state, "done"))
+        else if (jobs[0].state_id != XS_JOB_DONE || jobs[1].state_id != XS_JOB_DONE)
             xs_conn_fail(c, XS_ECONFLICT, field, "both jobs of a pair must be done");
         else if (jobs[0].width != jobs[1].width || jobs[0].height != jobs[1].height)
             xs_conn_fail(c, XS_EINVALID_FIELD, field, "the films differ (%dx%d and %dx%d)",

@@ -133,7 +133,7 @@ bool xs_views_map_png(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     xs_store_job_t j;
     if (!xs_reply_get_job(d, c, idtext, "id", &id, &j))
         return false;
-    bool gold = !strcmp(j.mode, "gold"), done = !strcmp(j.state, "done");
+    bool gold = xs_mode_parse(j.mode) == XS_MODE_GOLD, done = j.state_id == XS_JOB_DONE;
     int max_spp = j.max_spp;
     xs_store_job_clear(&j);
     if (!strcmp(spec->source, "maps.exr") && gold) {
@@ -272,8 +272,8 @@ static bool compare_args(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, i
         return false;
     }
     bool ok = false;
-    if (strcmp(ja.state, "done") || strcmp(jb.state, "done"))
-        xs_conn_fail(c, XS_ECONFLICT, strcmp(ja.state, "done") ? "a" : "b",
+    if (ja.state_id != XS_JOB_DONE || jb.state_id != XS_JOB_DONE)
+        xs_conn_fail(c, XS_ECONFLICT, ja.state_id != XS_JOB_DONE ? "a" : "b",
                      "both jobs must be done (%s is %s, %s is %s)", a, ja.state, b, jb.state);
     else if (ja.width != jb.width || ja.height != jb.height)
         xs_conn_fail(c, XS_EINVALID_FIELD, "b",

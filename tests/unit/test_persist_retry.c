@@ -64,7 +64,7 @@ static int64_t rendering_job(xs_store_t *s)
                          .height = 4, .job_json = "{}"};
     int64_t id = 0;
     XS_CHECK_INT(xs_store_job_insert(s, &in, 0, &id, NULL), 0);
-    XS_CHECK_INT(xs_store_job_set_state(s, id, "rendering", NULL, NULL), 0);
+    XS_CHECK_INT(xs_store_job_set_state(s, id, XS_JOB_RENDERING, NULL, NULL), 0);
     return id;
 }
 

@@ -98,7 +98,7 @@ static int64_t insert(xs_store_t *s, const char *name, int priority)
     return id;
 }
 
-static int set_state(xs_store_t *s, int64_t id, const char *state)
+static int set_state(xs_store_t *s, int64_t id, xs_job_state_t state)
 {
     return xs_store_job_set_state(s, id, state, NULL, NULL);
 }
@@ -144,12 +144,11 @@ static void test_public_id(void)
     }
     XS_CHECK_INT(xs_store_parse_public_id(NULL, &id), XS_ENOT_FOUND);
 
-    XS_CHECK_STR(xs_store_job_state_name(XS_STORE_JOB_STITCHING), "stitching");
-    XS_CHECK(xs_store_job_state_name(XS_STORE_JOB_N_STATES) == NULL);
-    XS_CHECK_INT(xs_store_job_state_index("cancelled"), XS_STORE_JOB_CANCELLED);
-    XS_CHECK_INT(xs_store_job_state_index("bogus"), -1);
-    XS_CHECK_INT(xs_store_tile_state_index("failed"), XS_STORE_TILE_FAILED);
-    XS_CHECK(xs_store_job_state_final("done") && !xs_store_job_state_final("paused"));
+    /* The store's state names are proto/vocab.h's. */
+    XS_CHECK_STR(xs_job_state_name(XS_STORE_JOB_STITCHING), "stitching");
+    XS_CHECK(xs_job_state_name(XS_STORE_JOB_N_STATES) == NULL);
+    XS_CHECK_INT(xs_job_state_parse("cancelled"), XS_STORE_JOB_CANCELLED);
+    XS_CHECK_INT(xs_tile_state_parse("failed"), XS_STORE_TILE_FAILED);
 }
 
 static void test_open_schema(void)
@@ -326,7 +325,7 @@ static void test_reader(void)
     XS_CHECK_STR(j.name, "seen");
     XS_CHECK_STR(j.state, "queued");
     xs_store_job_clear(&j);
-    XS_CHECK_INT(set_state(w, id, "paused"), 0);
+    XS_CHECK_INT(set_state(w, id, XS_JOB_PAUSED), 0);
     XS_CHECK_INT(xs_store_job_get(r, id, &j, NULL), 0);
     XS_CHECK_STR(j.state, "paused");
     xs_store_job_clear(&j);
@@ -448,21 +447,21 @@ static void test_next_runnable(void)
     for (size_t i = 0; i < 5; i++) {
         XS_CHECK_INT(xs_store_next_runnable(s, &next, NULL), 0);
         XS_CHECK_INT(next, order[i]);
-        XS_CHECK_INT(set_state(s, next, "prepass"), 0);
+        XS_CHECK_INT(set_state(s, next, XS_JOB_PREPASS), 0);
     }
     XS_CHECK_INT(xs_store_next_runnable(s, &next, NULL), 0);
     XS_CHECK_INT(next, 0);
 
     /* Back in the queue, a raised priority jumps ahead; paused jobs are not runnable. */
-    XS_CHECK_INT(set_state(s, a, "queued"), 0);
-    XS_CHECK_INT(set_state(s, c, "queued"), 0);
-    XS_CHECK_INT(set_state(s, e, "queued"), 0);
+    XS_CHECK_INT(set_state(s, a, XS_JOB_QUEUED), 0);
+    XS_CHECK_INT(set_state(s, c, XS_JOB_QUEUED), 0);
+    XS_CHECK_INT(set_state(s, e, XS_JOB_QUEUED), 0);
     XS_CHECK_INT(xs_store_next_runnable(s, &next, NULL), 0);
     XS_CHECK_INT(next, a);
     XS_CHECK_INT(xs_store_job_set_priority(s, e, 10, NULL), 0);
     XS_CHECK_INT(xs_store_next_runnable(s, &next, NULL), 0);
     XS_CHECK_INT(next, e);
-    XS_CHECK_INT(set_state(s, e, "paused"), 0);
+    XS_CHECK_INT(set_state(s, e, XS_JOB_PAUSED), 0);
     XS_CHECK_INT(xs_store_next_runnable(s, &next, NULL), 0);
     XS_CHECK_INT(next, a);
     xs_store_close(s);
@@ -478,11 +477,11 @@ static void test_states_timings(void)
     xs_store_job_t j;
 
     now = 103.0;
-    XS_CHECK_INT(set_state(s, id, "prepass"), 0);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_PREPASS), 0);
     now = 110.0;
-    XS_CHECK_INT(set_state(s, id, "rendering"), 0);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_RENDERING), 0);
     now = 111.0;
-    XS_CHECK_INT(set_state(s, id, "paused"), 0);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_PAUSED), 0);
     XS_CHECK_INT(xs_store_job_get(s, id, &j, NULL), 0);
     XS_CHECK_STR(j.state, "paused");
     XS_CHECK_STR(j.paused_from, "rendering");
@@ -492,13 +491,13 @@ static void test_states_timings(void)
     /* A paused job resumes to where it was (or is re-queued), nowhere else. */
     now = 115.0;
     xs_error_t err = {0};
-    XS_CHECK_INT(xs_store_job_set_state(s, id, "prepass", NULL, &err), XS_ECONFLICT);
+    XS_CHECK_INT(xs_store_job_set_state(s, id, XS_JOB_PREPASS, NULL, &err), XS_ECONFLICT);
     XS_CHECK_CONTAINS(err.message, "paused");
-    XS_CHECK_INT(xs_store_job_set_state(s, id, "stitching", NULL, NULL), XS_ECONFLICT);
-    XS_CHECK_INT(set_state(s, id, "paused"), XS_ECONFLICT);
-    XS_CHECK_INT(set_state(s, id, "rendering"), 0);
+    XS_CHECK_INT(xs_store_job_set_state(s, id, XS_JOB_STITCHING, NULL, NULL), XS_ECONFLICT);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_PAUSED), XS_ECONFLICT);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_RENDERING), 0);
     now = 120.0;
-    XS_CHECK_INT(set_state(s, id, "stitching"), 0);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_STITCHING), 0);
 
     /* The current state's timing runs up to the read. */
     now = 120.5;
@@ -508,7 +507,7 @@ static void test_states_timings(void)
     xs_store_job_clear(&j);
 
     now = 121.0;
-    XS_CHECK_INT(set_state(s, id, "done"), 0);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_DONE), 0);
     now = 500.0;
     XS_CHECK_INT(xs_store_job_get(s, id, &j, NULL), 0);
     XS_CHECK_STR(j.state, "done");
@@ -525,24 +524,24 @@ static void test_states_timings(void)
     xs_store_job_clear(&j);
 
     /* Final is final. */
-    XS_CHECK_INT(set_state(s, id, "rendering"), XS_ECONFLICT);
-    XS_CHECK_INT(set_state(s, id, "cancelled"), XS_ECONFLICT);
-    XS_CHECK_INT(set_state(s, id, "done"), XS_ECONFLICT);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_RENDERING), XS_ECONFLICT);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_CANCELLED), XS_ECONFLICT);
+    XS_CHECK_INT(set_state(s, id, XS_JOB_DONE), XS_ECONFLICT);
 
     /* Failure records the error; a retry goes back to rendering and clears it. */
     now = 600.0;
     int64_t f = insert(s, "f", 0);
     now = 601.0;
-    XS_CHECK_INT(set_state(s, f, "rendering"), 0); /* gold: no prepass */
+    XS_CHECK_INT(set_state(s, f, XS_JOB_RENDERING), 0); /* gold: no prepass */
     now = 602.0;
-    XS_CHECK_INT(xs_store_job_set_state(s, f, "failed", "tile 3: worker crashed 3 times", NULL), 0);
+    XS_CHECK_INT(xs_store_job_set_state(s, f, XS_JOB_FAILED, "tile 3: worker crashed 3 times", NULL), 0);
     XS_CHECK_INT(xs_store_job_get(s, f, &j, NULL), 0);
     XS_CHECK_STR(j.error, "tile 3: worker crashed 3 times");
     XS_CHECK_NEAR(j.finished, 602.0, 0.0);
     xs_store_job_clear(&j);
-    XS_CHECK_INT(set_state(s, f, "stitching"), XS_ECONFLICT);
+    XS_CHECK_INT(set_state(s, f, XS_JOB_STITCHING), XS_ECONFLICT);
     now = 610.0;
-    XS_CHECK_INT(set_state(s, f, "rendering"), 0);
+    XS_CHECK_INT(set_state(s, f, XS_JOB_RENDERING), 0);
     XS_CHECK_INT(xs_store_job_get(s, f, &j, NULL), 0);
     XS_CHECK_STR(j.state, "rendering");
     XS_CHECK(j.error == NULL);
@@ -554,7 +553,7 @@ static void test_states_timings(void)
     /* Cancel straight from the queue; a clock stepping backwards never gives negative time. */
     int64_t c = insert(s, "c", 0);
     now = 605.0;
-    XS_CHECK_INT(set_state(s, c, "cancelled"), 0);
+    XS_CHECK_INT(set_state(s, c, XS_JOB_CANCELLED), 0);
     XS_CHECK_INT(xs_store_job_get(s, c, &j, NULL), 0);
     XS_CHECK_STR(j.state, "cancelled");
     XS_CHECK_NEAR(j.timings[XS_STORE_JOB_QUEUED], 0.0, 0.0);
@@ -563,10 +562,10 @@ static void test_states_timings(void)
 
     /* Errors: unknown state, unknown job. */
     xs_error_clear(&err);
-    XS_CHECK_INT(xs_store_job_set_state(s, f, "sleeping", NULL, &err), XS_EINVALID_FIELD);
+    XS_CHECK_INT(xs_store_job_set_state(s, f, (xs_job_state_t)-1, NULL, &err), XS_EINVALID_FIELD);
     XS_CHECK_STR(err.field, "state");
-    XS_CHECK_INT(xs_store_job_set_state(s, f, NULL, NULL, NULL), XS_EINVALID_FIELD);
-    XS_CHECK_INT(set_state(s, 999, "rendering"), XS_ENOT_FOUND);
+    XS_CHECK_INT(xs_store_job_set_state(s, f, (xs_job_state_t)XS_JOB_N_STATES, NULL, NULL), XS_EINVALID_FIELD);
+    XS_CHECK_INT(set_state(s, 999, XS_JOB_RENDERING), XS_ENOT_FOUND);
     xs_store_close(s);
     remove_db();
 }
@@ -611,11 +610,11 @@ static void test_list(void)
     int64_t id[6];
     for (int i = 0; i < 6; i++)
         id[i] = insert(s, "l", 0);
-    XS_CHECK_INT(set_state(s, id[1], "rendering"), 0);
-    XS_CHECK_INT(set_state(s, id[2], "cancelled"), 0);
-    XS_CHECK_INT(set_state(s, id[3], "prepass"), 0);
-    XS_CHECK_INT(set_state(s, id[3], "paused"), 0);
-    XS_CHECK_INT(set_state(s, id[4], "failed"), 0);
+    XS_CHECK_INT(set_state(s, id[1], XS_JOB_RENDERING), 0);
+    XS_CHECK_INT(set_state(s, id[2], XS_JOB_CANCELLED), 0);
+    XS_CHECK_INT(set_state(s, id[3], XS_JOB_PREPASS), 0);
+    XS_CHECK_INT(set_state(s, id[3], XS_JOB_PAUSED), 0);
+    XS_CHECK_INT(set_state(s, id[4], XS_JOB_FAILED), 0);
 
     collect_t c = {0};
     XS_CHECK_INT(xs_store_job_list(s, NULL, 0, 0, collect_cb, &c, NULL), 0);
@@ -754,19 +753,19 @@ static void test_tiles(void)
 
     /* A tile's life: rendering, failing, rendering again, done. */
     now = 60.0;
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 0, "rendering", 1, NULL, 4242, NULL), 0);
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 1, "rendering", 1, NULL, 4243, NULL), 0);
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 2, "rendering", 1, NULL, 4244, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 0, XS_TILE_RENDERING, 1, NULL, 4242, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 1, XS_TILE_RENDERING, 1, NULL, 4243, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 2, XS_TILE_RENDERING, 1, NULL, 4244, NULL), 0);
     now = 61.0;
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 1, "failed", 1, "worker exited with 139", 0, NULL),
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 1, XS_TILE_FAILED, 1, "worker exited with 139", 0, NULL),
                  0);
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 2, "done", 1, NULL, 0, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 2, XS_TILE_DONE, 1, NULL, 0, NULL), 0);
     now = 62.0;
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, "rendering", 1, NULL, 4245, NULL), 0);
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, "failed", 1, "first", 0, NULL), 0);
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, "rendering", 2, NULL, 4246, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, XS_TILE_RENDERING, 1, NULL, 4245, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, XS_TILE_FAILED, 1, "first", 0, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, XS_TILE_RENDERING, 2, NULL, 4246, NULL), 0);
     now = 63.0;
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, "done", 2, NULL, 0, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, XS_TILE_DONE, 2, NULL, 0, NULL), 0);
 
     XS_CHECK_INT(xs_store_tiles_get(s, id, &t, &n, NULL), 0);
     XS_CHECK_INT(n, 12);
@@ -825,9 +824,9 @@ static void test_tiles(void)
 
     /* Errors. */
     xs_error_clear(&err);
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 12, "done", 1, NULL, 0, &err), XS_ENOT_FOUND);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 12, XS_TILE_DONE, 1, NULL, 0, &err), XS_ENOT_FOUND);
     XS_CHECK_CONTAINS(err.message, "tile 12");
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 0, "lost", 1, NULL, 0, NULL), XS_EINVALID_FIELD);
+    XS_CHECK_INT(xs_store_tile_set_state(s, id, 0, (xs_tile_state_t)XS_TILE_N_STATES, 1, NULL, 0, NULL), XS_EINVALID_FIELD);
 
     /* Deleting tiles makes room for a new tiling. */
     XS_CHECK_INT(xs_store_tiles_delete(s, id, NULL), 0);
@@ -857,10 +856,10 @@ static void test_queue_full(void)
     XS_CHECK_CONTAINS(err.message, "3");
 
     /* Running and paused jobs still count; finished ones free their place. */
-    XS_CHECK_INT(set_state(s, id[0], "rendering"), 0);
-    XS_CHECK_INT(set_state(s, id[1], "paused"), 0);
+    XS_CHECK_INT(set_state(s, id[0], XS_JOB_RENDERING), 0);
+    XS_CHECK_INT(set_state(s, id[1], XS_JOB_PAUSED), 0);
     XS_CHECK_INT(xs_store_job_insert(s, &in, 3, &extra, NULL), XS_EQUEUE_FULL);
-    XS_CHECK_INT(set_state(s, id[2], "cancelled"), 0);
+    XS_CHECK_INT(set_state(s, id[2], XS_JOB_CANCELLED), 0);
     XS_CHECK_INT(xs_store_job_insert(s, &in, 3, &extra, NULL), 0);
     XS_CHECK_INT(extra, 4);
     XS_CHECK_INT(xs_store_job_insert(s, &in, 3, &extra, NULL), XS_EQUEUE_FULL);
@@ -882,11 +881,11 @@ static void test_reopen(void)
     make_tiles(in, 6);
     XS_CHECK_INT(xs_store_tiles_insert(s, a, in, 6, NULL), 0);
     now = 12.0;
-    XS_CHECK_INT(set_state(s, a, "prepass"), 0);
+    XS_CHECK_INT(set_state(s, a, XS_JOB_PREPASS), 0);
     now = 15.0;
-    XS_CHECK_INT(set_state(s, a, "rendering"), 0);
-    XS_CHECK_INT(xs_store_tile_set_state(s, a, 0, "done", 1, NULL, 0, NULL), 0);
-    XS_CHECK_INT(xs_store_tile_set_state(s, a, 1, "rendering", 1, NULL, 777, NULL), 0);
+    XS_CHECK_INT(set_state(s, a, XS_JOB_RENDERING), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, a, 0, XS_TILE_DONE, 1, NULL, 0, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, a, 1, XS_TILE_RENDERING, 1, NULL, 777, NULL), 0);
     XS_CHECK_INT(xs_store_job_set_samples_done(s, a, 4096, NULL), 0);
     XS_CHECK_INT(xs_store_job_add_restart(s, a, NULL), 0);
     xs_store_close(s);
@@ -959,7 +958,7 @@ static void kill_child(int fd)
             _exit(4);
         if (xs_store_tiles_insert(s, id, tiles, KILL_TILES, NULL) != 0)
             _exit(5);
-        if (xs_store_job_set_state(s, id, "rendering", NULL, NULL) != 0)
+        if (xs_store_job_set_state(s, id, XS_JOB_RENDERING, NULL, NULL) != 0)
             _exit(6);
     }
     _exit(0);
@@ -1110,15 +1109,15 @@ static void test_batches(void)
     XS_CHECK_INT(xs_store_parse_batch_id("b-1", &bid), XS_ENOT_FOUND);
 
     /* The summary: states counted, progress 1 per final job plus samples done / total. */
-    XS_CHECK_INT(set_state(s, lone + 1, "rendering"), 0);
+    XS_CHECK_INT(set_state(s, lone + 1, XS_JOB_RENDERING), 0);
     XS_CHECK_INT(xs_store_job_set_samples_total(s, lone + 1, 400, NULL), 0);
     XS_CHECK_INT(xs_store_job_set_samples_done(s, lone + 1, 100, NULL), 0);
-    XS_CHECK_INT(set_state(s, lone + 2, "cancelled"), 0);
+    XS_CHECK_INT(set_state(s, lone + 2, XS_JOB_CANCELLED), 0);
     xs_store_tile_t tl[3] = {{.x0 = 0, .y0 = 0, .x1 = 4, .y1 = 4},
                              {.x0 = 4, .y0 = 0, .x1 = 8, .y1 = 4},
                              {.x0 = 0, .y0 = 4, .x1 = 8, .y1 = 8}};
     XS_CHECK_INT(xs_store_tiles_insert(s, lone + 1, tl, 3, NULL), 0);
-    XS_CHECK_INT(xs_store_tile_set_state(s, lone + 1, 1, "done", 1, NULL, 0, NULL), 0);
+    XS_CHECK_INT(xs_store_tile_set_state(s, lone + 1, 1, XS_TILE_DONE, 1, NULL, 0, NULL), 0);
     xs_store_batch_summary_t sum;
     XS_CHECK_INT(xs_store_batch_summary(s, batch, &sum, NULL), 0);
     XS_CHECK_INT(sum.n, 4);
