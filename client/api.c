@@ -64,7 +64,7 @@ int xsc_api_unreachable(const xsc_ctx_t *ctx, int err, const xsc_http_response_t
     const char *label = ctx->target.label;
     if (err == XSC_HTTP_EUNSAFE) {
         refuse_unsafe(ctx);
-        return XSC_EXIT_UNREACHABLE;
+        return XS_EXIT_UNREACHABLE;
     }
     const char *detail = resp && resp->error[0] ? resp->error : strerror(-err);
     char hint[400];
@@ -98,7 +98,7 @@ int xsc_api_unreachable(const xsc_ctx_t *ctx, int err, const xsc_http_response_t
         xsc_say("cannot reach the daemon at %s: %s", label, detail);
         break;
     }
-    return XSC_EXIT_UNREACHABLE;
+    return XS_EXIT_UNREACHABLE;
 }
 
 void xsc_api_error_message(const xsc_http_response_t *resp, char *buf, size_t cap)
@@ -156,7 +156,7 @@ int xsc_api_error(const xsc_ctx_t *ctx, const xsc_call_t *call, const xsc_http_r
     int st = resp->status;
     if (st == 400 || st == 413 || st == 422) {
         xsc_say("%s", msg);
-        return XSC_EXIT_USAGE;
+        return XS_EXIT_USAGE;
     }
     if (st == 401 || st == 403) {
         xsc_say("%s", msg);
@@ -168,25 +168,25 @@ int xsc_api_error(const xsc_ctx_t *ctx, const xsc_call_t *call, const xsc_http_r
             xsc_say("the daemon at %s wants a token: give --token-file F or set "
                     "XSFARM_TOKEN_FILE",
                     ctx->target.label);
-        return XSC_EXIT_USAGE;
+        return XS_EXIT_USAGE;
     }
     if (st == 404) {
         if (id && job_exists(ctx, call, id)) {
             xsc_say("%s%s", where, msg);
-            return XSC_EXIT_FAILED;
+            return XS_EXIT_FAILED;
         }
         if (id)
             xsc_say("no such job %s", id);
         else
             xsc_say("%s", msg);
-        return XSC_EXIT_USAGE;
+        return XS_EXIT_USAGE;
     }
     if (st == 503) {
         xsc_say("the daemon at %s is not serving: %s", ctx->target.label, msg);
-        return XSC_EXIT_UNREACHABLE;
+        return XS_EXIT_UNREACHABLE;
     }
     xsc_say("%s%s", where, msg);
-    return st >= 400 && st < 500 && st != 409 && st != 429 ? XSC_EXIT_USAGE : XSC_EXIT_FAILED;
+    return st >= 400 && st < 500 && st != 409 && st != 429 ? XS_EXIT_USAGE : XS_EXIT_FAILED;
 }
 
 int xsc_api_json(xsc_ctx_t *ctx, const xsc_call_t *call, cJSON **out, char **raw)
@@ -210,7 +210,7 @@ int xsc_api_json(xsc_ctx_t *ctx, const xsc_call_t *call, cJSON **out, char **raw
         if (!*out) {
             xsc_say("the daemon at %s answered %s %s with something that is not JSON",
                     ctx->target.label, call->method, call->path);
-            rc = XSC_EXIT_FAILED;
+            rc = XS_EXIT_FAILED;
             goto out;
         }
     }
@@ -222,7 +222,7 @@ int xsc_api_json(xsc_ctx_t *ctx, const xsc_call_t *call, cJSON **out, char **raw
             if (out)
                 *out = NULL;
             xsc_say("out of memory");
-            rc = XSC_EXIT_FAILED;
+            rc = XS_EXIT_FAILED;
         }
     }
 out:

@@ -50,7 +50,7 @@ int xsc_usage_error(const char *fmt, ...)
     vfprintf(stderr, fmt, ap);
     fputc('\n', stderr);
     va_end(ap);
-    return XSC_EXIT_USAGE;
+    return XS_EXIT_USAGE;
 }
 
 int xsc_parse_int(const char *flag, const char *s, long lo, long hi, long *out)
@@ -270,7 +270,7 @@ int xsc_args_parse(xsc_ctx_t *ctx, int argc, char **argv, const xsc_flag_t *flag
         else
             xsc_say("%s: unexpected argument \"%s\"", argv[0], (*pos)[max_pos]);
         fprintf(stderr, "usage: xsclient %s %s\n", argv[0], usage);
-        return XSC_EXIT_USAGE;
+        return XS_EXIT_USAGE;
     }
     return resolve(ctx);
 }
@@ -314,11 +314,11 @@ int xsc_main(int argc, char **argv)
         const char *a = argv[i];
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
             print_usage(stdout);
-            return XSC_EXIT_OK;
+            return XS_EXIT_OK;
         }
         if (!strcmp(a, "--version")) {
             printf("xsclient %s\n", XSC_VERSION);
-            return XSC_EXIT_OK;
+            return XS_EXIT_OK;
         }
         int rc = take_flag(&ctx, NULL, argc, argv, &i);
         if (rc)
@@ -326,11 +326,11 @@ int xsc_main(int argc, char **argv)
     }
     if (i >= argc) {
         print_usage(stderr);
-        return XSC_EXIT_USAGE;
+        return XS_EXIT_USAGE;
     }
     if (!strcmp(argv[i], "help")) {
         print_usage(stdout);
-        return XSC_EXIT_OK;
+        return XS_EXIT_OK;
     }
     const xsc_command_t *cmd = xsc_commands;
     while (cmd->name && strcmp(cmd->name, argv[i]))
@@ -340,9 +340,9 @@ int xsc_main(int argc, char **argv)
     int rc = cmd->run(&ctx, argc - i, argv + i);
     free(ctx.auth);
     fflush(stdout);
-    if (ferror(stdout) && rc == XSC_EXIT_OK) {
+    if (ferror(stdout) && rc == XS_EXIT_OK) {
         xsc_say("cannot write to standard output");
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     }
-    return rc < 0 ? XSC_EXIT_OK : rc;
+    return rc < 0 ? XS_EXIT_OK : rc;
 }

@@ -223,7 +223,7 @@ static int wait_batch(xsc_ctx_t *ctx, const char *id, cJSON **out)
         if (!cJSON_IsString(st)) {
             cJSON_Delete(b);
             xsc_say("the daemon's batch %s has no state", id);
-            return XSC_EXIT_FAILED;
+            return XS_EXIT_FAILED;
         }
         describe(b, line, sizeof line);
         bool fin = xsc_job_state_final(st->valuestring);
@@ -301,7 +301,7 @@ int xsc_batch_follow(xsc_ctx_t *ctx, const char *id, const char *dir)
                         cJSON_IsString(je) ? je->valuestring : "");
         }
         xsc_say("batch %s %s", id, state);
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     } else if (dir) {
         rc = fetch_all(ctx, final, dir);
     }
@@ -342,7 +342,7 @@ int xsc_batch_op(xsc_ctx_t *ctx, const char *id, const char *method, const char 
     }
     cJSON_Delete(b);
     free(raw);
-    return XSC_EXIT_OK;
+    return XS_EXIT_OK;
 }
 
 int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv)
@@ -401,7 +401,7 @@ int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv)
     const cJSON *id = get(ans, "id"), *jobs = get(ans, "jobs"), *j;
     if (!cJSON_IsString(id)) {
         xsc_say("the daemon accepted the batch but its answer has no \"id\"");
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
         goto out;
     }
     if (ctx->json) {

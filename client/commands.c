@@ -110,7 +110,7 @@ int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char 
     rc = xsc_api_send(ctx, &call, &resp);
     if (rc && d.err) {
         xsc_say("cannot write %s: %s", out, strerror(d.err));
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     } else if (rc) {
         rc = xsc_api_unreachable(ctx, rc, &resp);
     } else if (resp.status < 200 || resp.status > 299) {
@@ -120,13 +120,13 @@ int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char 
     if (to_stdout) {
         if (fflush(stdout) && !rc) {
             xsc_say("cannot write to standard output: %s", strerror(errno));
-            rc = XSC_EXIT_FAILED;
+            rc = XS_EXIT_FAILED;
         }
         return rc;
     }
     if (fclose(d.fp) && !rc) {
         xsc_say("cannot write %s: %s", out, strerror(errno));
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     }
     if (rc) {
         xs_atomic_abort(&file);
@@ -134,7 +134,7 @@ int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char 
     }
     if ((rc = xs_atomic_commit(&file, NULL))) {
         xsc_say("cannot write %s: %s", out, strerror(-rc));
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     }
     return rc;
 }
@@ -338,7 +338,7 @@ static int post_job(xsc_ctx_t *ctx, const char *body, char *id, size_t cap, char
     const char *s = json_str(ans, "id");
     if (!s || !*s) {
         xsc_say("the daemon accepted the job but its answer has no \"id\"");
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     } else {
         snprintf(id, cap, "%s", s);
     }
@@ -365,11 +365,11 @@ static int wait_job(xsc_ctx_t *ctx, const char *id, const char *out, bool print_
         xsc_print_raw(raw);
         free(raw);
     }
-    if (strcmp(job.state, "done")) {
+    if (xs_job_state_parse(job.state) != XS_JOB_DONE) {
         xsc_say("job %s %s%s%s", id, job.state, job.error[0] ? ": " : "", job.error);
-        return XSC_EXIT_FAILED;
+        return XS_EXIT_FAILED;
     }
-    return out ? xsc_download(ctx, id, "/result", out) : XSC_EXIT_OK;
+    return out ? xsc_download(ctx, id, "/result", out) : XS_EXIT_OK;
 }
 
 /* ---- the commands ---- */
@@ -510,7 +510,7 @@ static int cmd_list(xsc_ctx_t *ctx, int argc, char **argv)
     const cJSON *jobs = cJSON_GetObjectItemCaseSensitive(obj, "jobs");
     if (!cJSON_IsArray(jobs)) {
         xsc_say("the daemon's job list has no \"jobs\" array");
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
         goto out;
     }
     if (cJSON_GetArraySize(jobs) > 0)
@@ -558,7 +558,7 @@ static int job_op(xsc_ctx_t *ctx, const char *id, const char *method, const char
     }
     cJSON_Delete(obj);
     free(raw);
-    return XSC_EXIT_OK;
+    return XS_EXIT_OK;
 }
 
 /* cancel, pause, resume and retry: `xsclient VERB ID`. */
@@ -681,7 +681,7 @@ static int cmd_logs(xsc_ctx_t *ctx, int argc, char **argv)
     rc = xsc_api_send(ctx, &call, &resp);
     if (rc == -EIO) {
         xsc_say("cannot write to standard output");
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     } else if (rc) {
         rc = xsc_api_unreachable(ctx, rc, &resp);
     } else if (resp.status < 200 || resp.status > 299) {

@@ -60,7 +60,7 @@ static int read_job(xsc_ctx_t *ctx, const char *id, xsc_job_t *job, bool quiet)
     xsc_http_response_t resp = {0};
     rc = xsc_api_send(ctx, &call, &resp);
     if (rc == 0 && (resp.status < 200 || resp.status > 299)) {
-        rc = quiet ? XSC_EXIT_FAILED : xsc_api_error(ctx, &call, &resp);
+        rc = quiet ? XS_EXIT_FAILED : xsc_api_error(ctx, &call, &resp);
     } else if (rc == 0) {
         cJSON *obj = resp.body ? cJSON_ParseWithLength(resp.body, resp.body_len) : NULL;
         if (obj) {
@@ -69,7 +69,7 @@ static int read_job(xsc_ctx_t *ctx, const char *id, xsc_job_t *job, bool quiet)
             if (!quiet)
                 xsc_say("the daemon at %s answered GET %s with something that is not JSON",
                         ctx->target.label, path);
-            rc = XSC_EXIT_FAILED;
+            rc = XS_EXIT_FAILED;
         }
         cJSON_Delete(obj);
     }

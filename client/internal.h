@@ -23,12 +23,8 @@
 
 #define XSC_VERSION "0.1.0"
 
-enum {
-    XSC_EXIT_OK = 0,
-    XSC_EXIT_FAILED = 1,
-    XSC_EXIT_USAGE = 2,
-    XSC_EXIT_UNREACHABLE = 3,
-};
+/* Exit codes: XS_EXIT_* of proto/vocab.h, the same in all three binaries. */
+#include "../proto/vocab.h"
 
 /* Everything a command needs to talk to the daemon, from the global flags and environment. */
 typedef struct xsc_ctx {
@@ -42,7 +38,7 @@ typedef struct xsc_ctx {
     char *auth;               /* "Authorization: Bearer ..." or NULL */
 } xsc_ctx_t;
 
-/* Prints "xsclient: <message>" on stderr; returns XSC_EXIT_USAGE. */
+/* Prints "xsclient: <message>" on stderr; returns XS_EXIT_USAGE. */
 int xsc_usage_error(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Prints "xsclient: <message>" on stderr; returns nothing. */
 void xsc_say(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
@@ -79,7 +75,7 @@ int xsc_args_parse(xsc_ctx_t *ctx, int argc, char **argv, const xsc_flag_t *flag
                    const char *usage, int min_pos, int max_pos, char ***pos, int *npos);
 
 /* Strict number parsing for flag values; on failure prints "--flag: ..." and returns
- * XSC_EXIT_USAGE. */
+ * XS_EXIT_USAGE. */
 int xsc_parse_int(const char *flag, const char *s, long lo, long hi, long *out);
 int xsc_parse_doubles(const char *flag, const char *s, double *out, int n);
 
@@ -119,7 +115,7 @@ void xsc_api_error_message(const xsc_http_response_t *resp, char *buf, size_t ca
  * not NULL it receives the body text as sent (caller frees). */
 int xsc_api_json(xsc_ctx_t *ctx, const xsc_call_t *call, cJSON **out, char **raw);
 
-/* "/v1/jobs/<escaped id><suffix>" into buf. 0, or XSC_EXIT_USAGE for an empty or huge id. */
+/* "/v1/jobs/<escaped id><suffix>" into buf. 0, or XS_EXIT_USAGE for an empty or huge id. */
 int xsc_api_job_path(char *buf, size_t cap, const char *id, const char *suffix);
 
 /* ---- job.c: the daemon's job object ---- */

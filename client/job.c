@@ -129,12 +129,12 @@ void xsc_job_merge(xsc_job_t *job, const cJSON *obj)
 
 bool xsc_job_state_final(const char *state)
 {
-    return !strcmp(state, "done") || !strcmp(state, "failed") || !strcmp(state, "cancelled");
+    return xs_job_state_final(xs_job_state_parse(state));
 }
 
 double xsc_job_fraction(const xsc_job_t *job)
 {
-    if (!strcmp(job->state, "done"))
+    if (xs_job_state_parse(job->state) == XS_JOB_DONE)
         return 1;
     double f = -1;
     if (job->samples_total > 0 && job->samples_done >= 0)

@@ -39,9 +39,10 @@ static const char *stage_note(const xsc_job_t *j)
 {
     if (j->tiles_total > 0 || xsc_job_state_final(j->state))
         return NULL;
-    if (!strcmp(j->state, "prepass"))
+    int st = xs_job_state_parse(j->state);
+    if (st == XS_JOB_PREPASS)
         return "computing the XS-map, the tiles come next";
-    if (!strcmp(j->state, "rendering"))
+    if (st == XS_JOB_RENDERING)
         return "cutting the tiles";
     return "";
 }
@@ -49,7 +50,7 @@ static const char *stage_note(const xsc_job_t *j)
 /* Samples per second and an ETA mean something only while tiles render. */
 static bool rendering(const xsc_job_t *j)
 {
-    return !strcmp(j->state, "rendering") && j->tiles_total > 0;
+    return xs_job_state_parse(j->state) == XS_JOB_RENDERING && j->tiles_total > 0;
 }
 
 /* The parts after the bar: "  12/32 tiles  1.2M samples/s  ETA 0:10", or the stage. */
