@@ -687,8 +687,7 @@ int xs_run_start(xs_daemon_t *d, int64_t id, xs_run_t **out, xs_error_t *err)
     r->d = d;
     r->id = id;
     snprintf(r->pub, sizeof r->pub, "%s", j.public_id);
-    int mode = xs_mode_parse(j.mode);
-    int op = xs_op_parse(j.op);
+    int mode = j.mode_id, op = j.op_id;
     r->sampling = (xs_sampling_t){.mode = mode < 0 ? XS_MODE_XS : (xs_mode_t)mode,
                                   .max_spp = j.max_spp,
                                   .min_spp = j.min_spp,

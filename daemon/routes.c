@@ -606,7 +606,7 @@ static bool h_maps(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t 
     xs_store_job_t j = {0};
     if (!parse_id(c, caps[0], &id) || !get_job(d, c, id, &j))
         return false;
-    bool gold = xs_mode_parse(j.mode) == XS_MODE_GOLD;
+    bool gold = j.mode_id == XS_MODE_GOLD;
     xs_store_job_clear(&j);
     if (gold) {
         xs_conn_fail(c, XS_ENOT_FOUND, "mode", "job %s renders in gold mode, which has no maps",
@@ -661,7 +661,7 @@ static bool h_preview(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps
         }
     }
     bool final = j.state_id == XS_JOB_DONE;
-    bool gold = xs_mode_parse(j.mode) == XS_MODE_GOLD;
+    bool gold = j.mode_id == XS_MODE_GOLD;
     int W = j.width, H = j.height;
     xs_store_job_clear(&j);
     xs_store_tile_t *t = NULL;

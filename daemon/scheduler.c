@@ -285,7 +285,9 @@ int xs_sched_resume(xs_daemon_t *d, int64_t id, xs_error_t *err)
         xs_store_job_clear(&j);
         return rc;
     }
-    xs_job_state_t target = j.paused_from_id >= 0 ? (xs_job_state_t)j.paused_from_id : XS_JOB_QUEUED;
+    xs_job_state_t target = XS_JOB_QUEUED;
+    if (j.paused_from_id >= 0)
+        target = (xs_job_state_t)j.paused_from_id;
     xs_store_job_clear(&j);
     if ((rc = xs_store_job_set_state(d->store, id, target, NULL, err)))
         return rc;

@@ -684,7 +684,10 @@ static int job_from_row(const xs_store_t *s, sqlite3_stmt *st, xs_store_job_t *j
     job->samples_done = sqlite3_column_int64(st, C_SAMPLES_DONE);
     job->batch_id = sqlite3_column_int64(st, C_BATCH_ID);
     job->batch_index = sqlite3_column_int(st, C_BATCH_INDEX);
-    return job_strings(s, st, job, err);
+    int rc = job_strings(s, st, job, err);
+    job->mode_id = xs_mode_parse(job->mode);
+    job->op_id = xs_op_parse(job->op);
+    return rc;
 }
 
 /* Fills a job's tile counts. */

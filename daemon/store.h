@@ -96,6 +96,7 @@ typedef struct xs_store_job {
     int max_spp, min_spp;
     double wx, ws;
     const char *op; /* add, mul */
+    int mode_id, op_id; /* mode and op as xs_mode_t and xs_op_t, -1 for an unknown string */
     int width, height;
     const char *job_json; /* the normalised job; NULL in job_list and unfinished results */
     double created, started, finished;

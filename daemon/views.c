@@ -133,7 +133,7 @@ bool xs_views_map_png(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     xs_store_job_t j;
     if (!xs_reply_get_job(d, c, idtext, "id", &id, &j))
         return false;
-    bool gold = xs_mode_parse(j.mode) == XS_MODE_GOLD, done = j.state_id == XS_JOB_DONE;
+    bool gold = j.mode_id == XS_MODE_GOLD, done = j.state_id == XS_JOB_DONE;
     int max_spp = j.max_spp;
     xs_store_job_clear(&j);
     if (!strcmp(spec->source, "maps.exr") && gold) {

@@ -357,7 +357,8 @@ static void flip_prepare(const flip_filters_t *f, const xs_rgb_view_t *v,
         for (int t = 0; t < f->csf_terms[c]; t++) {
             const float *k = f->csf_k[c][t];
             float wgt = (float)f->csf_w[c][t];
-            xs_filter_sep(ycc[c], t == 0 ? filt : term, tmp, pad, w, h, k, rc, k, rc, XS_FILTER_EDGE_CLAMP);
+            xs_filter_sep(ycc[c], t == 0 ? filt : term, tmp, pad, w, h, k, rc, k, rc,
+                          XS_FILTER_EDGE_CLAMP);
             if (t == 0)
                 for (size_t i = 0; i < n; i++)
                     filt[i] *= wgt;

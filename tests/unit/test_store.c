@@ -364,9 +364,13 @@ static void test_insert_get(void)
     XS_CHECK_STR(j.public_id, "j-000001");
     XS_CHECK_STR(j.name, "balls-a");
     XS_CHECK_STR(j.state, "queued");
+    XS_CHECK_INT(j.state_id, XS_JOB_QUEUED);
     XS_CHECK(j.paused_from == NULL);
+    XS_CHECK_INT(j.paused_from_id, -1);
     XS_CHECK_INT(j.priority, 3);
     XS_CHECK_STR(j.mode, "xs");
+    XS_CHECK_INT(j.mode_id, XS_MODE_XS);
+    XS_CHECK_INT(j.op_id, XS_OP_ADD);
     XS_CHECK_INT(j.max_spp, 16);
     XS_CHECK_INT(j.min_spp, 1);
     XS_CHECK_NEAR(j.wx, 0.5, 0.0);
@@ -534,7 +538,8 @@ static void test_states_timings(void)
     now = 601.0;
     XS_CHECK_INT(set_state(s, f, XS_JOB_RENDERING), 0); /* gold: no prepass */
     now = 602.0;
-    XS_CHECK_INT(xs_store_job_set_state(s, f, XS_JOB_FAILED, "tile 3: worker crashed 3 times", NULL), 0);
+    XS_CHECK_INT(
+        xs_store_job_set_state(s, f, XS_JOB_FAILED, "tile 3: worker crashed 3 times", NULL), 0);
     XS_CHECK_INT(xs_store_job_get(s, f, &j, NULL), 0);
     XS_CHECK_STR(j.error, "tile 3: worker crashed 3 times");
     XS_CHECK_NEAR(j.finished, 602.0, 0.0);
@@ -564,7 +569,8 @@ static void test_states_timings(void)
     xs_error_clear(&err);
     XS_CHECK_INT(xs_store_job_set_state(s, f, (xs_job_state_t)-1, NULL, &err), XS_EINVALID_FIELD);
     XS_CHECK_STR(err.field, "state");
-    XS_CHECK_INT(xs_store_job_set_state(s, f, (xs_job_state_t)XS_JOB_N_STATES, NULL, NULL), XS_EINVALID_FIELD);
+    XS_CHECK_INT(xs_store_job_set_state(s, f, (xs_job_state_t)XS_JOB_N_STATES, NULL, NULL),
+                 XS_EINVALID_FIELD);
     XS_CHECK_INT(set_state(s, 999, XS_JOB_RENDERING), XS_ENOT_FOUND);
     xs_store_close(s);
     remove_db();
@@ -757,8 +763,8 @@ static void test_tiles(void)
     XS_CHECK_INT(xs_store_tile_set_state(s, id, 1, XS_TILE_RENDERING, 1, NULL, 4243, NULL), 0);
     XS_CHECK_INT(xs_store_tile_set_state(s, id, 2, XS_TILE_RENDERING, 1, NULL, 4244, NULL), 0);
     now = 61.0;
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 1, XS_TILE_FAILED, 1, "worker exited with 139", 0, NULL),
-                 0);
+    XS_CHECK_INT(
+        xs_store_tile_set_state(s, id, 1, XS_TILE_FAILED, 1, "worker exited with 139", 0, NULL), 0);
     XS_CHECK_INT(xs_store_tile_set_state(s, id, 2, XS_TILE_DONE, 1, NULL, 0, NULL), 0);
     now = 62.0;
     XS_CHECK_INT(xs_store_tile_set_state(s, id, 3, XS_TILE_RENDERING, 1, NULL, 4245, NULL), 0);
@@ -826,7 +832,9 @@ static void test_tiles(void)
     xs_error_clear(&err);
     XS_CHECK_INT(xs_store_tile_set_state(s, id, 12, XS_TILE_DONE, 1, NULL, 0, &err), XS_ENOT_FOUND);
     XS_CHECK_CONTAINS(err.message, "tile 12");
-    XS_CHECK_INT(xs_store_tile_set_state(s, id, 0, (xs_tile_state_t)XS_TILE_N_STATES, 1, NULL, 0, NULL), XS_EINVALID_FIELD);
+    XS_CHECK_INT(
+        xs_store_tile_set_state(s, id, 0, (xs_tile_state_t)XS_TILE_N_STATES, 1, NULL, 0, NULL),
+        XS_EINVALID_FIELD);
 
     /* Deleting tiles makes room for a new tiling. */
     XS_CHECK_INT(xs_store_tiles_delete(s, id, NULL), 0);
