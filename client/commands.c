@@ -16,6 +16,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "../proto/fsutil.h"
+
 #define MAX_SCENE_BYTES (1u << 30)
 
 /* ---- small helpers ---- */
@@ -77,27 +79,28 @@ static int on_download(void *ud, const char *data, size_t len)
     return 0;
 }
 
-/* GET /v1/jobs/ID<suffix> into out ("-" for stdout). */
+/* GET /v1/jobs/ID<suffix> into out ("-" for stdout); a file is written with xs_atomic_*
+ * (fsutil.h), so a failed or interrupted download leaves out as it was. */
 int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char *out)
 {
-    char path[512], tmp[4200] = "";
+    char path[512];
     int rc = xsc_api_job_path(path, sizeof path, id, suffix);
     if (rc)
         return rc;
     download_t d = {.fp = stdout};
+    xs_atomic_t file = {.fd = -1};
     bool to_stdout = !strcmp(out, "-");
     if (!to_stdout) {
-        if (snprintf(tmp, sizeof tmp, "%s.part-XXXXXX", out) >= (int)sizeof tmp)
+        rc = xs_atomic_open(&file, out, 0666, NULL);
+        if (rc == -ENAMETOOLONG)
             return xsc_usage_error("%s: the path is too long", out);
-        int fd = mkstemp(tmp);
-        if (fd < 0)
-            return xsc_usage_error("cannot write %s: %s", out, strerror(errno));
-        mode_t mask = umask(0);
-        umask(mask);
-        if (fchmod(fd, 0666 & ~mask) || !(d.fp = fdopen(fd, "wb"))) {
-            rc = xsc_usage_error("cannot write %s: %s", out, strerror(errno));
+        /* stdio gets a descriptor of its own, so that fclose leaves file.fd to the commit. */
+        int fd = rc ? -1 : dup(file.fd);
+        if (fd >= 0 && !(d.fp = fdopen(fd, "wb")))
             close(fd);
-            unlink(tmp);
+        if (rc || !d.fp) {
+            rc = xsc_usage_error("cannot write %s: %s", out, strerror(rc ? -rc : errno));
+            xs_atomic_abort(&file);
             return rc;
         }
     }
@@ -107,7 +110,7 @@ int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char 
     rc = xsc_api_send(ctx, &call, &resp);
     if (rc && d.err) {
         xsc_say("cannot write %s: %s", out, strerror(d.err));
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     } else if (rc) {
         rc = xsc_api_unreachable(ctx, rc, &resp);
     } else if (resp.status < 200 || resp.status > 299) {
@@ -117,20 +120,22 @@ int xsc_download(xsc_ctx_t *ctx, const char *id, const char *suffix, const char 
     if (to_stdout) {
         if (fflush(stdout) && !rc) {
             xsc_say("cannot write to standard output: %s", strerror(errno));
-            rc = XSC_EXIT_FAILED;
+            rc = XS_EXIT_FAILED;
         }
         return rc;
     }
     if (fclose(d.fp) && !rc) {
         xsc_say("cannot write %s: %s", out, strerror(errno));
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     }
-    if (!rc && rename(tmp, out)) {
-        xsc_say("cannot write %s: %s", out, strerror(errno));
-        rc = XSC_EXIT_FAILED;
+    if (rc) {
+        xs_atomic_abort(&file);
+        return rc;
     }
-    if (rc)
-        unlink(tmp);
+    if ((rc = xs_atomic_commit(&file, NULL))) {
+        xsc_say("cannot write %s: %s", out, strerror(-rc));
+        rc = XS_EXIT_FAILED;
+    }
     return rc;
 }
 
@@ -333,7 +338,7 @@ static int post_job(xsc_ctx_t *ctx, const char *body, char *id, size_t cap, char
     const char *s = json_str(ans, "id");
     if (!s || !*s) {
         xsc_say("the daemon accepted the job but its answer has no \"id\"");
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     } else {
         snprintf(id, cap, "%s", s);
     }
@@ -360,11 +365,11 @@ static int wait_job(xsc_ctx_t *ctx, const char *id, const char *out, bool print_
         xsc_print_raw(raw);
         free(raw);
     }
-    if (strcmp(job.state, "done")) {
+    if (xs_job_state_parse(job.state) != XS_JOB_DONE) {
         xsc_say("job %s %s%s%s", id, job.state, job.error[0] ? ": " : "", job.error);
-        return XSC_EXIT_FAILED;
+        return XS_EXIT_FAILED;
     }
-    return out ? xsc_download(ctx, id, "/result", out) : XSC_EXIT_OK;
+    return out ? xsc_download(ctx, id, "/result", out) : XS_EXIT_OK;
 }
 
 /* ---- the commands ---- */
@@ -505,7 +510,7 @@ static int cmd_list(xsc_ctx_t *ctx, int argc, char **argv)
     const cJSON *jobs = cJSON_GetObjectItemCaseSensitive(obj, "jobs");
     if (!cJSON_IsArray(jobs)) {
         xsc_say("the daemon's job list has no \"jobs\" array");
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
         goto out;
     }
     if (cJSON_GetArraySize(jobs) > 0)
@@ -553,7 +558,7 @@ static int job_op(xsc_ctx_t *ctx, const char *id, const char *method, const char
     }
     cJSON_Delete(obj);
     free(raw);
-    return XSC_EXIT_OK;
+    return XS_EXIT_OK;
 }
 
 /* cancel, pause, resume and retry: `xsclient VERB ID`. */
@@ -676,7 +681,7 @@ static int cmd_logs(xsc_ctx_t *ctx, int argc, char **argv)
     rc = xsc_api_send(ctx, &call, &resp);
     if (rc == -EIO) {
         xsc_say("cannot write to standard output");
-        rc = XSC_EXIT_FAILED;
+        rc = XS_EXIT_FAILED;
     } else if (rc) {
         rc = xsc_api_unreachable(ctx, rc, &resp);
     } else if (resp.status < 200 || resp.status > 299) {

@@ -21,6 +21,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "../proto/fsutil.h"
 #include "isolation.h"
 #include "persist_retry.h"
 #include "scheduler.h"
@@ -40,33 +41,6 @@ void xs_jobs_limits(const xs_config_t *cfg, xs_job_limits_t *lim)
     lim->max_json_bytes = cfg->max_body;
 }
 
-static int write_atomic(const char *path, const char *data, size_t len)
-{
-    char tmp[4200];
-    snprintf(tmp, sizeof tmp, "%s.tmp.%d", path, (int)getpid());
-    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0)
-        return -errno;
-    int rc = 0;
-    for (size_t off = 0; off < len;) {
-        ssize_t n = write(fd, data + off, len - off);
-        if (n < 0) {
-            rc = -errno;
-            break;
-        }
-        off += (size_t)n;
-    }
-    if (!rc && fsync(fd))
-        rc = -errno;
-    if (close(fd) && !rc)
-        rc = -errno;
-    if (!rc && rename(tmp, path))
-        rc = -errno;
-    if (rc)
-        unlink(tmp);
-    return rc;
-}
-
 int xs_jobs_write_folder(const char *dir, const xs_job_t *job, const char *job_json,
                          xs_error_t *err)
 {
@@ -81,7 +55,7 @@ int xs_jobs_write_folder(const char *dir, const xs_job_t *job, const char *job_j
     if (!scene)
         return xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
     snprintf(path, sizeof path, "%s/scene.json", dir);
-    int rc = write_atomic(path, scene, strlen(scene));
+    int rc = xs_write_atomic(path, scene, strlen(scene), 0644, NULL);
     free(scene);
     if (rc)
         return xs_error_set(err, rc, NULL, "cannot write %s: %s", path, strerror(-rc));
@@ -89,14 +63,14 @@ int xs_jobs_write_folder(const char *dir, const xs_job_t *job, const char *job_j
     int n = snprintf(render, sizeof render,
                      "{\"mode\":\"%s\",\"max_spp\":%d,\"min_spp\":%d,\"weights\":[%.17g,%.17g],"
                      "\"op\":\"%s\"}\n",
-                     xs_job_mode_name(job->render.mode), job->render.max_spp,
+                     xs_mode_name(job->render.mode), job->render.max_spp,
                      job->render.min_spp, job->render.weights[0], job->render.weights[1],
-                     xs_job_op_name(job->render.op));
+                     xs_op_name(job->render.op));
     snprintf(path, sizeof path, "%s/render.json", dir);
-    if ((rc = write_atomic(path, render, (size_t)n)))
+    if ((rc = xs_write_atomic(path, render, (size_t)n, 0644, NULL)))
         return xs_error_set(err, rc, NULL, "cannot write %s: %s", path, strerror(-rc));
     snprintf(path, sizeof path, "%s/job.json", dir);
-    if ((rc = write_atomic(path, job_json, strlen(job_json))))
+    if ((rc = xs_write_atomic(path, job_json, strlen(job_json), 0644, NULL)))
         return xs_error_set(err, rc, NULL, "cannot write %s: %s", path, strerror(-rc));
     return 0;
 }
@@ -105,8 +79,8 @@ static void set_tile(xs_run_t *r, int t, int state, const char *error, int pid)
 {
     xs_error_t err = {0};
     xs_farm_tile_t *tile = &r->tiles[t];
-    if (xs_store_tile_set_state(r->d->store, r->id, t, xs_store_tile_state_name(state),
-                                tile->attempts, error, pid, &err))
+    if (xs_store_tile_set_state(r->d->store, r->id, t, (xs_tile_state_t)state, tile->attempts,
+                                error, pid, &err))
         fprintf(stderr, "xsd: job %s: cannot store tile %d: %s\n", r->pub, t, err.message);
     else
         tile->stored_state = state;
@@ -119,7 +93,7 @@ static void publish_tile(xs_run_t *r, int t, const char *error)
     cJSON_AddStringToObject(o, "event", "tile");
     cJSON_AddStringToObject(o, "id", r->pub);
     cJSON_AddNumberToObject(o, "tile", t);
-    cJSON_AddStringToObject(o, "state", xs_store_tile_state_name(tile->state));
+    cJSON_AddStringToObject(o, "state", xs_tile_state_name(tile->state));
     cJSON_AddNumberToObject(o, "attempts", tile->attempts);
     cJSON_AddNumberToObject(o, "samples", (double)tile->samples);
     cJSON_AddNumberToObject(o, "seconds", tile->seconds);
@@ -150,11 +124,10 @@ static int set_state(xs_run_t *r, int state, const char *error)
 static int set_state_err(xs_run_t *r, int state, const char *error, xs_error_t *out)
 {
     xs_error_t err = {0};
-    int rc = xs_store_job_set_state(r->d->store, r->id, xs_store_job_state_name(state), error,
-                                    &err);
+    int rc = xs_store_job_set_state(r->d->store, r->id, (xs_job_state_t)state, error, &err);
     if (rc)
-        fprintf(stderr, "xsd: job %s: cannot enter %s: %s\n", r->pub,
-                xs_store_job_state_name(state), err.message);
+        fprintf(stderr, "xsd: job %s: cannot enter %s: %s\n", r->pub, xs_job_state_name(state),
+                err.message);
     if (out)
         *out = err;
     xs_jobs_publish_state(r->d, r->id);
@@ -270,7 +243,7 @@ static void start_stitch(xs_run_t *r)
     xs_store_job_t j = {0};
     xs_error_t err = {0};
     if (!xs_store_job_get(r->d->store, r->id, &j, &err) &&
-        strcmp(j.state, xs_store_job_state_name(XS_STORE_JOB_STITCHING)))
+        j.state_id != XS_JOB_STITCHING)
         set_state(r, XS_STORE_JOB_STITCHING, NULL);
     xs_store_job_clear(&j);
     xs_stitch_tile_t *tiles = malloc((size_t)(r->n_tiles ? r->n_tiles : 1) * sizeof *tiles);
@@ -498,7 +471,7 @@ static void enter_rendering(xs_run_t *r)
         fail(r, err.message);
         return;
     }
-    int state = xs_store_job_state_index(j.state);
+    int state = j.state_id;
     r->samples_total = j.samples_total;
     xs_store_job_clear(&j);
     if (state == XS_STORE_JOB_QUEUED || state == XS_STORE_JOB_PREPASS)
@@ -535,7 +508,7 @@ static void enter_rendering(xs_run_t *r)
         return;
     }
     for (size_t t = 0; t < n; t++) {
-        int s = xs_store_tile_state_index(st[t].state);
+        int s = st[t].state_id;
         if (s == XS_STORE_TILE_RENDERING)
             s = XS_STORE_TILE_QUEUED;
         r->tiles[t] = (xs_farm_tile_t){.x0 = st[t].x0, .y0 = st[t].y0, .x1 = st[t].x1,
@@ -652,7 +625,7 @@ static void prep_after(uv_work_t *w, int status)
         fail(r, err.message);
         return;
     }
-    int state = xs_store_job_state_index(j.state);
+    int state = j.state_id;
     xs_store_job_clear(&j);
     bool gold = r->sampling.mode == XS_MODE_GOLD;
     if (!gold && (state == XS_STORE_JOB_QUEUED || state == XS_STORE_JOB_PREPASS || !maps)) {
@@ -688,7 +661,7 @@ int xs_run_start(xs_daemon_t *d, int64_t id, xs_run_t **out, xs_error_t *err)
         xs_store_job_clear(&j);
         return rc;
     }
-    int state = xs_store_job_state_index(j.state);
+    int state = j.state_id;
     if (state != XS_STORE_JOB_QUEUED && state != XS_STORE_JOB_PREPASS &&
         state != XS_STORE_JOB_RENDERING && state != XS_STORE_JOB_STITCHING) {
         xs_store_job_clear(&j);
@@ -714,8 +687,7 @@ int xs_run_start(xs_daemon_t *d, int64_t id, xs_run_t **out, xs_error_t *err)
     r->d = d;
     r->id = id;
     snprintf(r->pub, sizeof r->pub, "%s", j.public_id);
-    int mode = xs_mode_parse(j.mode);
-    int op = xs_op_parse(j.op);
+    int mode = j.mode_id, op = j.op_id;
     r->sampling = (xs_sampling_t){.mode = mode < 0 ? XS_MODE_XS : (xs_mode_t)mode,
                                   .max_spp = j.max_spp,
                                   .min_spp = j.min_spp,
@@ -884,7 +856,7 @@ void xs_jobs_publish_state(xs_daemon_t *d, int64_t id)
     }
     xs_persist_retry_overlay(&j);
     cJSON *o = xs_job_json(&j, xs_sched_find(d, id), "state");
-    bool final = xs_store_job_state_final(j.state);
+    bool final = xs_job_state_final(j.state_id);
     xs_store_job_clear(&j);
     if (!o)
         return;

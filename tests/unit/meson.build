@@ -3,6 +3,7 @@
 # libraries the binaries ship.
 unit_tests = {
   'test_error' : proto_dep,
+  'test_vocab' : proto_dep,
   'test_scene' : proto_dep,
   'test_path' : proto_dep,
   'test_image' : proto_dep,
@@ -32,6 +33,7 @@ unit_tests = {
   'test_serve_proto' : worker_dep,
   'test_prepass' : worker_dep,
   'test_metrics' : worker_dep,
+  'test_filter' : worker_dep,
   'test_vdp_calib' : worker_dep,
   'test_store' : daemon_dep,
   'test_tiler' : daemon_dep,
@@ -48,3 +50,9 @@ foreach name, dep : unit_tests
       env : {'XS_SOURCE_ROOT' : meson.project_source_root()})
   endif
 endforeach
+
+# proto/fsutil.c's test watches and fails the system calls of the atomic write, by name at
+# link time (see the file's comment).
+test('test_fsutil', executable('test_fsutil', 'test_fsutil.c', dependencies : [proto_dep],
+    link_args : ['-Wl,--wrap=write,--wrap=fsync,--wrap=close,--wrap=rename']),
+  suite : 'unit', timeout : 60)
