@@ -111,43 +111,38 @@ static double mirror_z(const xs_image_t *img, double *rel)
     return mean / sqrt(fmax(var, 1e-300) / (n - 1));
 }
 
+/* Renders the mirror scene (moved by sh, integrator fields lt) and returns image / closed
+ * form - 1 and its z; false if it did not render. */
+static bool mirror_case(const double sh[3], const char *lt, int spp, const char *label,
+                        double *rel, double *z)
+{
+    char json[4096];
+    mirror_scene(json, sizeof json, sh[0], sh[1], sh[2], lt);
+    xs_image_t *img = render_frame(json, spp, 2);
+    XS_CHECK(img != NULL);
+    if (!img)
+        return false;
+    *z = mirror_z(img, rel);
+    printf("mirror caustic, %s: image / closed form - 1 = %+.4f, z %+.2f\n", label, *rel, *z);
+    xs_image_free(img);
+    return true;
+}
+
 static void test_mirror(void)
 {
     static const double shifts[][3] = {{0, 0, 0}, {1e3, -500, 200}};
-    char json[4096];
-    for (size_t k = 0; k < sizeof shifts / sizeof *shifts; k++) {
-        mirror_scene(json, sizeof json, shifts[k][0], shifts[k][1], shifts[k][2], "\"auto\"");
-        xs_image_t *img = render_frame(json, 256, 2);
-        XS_CHECK(img != NULL);
-        if (!img)
-            continue;
-        double rel, z = mirror_z(img, &rel);
-        printf("mirror caustic, moved by (%g, %g, %g): image / closed form - 1 = %+.4f, z %+.2f\n",
-               shifts[k][0], shifts[k][1], shifts[k][2], rel, z);
-        XS_CHECK(fabs(z) <= 4);
-        XS_CHECK(fabs(rel) <= 0.01);
-        xs_image_free(img);
-    }
-    /* Without light tracing the mirror's light is missing: far below the closed form. */
+    static const char *const labels[] = {"where it is", "moved by (1e3, -500, 200)"};
+    double rel, z;
+    for (size_t k = 0; k < 2; k++)
+        if (mirror_case(shifts[k], "\"auto\"", 256, labels[k], &rel, &z))
+            XS_CHECK(fabs(z) <= 4 && fabs(rel) <= 0.01);
     /* filter_glossy (biased, opt-in) leaves light-traced paths alone: still the closed form. */
-    mirror_scene(json, sizeof json, 0, 0, 0, "\"auto\", \"filter_glossy\": 1");
-    xs_image_t *fg = render_frame(json, 256, 2);
-    XS_CHECK(fg != NULL);
-    if (fg) {
-        double rel, z = mirror_z(fg, &rel);
-        printf("mirror caustic, filter_glossy 1: %+.4f (z %+.2f)\n", rel, z);
+    if (mirror_case(shifts[0], "\"auto\", \"filter_glossy\": 1", 256, "filter_glossy 1", &rel,
+                    &z))
         XS_CHECK(fabs(z) <= 4 && fabs(rel) <= 0.01);
-        xs_image_free(fg);
-    }
-    mirror_scene(json, sizeof json, 0, 0, 0, "\"off\"");
-    xs_image_t *img = render_frame(json, 16, 2);
-    XS_CHECK(img != NULL);
-    if (img) {
-        double rel, z = mirror_z(img, &rel);
-        printf("mirror caustic, light tracing off: %+.4f (z %+.1f)\n", rel, z);
+    /* Without light tracing the mirror's light is missing: far below the closed form. */
+    if (mirror_case(shifts[0], "\"off\"", 16, "light tracing off", &rel, &z))
         XS_CHECK(rel < -0.05 && z < -10);
-        xs_image_free(img);
-    }
 }
 
 /* ---- 2. unbiased on a rough glossy sphere ----------------------------------------------- */
