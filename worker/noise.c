@@ -8,10 +8,10 @@
  * anything a viewer can correlate. The hash's top bits map to
  * [-1, 1) exactly (an integer times a power of two), so lattice values are platform independent.
  *
- * The bound is exact in the sense that matters for unbiased tracking: eval and bound apply the
- * same monotone IEEE operations to the same coordinates (multiply by the octave frequency, clamp,
- * floor), so every lattice point eval can touch for a point of the box is one the bound visits;
- * the only slack is a 1e-12 margin per octave that absorbs the rounding of the three lerps.
+ * The bound is exact per octave (the proof, with its rounding analysis, is at xs_fbm_bound):
+ * eval and bound apply the same monotone IEEE operations to the coordinates (multiply by the
+ * octave frequency, clamp, floor), and the only slack is a 1e-12 margin per octave that absorbs
+ * the rounding of the fade and the three lerps.
  *
  * Eval is the hot path (~30 cycles an octave with AVX2): it is vectorised with GCC vector
  * extensions and cloned for AVX2, but computes bit for bit what the scalar definition does
@@ -88,17 +88,7 @@ static inline double lattice(uint32_t key, int64_t ix, int64_t iy, int64_t iz)
     return hash_to_value(mix32(h));
 }
 
-/*
- * One octave of value noise at lattice-space point (x, y, z), written with GCC vector
- * extensions so the 8 corner hashes run as one 8-lane integer vector and the blends as 4- and
- * 2-lane double vectors. The arithmetic is exactly that of the scalar definition
- *
- *   v00 = lerp(v000, v001, wz) ... ; lerp(lerp(v00, v01, wy), lerp(v10, v11, wy), wx)
- *
- * lane by lane, so results are bit-identical on every target (contraction is off, above).
- * The hash is linear before mixing, so each corner's input is the base corner's plus a
- * constant offset.
- */
+/* Value noise is written with GCC vector extensions (below); these are its lane types. */
 typedef double v4d __attribute__((vector_size(32)));
 typedef double v2d __attribute__((vector_size(16)));
 typedef int64_t v4l __attribute__((vector_size(32)));
@@ -115,24 +105,28 @@ static const v8u corner_offset = {
  * psABI of a function, even a static one. */
 #define SELECT4(mask, a, b) ((v4d)(((mask) & (v4l)(a)) | (~(mask) & (v4l)(b))))
 
-static inline double value_noise(uint32_t key, double x, double y, double z)
+/* Quintic fade 6t^5 - 15t^4 + 10t^3 (Perlin 2002): C2 across cells, increasing on [0, 1] from
+ * 0 to 1. Rounding can push it a hair above 1 near t = 1, hence the clamp. The scalar form, for
+ * the bound; value_noise computes the same expression lane by lane. */
+static inline double fade(double t)
 {
-    const v4d lim = {NOISE_COORD_LIMIT, NOISE_COORD_LIMIT, NOISE_COORD_LIMIT, NOISE_COORD_LIMIT};
-    v4d p = {x, y, z, 0.0};
-    p = SELECT4(p >= -lim, p, -lim);
-    p = SELECT4(p <= lim, p, lim);
-    const v4d one = {1.0, 1.0, 1.0, 1.0};
-    /* floor: truncate, then step down where truncation went up (negative fractions). */
-    v4d fi = __builtin_convertvector(__builtin_convertvector(p, v4i), v4d);
-    fi -= (v4d)((p < fi) & (v4l)one);
-    v4i i = __builtin_convertvector(fi, v4i);
-    v4d t = p - fi;
-    /* Quintic fade 6t^5 - 15t^4 + 10t^3 (Perlin 2002): C2 across cells, in [0, 1]. */
-    v4d w = t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
-    w = SELECT4(w <= one, w, one);
+    double w = t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
+    return w <= 1.0 ? w : 1.0;
+}
 
-    uint32_t base =
-        (uint32_t)i[0] * HASH_PX + (uint32_t)i[1] * HASH_PY + (uint32_t)i[2] * HASH_PZ + key;
+/*
+ * The blend of the lattice cell with lowest corner (ix, iy, iz) at fade weights (wx, wy, wz):
+ * the 8 corner hashes as one 8-lane integer vector, the lerps as 4- and 2-lane double vectors,
+ *
+ *   v00 = lerp(v000, v001, wz) ... ; lerp(lerp(v00, v01, wy), lerp(v10, v11, wy), wx)
+ *
+ * lane by lane, exactly as the scalar definition rounds (contraction is off, above). The hash
+ * is linear before mixing, so each corner's input is the base corner's plus a constant offset.
+ */
+static inline double blend(uint32_t key, int32_t ix, int32_t iy, int32_t iz, double wx, double wy,
+                           double wz)
+{
+    uint32_t base = (uint32_t)ix * HASH_PX + (uint32_t)iy * HASH_PY + (uint32_t)iz * HASH_PZ + key;
     v8u h = base + corner_offset;
     h ^= h >> 16;
     h *= 0x7feb352du;
@@ -146,10 +140,29 @@ static inline double value_noise(uint32_t key, double x, double y, double z)
     memcpy(&s1, (const char *)&s + sizeof s0, sizeof s1);
     v4d a = __builtin_convertvector(s0, v4d) * 0x1p-31;
     v4d b = __builtin_convertvector(s1, v4d) * 0x1p-31;
-    v4d c = a + w[2] * (b - a); /* (v00, v01, v10, v11) */
+    v4d c = a + wz * (b - a); /* (v00, v01, v10, v11) */
     v2d d = {c[0], c[2]}, e = {c[1], c[3]};
-    v2d f = d + w[1] * (e - d); /* (v0, v1) */
-    return f[0] + w[0] * (f[1] - f[0]);
+    v2d f = d + wy * (e - d); /* (v0, v1) */
+    return f[0] + wx * (f[1] - f[0]);
+}
+
+/* One octave of value noise at lattice-space point (x, y, z): clamp, floor and fade on all
+ * three axes at once, then the blend. */
+static inline double value_noise(uint32_t key, double x, double y, double z)
+{
+    const v4d lim = {NOISE_COORD_LIMIT, NOISE_COORD_LIMIT, NOISE_COORD_LIMIT, NOISE_COORD_LIMIT};
+    v4d p = {x, y, z, 0.0};
+    p = SELECT4(p >= -lim, p, -lim);
+    p = SELECT4(p <= lim, p, lim);
+    const v4d one = {1.0, 1.0, 1.0, 1.0};
+    /* floor: truncate, then step down where truncation went up (negative fractions). */
+    v4d fi = __builtin_convertvector(__builtin_convertvector(p, v4i), v4d);
+    fi -= (v4d)((p < fi) & (v4l)one);
+    v4i i = __builtin_convertvector(fi, v4i);
+    v4d t = p - fi;
+    v4d w = t * t * t * (t * (t * 6.0 - 15.0) + 10.0); /* fade(), lane by lane */
+    w = SELECT4(w <= one, w, one);
+    return blend(key, i[0], i[1], i[2], w[0], w[1], w[2]);
 }
 
 void xs_fbm_init(xs_fbm_t *n, int octaves, double frequency, uint64_t seed)
@@ -191,11 +204,140 @@ __attribute__((target_clones("avx2", "default"))) double xs_fbm_eval(const xs_fb
     return sum;
 }
 
-/* Lattice range [*i0, *i1] of the corners used by any point of [lo, hi] on one axis. */
-static inline void lattice_range(double lo, double hi, double f, int64_t *i0, int64_t *i1)
+/*
+ * The bound: one octave's exact extreme over a box, from the vertices of its pieces.
+ *
+ * Claim. Let B = [a, b] be a box in one octave's lattice space (world coordinates times the
+ * octave frequency). The integer planes cut B into pieces, one per lattice cell C that B
+ * overlaps: the box [max(a, i), min(b, i + 1)] for the cell with lowest corner i. Then the
+ * maximum of the octave's noise N over B is the largest value of N at a vertex of a piece
+ * (evaluated with the corner values of the piece's cell), and likewise the minimum.
+ *
+ * Proof. In C, N(x) = sum over corners c of v_c * prod_axis (c_axis ? w(t_axis) : 1 -
+ * w(t_axis)), with t = x - i in [0, 1] and w the fade. Substitute s_axis = w(t_axis): w is
+ * continuous and increasing on [0, 1], so t in [t0, t1] maps onto s in [w(t0), w(t1)], and the
+ * extremes of N over the piece are those of M(s) = sum_c v_c prod (c ? s : 1 - s) over the box
+ * S = prod [w(t0_axis), w(t1_axis)]. M is affine in each s_axis when the other two are fixed;
+ * an affine function of one variable is largest at an end of an interval, so from any point of
+ * S, moving s_x to the better end of its interval, then s_y, then s_z, never decreases M and
+ * ends at a vertex of S. The vertices of S are the images of the piece's vertices. So the max
+ * of N over each piece is at one of its vertices, and the max over B is the max over all the
+ * pieces. Every vertex lies in B, so the value is attained: the bound is exact, not merely
+ * conservative. "Does not increase" in place of "does not decrease" gives the minimum. []
+ *
+ * Rounding. The renderer evaluates fl(N), not N, at fl(p * f). (1) Multiplying by f > 0,
+ * clamping and floor are monotone in IEEE arithmetic, so a world point in [lo, hi] lands in
+ * [fl(lo * f), fl(hi * f)], the box used here, and t = x - floor(x) is exact. A point on an
+ * integer plane is evaluated by the cell above it (t = 0), its piece vertex by the cell below
+ * (t = 1); N is continuous there (the weights agree), so both see the same exact value.
+ * (2) Anywhere in a cell, |fl(N) - N| <= delta: the computed fade differs from w(t) by at most
+ * ~12 ulps of 1 (six roundings on magnitudes below 16), which moves a lerp between values in
+ * [-1, 1] by at most 2 * 12 * 2^-53; each lerp adds three roundings of magnitude <= 2
+ * (6 * 2^-53), and a lerp passes an error in its inputs through with gain 1 (it is a convex
+ * combination). Three nested levels give delta <= 3 * 30 * 2^-53 < 1e-14. The vertices are
+ * evaluated by the same lerps, so fl(N)(p) <= N(p) + delta <= max of N over the vertices +
+ * delta <= max of the computed vertex values + 2 delta. NOISE_BOUND_MARGIN (1e-12 per octave)
+ * covers 2 delta fifty times over. (3) fBm sums weight_o * value_o in octave order with
+ * weights > 0; replacing each value by an upper bound can only raise every rounded product and
+ * partial sum (rounding is monotone), so the sum of the per-octave bounds bounds fl(fBm).
+ *
+ * The sum of per-octave maxima is not the maximum of the sum (octaves peak in different
+ * places); density.c narrows that gap by splitting the box. A box that overlaps more than
+ * XS_FBM_BOUND_MAX_CELLS lattice cells of an octave takes the octave's global range [-1, 1]
+ * instead (N is a convex combination of lattice values, which lie in [-1, 1)), still a bound.
+ */
+
+/* One axis of a bound query: the lattice cells [c0, c0 + n) the interval [a, b] overlaps. */
+typedef struct axis_span {
+    int32_t c0;
+    int64_t n;
+    double a, b;
+} axis_span_t;
+
+static inline void axis_span(double lo, double hi, double f, axis_span_t *s)
 {
-    *i0 = floor_i32(clamp_coord(lo * f));
-    *i1 = (int64_t)floor_i32(clamp_coord(hi * f)) + 1;
+    s->a = clamp_coord(lo * f);
+    s->b = clamp_coord(hi * f);
+    s->c0 = floor_i32(s->a);
+    int32_t c1 = floor_i32(s->b);
+    /* A b on an integer plane adds no piece above it: the cell below already has that face. */
+    if ((double)c1 == s->b && c1 > s->c0)
+        c1--;
+    s->n = (int64_t)c1 - s->c0 + 1;
+}
+
+/* Fade weights at the two ends of the piece of [a, b] in cell c. */
+static inline void piece_weights(const axis_span_t *s, int32_t c, double w[2])
+{
+    double lo = s->a > (double)c ? s->a : (double)c;
+    double hi = s->b < (double)c + 1.0 ? s->b : (double)c + 1.0;
+    w[0] = fade(lo - (double)c);
+    w[1] = fade(hi - (double)c);
+}
+
+/* Extremes of the octave over one piece: the 8 vertex values of cell (ix, iy, iz) at the
+ * weights wx[], wy[], wz[], lerped in the order value_noise uses (z, then y, then x). */
+static inline void piece_extremes(uint32_t key, int32_t ix, int32_t iy, int32_t iz,
+                                  const double wx[2], const double wy[2], const double wz[2],
+                                  double *mx, double *mn)
+{
+    uint32_t base = (uint32_t)ix * HASH_PX + (uint32_t)iy * HASH_PY + (uint32_t)iz * HASH_PZ + key;
+    v8u h = base + corner_offset;
+    h ^= h >> 16;
+    h *= 0x7feb352du;
+    h ^= h >> 15;
+    h *= 0x846ca68bu;
+    h ^= h >> 16;
+    v8i s = (v8i)(h ^ 0x80000000u);
+    v4i s0, s1;
+    memcpy(&s0, &s, sizeof s0);
+    memcpy(&s1, (const char *)&s + sizeof s0, sizeof s1);
+    v4d a = __builtin_convertvector(s0, v4d) * 0x1p-31;
+    v4d b = __builtin_convertvector(s1, v4d) * 0x1p-31;
+    for (int kz = 0; kz < 2; kz++) {
+        v4d c = a + wz[kz] * (b - a);
+        v2d d = {c[0], c[2]}, e = {c[1], c[3]};
+        for (int ky = 0; ky < 2; ky++) {
+            v2d f = d + wy[ky] * (e - d);
+            for (int kx = 0; kx < 2; kx++) {
+                double v = f[0] + wx[kx] * (f[1] - f[0]);
+                *mx = v > *mx ? v : *mx;
+                *mn = v < *mn ? v : *mn;
+            }
+        }
+    }
+}
+
+/* Octave o's extreme over the world box [a, b] (a <= b componentwise), without the margin. */
+static double octave_extreme(const xs_fbm_t *n, int o, xs_vec3_t a, xs_vec3_t b, bool upper)
+{
+    axis_span_t sx, sy, sz;
+    double f = n->freq[o];
+    axis_span(a.x, b.x, f, &sx);
+    axis_span(a.y, b.y, f, &sy);
+    axis_span(a.z, b.z, f, &sz);
+    if (sx.n > XS_FBM_BOUND_MAX_CELLS || sy.n > XS_FBM_BOUND_MAX_CELLS ||
+        sz.n > XS_FBM_BOUND_MAX_CELLS || sx.n * sy.n * sz.n > XS_FBM_BOUND_MAX_CELLS)
+        return upper ? 1.0 : -1.0;
+    uint32_t key = n->seed[o];
+    double mx = -INFINITY, mn = INFINITY;
+    for (int64_t i = 0; i < sx.n; i++) {
+        double wx[2];
+        int32_t cx = sx.c0 + (int32_t)i;
+        piece_weights(&sx, cx, wx);
+        for (int64_t j = 0; j < sy.n; j++) {
+            double wy[2];
+            int32_t cy = sy.c0 + (int32_t)j;
+            piece_weights(&sy, cy, wy);
+            for (int64_t k = 0; k < sz.n; k++) {
+                double wz[2];
+                int32_t cz = sz.c0 + (int32_t)k;
+                piece_weights(&sz, cz, wz);
+                piece_extremes(key, cx, cy, cz, wx, wy, wz, &mx, &mn);
+            }
+        }
+    }
+    return upper ? mx : mn;
 }
 
 double xs_fbm_bound(const xs_fbm_t *n, xs_vec3_t lo, xs_vec3_t hi, bool upper)
@@ -204,31 +346,7 @@ double xs_fbm_bound(const xs_fbm_t *n, xs_vec3_t lo, xs_vec3_t hi, bool upper)
     xs_vec3_t b = {fmax(lo.x, hi.x), fmax(lo.y, hi.y), fmax(lo.z, hi.z)};
     double sum = 0;
     for (int o = 0; o < n->octaves; o++) {
-        double f = n->freq[o];
-        int64_t x0, x1, y0, y1, z0, z1;
-        lattice_range(a.x, b.x, f, &x0, &x1);
-        lattice_range(a.y, b.y, f, &y0, &y1);
-        lattice_range(a.z, b.z, f, &z0, &z1);
-        /* Spans are below 2^32 (clamped coordinates), so the product cannot overflow once
-         * each is known to be small. */
-        uint64_t sx = (uint64_t)(x1 - x0) + 1, sy = (uint64_t)(y1 - y0) + 1,
-                 sz = (uint64_t)(z1 - z0) + 1;
-        double ext;
-        if (sx > XS_FBM_BOUND_MAX_POINTS || sy > XS_FBM_BOUND_MAX_POINTS ||
-            sz > XS_FBM_BOUND_MAX_POINTS || sx * sy * sz > XS_FBM_BOUND_MAX_POINTS) {
-            ext = upper ? 1.0 : -1.0; /* lattice values lie in [-1, 1) */
-        } else {
-            uint32_t key = n->seed[o];
-            double mx = -1.0, mn = 1.0;
-            for (int64_t ix = x0; ix <= x1; ix++)
-                for (int64_t iy = y0; iy <= y1; iy++)
-                    for (int64_t iz = z0; iz <= z1; iz++) {
-                        double v = lattice(key, ix, iy, iz);
-                        mx = v > mx ? v : mx;
-                        mn = v < mn ? v : mn;
-                    }
-            ext = upper ? mx : mn;
-        }
+        double ext = octave_extreme(n, o, a, b, upper);
         ext += upper ? NOISE_BOUND_MARGIN : -NOISE_BOUND_MARGIN;
         sum += n->weight[o] * ext;
     }
