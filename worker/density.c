@@ -46,6 +46,7 @@ struct xs_density_field {
     size_t n_blobs;
     xs_grid_t *grid; /* grid */
     double scale;    /* grid */
+    double scale_tight; /* > 0: bounds are refined by splitting, to within a fraction of this */
 };
 
 /* ---------------------------------------------------------------------------------------- */
@@ -150,6 +151,8 @@ int xs_density_field_new(const xs_density_t *desc, xs_density_field_t **out, xs_
         f->offset = desc->offset;
         f->amplitude = desc->amplitude;
         xs_fbm_init(&f->fbm, desc->octaves, desc->frequency, desc->seed);
+        /* One octave's bound is exact already. */
+        f->scale_tight = desc->octaves > 1 ? fabs(desc->amplitude) : 0;
         break;
     case XS_DENSITY_BLOBS:
         if (desc->n_blobs > 0) {
@@ -166,7 +169,10 @@ int xs_density_field_new(const xs_density_t *desc, xs_density_field_t **out, xs_
             f->blobs[f->n_blobs++] =
                 (blob_t){b->center.x, b->center.y, b->center.z, 1.0 / (b->radius * b->radius),
                          b->density,  b->radius};
+            f->scale_tight = fmax(f->scale_tight, b->density);
         }
+        if (f->n_blobs < 2)
+            f->scale_tight = 0; /* one blob's bound is exact already */
         break;
     case XS_DENSITY_GRID:
         f->scale = desc->scale;
@@ -259,10 +265,9 @@ static inline double closest_delta(double c, double lo, double hi)
     return fmin(fmax(c, lo), hi) - c;
 }
 
-double xs_density_max_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi)
+/* Bound over [a, b] (a <= b componentwise) from the field's own structure, before splitting. */
+static double raw_max(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b)
 {
-    xs_vec3_t a = {fmin(lo.x, hi.x), fmin(lo.y, hi.y), fmin(lo.z, hi.z)};
-    xs_vec3_t b = {fmax(lo.x, hi.x), fmax(lo.y, hi.y), fmax(lo.z, hi.z)};
     switch (f->type) {
     case XS_DENSITY_CONSTANT:
         return f->value;
@@ -298,6 +303,146 @@ double xs_density_max_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_
         return f->scale * xs_grid_max_in_box(f->grid, a, b);
     }
     return 0;
+}
+
+/*
+ * Splitting: the noise bound is the sum of each octave's exact maximum and the blob bound the
+ * sum of each blob's, and a sum of maxima exceeds the maximum of the sum where the terms peak
+ * in different places. Both gaps shrink with the box, so the box is refined by branch and
+ * bound: keep a set of sub-boxes that covers it, each with its raw bound; split the one with
+ * the largest bound in two across its longest side; stop when that largest bound is within
+ * TIGHT_TOL * scale of the largest density actually found (at the sub-boxes' centres), or when
+ * TIGHT_MAX_BOUNDS raw bounds have been spent. The answer is the largest bound in the set.
+ *
+ * Why this is conservative whenever it stops: the sub-boxes are closed and cover the box (a
+ * split at any m in [lo, hi] gives [lo, m] and [m, hi], whose union is [lo, hi] exactly), and
+ * each raw bound is conservative over its sub-box, so every point of the box lies in some
+ * sub-box whose bound is at least its density; the largest bound is therefore at least the
+ * density everywhere. The centre values only decide when to stop, never the answer.
+ *
+ * And why it is tight: the answer is at most (a value attained in the box) + TIGHT_TOL * scale,
+ * unless the budget ran out first (then it is still no larger than the raw bound).
+ */
+#define TIGHT_MAX_BOUNDS 16 /* raw bounds per query, at most (the first included) */
+#define TIGHT_TOL 0.02      /* of the field's scale: |amplitude|, or the largest blob density */
+#define TIGHT_MAX_BLOBS 64  /* more blobs near a box than this: the raw bound only */
+
+typedef struct tight_box {
+    xs_vec3_t a, b;
+    double u;
+} tight_box_t;
+
+static double axis_of(xs_vec3_t v, int k)
+{
+    return k == 0 ? v.x : k == 1 ? v.y : v.z;
+}
+
+static void set_axis(xs_vec3_t *v, int k, double x)
+{
+    if (k == 0)
+        v->x = x;
+    else if (k == 1)
+        v->y = x;
+    else
+        v->z = x;
+}
+
+/* What splitting evaluates: the field, and for blobs only those that reach the box (the
+ * others are 0 everywhere in it, so leaving them out of sums changes no bit: x + 0 == x). */
+typedef struct tight_ctx {
+    const xs_density_field_t *f;
+    int n_blobs;
+    const blob_t *blobs[TIGHT_MAX_BLOBS];
+} tight_ctx_t;
+
+static double ctx_max(const tight_ctx_t *t, xs_vec3_t a, xs_vec3_t b)
+{
+    if (t->f->type != XS_DENSITY_BLOBS)
+        return raw_max(t->f, a, b);
+    double sum = 0;
+    for (int i = 0; i < t->n_blobs; i++) {
+        const blob_t *bl = t->blobs[i];
+        sum += blob_term(bl, closest_delta(bl->cx, a.x, b.x), closest_delta(bl->cy, a.y, b.y),
+                         closest_delta(bl->cz, a.z, b.z));
+    }
+    return sum;
+}
+
+static double ctx_eval(const tight_ctx_t *t, xs_vec3_t p)
+{
+    if (t->f->type != XS_DENSITY_BLOBS)
+        return xs_density_eval(t->f, p);
+    double sum = 0;
+    for (int i = 0; i < t->n_blobs; i++) {
+        const blob_t *bl = t->blobs[i];
+        sum += blob_term(bl, p.x - bl->cx, p.y - bl->cy, p.z - bl->cz);
+    }
+    return sum;
+}
+
+static xs_vec3_t centre(xs_vec3_t a, xs_vec3_t b)
+{
+    return (xs_vec3_t){a.x + 0.5 * (b.x - a.x), a.y + 0.5 * (b.y - a.y), a.z + 0.5 * (b.z - a.z)};
+}
+
+static double tight_max(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b, double u)
+{
+    const double lim = 1e300; /* midpoints and extents of larger boxes could overflow */
+    if (!(fabs(a.x) < lim && fabs(a.y) < lim && fabs(a.z) < lim && fabs(b.x) < lim &&
+          fabs(b.y) < lim && fabs(b.z) < lim))
+        return u;
+    tight_ctx_t t = {.f = f};
+    if (f->type == XS_DENSITY_BLOBS) {
+        for (size_t i = 0; i < f->n_blobs; i++) {
+            const blob_t *bl = &f->blobs[i];
+            if (blob_term(bl, closest_delta(bl->cx, a.x, b.x), closest_delta(bl->cy, a.y, b.y),
+                          closest_delta(bl->cz, a.z, b.z)) == 0)
+                continue;
+            if (t.n_blobs == TIGHT_MAX_BLOBS)
+                return u;
+            t.blobs[t.n_blobs++] = bl;
+        }
+        if (t.n_blobs < 2)
+            return u; /* one blob's bound is exact */
+    }
+    double tol = TIGHT_TOL * f->scale_tight;
+    double best = ctx_eval(&t, centre(a, b));
+    tight_box_t box[TIGHT_MAX_BOUNDS];
+    int n = 1, spent = 1, top = 0;
+    box[0] = (tight_box_t){a, b, u};
+    while (box[top].u > best + tol && spent + 2 <= TIGHT_MAX_BOUNDS) {
+        tight_box_t p = box[top];
+        xs_vec3_t e = {p.b.x - p.a.x, p.b.y - p.a.y, p.b.z - p.a.z};
+        int k = e.x >= e.y && e.x >= e.z ? 0 : e.y >= e.z ? 1 : 2;
+        double lo = axis_of(p.a, k), hi = axis_of(p.b, k), m = lo + 0.5 * (hi - lo);
+        if (!(m > lo && m < hi))
+            break; /* a point box: nothing left to split */
+        tight_box_t h[2] = {p, p};
+        set_axis(&h[0].b, k, m);
+        set_axis(&h[1].a, k, m);
+        for (int i = 0; i < 2; i++) {
+            h[i].u = ctx_max(&t, h[i].a, h[i].b);
+            double v = ctx_eval(&t, centre(h[i].a, h[i].b));
+            best = v > best ? v : best;
+        }
+        spent += 2;
+        box[top] = h[0];
+        box[n++] = h[1];
+        top = 0;
+        for (int i = 1; i < n; i++)
+            top = box[i].u > box[top].u ? i : top;
+    }
+    return box[top].u;
+}
+
+double xs_density_max_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi)
+{
+    xs_vec3_t a = {fmin(lo.x, hi.x), fmin(lo.y, hi.y), fmin(lo.z, hi.z)};
+    xs_vec3_t b = {fmax(lo.x, hi.x), fmax(lo.y, hi.y), fmax(lo.z, hi.z)};
+    double u = raw_max(f, a, b);
+    if (!(f->scale_tight > 0) || !(u > 0))
+        return u; /* exact already (constant, height, linear), voxels, or nothing to refine */
+    return tight_max(f, a, b, u);
 }
 
 bool xs_density_is_constant(const xs_density_field_t *f, double *value)
