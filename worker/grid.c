@@ -945,17 +945,34 @@ double xs_grid_max_in_box(const xs_grid_t *g, xs_vec3_t lo, xs_vec3_t hi)
             amax[k] = x > amax[k] ? x : amax[k];
         }
     }
+    /*
+     * Rounding of the world-to-index map. Exactly, the index coordinate x_k(p) = sum_i m_ki *
+     * (p_i - vec_i) is affine, so over the box it lies between its values at the corners. The
+     * computed value (one subtraction, three products, two sums) is within 4u * sum_i |m_ki| *
+     * |p_i - vec_i| of the exact one (u = 2^-53), at a point of the box as at a corner, so a
+     * point's computed x_k lies in [amin - 2E, amax + 2E] with E = 4u * sum_i |m_ki| *
+     * (max(|lo_i|, |hi_i|) + |vec_i|). slack below is 2E = 4 * DBL_EPSILON * sum, times 8 to
+     * spare. (The old bound took a whole voxel on each side instead, which for majorant cells a
+     * few voxels wide more than doubled the voxels it covered.)
+     */
+    const double extent[3] = {fmax(fabs(lo.x), fabs(hi.x)) + fabs(g->vec[0]),
+                              fmax(fabs(lo.y), fabs(hi.y)) + fabs(g->vec[1]),
+                              fmax(fabs(lo.z), fabs(hi.z)) + fabs(g->vec[2])};
     range_t r;
     for (int k = 0; k < 3; k++) {
         if (!isfinite(amin[k]) || !isfinite(amax[k]))
             return g->max_value * GRID_BOUND_MARGIN;
+        const double *m = g->inv + 3 * k;
+        double slack = 32 * DBL_EPSILON *
+                       (fabs(m[0]) * extent[0] + fabs(m[1]) * extent[1] + fabs(m[2]) * extent[2]);
         /* Clamp far boxes into int64 range; beyond the int32 domain only the background and
          * the (unreachable) far tiles remain, and over-covering them is conservative. */
-        double a = fmin(fmax(amin[k], -0x1p40), 0x1p40), b = fmin(fmax(amax[k], -0x1p40), 0x1p40);
-        /* A point at index coordinate x blends voxels floor(x) and floor(x) + 1; one more on
-         * each side absorbs rounding in the world-to-index map. */
-        r.a[k] = (int64_t)floor(a) - 1;
-        r.b[k] = (int64_t)floor(b) + 2;
+        double a = fmin(fmax(amin[k] - slack, -0x1p40), 0x1p40);
+        double b = fmin(fmax(amax[k] + slack, -0x1p40), 0x1p40);
+        /* A point at index coordinate x blends voxels floor(x) and floor(x) + 1: the voxels the
+         * box overlaps and the interpolation support one voxel beyond on the upper side. */
+        r.a[k] = (int64_t)floor(a);
+        r.b[k] = (int64_t)floor(b) + 1;
     }
     return (double)query_range(g, &r) * GRID_BOUND_MARGIN;
 }

@@ -44,8 +44,9 @@ void xs_grid_free(xs_grid_t *g);
 double xs_grid_eval(const xs_grid_t *g, xs_vec3_t p);
 
 /* Conservative bound of xs_grid_eval over the closed world box [lo, hi]: the max over every
- * voxel whose trilinear footprint touches the box (one more voxel on each side to absorb the
- * rounding of the world-to-index map) and the background. */
+ * voxel whose trilinear footprint touches the box (the voxels it overlaps and the interpolation
+ * support beyond, with a proven margin for the rounding of the world-to-index map) and, where
+ * the box reaches it, the background. */
 double xs_grid_max_in_box(const xs_grid_t *g, xs_vec3_t lo, xs_vec3_t hi);
 
 /* World box outside which xs_grid_eval is 0: the footprint of every voxel and tile with a
