@@ -385,7 +385,8 @@ static xs_vec3_t centre(xs_vec3_t a, xs_vec3_t b)
     return (xs_vec3_t){a.x + 0.5 * (b.x - a.x), a.y + 0.5 * (b.y - a.y), a.z + 0.5 * (b.z - a.z)};
 }
 
-static double tight_max(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b, double u)
+static double tight_max(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b, double u,
+                        int max_bounds)
 {
     const double lim = 1e300; /* midpoints and extents of larger boxes could overflow */
     if (!(fabs(a.x) < lim && fabs(a.y) < lim && fabs(a.z) < lim && fabs(b.x) < lim &&
@@ -410,7 +411,7 @@ static double tight_max(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b, d
     tight_box_t box[TIGHT_MAX_BOUNDS];
     int n = 1, spent = 1, top = 0;
     box[0] = (tight_box_t){a, b, u};
-    while (box[top].u > best + tol && spent + 2 <= TIGHT_MAX_BOUNDS) {
+    while (box[top].u > best + tol && spent + 2 <= max_bounds) {
         tight_box_t p = box[top];
         xs_vec3_t e = {p.b.x - p.a.x, p.b.y - p.a.y, p.b.z - p.a.z};
         int k = e.x >= e.y && e.x >= e.z ? 0 : e.y >= e.z ? 1 : 2;
@@ -435,14 +436,38 @@ static double tight_max(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b, d
     return box[top].u;
 }
 
-double xs_density_max_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi)
+double xs_density_bound(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi, int max_bounds)
 {
     xs_vec3_t a = {fmin(lo.x, hi.x), fmin(lo.y, hi.y), fmin(lo.z, hi.z)};
     xs_vec3_t b = {fmax(lo.x, hi.x), fmax(lo.y, hi.y), fmax(lo.z, hi.z)};
     double u = raw_max(f, a, b);
-    if (!(f->scale_tight > 0) || !(u > 0))
+    if (!(f->scale_tight > 0) || !(u > 0) || max_bounds < 3)
         return u; /* exact already (constant, height, linear), voxels, or nothing to refine */
-    return tight_max(f, a, b, u);
+    return tight_max(f, a, b, u, max_bounds < TIGHT_MAX_BOUNDS ? max_bounds : TIGHT_MAX_BOUNDS);
+}
+
+double xs_density_max_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi)
+{
+    return xs_density_bound(f, lo, hi, TIGHT_MAX_BOUNDS);
+}
+
+double xs_density_eval_cost_ns(const xs_density_field_t *f)
+{
+    switch (f->type) {
+    case XS_DENSITY_CONSTANT:
+        return 3;
+    case XS_DENSITY_HEIGHT_EXP:
+        return 8;
+    case XS_DENSITY_LINEAR:
+        return 4;
+    case XS_DENSITY_NOISE:
+        return 25 + 12.5 * f->fbm.octaves;
+    case XS_DENSITY_BLOBS:
+        return 8 + 2.0 * (double)f->n_blobs;
+    case XS_DENSITY_GRID:
+        return 55;
+    }
+    return 50;
 }
 
 bool xs_density_is_constant(const xs_density_field_t *f, double *value)

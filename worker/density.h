@@ -28,8 +28,19 @@ void xs_density_field_free(xs_density_field_t *f);
 /* Density at world point p. */
 double xs_density_eval(const xs_density_field_t *f, xs_vec3_t p);
 
-/* Conservative upper bound of the density over the closed box [lo, hi]. */
+/* Conservative upper bound of the density over the closed box [lo, hi]: exact for constant,
+ * height_exp and linear fields; for noise and several blobs refined by splitting the box until
+ * it is within 2% of the field's scale of a value attained (density.c), with at most 16 raw
+ * bounds; for grids the largest voxel the box can reach. */
 double xs_density_max_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi);
+
+/* The same with at most max_bounds raw bounds (below 3: the raw bound alone, no splitting),
+ * for callers that bound many small boxes and prefer speed to the last few percent. */
+double xs_density_bound(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi, int max_bounds);
+
+/* What one xs_density_eval costs, in ns: a model from test_density's timings on this code,
+ * for choosing the majorant grid's resolution (a fixed figure, so the choice is deterministic). */
+double xs_density_eval_cost_ns(const xs_density_field_t *f);
 
 /* True for a constant field (the renderer then uses closed forms); *value gets the constant. */
 bool xs_density_is_constant(const xs_density_field_t *f, double *value);
