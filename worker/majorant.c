@@ -57,16 +57,8 @@ static bool box_finite(xs_vec3_t lo, xs_vec3_t hi)
            isfinite(hi.z);
 }
 
-int xs_majorant_grid_init(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, int max_res,
-                          const xs_majorant_source_t *src, size_t n_src, xs_error_t *err)
+static int check_sources(const xs_majorant_source_t *src, size_t n_src, xs_error_t *err)
 {
-    *g = (xs_majorant_grid_t){0};
-    if (!box_finite(lo, hi) || !(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z))
-        return xs_error_set(err, XS_EINVALID_FIELD, "majorant",
-                            "grid box must be finite with "
-                            "lo < hi on every axis");
-    if (max_res < 1)
-        return xs_error_set(err, XS_EINVALID_FIELD, "majorant", "max_res must be >= 1");
     for (size_t s = 0; s < n_src; s++) {
         const xs_majorant_source_t *m = &src[s];
         bool nan_box = isnan(m->lo.x) || isnan(m->lo.y) || isnan(m->lo.z) || isnan(m->hi.x) ||
@@ -77,21 +69,70 @@ int xs_majorant_grid_init(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, int
                                 "density",
                                 s);
     }
+    return 0;
+}
 
-    double ext[3] = {hi.x - lo.x, hi.y - lo.y, hi.z - lo.z};
-    double longest = fmax(ext[0], fmax(ext[1], ext[2]));
+/* The majorant of one cell [clo, chi] (already grown by the pad): the sum over the sources of
+ * sigma_t_max times the density bound over the cell clipped to the source's box. */
+static double cell_majorant(const double clo[3], const double chi[3],
+                            const xs_majorant_source_t *src, size_t n_src, int max_bounds)
+{
+    double sum = 0;
+    for (size_t s = 0; s < n_src; s++) {
+        const xs_majorant_source_t *m = &src[s];
+        if (m->sigma_t_max == 0)
+            continue;
+        double blo[3], bhi[3];
+        bool overlap = true;
+        for (int a = 0; a < 3; a++) {
+            blo[a] = fmax(clo[a], axis(m->lo, a));
+            bhi[a] = fmin(chi[a], axis(m->hi, a));
+            overlap = overlap && blo[a] <= bhi[a];
+        }
+        if (!overlap)
+            continue;
+        xs_vec3_t qlo = vec_from(blo), qhi = vec_from(bhi);
+        if (m->to_local) {
+            /* The cell's image in the medium's frame, boxed: a superset, so the bound stays
+             * conservative. */
+            xs_affine_box(m->to_local, qlo, qhi, &qlo, &qhi);
+            qlo = xs_v3_max(qlo, m->llo);
+            qhi = xs_v3_min(qhi, m->lhi);
+            if (!(qlo.x <= qhi.x && qlo.y <= qhi.y && qlo.z <= qhi.z))
+                continue;
+        }
+        sum += m->sigma_t_max * xs_density_bound(m->density, qlo, qhi, max_bounds);
+    }
+    return sum;
+}
+
+int xs_majorant_grid_build(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, const int n[3],
+                           const xs_majorant_source_t *src, size_t n_src, int max_bounds,
+                           xs_error_t *err)
+{
+    *g = (xs_majorant_grid_t){0};
+    if (!box_finite(lo, hi) || !(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z))
+        return xs_error_set(err, XS_EINVALID_FIELD, "majorant",
+                            "grid box must be finite with "
+                            "lo < hi on every axis");
+    int rc = check_sources(src, n_src, err);
+    if (rc)
+        return rc;
     size_t total = 1;
     for (int a = 0; a < 3; a++) {
-        double n = ceil((double)max_res * (ext[a] / longest));
-        g->n[a] = n < 1 ? 1 : n > max_res ? max_res : (int)n;
-        total *= (size_t)g->n[a];
+        if (n[a] < 1)
+            return xs_error_set(err, XS_EINVALID_FIELD, "majorant", "cells per axis must be >= 1");
+        total *= (size_t)n[a];
         if (total > MAX_CELLS)
-            return xs_error_set(err, XS_ETOO_LARGE, "majorant",
-                                "grid of more than %zu cells (max_res %d)", MAX_CELLS, max_res);
+            return xs_error_set(err, XS_ETOO_LARGE, "majorant", "grid of more than %zu cells",
+                                MAX_CELLS);
+        g->n[a] = n[a];
     }
+    double ext[3] = {hi.x - lo.x, hi.y - lo.y, hi.z - lo.z};
     g->lo = lo;
     g->hi = hi;
     g->cell = (xs_vec3_t){ext[0] / g->n[0], ext[1] / g->n[1], ext[2] / g->n[2]};
+    g->inv_cell = (xs_vec3_t){1.0 / g->cell.x, 1.0 / g->cell.y, 1.0 / g->cell.z};
     g->sigma = malloc(total * sizeof *g->sigma);
     if (!g->sigma)
         return xs_error_set(err, XS_ENOMEM, "majorant", "out of memory");
@@ -109,34 +150,7 @@ int xs_majorant_grid_init(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, int
                     clo[a] = gl[a] + ((double)c[a] - CELL_PAD) * cs[a];
                     chi[a] = gl[a] + ((double)c[a] + 1 + CELL_PAD) * cs[a];
                 }
-                double sum = 0;
-                for (size_t s = 0; s < n_src; s++) {
-                    const xs_majorant_source_t *m = &src[s];
-                    if (m->sigma_t_max == 0)
-                        continue;
-                    double blo[3], bhi[3];
-                    bool overlap = true;
-                    for (int a = 0; a < 3; a++) {
-                        blo[a] = fmax(clo[a], axis(m->lo, a));
-                        bhi[a] = fmin(chi[a], axis(m->hi, a));
-                        overlap = overlap && blo[a] <= bhi[a];
-                    }
-                    if (!overlap)
-                        continue;
-                    xs_vec3_t qlo = vec_from(blo), qhi = vec_from(bhi);
-                    if (m->to_local) {
-                        /* The cell's image in the medium's frame, boxed: a superset, so the
-                         * bound stays conservative. */
-                        xs_affine_box(m->to_local, qlo, qhi, &qlo, &qhi);
-                        qlo = xs_v3_max(qlo, m->llo);
-                        qhi = xs_v3_min(qhi, m->lhi);
-                        if (!(qlo.x <= qhi.x && qlo.y <= qhi.y && qlo.z <= qhi.z))
-                            continue;
-                    }
-                    double dens = xs_density_max_in_box(m->density, qlo, qhi);
-                    sum += m->sigma_t_max * dens;
-                }
-                sum *= SUM_SLACK;
+                double sum = cell_majorant(clo, chi, src, n_src, max_bounds) * SUM_SLACK;
                 if (!(sum <= FLT_MAX)) {
                     xs_majorant_grid_close(g);
                     return xs_error_set(err, XS_EINVALID_FIELD, "majorant",
@@ -148,6 +162,37 @@ int xs_majorant_grid_init(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, int
             }
     g->max_sigma = max_sigma;
     return 0;
+}
+
+int xs_majorant_grid_init_dims(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, const int n[3],
+                               const xs_majorant_source_t *src, size_t n_src, xs_error_t *err)
+{
+    return xs_majorant_grid_build(g, lo, hi, n, src, n_src, 16, err);
+}
+
+int xs_majorant_grid_init(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, int max_res,
+                          const xs_majorant_source_t *src, size_t n_src, xs_error_t *err)
+{
+    *g = (xs_majorant_grid_t){0};
+    if (!box_finite(lo, hi) || !(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z))
+        return xs_error_set(err, XS_EINVALID_FIELD, "majorant",
+                            "grid box must be finite with "
+                            "lo < hi on every axis");
+    if (max_res < 1)
+        return xs_error_set(err, XS_EINVALID_FIELD, "majorant", "max_res must be >= 1");
+    double ext[3] = {hi.x - lo.x, hi.y - lo.y, hi.z - lo.z};
+    double longest = fmax(ext[0], fmax(ext[1], ext[2]));
+    int n[3];
+    size_t total = 1;
+    for (int a = 0; a < 3; a++) {
+        double c = ceil((double)max_res * (ext[a] / longest));
+        n[a] = c < 1 ? 1 : c > max_res ? max_res : (int)c;
+        total *= (size_t)n[a];
+        if (total > MAX_CELLS)
+            return xs_error_set(err, XS_ETOO_LARGE, "majorant",
+                                "grid of more than %zu cells (max_res %d)", MAX_CELLS, max_res);
+    }
+    return xs_majorant_grid_init_dims(g, lo, hi, n, src, n_src, err);
 }
 
 void xs_majorant_grid_close(xs_majorant_grid_t *g)

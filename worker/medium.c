@@ -11,7 +11,10 @@
 
 #define PC_MAX_MEDIA 16        /* closed form only for up to this many homogeneous media */
 #define MARCH_MAX_STEPS 100000 /* a marched ray never takes more steps than this */
-#define DEFAULT_GRID_RES 32
+/* Costs of tracking's steps in ns, for choosing the majorant grids (see xs_media_init). */
+#define TRACK_DRAW_NS 25.0  /* a tentative collision: a uniform and a logarithm */
+#define TRACK_THIN_NS 12.0  /* thinning it: the fine lookup and a uniform */
+#define TRACK_EVENT_NS 20.0 /* a kept collision besides the density: coefficients, event */
 
 /* ---- setup ------------------------------------------------------------------------------ */
 
@@ -119,26 +122,23 @@ int xs_media_init(xs_media_t *M, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 scen
                 src[i].lhi = M->m[i].lhi;
             }
         }
-        int res = opts && opts->grid_res > 0 ? opts->grid_res : DEFAULT_GRID_RES;
-        int rc = xs_majorant_grid_init(&M->grid, M->lo, M->hi, res, src, M->n, err);
-        /* A grid only pays when its cells are much thinner than the global majorant: a ray
-         * costs about one DDA step per cell it crosses plus one lookup per tentative collision.
-         * Where the bounds are loose everywhere (dense fBm noise), one cell is faster. The
-         * constants are measured costs on this code (about 50 ns a step, 150 ns a lookup). */
-        if (!rc && !(opts && opts->grid_res > 0) && res > 1) {
-            const xs_majorant_grid_t *g = &M->grid;
-            size_t cells = (size_t)g->n[0] * g->n[1] * g->n[2];
-            double mean = 0;
-            for (size_t k = 0; k < cells; k++)
-                mean += g->sigma[k];
-            mean /= (double)cells;
-            double diag = xs_v3_len(xs_v3_sub(M->hi, M->lo));
-            double cost_grid = 1.5 * res * 50.0 + mean * diag * 150.0;
-            double cost_one = g->max_sigma * diag * 150.0;
-            if (cost_one < cost_grid) {
-                xs_majorant_grid_close(&M->grid);
-                rc = xs_majorant_grid_init(&M->grid, M->lo, M->hi, 1, src, M->n, err);
-            }
+        int rc;
+        if (opts && opts->grid_res > 0) {
+            rc = xs_majorant_grid_init(&M->grid, M->lo, M->hi, opts->grid_res, src, M->n, err);
+        } else {
+            /* The grids of least modelled cost (majorant_auto.c), with the costs of this
+             * code's tracking steps measured on it: a tentative collision's uniform and
+             * logarithm, the thinning lookup and uniform, and for a kept collision the
+             * coefficients, the event choice and one density lookup per medium. */
+            xs_majorant_model_t model = {.draw_ns = TRACK_DRAW_NS,
+                                         .thin_ns = TRACK_THIN_NS,
+                                         .density_ns = TRACK_EVENT_NS};
+            for (size_t i = 0; i < M->n; i++)
+                if (!M->m[i].empty)
+                    model.density_ns += xs_density_eval_cost_ns(M->m[i].density);
+            rc = xs_majorant_grid_init_auto(&M->grid, &M->fine, M->lo, M->hi, src, M->n, &model,
+                                            &M->grid_choice, err);
+            M->has_fine = M->fine.sigma != NULL;
         }
         free(src);
         if (rc) {
@@ -157,6 +157,7 @@ void xs_media_close(xs_media_t *M)
     free(M->m);
     if (M->has_grid)
         xs_majorant_grid_close(&M->grid);
+    xs_majorant_grid_close(&M->fine);
     memset(M, 0, sizeof *M);
 }
 
@@ -539,10 +540,19 @@ xs_v3 xs_media_pc_tau(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, double
  * cell boundary), so a ray through many cells costs one logarithm per collision, and cells with
  * a zero majorant cost nothing but the DDA step. Delta tracking and ratio tracking both walk
  * the collisions this iterator yields.
+ *
+ * With a fine grid (M->has_fine), the walk's collisions are thinned (Lewis and Shedler 1979):
+ * one at x with walk majorant mu is kept with probability mu_f / mu, mu_f = min(mu, fine
+ * majorant at x), and yielded with majorant mu_f. Thinning a Poisson process of rate mu by an
+ * acceptance probability p(x) gives exactly the Poisson process of rate p(x) mu = mu_f(x), and
+ * mu_f(x) >= sigma_t(x) because both grids bound sigma_t over the cell that holds x, so the
+ * trackers see a valid majorant and stay unbiased; a dropped collision costs no density lookup.
  */
 typedef struct collisions {
     xs_dda_t w;
     double t, t1, mu, tau_left;
+    const xs_media_t *M;
+    xs_v3 o, d;
 } collisions_t;
 
 /* u: the uniform of the first collision's optical depth (drawn even when the ray misses the
@@ -555,11 +565,14 @@ static bool collisions_init(collisions_t *c, const xs_media_t *M, xs_v3 o, xs_v3
     c->t = c->t1 = 0;
     c->mu = 0;
     c->tau_left = -log1p(-u);
+    c->M = M;
+    c->o = o;
+    c->d = d;
     return true;
 }
 
-/* The next tentative collision: its distance and the majorant there. */
-static bool collisions_next(collisions_t *c, xs_sampler_t *s, double *t, double *mu)
+/* The next tentative collision: its distance, point and majorant there. */
+static bool collisions_next(collisions_t *c, xs_sampler_t *s, double *t, xs_v3 *p, double *mu)
 {
     for (;;) {
         if (c->mu > 0) {
@@ -568,7 +581,16 @@ static bool collisions_next(collisions_t *c, xs_sampler_t *s, double *t, double 
                 c->t += c->tau_left / c->mu;
                 c->tau_left = -log1p(-xs_sample_1d(s));
                 *t = c->t;
+                *p = xs_v3_madd(c->o, c->d, c->t);
                 *mu = c->mu;
+                if (!c->M->has_fine)
+                    return true;
+                double mf = xs_majorant_lookup(&c->M->fine, *p);
+                if (mf >= c->mu)
+                    return true;
+                if (!(mf > 0) || xs_sample_1d(s) * c->mu >= mf)
+                    continue; /* thinned away */
+                *mu = mf;
                 return true;
             }
             c->tau_left -= span;
@@ -587,8 +609,8 @@ static void track_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax
     if (!collisions_init(&it, M, o, d, tmax, xs_sample_dim(s, XS_DIM_FLIGHT_DIST)))
         return;
     double t, mu;
-    while (collisions_next(&it, s, &t, &mu)) {
-        xs_v3 p = xs_v3_madd(o, d, t);
+    xs_v3 p;
+    while (collisions_next(&it, s, &t, &p, &mu)) {
         xs_coeffs_t c;
         xs_media_coeffs(M, p, &c);
         if (M->emissive)
@@ -626,9 +648,10 @@ static xs_v3 ratio_tracking(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, 
     if (!collisions_init(&it, M, o, d, tmax, xs_sample_1d(s)))
         return T;
     double t, mu;
-    while (collisions_next(&it, s, &t, &mu)) {
+    xs_v3 p;
+    while (collisions_next(&it, s, &t, &p, &mu)) {
         xs_coeffs_t c;
-        xs_media_coeffs(M, xs_v3_madd(o, d, t), &c);
+        xs_media_coeffs(M, p, &c);
         if (emission)
             *emission = xs_v3_add(*emission, xs_v3_mul(T, xs_v3_scale(c.sigma_a_le, 1.0 / mu)));
         xs_v3 ratio =

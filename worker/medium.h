@@ -72,7 +72,8 @@ typedef struct xs_coeffs {
 } xs_coeffs_t;
 
 typedef struct xs_media_opts {
-    int grid_res; /* majorant cells along the longest axis; 0 = default (32); 1 = one cell */
+    int grid_res; /* majorant cells along the longest axis; 0 = chosen by the cost model
+                     (xs_majorant_grid_init_auto); 1 = one cell */
 } xs_media_opts_t;
 
 typedef struct xs_media {
@@ -86,6 +87,9 @@ typedef struct xs_media {
     bool emissive;
     bool has_grid;
     xs_majorant_grid_t grid;
+    bool has_fine;           /* tracking thins the walk's collisions by a finer grid */
+    xs_majorant_grid_t fine; /* that grid (same box, nested in grid's cells) */
+    xs_majorant_choice_t grid_choice; /* what the choice of grids compared (grid_res 0) */
 } xs_media_t;
 
 /* scene_lo/hi: the box unbounded media fill (before padding). */

@@ -3,6 +3,7 @@ worker_sources = files(
   'noise.c',
   'grid.c',
   'majorant.c',
+  'majorant_auto.c',
   'xform.c',
   'mesh.c',
   'geometry.c',
