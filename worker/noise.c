@@ -308,6 +308,10 @@ static inline void piece_extremes(uint32_t key, int32_t ix, int32_t iy, int32_t 
     }
 }
 
+/* Pieces per axis whose fade weights are computed once up front; wider spans compute them as
+ * they go. */
+#define SPAN_CACHE 8
+
 /* Octave o's extreme over the world box [a, b] (a <= b componentwise), without the margin. */
 static double octave_extreme(const xs_fbm_t *n, int o, xs_vec3_t a, xs_vec3_t b, bool upper)
 {
@@ -319,6 +323,11 @@ static double octave_extreme(const xs_fbm_t *n, int o, xs_vec3_t a, xs_vec3_t b,
     if (sx.n > XS_FBM_BOUND_MAX_CELLS || sy.n > XS_FBM_BOUND_MAX_CELLS ||
         sz.n > XS_FBM_BOUND_MAX_CELLS || sx.n * sy.n * sz.n > XS_FBM_BOUND_MAX_CELLS)
         return upper ? 1.0 : -1.0;
+    double wy_c[SPAN_CACHE][2], wz_c[SPAN_CACHE][2];
+    for (int64_t j = 0; j < sy.n && j < SPAN_CACHE; j++)
+        piece_weights(&sy, sy.c0 + (int32_t)j, wy_c[j]);
+    for (int64_t k = 0; k < sz.n && k < SPAN_CACHE; k++)
+        piece_weights(&sz, sz.c0 + (int32_t)k, wz_c[k]);
     uint32_t key = n->seed[o];
     double mx = -INFINITY, mn = INFINITY;
     for (int64_t i = 0; i < sx.n; i++) {
@@ -326,13 +335,21 @@ static double octave_extreme(const xs_fbm_t *n, int o, xs_vec3_t a, xs_vec3_t b,
         int32_t cx = sx.c0 + (int32_t)i;
         piece_weights(&sx, cx, wx);
         for (int64_t j = 0; j < sy.n; j++) {
-            double wy[2];
+            double wy_s[2];
             int32_t cy = sy.c0 + (int32_t)j;
-            piece_weights(&sy, cy, wy);
+            const double *wy = wy_c[j < SPAN_CACHE ? j : 0];
+            if (j >= SPAN_CACHE) {
+                piece_weights(&sy, cy, wy_s);
+                wy = wy_s;
+            }
             for (int64_t k = 0; k < sz.n; k++) {
-                double wz[2];
+                double wz_s[2];
                 int32_t cz = sz.c0 + (int32_t)k;
-                piece_weights(&sz, cz, wz);
+                const double *wz = wz_c[k < SPAN_CACHE ? k : 0];
+                if (k >= SPAN_CACHE) {
+                    piece_weights(&sz, cz, wz_s);
+                    wz = wz_s;
+                }
                 piece_extremes(key, cx, cy, cz, wx, wy, wz, &mx, &mn);
             }
         }
@@ -340,7 +357,9 @@ static double octave_extreme(const xs_fbm_t *n, int o, xs_vec3_t a, xs_vec3_t b,
     return upper ? mx : mn;
 }
 
-double xs_fbm_bound(const xs_fbm_t *n, xs_vec3_t lo, xs_vec3_t hi, bool upper)
+/* Cloned for AVX2 like eval (the vertex lerps vectorise). */
+__attribute__((target_clones("avx2", "default"))) double xs_fbm_bound(const xs_fbm_t *n, xs_vec3_t lo,
+                                                                      xs_vec3_t hi, bool upper)
 {
     xs_vec3_t a = {fmin(lo.x, hi.x), fmin(lo.y, hi.y), fmin(lo.z, hi.z)};
     xs_vec3_t b = {fmax(lo.x, hi.x), fmax(lo.y, hi.y), fmax(lo.z, hi.z)};
