@@ -13,6 +13,7 @@ unit_tests = {
   'test_batch' : proto_dep,
   'test_density' : worker_dep,
   'test_majorant' : worker_dep,
+  'test_bounds' : worker_dep,
   'test_mesh' : worker_dep,
   'test_ref' : worker_dep,
   'test_phase' : worker_dep,
