@@ -14,6 +14,7 @@ unit_tests = {
   'test_density' : worker_dep,
   'test_majorant' : worker_dep,
   'test_bounds' : worker_dep,
+  'test_majorant_render' : worker_dep,
   'test_mesh' : worker_dep,
   'test_ref' : worker_dep,
   'test_phase' : worker_dep,
