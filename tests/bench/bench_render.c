@@ -12,9 +12,13 @@
  *      found by primary rays. The proportions of the mix are not guessed: a counting render
  *      first tallies the integrator's intersect and occluded calls (the link wraps both
  *      functions, see meson.build), so "ratio" compares like with like.
- *   3. Each skip as the same render timed with and without it: the majorant grid over a
+ *   3. Each skip as the same render timed with and without it: the majorant grids over a
  *      sparse noise medium, closed-form homogeneous media against ray marching, and no medium
- *      against an unreachable one (the volume code runs and contributes nothing).
+ *      against an unreachable one (the volume code runs and contributes nothing). For the
+ *      grids also what tracking pays for: the mean majorant of the density lookups over the
+ *      mean sigma_t (issue 17's figure: 25.1 with the lattice bounds of main 786b803, target
+ *      <= 3), and the density lookups per sample counted in both renders (the link wraps
+ *      xs_density_eval too).
  *
  * Every timing is the best of RUNS runs, all printed; the runs of configurations that are
  * compared with each other are interleaved, so a change of load hits them alike. Each run
@@ -139,7 +143,18 @@ bool __wrap_xs_geom_intersect(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin,
 bool __wrap_xs_geom_occluded(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double tmax);
 
 static atomic_bool count_on;
-static _Atomic uint64_t count_intersect, count_occluded;
+static _Atomic uint64_t count_intersect, count_occluded, count_density;
+
+/* Density lookups (tracking's, via xs_medium_density_at), counted like the rays. */
+double __real_xs_density_eval(const xs_density_field_t *f, xs_vec3_t p);
+double __wrap_xs_density_eval(const xs_density_field_t *f, xs_vec3_t p);
+
+double __wrap_xs_density_eval(const xs_density_field_t *f, xs_vec3_t p)
+{
+    if (atomic_load_explicit(&count_on, memory_order_relaxed))
+        atomic_fetch_add_explicit(&count_density, 1, memory_order_relaxed);
+    return __real_xs_density_eval(f, p);
+}
 
 bool __wrap_xs_geom_intersect(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double tmax,
                               xs_hit_t *hit)
@@ -654,11 +669,16 @@ static xs_image_t *new_target(const xs_scene_t *sc)
 /* What the majorant grid knows about a medium, against what is there. */
 typedef struct grid_stats {
     size_t cells;
+    int n[3];            /* the walked grid's cells per axis */
+    bool thinned;        /* collisions thinned by a fine grid */
+    int fine_n[3];
     double empty_frac;   /* cells whose majorant is 0: crossed in one DDA step, no lookup */
     double mean_maj;     /* mean majorant over the cells (all cells have the same volume) */
+    double mean_lookup;  /* the same for the density lookups: min(walk, fine) when thinned */
     double max_maj;
     double mean_sigma_t; /* mean max-channel extinction, sampled over the domain */
     double nonzero_frac; /* share of those samples with any extinction */
+    double lookups_per_sample; /* counted in an untimed render (0 if not counted) */
 } grid_stats_t;
 
 /* Delta and ratio tracking make about majorant / sigma_t lookups per real collision, so the
@@ -671,6 +691,7 @@ static grid_stats_t measure_grid(const xs_world_t *w)
         return gs;
     const xs_majorant_grid_t *g = &M->grid;
     gs.cells = (size_t)g->n[0] * (size_t)g->n[1] * (size_t)g->n[2];
+    memcpy(gs.n, g->n, sizeof gs.n);
     size_t empty = 0;
     double sum = 0;
     for (size_t i = 0; i < gs.cells; i++) {
@@ -679,7 +700,14 @@ static grid_stats_t measure_grid(const xs_world_t *w)
     }
     gs.empty_frac = (double)empty / (double)gs.cells;
     gs.mean_maj = sum / (double)gs.cells;
+    gs.mean_lookup = gs.mean_maj;
     gs.max_maj = g->max_sigma;
+    gs.thinned = M->has_fine;
+    if (M->has_fine) {
+        const xs_majorant_choice_t *ch = &M->grid_choice;
+        memcpy(gs.fine_n, M->fine.n, sizeof gs.fine_n);
+        gs.mean_lookup = ch->mean_thin[ch->chosen];
+    }
 
     enum { N_POINTS = 20000 };
     size_t nonzero = 0;
@@ -864,6 +892,24 @@ static void print_throughput_summary(const results_t *R)
     print_speedup("integrator, noise medium", &R->medium[0], &R->medium[1]);
 }
 
+/* An untimed render with the counters on: density lookups per sample (media only). */
+static int count_lookups(const xs_world_t *w, xs_image_t *img, int spp, grid_stats_t *gs)
+{
+    if (!w->media.has_grid)
+        return 0;
+    atomic_store(&count_density, 0);
+    atomic_store(&count_on, true);
+    render_setup_t cs = {w, img, 0, spp};
+    run_result_t r = {0};
+    int rc = render_run(&cs, &r);
+    atomic_store(&count_on, false);
+    if (rc)
+        return rc;
+    gs->lookups_per_sample =
+        r.samples ? (double)atomic_load(&count_density) / (double)r.samples : 0.0;
+    return 0;
+}
+
 /* One skip: two worlds of the same room, rendered alike on all CPUs, runs interleaved. */
 static int bench_skip(skip_result_t *k, const char *name, int spp, xs_image_t *img,
                       const char *medium_with, const char *integ_with, int grid_with,
@@ -884,6 +930,14 @@ static int bench_skip(skip_result_t *k, const char *name, int spp, xs_image_t *i
     k->build_without_s = b.build_seconds;
     k->grid_with = measure_grid(a.world);
     k->grid_without = measure_grid(b.world);
+    rc = count_lookups(a.world, img, spp, &k->grid_with);
+    if (!rc)
+        rc = count_lookups(b.world, img, spp, &k->grid_without);
+    if (rc) {
+        bench_world_close(&b);
+        bench_world_close(&a);
+        return rc;
+    }
     render_setup_t sa = {a.world, img, 0, spp}, sb = {b.world, img, 0, spp};
     bench_case_t cases[2] = {{render_run, &sa, &k->with}, {render_run, &sb, &k->without}};
     rc = time_group(cases, 2);
@@ -903,35 +957,55 @@ static void print_skip(const skip_result_t *k, const char *with_label, const cha
            contended(&k->with) || contended(&k->without) ? "  [contended]" : "");
 }
 
+/* The figures of issue 17 for one medium: the grids, and what they make tracking pay. */
+static void print_grids(const grid_stats_t *g, double build_s, const grid_stats_t *one,
+                        double target)
+{
+    char fine[64] = "walked alone";
+    if (g->thinned)
+        snprintf(fine, sizeof fine, "thinned by %dx%dx%d", g->fine_n[0], g->fine_n[1],
+                 g->fine_n[2]);
+    printf("  %-36s walk %dx%dx%d %s (built in %.3f s), %.1f%% of walk cells empty\n", "grids",
+           g->n[0], g->n[1], g->n[2], fine, build_s, 100.0 * g->empty_frac);
+    printf("  %-36s mean sigma_t %.4f, nonzero at %.1f%% of points\n", "the medium, sampled",
+           g->mean_sigma_t, 100.0 * g->nonzero_frac);
+    if (!(g->mean_sigma_t > 0))
+        return;
+    double ratio = g->mean_lookup / g->mean_sigma_t;
+    printf("  %-36s density lookups %.2f (walk %.2f); one cell %.2f", "mean majorant / mean sigma_t",
+           ratio, g->mean_maj / g->mean_sigma_t, one->mean_maj / one->mean_sigma_t);
+    if (target > 0)
+        printf("; target <= %.0f: %s (issue 17 measured 25.1 before, main 786b803)", target,
+               ratio <= target ? "met" : "MISSED");
+    printf("\n");
+    printf("  %-36s %.2f with the grids, %.2f with one cell (%.2fx fewer)\n",
+           "density lookups per sample", g->lookups_per_sample, one->lookups_per_sample,
+           g->lookups_per_sample > 0 ? one->lookups_per_sample / g->lookups_per_sample : 0.0);
+}
+
 static int bench_skips(int scale, int nproc, results_t *R, xs_image_t *img)
 {
     printf("\n3. Skips: the same render with and without each shortcut, %d %s, runs "
            "interleaved\n", nproc, thread_word(nproc));
 
-    printf(" (a) majorant grid over the sparse noise medium, tracking, %d spp\n",
+    printf(" (a) majorant grids over the sparse noise medium, tracking, %d spp\n",
            GRID_SPP * scale);
     int rc = bench_skip(&R->grid, "majorant_grid", GRID_SPP * scale, img, MEDIUM_NOISE,
                         INTEG_TRACKING, 0, MEDIUM_NOISE, INTEG_TRACKING, 1);
     if (rc)
         return rc;
-    const grid_stats_t *g = &R->grid.grid_with;
-    print_skip(&R->grid, "grid_res default", "grid_res 1 (one cell)");
-    printf("  %-36s %zu cells (built in %.3f s), %.1f%% empty, mean majorant %.3f, "
-           "one cell %.3f\n", "grid", g->cells, R->grid.build_with_s, 100.0 * g->empty_frac,
-           g->mean_maj, R->grid.grid_without.max_maj);
-    printf("  %-36s mean sigma_t %.4f, nonzero at %.1f%% of points; mean majorant / mean "
-           "sigma_t = %.1f\n", "the medium, sampled", g->mean_sigma_t, 100.0 * g->nonzero_frac,
-           g->mean_sigma_t > 0 ? g->mean_maj / g->mean_sigma_t : 0.0);
+    const grid_stats_t *g = &R->grid.grid_with, *one = &R->grid.grid_without;
+    print_skip(&R->grid, "grids of the cost model", "grid_res 1 (one cell)");
+    print_grids(g, R->grid.build_with_s, one, 3.0);
 
-    printf(" (a') majorant grid over four small smoke blobs, tracking, %d spp\n", GRID_SPP * scale);
+    printf(" (a') majorant grids over four small smoke blobs, tracking, %d spp\n", GRID_SPP * scale);
     rc = bench_skip(&R->grid_blobs, "majorant_grid_blobs", GRID_SPP * scale, img, MEDIUM_BLOBS,
                     INTEG_TRACKING, 0, MEDIUM_BLOBS, INTEG_TRACKING, 1);
     if (rc)
         return rc;
-    print_skip(&R->grid_blobs, "grid_res default", "grid_res 1 (one cell)");
-    printf("  %-36s %zu cells, %.1f%% empty, mean majorant %.3f, one cell %.3f\n", "grid",
-           R->grid_blobs.grid_with.cells, 100.0 * R->grid_blobs.grid_with.empty_frac,
-           R->grid_blobs.grid_with.mean_maj, R->grid_blobs.grid_without.max_maj);
+    print_skip(&R->grid_blobs, "grids of the cost model", "grid_res 1 (one cell)");
+    print_grids(&R->grid_blobs.grid_with, R->grid_blobs.build_with_s,
+                &R->grid_blobs.grid_without, 0);
 
     printf(" (b) homogeneous medium: closed form vs marching (step 0.05), %d spp\n",
            HOMOG_SPP * scale);
@@ -1005,9 +1079,12 @@ static void print_json(int scale, int nproc, const char *cpu, const char *load_s
     json_skip(f, &R->grid);
     fprintf(f, ",\"grid\":{\"cells\":%zu,\"build_s\":%.6f,\"empty_frac\":%.4f,"
                "\"mean_majorant\":%.4f,\"one_cell_majorant\":%.4f,\"mean_sigma_t\":%.5f,"
-               "\"nonzero_frac\":%.4f},",
+               "\"nonzero_frac\":%.4f,\"thinned\":%s,\"mean_lookup_majorant\":%.5f,"
+               "\"lookups_per_sample\":%.3f,\"one_cell_lookups_per_sample\":%.3f},",
             g->cells, R->grid.build_with_s, g->empty_frac, g->mean_maj,
-            R->grid.grid_without.max_maj, g->mean_sigma_t, g->nonzero_frac);
+            R->grid.grid_without.max_maj, g->mean_sigma_t, g->nonzero_frac,
+            g->thinned ? "true" : "false", g->mean_lookup, g->lookups_per_sample,
+            R->grid.grid_without.lookups_per_sample);
     json_skip(f, &R->grid_blobs);
     fputc(',', f);
     json_skip(f, &R->closed_form);

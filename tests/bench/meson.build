@@ -3,11 +3,13 @@
 #
 # The link wraps xs_geom_intersect and xs_geom_occluded so the benchmark can count the
 # integrator's ray kinds and build a raw Embree mix in the same proportions (see the comment at
-# the top of bench_render.c); the wrappers only forward unless counting is switched on.
+# the top of bench_render.c), and xs_density_eval to count tracking's density lookups; the
+# wrappers only forward unless counting is switched on.
 bench_render = executable('bench_render', 'bench_render.c',
   dependencies : [worker_dep, thread_dep],
   c_args : ['-DXS_BENCH_SCALE=' + get_option('bench_scale').to_string()],
-  link_args : ['-Wl,--wrap=xs_geom_intersect', '-Wl,--wrap=xs_geom_occluded'])
+  link_args : ['-Wl,--wrap=xs_geom_intersect', '-Wl,--wrap=xs_geom_occluded',
+               '-Wl,--wrap=xs_density_eval'])
 
 benchmark('render', bench_render, suite : 'bench', timeout : 1800)
 
