@@ -3,11 +3,14 @@
  * for the majorant grid. See density.h for the contract.
  *
  * Each bound is built from the same IEEE operations as the evaluation, applied to the point of
- * the box that maximises the field (or to lattice/voxel extremes for noise and grids). Because
- * IEEE rounding is monotone, "this point maximises the exact expression" carries over to "its
- * rounded value is >= every rounded point value", so the bounds are conservative bit for bit
- * rather than up to an epsilon; the constant and height_exp bounds are even exact. Noise and
- * grids add a ~1e-12 margin for their interpolation rounding (noise.c, grid.c).
+ * the box that maximises the field (the corner for linear and height_exp, the closest point
+ * for each blob, the vertices of the pieces per lattice cell for each noise octave, the voxels
+ * for grids). Because IEEE rounding is monotone, "this point maximises the exact expression"
+ * carries over to "its rounded value is >= every rounded point value", so the bounds are
+ * conservative bit for bit rather than up to an epsilon; the constant, linear and height_exp
+ * bounds are even exact, and so is each noise octave's. Noise and grids add a ~1e-12 margin
+ * for their interpolation rounding (noise.c, grid.c). Sums of per-term maxima (octaves, blobs)
+ * are then narrowed by splitting the box (tight_max below).
  *
  * Blobs are truncated at 4 radii (the tail there is e^-16 ~ 1e-7 of the peak), which is what
  * gives them the finite support density.h promises; eval and bound truncate identically.

@@ -6,6 +6,12 @@
  * 1987), sampling each cell with its own majorant, so empty cells cost one DDA step and thin
  * cells few lookups.
  *
+ * The renderer's grids come from xs_majorant_grid_init_auto (majorant_auto.c): the resolution
+ * of least modelled cost among nested levels, walked alone or, usually, coarse (down to one
+ * cell) with its collisions thinned by the finest level (see xs_majorant_model_t), so that
+ * the density is looked up only about (fine majorant / sigma_t) times per real collision
+ * without paying a DDA step per fine cell.
+ *
  * Built once per scene, immutable afterwards, shared by threads.
  */
 #ifndef XS_WORKER_MAJORANT_H

@@ -19,7 +19,9 @@
  *   tracking: heterogeneous media with method = tracking. Free flight is spectral delta
  *     tracking (Kutz et al. 2017, the history-aware variant with throughput-weighted event
  *     probabilities) and transmittance is ratio tracking, both over the majorant grid walked
- *     by 3D-DDA, so empty cells are skipped and thin ones cost few lookups. Both are unbiased.
+ *     by 3D-DDA, so empty cells are skipped and thin ones cost few lookups; when the grid
+ *     choice (majorant.h) adds a fine grid, each tentative collision is first thinned by it,
+ *     and the density is looked up only at those it keeps. Both are unbiased.
  *
  * A medium without bounds fills the scene's box: all geometry, the camera and positional
  * lights, padded by 5% of its diagonal on every side; beyond it is vacuum, and rays escaping
