@@ -326,7 +326,7 @@ static double raw_max(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b)
  * And why it is tight: the answer is at most (a value attained in the box) + TIGHT_TOL * scale,
  * unless the budget ran out first (then it is still no larger than the raw bound).
  */
-#define TIGHT_MAX_BOUNDS 16 /* raw bounds per query, at most (the first included) */
+#define TIGHT_MAX_BOUNDS XS_DENSITY_BOUND_FULL /* raw bounds per query, at most (the first too) */
 #define TIGHT_TOL 0.02      /* of the field's scale: |amplitude|, or the largest blob density */
 #define TIGHT_MAX_BLOBS 64  /* more blobs near a box than this: the raw bound only */
 

@@ -34,8 +34,10 @@ double xs_density_eval(const xs_density_field_t *f, xs_vec3_t p);
  * bounds; for grids the largest voxel the box can reach. */
 double xs_density_max_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi);
 
-/* The same with at most max_bounds raw bounds (below 3: the raw bound alone, no splitting),
- * for callers that bound many small boxes and prefer speed to the last few percent. */
+/* The same with at most max_bounds raw bounds (below 3: the raw bound alone, no splitting;
+ * XS_DENSITY_BOUND_FULL or more: as xs_density_max_in_box), for callers that bound many small
+ * boxes and prefer speed to the last few percent. */
+#define XS_DENSITY_BOUND_FULL 16
 double xs_density_bound(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi, int max_bounds);
 
 /* What one xs_density_eval costs, in ns: a model from test_density's timings on this code,

@@ -167,7 +167,7 @@ int xs_majorant_grid_build(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, co
 int xs_majorant_grid_init_dims(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, const int n[3],
                                const xs_majorant_source_t *src, size_t n_src, xs_error_t *err)
 {
-    return xs_majorant_grid_build(g, lo, hi, n, src, n_src, 16, err);
+    return xs_majorant_grid_build(g, lo, hi, n, src, n_src, XS_DENSITY_BOUND_FULL, err);
 }
 
 int xs_majorant_grid_init(xs_majorant_grid_t *g, xs_vec3_t lo, xs_vec3_t hi, int max_res,

@@ -47,13 +47,9 @@
 #define AUTO_MAX_CELLS ((size_t)1 << 17)
 
 /* Levels of at most this many cells bound their cells with splitting (xs_density_bound with
- * 16 raw bounds); finer levels with AUTO_FINE_BOUNDS. */
-#ifndef AUTO_SPLIT_CELLS
+ * XS_DENSITY_BOUND_FULL raw bounds); finer levels with the raw bound alone, which their small
+ * cells make tight (and which is about 10 times cheaper for fBm noise). */
 #define AUTO_SPLIT_CELLS 2048
-#endif
-#ifndef AUTO_FINE_BOUNDS
-#define AUTO_FINE_BOUNDS 1
-#endif
 
 /* An axis is refined with the next level while its cells are at least this share of the
  * longest cell side. */
@@ -173,7 +169,7 @@ int xs_majorant_grid_init_auto(xs_majorant_grid_t *walk, xs_majorant_grid_t *fin
     while (n_slots < XS_MAJORANT_LEVELS_MAX) {
         /* Coarse levels are few cells, and pooling cannot make them as tight as splitting
          * does; fine levels are tight from their size, and many. */
-        int effort = cells_of(dims) <= AUTO_SPLIT_CELLS ? 16 : AUTO_FINE_BOUNDS;
+        int effort = cells_of(dims) <= AUTO_SPLIT_CELLS ? XS_DENSITY_BOUND_FULL : 1;
         rc = xs_majorant_grid_build(&g[n_slots], lo, hi, dims, src, n_src, effort, err);
         if (rc)
             goto fail;
