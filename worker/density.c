@@ -473,6 +473,25 @@ double xs_density_eval_cost_ns(const xs_density_field_t *f)
     return 50;
 }
 
+double xs_density_bound_cost_ns(const xs_density_field_t *f)
+{
+    switch (f->type) {
+    case XS_DENSITY_CONSTANT:
+        return 3;
+    case XS_DENSITY_HEIGHT_EXP:
+        return 10;
+    case XS_DENSITY_LINEAR:
+        return 5;
+    case XS_DENSITY_NOISE:
+        return 25 + 65.0 * f->fbm.octaves; /* a cell of majorant size overlaps 1-5 pieces */
+    case XS_DENSITY_BLOBS:
+        return 10 + 3.0 * (double)f->n_blobs;
+    case XS_DENSITY_GRID:
+        return 300; /* a tree walk over the voxels the cell reaches */
+    }
+    return 300;
+}
+
 bool xs_density_is_constant(const xs_density_field_t *f, double *value)
 {
     if (f->type != XS_DENSITY_CONSTANT)

@@ -44,6 +44,9 @@ double xs_density_bound(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi,
  * for choosing the majorant grid's resolution (a fixed figure, so the choice is deterministic). */
 double xs_density_eval_cost_ns(const xs_density_field_t *f);
 
+/* The same for the raw bound of a majorant cell (xs_density_bound with max_bounds 1). */
+double xs_density_bound_cost_ns(const xs_density_field_t *f);
+
 /* True for a constant field (the renderer then uses closed forms); *value gets the constant. */
 bool xs_density_is_constant(const xs_density_field_t *f, double *value);
 

@@ -76,6 +76,7 @@ typedef struct xs_majorant_model {
     double draw_ns;     /* one tentative collision of the walk: a uniform and a logarithm */
     double thin_ns;     /* the fine lookup and a uniform, per tentative collision */
     double density_ns;  /* a kept collision: the density lookups and the event */
+    double bound_ns;    /* bounding the density over one cell (all sources), for the build */
 } xs_majorant_model_t;
 
 #define XS_MAJORANT_LEVELS_MAX 16
@@ -94,7 +95,8 @@ typedef struct xs_majorant_choice {
 
 /*
  * Builds the grids over [lo, hi] of least modelled tracking cost. Candidates are nested levels
- * from about 4 cells along the longest axis to at most 2^17 cells, each tightened by the next
+ * from about 4 cells along the longest axis to at most 2^17 cells (fewer where model->bound_ns
+ * makes that more than about 0.2 s of building), each tightened by the next
  * (a cell's majorant is at most the largest of the finer cells it is made of), and the one-cell
  * grid; each may be walked alone or thinned by the finest level. *walk gets the walked grid;
  * *fine the thinning grid, or an empty one (sigma NULL) when walking alone is cheaper. choice

@@ -20,7 +20,8 @@
  * The candidates are nested levels: level 0 has about 4 cells along the longest axis and each
  * next level halves every axis whose cells are at least 3/4 of the longest cell side, so cells
  * stay close to cubes and a level's cells are unions of 1, 2, 4 or 8 cells of the next. All
- * levels up to AUTO_MAX_CELLS cells are built, fine to coarse tightening: each level's majorant
+ * levels up to AUTO_MAX_CELLS cells (fewer when bounding a cell is dear: the modelled build time
+ * stays under AUTO_BUILD_NS) are built, fine to coarse tightening: each level's majorant
  * becomes the smaller of its own bound and the largest majorant of the cells of the next level
  * it is made of (both bound the density over the cell, so the smaller one does too). The
  * one-cell grid is pooled from level 0 the same way. The finest level is the thinning grid.
@@ -42,9 +43,13 @@
 /* Cells of level 0 along the longest axis. */
 #define AUTO_BASE_RES 4
 
-/* No level with more cells than this is built (2^17: about 0.05-0.2 s for fBm noise, and a
+/* No level with more cells than this is built (2^17: about 0.04-0.15 s for fBm noise, and a
  * fine grid of 512 KiB). */
 #define AUTO_MAX_CELLS ((size_t)1 << 17)
+
+/* Modelled build time the levels may take together, in ns (bound_ns per cell of all levels;
+ * the finest holds about 7/8 of them): keeps scenes of many blobs from building for seconds. */
+#define AUTO_BUILD_NS 2e8
 
 /* Levels of at most this many cells bound their cells with splitting (xs_density_bound with
  * XS_DENSITY_BOUND_FULL raw bounds); finer levels with the raw bound alone, which their small
@@ -179,7 +184,8 @@ int xs_majorant_grid_init_auto(xs_majorant_grid_t *walk, xs_majorant_grid_t *fin
             base_dims(ext, next);
         else
             next_dims(ext, dims, next);
-        if (cells_of(next) > AUTO_MAX_CELLS || cells_of(next) == cells_of(dims))
+        if (cells_of(next) > AUTO_MAX_CELLS || cells_of(next) == cells_of(dims) ||
+            (double)cells_of(next) * (8.0 / 7.0) * model->bound_ns > AUTO_BUILD_NS)
             break;
         memcpy(dims, next, sizeof dims);
     }

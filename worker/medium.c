@@ -134,8 +134,10 @@ int xs_media_init(xs_media_t *M, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 scen
                                          .thin_ns = TRACK_THIN_NS,
                                          .density_ns = TRACK_EVENT_NS};
             for (size_t i = 0; i < M->n; i++)
-                if (!M->m[i].empty)
+                if (!M->m[i].empty) {
                     model.density_ns += xs_density_eval_cost_ns(M->m[i].density);
+                    model.bound_ns += xs_density_bound_cost_ns(M->m[i].density);
+                }
             rc = xs_majorant_grid_init_auto(&M->grid, &M->fine, M->lo, M->hi, src, M->n, &model,
                                             &M->grid_choice, err);
             M->has_fine = M->fine.sigma != NULL;

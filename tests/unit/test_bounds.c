@@ -622,8 +622,10 @@ static void test_bench_fog_ratio(void)
     const double sigma_t = 0.85;
     xs_majorant_source_t src = {.lo = lo, .hi = hi, .sigma_t_max = sigma_t, .density = f};
     /* The renderer's model (worker/medium.c: draw 25, thin 12, event 20 + the lookup). */
-    xs_majorant_model_t model = {
-        .draw_ns = 25, .thin_ns = 12, .density_ns = 20 + xs_density_eval_cost_ns(f)};
+    xs_majorant_model_t model = {.draw_ns = 25,
+                                 .thin_ns = 12,
+                                 .density_ns = 20 + xs_density_eval_cost_ns(f),
+                                 .bound_ns = xs_density_bound_cost_ns(f)};
     xs_majorant_grid_t walk, fine;
     xs_majorant_choice_t ch;
     xs_error_t err = {0};
