@@ -19,7 +19,9 @@
  *   tracking: heterogeneous media with method = tracking. Free flight is spectral delta
  *     tracking (Kutz et al. 2017, the history-aware variant with throughput-weighted event
  *     probabilities) and transmittance is ratio tracking, both over the majorant grid walked
- *     by 3D-DDA, so empty cells are skipped and thin ones cost few lookups. Both are unbiased.
+ *     by 3D-DDA, so empty cells are skipped and thin ones cost few lookups; when the grid
+ *     choice (majorant.h) adds a fine grid, each tentative collision is first thinned by it,
+ *     and the density is looked up only at those it keeps. Both are unbiased.
  *
  * A medium without bounds fills the scene's box: all geometry, the camera and positional
  * lights, padded by 5% of its diagonal on every side; beyond it is vacuum, and rays escaping
@@ -72,7 +74,8 @@ typedef struct xs_coeffs {
 } xs_coeffs_t;
 
 typedef struct xs_media_opts {
-    int grid_res; /* majorant cells along the longest axis; 0 = default (32); 1 = one cell */
+    int grid_res; /* majorant cells along the longest axis; 0 = chosen by the cost model
+                     (xs_majorant_grid_init_auto); 1 = one cell */
 } xs_media_opts_t;
 
 typedef struct xs_media {
@@ -86,6 +89,9 @@ typedef struct xs_media {
     bool emissive;
     bool has_grid;
     xs_majorant_grid_t grid;
+    bool has_fine;           /* tracking thins the walk's collisions by a finer grid */
+    xs_majorant_grid_t fine; /* that grid (same box, nested in grid's cells) */
+    xs_majorant_choice_t grid_choice; /* what the choice of grids compared (grid_res 0) */
 } xs_media_t;
 
 /* scene_lo/hi: the box unbounded media fill (before padding). */
