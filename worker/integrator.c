@@ -460,8 +460,8 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                  * environment: there the light scattered in is about what the sky sends (a
                  * furnace: exactly), and the binary choice between the two is the quieter. */
                 xs_v3 end_le;
-                bool ends_lit = found &&
-                                ray_end_light(w, found, &hit, o, d, &mv, prev_pdf, prev_lt, &end_le);
+                bool ends_lit =
+                    found && ray_end_light(w, found, &hit, o, d, &mv, prev_pdf, prev_lt, &end_le);
                 if (ends_lit && !xs_v3_is_zero(end_le))
                     add_light(&L, xs_v3_mul(xs_v3_mul(beta, end_le),
                                             xs_media_transmittance(M, o, d, tmax, s)),

@@ -466,7 +466,8 @@ static void trace_path(share_job_t *j, uint64_t index, uint64_t *rays, uint64_t 
         if (!xs_bsdf_sample(&bs, wo, v1, v2, v3, &smp))
             return;
         xs_v3 weight = xs_v3_scale(smp.weight, shading_correction(hit.ns, hit.ng, wo, smp.wi));
-        if (mat->type == XS_MAT_DIELECTRIC && xs_v3_dot(smp.wi, hit.ng) * xs_v3_dot(wo, hit.ng) < 0) {
+        bool refracted = xs_v3_dot(smp.wi, hit.ng) * xs_v3_dot(wo, hit.ng) < 0;
+        if (mat->type == XS_MAT_DIELECTRIC && refracted) {
             /* Refraction: the sample's weight carries radiance's 1/eta^2, which importance
              * (what a light path carries) does not. */
             double eta = bs.entering ? mat->ior : 1.0 / mat->ior;
