@@ -4,15 +4,18 @@
 # bits as `xsworker render`; tiles finished before the kill are not rendered again (each has
 # exactly one attempt header in its log), except one whose file was damaged while the daemon
 # was down, which is found unsound and rendered again; a queued job submitted before the kill
-# runs too.
+# runs too. The scene's sphere is chrome, so light tracing's shares (written beside the tiles
+# that carry them) must survive the restart too.
 . "$(dirname "$0")/xsd_lib.sh"
 
-reference "$ROOT/scene.json" gold 2048 "$TMP/ref-slow.exr"
-reference "$ROOT/scene.json" xs 4 "$TMP/ref-xs.exr"
+"$JSONTOOL" set materials.red '{"type": "conductor", "albedo": [0.9, 0.9, 0.9], "roughness": 0.1}' \
+    <"$ROOT/scene.json" >"$ROOT/chrome.json"
+reference "$ROOT/chrome.json" gold 2048 "$TMP/ref-slow.exr"
+reference "$ROOT/chrome.json" xs 4 "$TMP/ref-xs.exr"
 
 start_xsd --workers 2
-id=$(submit '{"scene_path": "scene.json", "render": {"mode": "gold", "max_spp": 2048}}')
-queued=$(submit '{"scene_path": "scene.json", "render": {"mode": "xs", "max_spp": 4}}')
+id=$(submit '{"scene_path": "chrome.json", "render": {"mode": "gold", "max_spp": 2048}}')
+queued=$(submit '{"scene_path": "chrome.json", "render": {"mode": "xs", "max_spp": 4}}')
 two_done() {
     local n
     n=$(api GET "/v1/jobs/$id" | jget tiles.done)
@@ -46,6 +49,8 @@ wait_state "$id" done 60
 wait_state "$queued" done 60
 fetch_result "$id" "$TMP/resumed.exr"
 same_bits "$TMP/ref-slow.exr" "$TMP/resumed.exr" "job resumed after kill -9 of xsd"
+"$EXRTOOL" stat "$TMP/resumed.exr" | grep -q "attr xs.light_paths" ||
+    fail "the resumed job has no light tracing"
 fetch_result "$queued" "$TMP/queued.exr"
 same_bits "$TMP/ref-xs.exr" "$TMP/queued.exr" "job queued before kill -9 of xsd"
 for t in $(cat "$TMP/done_before"); do
