@@ -87,10 +87,16 @@ report=$out/results.md
 say() { echo "$*" | tee -a "$report"; }
 
 # edit SRC DST PY: writes DST, the scene SRC after the Python statements PY on the dict s.
+# edit SRC DST PYTHON: the scene with PYTHON applied to it (as s), its mesh files made
+# absolute so that the copy still finds them (renders pass --scene-root /).
 edit() {
     python3 - "$1" "$2" "$3" <<'EOF' || die "cannot edit $1"
-import json, sys
+import json, os, sys
 s = json.load(open(sys.argv[1]))
+for sh in s.get("shapes", []):
+    if "file" in sh:
+        sh["file"] = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(sys.argv[1])),
+                                                   sh["file"]))
 exec(sys.argv[3])
 json.dump(s, open(sys.argv[2], "w"))
 EOF
@@ -99,7 +105,7 @@ EOF
 # cpu_render BIN SCENE OUT SPP: renders gold; prints the CPU seconds.
 cpu_render() {
     local TIMEFORMAT='%U %S' t
-    t=$({ time "$1" render "$2" -o "$3" --mode gold --max-spp "$4" --threads 2 --quiet \
+    t=$({ time "$1" render "$2" -o "$3" --mode gold --max-spp "$4" --threads 2 --scene-root / --quiet \
         >/dev/null 2>"$3.log"; } 2>&1) || { cat "$3.log" >&2; die "render failed: $2"; }
     awk '{printf "%.3f", $1 + $2}' <<<"$t"
 }
