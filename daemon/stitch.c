@@ -52,27 +52,40 @@ static void tile_path(char *buf, size_t n, const char *dir, size_t t)
 
 static int64_t attr_int(const xs_image_t *img, const char *name);
 
-/* The light-tracing share s that tile t carries (worker/lighttrace.h): beside the tile, named
- * as worker/tile.h says, with its checksum. */
-static bool read_share(const task_t *k, size_t t, int s, xs_image_t **out)
+/* Reads path after checking its checksum (proto/tilesum.h); what: "tile" or "light share",
+ * for the log. */
+static bool read_checked(const char *path, const char *what, xs_image_t **out)
 {
     *out = NULL;
-    char path[4200];
-    snprintf(path, sizeof path, "%s/tiles/tile-%04zu.light-%d.exr", k->dir, t, s);
     char why[600];
     if (!xs_tilesum_verify(path, why, sizeof why)) {
-        fprintf(stderr, "xsd: light share %s is unsound: %s\n", path, why);
+        fprintf(stderr, "xsd: %s %s is unsound: %s\n", what, path, why);
         return false;
     }
-    xs_image_t *img = NULL;
     xs_error_t err = {0};
-    if (xs_exr_read(path, &img, &err) ||
-        xs_lightsum_check(img, k->width, k->height, s, &err)) {
-        fprintf(stderr, "xsd: light share %s is unusable: %s\n", path, err.message);
-        xs_image_free(img);
+    if (xs_exr_read(path, out, &err)) {
+        fprintf(stderr, "xsd: %s %s is unreadable: %s\n", what, path, err.message);
+        *out = NULL;
         return false;
     }
-    *out = img;
+    return true;
+}
+
+/* The light-tracing share s that tile t carries (worker/lighttrace.h), beside the tile. */
+static bool read_share(const task_t *k, size_t t, int s, xs_image_t **out)
+{
+    char tile[4200], path[4300];
+    tile_path(tile, sizeof tile, k->dir, t);
+    if (xs_lightsum_share_path(path, sizeof path, tile, s) ||
+        !read_checked(path, "light share", out))
+        return false;
+    xs_error_t err = {0};
+    if (xs_lightsum_check(*out, k->width, k->height, s, &err)) {
+        fprintf(stderr, "xsd: light share %s is unusable: %s\n", path, err.message);
+        xs_image_free(*out);
+        *out = NULL;
+        return false;
+    }
     return true;
 }
 
@@ -108,17 +121,9 @@ static bool read_sound(const task_t *k, size_t t, xs_image_t **out)
     tile_path(path, sizeof path, k->dir, t);
     if (access(path, F_OK))
         return false;
-    char why[600];
-    if (!xs_tilesum_verify(path, why, sizeof why)) {
-        fprintf(stderr, "xsd: tile %s is unsound: %s\n", path, why);
-        return false;
-    }
     xs_image_t *img = NULL;
-    xs_error_t err = {0};
-    if (xs_exr_read(path, &img, &err)) {
-        fprintf(stderr, "xsd: tile %s is unreadable: %s\n", path, err.message);
+    if (!read_checked(path, "tile", &img))
         return false;
-    }
     const xs_stitch_tile_t *r = &k->tiles[t];
     bool ok = img->width == k->width && img->height == k->height && img->x0 == r->x0 &&
               img->y0 == r->y0 && img->x1 == r->x1 && img->y1 == r->y1;

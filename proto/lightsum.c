@@ -3,10 +3,22 @@
  */
 #include "lightsum.h"
 
+#include <stdio.h>
+#include <string.h>
+
 void xs_lightsum_anchor(int width, int height, int share, int *x, int *y)
 {
     *x = (int)(((2 * (long long)share + 1) * width) / (2 * XS_LIGHTSUM_SHARES));
     *y = height / 2;
+}
+
+int xs_lightsum_share_path(char *buf, size_t n, const char *tile_path, int share)
+{
+    size_t len = strlen(tile_path);
+    if (len >= 4 && !strcmp(tile_path + len - 4, ".exr"))
+        len -= 4;
+    int w = snprintf(buf, n, "%.*s.light-%d.exr", (int)len, tile_path, share);
+    return w < 0 || (size_t)w >= n ? -1 : 0;
 }
 
 bool xs_lightsum_carries(int width, int height, int share, int x0, int y0, int x1, int y1)

@@ -11,6 +11,7 @@
 #define XS_PROTO_LIGHTSUM_H
 
 #include <stdbool.h>
+#include <stddef.h>
 
 #include "image.h"
 
@@ -22,6 +23,10 @@ void xs_lightsum_anchor(int width, int height, int share, int *x, int *y);
 
 /* True if the rectangle [x0, x1) x [y0, y1) holds share s's anchor. */
 bool xs_lightsum_carries(int width, int height, int share, int x0, int y0, int x1, int y1);
+
+/* Where the share s a tile carries is written: the tile's path with its ".exr" replaced by
+ * ".light-S.exr" (tiles/tile-0003.exr -> tiles/tile-0003.light-1.exr). -1 if it does not fit. */
+int xs_lightsum_share_path(char *buf, size_t n, const char *tile_path, int share);
 
 /* Checks that img is share `share` of a width x height film: full display and data window,
  * channels R, G, B, xs.light_share = share. */

@@ -223,15 +223,6 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
     return 0;
 }
 
-int xs_tile_share_path(char *buf, size_t n, const char *tile_path, int share)
-{
-    size_t len = strlen(tile_path);
-    if (len >= 4 && !strcmp(tile_path + len - 4, ".exr"))
-        len -= 4;
-    int w = snprintf(buf, n, "%.*s.light-%d.exr", (int)len, tile_path, share);
-    return w < 0 || (size_t)w >= n ? -1 : 0;
-}
-
 int xs_tile_write_shares(const char *tile_path, xs_image_t *const shares[XS_LT_SHARES],
                          xs_error_t *err)
 {
@@ -239,7 +230,7 @@ int xs_tile_write_shares(const char *tile_path, xs_image_t *const shares[XS_LT_S
         if (!shares[k])
             continue;
         char path[4200];
-        if (xs_tile_share_path(path, sizeof path, tile_path, k))
+        if (xs_lightsum_share_path(path, sizeof path, tile_path, k))
             return xs_error_set(err, XS_EINVALID_FIELD, NULL, "path too long: %s", tile_path);
         int rc = xs_exr_write(path, shares[k], err);
         if (!rc)

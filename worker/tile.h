@@ -47,11 +47,7 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
                    xs_image_t **out, xs_image_t *shares[XS_LT_SHARES], xs_render_stats_t *stats,
                    xs_error_t *err);
 
-/* Where the share s a tile carries is written: the tile's path with its ".exr" replaced by
- * ".light-S.exr" (tiles/tile-0003.exr -> tiles/tile-0003.light-1.exr). -1 if it does not fit. */
-int xs_tile_share_path(char *buf, size_t n, const char *tile_path, int share);
-
-/* Writes the shares (NULL entries skipped) next to tile_path, each as EXR plus its checksum
+/* Writes the shares (NULL entries skipped) next to tile_path (xs_lightsum_share_path), each as EXR plus its checksum
  * (proto/tilesum.h); the caller writes the tile itself afterwards, so a tile on disk always
  * has its shares. */
 int xs_tile_write_shares(const char *tile_path, xs_image_t *const shares[XS_LT_SHARES],

@@ -417,12 +417,10 @@ static int cmd_stitch(const char *out, int n, char **tiles)
                     *xs_image_at(frame, c, x, y) = *xs_image_at(t, tc, x, y);
         }
         xs_image_free(t);
-        size_t len = strlen(tiles[i]);
-        if (len >= 4 && !strcmp(tiles[i] + len - 4, ".exr"))
-            len -= 4;
         for (int k = 0; k < XS_LIGHTSUM_SHARES; k++) {
             char path[4200];
-            snprintf(path, sizeof path, "%.*s.light-%d.exr", (int)len, tiles[i], k);
+            if (xs_lightsum_share_path(path, sizeof path, tiles[i], k))
+                goto done;
             FILE *f = fopen(path, "rb");
             if (!f)
                 continue;
