@@ -60,3 +60,14 @@ tasks_on_nodes() { squeue -h -t R -o '%N' | sort -u | grep -c .; }
 # A worker wrapper line that records every task's run: "JOBNAME TILE NODE START" in
 # $ctl/runs (not the prepass, which runs the same --worker on the daemon's machine, no XS_TILE).
 RECORD_RUN='[ -z "${XS_TILE:-}" ] || echo "${SLURM_JOB_NAME:-?} $t $(hostname) $(date +%s.%N)" >>"$ctl/runs"'
+
+# nodes_start WRAP_BODY: the usual start of a test here: a 3-node cluster, the gold reference
+# ($TMP/ref-gold.exr, slurm_gold_ref), and the worker wrapper ($TMP/wrap.sh, slurm_wrap) that
+# records every run ($RECORD_RUN) and then runs WRAP_BODY; t0 is when the cluster was up.
+nodes_start() {
+    cluster_up 3
+    t0=$SECONDS
+    slurm_gold_ref
+    slurm_wrap "$RECORD_RUN
+$1"
+}

@@ -9,12 +9,7 @@
 . "$(dirname "$0")/xsd_lib.sh"
 . "$(dirname "$0")/slurm_lib.sh"
 . "$(dirname "$0")/slurm_nodes_lib.sh"
-cluster_up 3
-t0=$SECONDS
-slurm_gold_ref
-
-slurm_wrap "$RECORD_RUN"'
-if [ "$(hostname)" = xsn2 ]; then echo "wrap: the worker crashes on $(hostname)" >&2; exit 3; fi'
+nodes_start 'if [ "$(hostname)" = xsn2 ]; then echo "wrap: the worker crashes on $(hostname)" >&2; exit 3; fi'
 
 check "srun -N3 hostname names three nodes: $(srun -N3 hostname 2>&1 | sort | tr '\n' ' ')" \
     test "$(timeout 60 srun -N3 hostname | sort -u | tr '\n' ' ')" = "xsn1 xsn2 xsn3 "

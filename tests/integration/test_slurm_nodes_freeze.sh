@@ -8,12 +8,7 @@
 . "$(dirname "$0")/xsd_lib.sh"
 . "$(dirname "$0")/slurm_lib.sh"
 . "$(dirname "$0")/slurm_nodes_lib.sh"
-cluster_up 3
-t0=$SECONDS
-slurm_gold_ref
-
-slurm_wrap "$RECORD_RUN"'
-if [ -e "$ctl/sleep-$t" ]; then rm -f "$ctl/sleep-$t"; sleep 5; fi'
+nodes_start 'if [ -e "$ctl/sleep-$t" ]; then rm -f "$ctl/sleep-$t"; sleep 5; fi'
 echo 5 >"$TMP/ctl/sleep-1"
 
 start_slurm_xsd --workers 3 --worker "$TMP/wrap.sh"

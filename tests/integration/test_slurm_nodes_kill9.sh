@@ -7,12 +7,7 @@
 . "$(dirname "$0")/xsd_lib.sh"
 . "$(dirname "$0")/slurm_lib.sh"
 . "$(dirname "$0")/slurm_nodes_lib.sh"
-cluster_up 3
-t0=$SECONDS
-slurm_gold_ref
-
-slurm_wrap "$RECORD_RUN"'
-if [ -e "$ctl/sleep-$t" ]; then sleep "$(cat "$ctl/sleep-$t")"; fi'
+nodes_start 'if [ -e "$ctl/sleep-$t" ]; then sleep "$(cat "$ctl/sleep-$t")"; fi'
 for t in $(seq 3 11); do echo 60 >"$TMP/ctl/sleep-$t"; done
 
 start_slurm_xsd --workers 3 --worker "$TMP/wrap.sh"
