@@ -308,6 +308,106 @@ static double raw_max(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b)
     return 0;
 }
 
+/* Signed distance component from c to the farthest point of [lo, hi]. */
+static inline double farthest_delta(double c, double lo, double hi)
+{
+    return c - lo > hi - c ? lo - c : hi - c;
+}
+
+double xs_density_min_in_box(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t b)
+{
+    switch (f->type) {
+    case XS_DENSITY_CONSTANT:
+        return f->value;
+    case XS_DENSITY_HEIGHT_EXP:
+        /* The other end of raw_max's: the top for falloff > 0, the bottom for < 0. */
+        if (f->neg_falloff == 0)
+            return height_exp_at(f, f->y0);
+        return height_exp_at(f, f->neg_falloff < 0 ? b.y : a.y);
+    case XS_DENSITY_LINEAR: {
+        const xs_vec3_t g = f->gradient;
+        double tx = g.x > 0 ? g.x * a.x : g.x < 0 ? g.x * b.x : 0;
+        double ty = g.y > 0 ? g.y * a.y : g.y < 0 ? g.y * b.y : 0;
+        double tz = g.z > 0 ? g.z * a.z : g.z < 0 ? g.z * b.z : 0;
+        double v = f->offset + tx + ty + tz;
+        return v > 0 && isfinite(v) ? v : 0;
+    }
+    case XS_DENSITY_NOISE:
+        return noise_from_fbm(f, xs_fbm_bound(&f->fbm, a, b, f->amplitude < 0));
+    case XS_DENSITY_BLOBS: {
+        /* Each blob falls off with distance: its least value is at the farthest box point. */
+        double sum = 0;
+        for (size_t i = 0; i < f->n_blobs; i++) {
+            const blob_t *bl = &f->blobs[i];
+            sum += blob_term(bl, farthest_delta(bl->cx, a.x, b.x),
+                             farthest_delta(bl->cy, a.y, b.y), farthest_delta(bl->cz, a.z, b.z));
+        }
+        return isfinite(sum) ? sum : 0;
+    }
+    case XS_DENSITY_GRID:
+        return 0; /* voxels may be empty anywhere: no cheap lower bound */
+    }
+    return 0;
+}
+
+bool xs_density_has_line_integral(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi)
+{
+    if (f->type == XS_DENSITY_HEIGHT_EXP) {
+        /* Below the evaluation's exponent clamp everywhere in the box (with a margin for
+         * points that rounding puts a hair outside it). */
+        double e0 = f->neg_falloff * (lo.y - f->y0), e1 = f->neg_falloff * (hi.y - f->y0);
+        return fmax(e0, e1) < HEIGHT_EXP_MAX_EXPONENT - 10.0;
+    }
+    return f->type == XS_DENSITY_CONSTANT || f->type == XS_DENSITY_LINEAR;
+}
+
+bool xs_density_line_integral(const xs_density_field_t *f, xs_vec3_t o, xs_vec3_t d, double t0,
+                              double t1, double *out)
+{
+    double len = t1 - t0;
+    *out = 0;
+    if (!(len > 0))
+        return true;
+    switch (f->type) {
+    case XS_DENSITY_CONSTANT:
+        *out = f->value * len;
+        return true;
+    case XS_DENSITY_HEIGHT_EXP: {
+        /* base e^(e0 + k (t - t0)) over [t0, t1], with e0 the exponent at t0 and k its slope:
+         * base e^e0 (e^(k len) - 1) / k, through expm1 so that a level ray (k -> 0) stays
+         * exact. Only where the evaluation's exponent clamp is not reached on the segment. */
+        double e0 = f->neg_falloff * (o.y + t0 * d.y - f->y0);
+        double e1 = f->neg_falloff * (o.y + t1 * d.y - f->y0);
+        if (!(fmax(e0, e1) < HEIGHT_EXP_MAX_EXPONENT))
+            return false;
+        double k = f->neg_falloff * d.y;
+        double v = f->base * exp(e0);
+        *out = k == 0 ? v * len : v * (expm1(k * len) / k);
+        return isfinite(*out);
+    }
+    case XS_DENSITY_LINEAR: {
+        /* max(0, A + B t): the part of the segment where it is positive, by the trapezoid. */
+        double A = f->offset + f->gradient.x * o.x + f->gradient.y * o.y + f->gradient.z * o.z;
+        double B = f->gradient.x * d.x + f->gradient.y * d.y + f->gradient.z * d.z;
+        double a = t0, b = t1;
+        if (B != 0) {
+            double tz = -A / B;
+            if (B > 0 && tz > a)
+                a = fmin(tz, b);
+            if (B < 0 && tz < b)
+                b = fmax(tz, a);
+        } else if (!(A > 0)) {
+            return true;
+        }
+        if (b > a)
+            *out = fmax(0.0, 0.5 * ((A + B * a) + (A + B * b)) * (b - a));
+        return isfinite(*out);
+    }
+    default:
+        return false;
+    }
+}
+
 /*
  * Splitting: the noise bound is the sum of each octave's exact maximum and the blob bound the
  * sum of each blob's, and a sum of maxima exceeds the maximum of the sum where the terms peak

@@ -40,6 +40,24 @@ double xs_density_max_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_
 #define XS_DENSITY_BOUND_FULL 16
 double xs_density_bound(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi, int max_bounds);
 
+/* A lower bound of the density over the closed box [lo, hi] from the field's structure
+ * (no splitting): exact for constant, height_exp and linear fields, the sum of each noise
+ * octave's exact minimum or of each blob's value at its farthest box point, 0 for grids. The
+ * residual ratio tracker's control (residual.h) is built from it; a bound that is too low
+ * only costs noise there. */
+double xs_density_min_in_box(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi);
+
+/* True for fields whose integral along any segment inside the box [lo, hi] has a closed form
+ * (xs_density_line_integral): constant, linear, and height_exp where it stays below its
+ * exponent clamp. */
+bool xs_density_has_line_integral(const xs_density_field_t *f, xs_vec3_t lo, xs_vec3_t hi);
+
+/* The integral of the density along o + t d over [t0, t1] (d need not be unit; the result is
+ * in units of t), in closed form. False where there is none (other fields, or a height_exp
+ * segment that reaches the evaluation's exponent clamp): then *out is meaningless. */
+bool xs_density_line_integral(const xs_density_field_t *f, xs_vec3_t o, xs_vec3_t d, double t0,
+                              double t1, double *out);
+
 /* What one xs_density_eval costs, in ns: a model from test_density's timings on this code,
  * for choosing the majorant grid's resolution (a fixed figure, so the choice is deterministic). */
 double xs_density_eval_cost_ns(const xs_density_field_t *f);

@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "phase.h"
+#include "residual.h"
 
 #define PC_MAX_MEDIA 16        /* closed form only for up to this many homogeneous media */
 #define MARCH_MAX_STEPS 100000 /* a marched ray never takes more steps than this */
@@ -149,6 +150,16 @@ int xs_media_init(xs_media_t *M, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 scen
         }
         M->has_grid = true;
     }
+    if (!M->pc) {
+        M->residual = calloc(1, sizeof *M->residual);
+        int rc = M->residual ? xs_residual_init(M->residual, M, err)
+                             : xs_error_set(err, XS_ENOMEM, NULL,
+                                            "out of memory for the control grid");
+        if (rc) {
+            xs_media_close(M);
+            return rc;
+        }
+    }
     return 0;
 }
 
@@ -160,6 +171,8 @@ void xs_media_close(xs_media_t *M)
     if (M->has_grid)
         xs_majorant_grid_close(&M->grid);
     xs_majorant_grid_close(&M->fine);
+    xs_residual_close(M->residual);
+    free(M->residual);
     memset(M, 0, sizeof *M);
 }
 
@@ -277,8 +290,8 @@ static bool clip_box(xs_v3 lo, xs_v3 hi, xs_v3 o, xs_v3 d, double tmin, double t
 
 /* o + t d against one medium's region: its world box, and for a transformed medium the
  * local box too, with the ray mapped into its frame (same t: the map is affine). */
-static bool clip_medium(const xs_medium_rt_t *m, xs_v3 o, xs_v3 d, double tmin, double tmax,
-                        double *t0, double *t1)
+bool xs_medium_clip(const xs_medium_rt_t *m, xs_v3 o, xs_v3 d, double tmin, double tmax,
+                    double *t0, double *t1)
 {
     if (m->empty || !clip_box(m->lo, m->hi, o, d, tmin, tmax, t0, t1))
         return false;
@@ -333,7 +346,7 @@ static bool pc_init_mode(pc_iter_t *it, const xs_media_t *M, xs_v3 o, xs_v3 d, d
     it->bp[n++] = it->ta;
     for (size_t i = 0; i < M->n; i++) {
         double a, b;
-        if (!clip_medium(&M->m[i], o, d, it->ta, it->tb, &a, &b))
+        if (!xs_medium_clip(&M->m[i], o, d, it->ta, it->tb, &a, &b))
             continue;
         if (a > it->ta)
             it->bp[n++] = a;
@@ -692,7 +705,8 @@ xs_v3 xs_media_transmittance(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax,
     if (!M->n)
         return xs_v3_splat(1.0);
     if (!M->pc)
-        return ratio_tracking(M, o, d, tmax, s, NULL);
+        return M->residual ? xs_residual_transmittance(M->residual, M, o, d, tmax, s)
+                           : ratio_tracking(M, o, d, tmax, s, NULL);
     pc_iter_t it;
     xs_v3 tau = {0, 0, 0};
     if (pc_init(&it, M, o, d, tmax)) {

@@ -18,10 +18,11 @@
  *
  *   tracking: heterogeneous media with method = tracking. Free flight is spectral delta
  *     tracking (Kutz et al. 2017, the history-aware variant with throughput-weighted event
- *     probabilities) and transmittance is ratio tracking, both over the majorant grid walked
+ *     probabilities) and emission is ratio tracking, both over the majorant grid walked
  *     by 3D-DDA, so empty cells are skipped and thin ones cost few lookups; when the grid
  *     choice (majorant.h) adds a fine grid, each tentative collision is first thinned by it,
- *     and the density is looked up only at those it keeps. Both are unbiased.
+ *     and the density is looked up only at those it keeps. Both are unbiased. Transmittance
+ *     is residual ratio tracking over a control grid of its own (residual.h).
  *
  * A medium without bounds fills the scene's box: all geometry, the camera and positional
  * lights, padded by 5% of its diagonal on every side; beyond it is vacuum, and rays escaping
@@ -92,6 +93,8 @@ typedef struct xs_media {
     bool has_fine;           /* tracking thins the walk's collisions by a finer grid */
     xs_majorant_grid_t fine; /* that grid (same box, nested in grid's cells) */
     xs_majorant_choice_t grid_choice; /* what the choice of grids compared (grid_res 0) */
+    struct xs_residual *residual; /* tracking: the control grid the transmittance uses
+                                     (residual.h), owned; NULL otherwise */
 } xs_media_t;
 
 /* scene_lo/hi: the box unbounded media fill (before padding). */
@@ -109,6 +112,11 @@ double xs_medium_density_at(const xs_medium_rt_t *m, xs_v3 p);
 /* Mixture phase function value and sampling at a point's coefficients. */
 double xs_coeffs_phase_eval(const xs_coeffs_t *c, xs_v3 wo, xs_v3 wi);
 double xs_coeffs_phase_sample(const xs_coeffs_t *c, xs_v3 wo, xs_sampler_t *s, xs_v3 *wi);
+
+/* Clips o + t d, t in [tmin, tmax], to one medium's region (its box, and for a transformed
+ * medium its local box in its own frame). False if the ray misses it or it is empty. */
+bool xs_medium_clip(const xs_medium_rt_t *m, xs_v3 o, xs_v3 d, double tmin, double tmax,
+                    double *t0, double *t1);
 
 /* Clips o + t d (d unit), t in [tmin, tmax], to the media domain. */
 bool xs_media_clip(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmin, double tmax, double *t0,
@@ -131,8 +139,8 @@ typedef struct xs_flight {
 void xs_media_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_v3 *beta,
                           xs_v3 *L, xs_sampler_t *s, xs_flight_t *f);
 
-/* Transmittance along o + t d, t in [0, tmax]: exact or quadrature in pc mode, ratio
- * tracking otherwise. */
+/* Transmittance along o + t d, t in [0, tmax]: exact or quadrature in pc mode, residual ratio
+ * tracking (residual.h) otherwise. */
 xs_v3 xs_media_transmittance(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax,
                              xs_sampler_t *s);
 

@@ -13,6 +13,7 @@ worker_sources = files(
   'sph_rect.c',
   'light_tree.c',
   'medium.c',
+  'residual.c',
   'world.c',
   'integrator.c',
   'integrator_ref.c',
