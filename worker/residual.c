@@ -21,8 +21,9 @@ static const int LEVELS[] = {1, 2, 4, 8, 16, 24, 32, 48, 64};
 /* Cost model, ns (fixed figures, so that the choice depends on the scene only): a DDA cell
  * crossing, a collision's uniform, logarithm and bookkeeping besides the density lookups, and
  * what a unit of residual rate costs in variance, as the render time that would buy the same
- * noise back (chosen among 300, 1000 and 4000 by noise per CPU second on the paper scenes:
- * 4000 picks grids too fine for balls_a's fog, 300 too coarse for statue's blobs). */
+ * noise back (chosen among 300, 1000 and 4000 by noise per CPU second on the paper scenes, with
+ * a control midway between the bounds: 4000 picked grids too fine for balls_a's fog, 300 too
+ * coarse for statue's blobs). */
 #define CROSSING_NS 15.0
 #define COLLISION_NS 33.0
 #define VARIANCE_NS 1000.0
@@ -118,9 +119,12 @@ static double cell_control(const xs_media_t *M, const bool *analytic, xs_v3 clo,
     double mu = 0;
     for (int a = 0; a < 3; a++) {
         double l = axis(slo, a), h = axis(shi, a);
-        control[a] = (float)(0.5 * (l + h));
-        /* The rate bounds |sigma_t - control| with the control as stored. */
-        mu = fmax(mu, fmax(h - (double)control[a], (double)control[a] - l));
+        /* The lower bound as stored, rounded down, so the control never exceeds sigma_t. */
+        float cf = (float)l;
+        if ((double)cf > l)
+            cf = nextafterf(cf, 0.0f);
+        control[a] = cf;
+        mu = fmax(mu, h - (double)cf);
     }
     return mu * (1.0 + 16 * DBL_EPSILON);
 }
