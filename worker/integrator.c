@@ -67,6 +67,81 @@ static double mis3(double a, double b, double c)
     return a2 / (a2 + b * b + c * c);
 }
 
+/* The density with which a medium vertex x continues in direction wi, given the phase
+ * function's value ph there: phase sampling alone, or mixed with the glow strategy. */
+static double medium_dir_pdf(const xs_world_t *w, xs_v3 x, double ph, xs_v3 wi)
+{
+    if (!w->glow.n)
+        return ph;
+    return XS_GLOW_ALPHA * xs_glow_pdf(&w->glow, x, wi) + (1.0 - XS_GLOW_ALPHA) * ph;
+}
+
+/* The continuation from a medium vertex at x: a direction (*wi), *beta weighted by the phase
+ * function over the density it was drawn with, which is returned. */
+static double medium_continue(const xs_world_t *w, const xs_coeffs_t *c, xs_v3 x, xs_v3 wo,
+                              xs_sampler_t *s, xs_v3 *wi, xs_v3 *beta)
+{
+    if (!w->glow.n)
+        return xs_coeffs_phase_sample(c, wo, s, wi);
+    double u = xs_sample_1d(s), u1 = xs_sample_1d(s), u2 = xs_sample_1d(s);
+    double ph;
+    if (u < XS_GLOW_ALPHA) {
+        if (!xs_glow_sample(&w->glow, x, u / XS_GLOW_ALPHA, u1, u2, wi))
+            return 0.0;
+        ph = xs_coeffs_phase_eval(c, wo, *wi);
+    } else {
+        ph = xs_coeffs_phase_sample(c, wo, s, wi);
+    }
+    double pdf = medium_dir_pdf(w, x, ph, *wi);
+    if (!(pdf > 0) || !(ph > 0)) {
+        *beta = xs_v3_splat(0.0);
+        return 0.0;
+    }
+    *beta = xs_v3_scale(*beta, ph / pdf);
+    return pdf;
+}
+
+/* The density with which a surface vertex at x with a BSDF that is not a delta continues in
+ * direction wi, given the BSDF's sampling density pdf_b there. */
+static double surface_dir_pdf(const xs_world_t *w, xs_v3 x, double pdf_b, xs_v3 wi)
+{
+    if (!w->glow.n)
+        return pdf_b;
+    return XS_GLOW_ALPHA * xs_glow_pdf(&w->glow, x, wi) + (1.0 - XS_GLOW_ALPHA) * pdf_b;
+}
+
+/* The continuation from a surface vertex at x: BSDF sampling with (u1, u2, u3), mixed with the
+ * glow strategy unless the BSDF is a delta. Fills *bs as xs_bsdf_sample does (weight over the
+ * density the direction was drawn with, pdf that density). */
+static bool surface_continue(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 x, xs_v3 wo,
+                             double u1, double u2, double u3, xs_sampler_t *s,
+                             xs_bsdf_sample_t *bs)
+{
+    if (!w->glow.n || xs_bsdf_is_delta(b))
+        return xs_bsdf_sample(b, wo, u1, u2, u3, bs);
+    double u = xs_sample_1d(s), g1 = xs_sample_1d(s), g2 = xs_sample_1d(s);
+    if (u < XS_GLOW_ALPHA) {
+        if (!xs_glow_sample(&w->glow, x, u / XS_GLOW_ALPHA, g1, g2, &bs->wi))
+            return false;
+        bs->delta = false;
+    } else {
+        if (!xs_bsdf_sample(b, wo, u1, u2, u3, bs))
+            return false;
+        if (bs->delta) { /* a delta lobe of a mixed BSDF: the glow never makes it */
+            bs->weight = xs_v3_scale(bs->weight, 1.0 / (1.0 - XS_GLOW_ALPHA));
+            return true;
+        }
+    }
+    double pdf_b;
+    xs_v3 f = xs_bsdf_eval(b, wo, bs->wi, &pdf_b);
+    double pdf = surface_dir_pdf(w, x, pdf_b, bs->wi);
+    if (!(pdf > 0) || xs_v3_is_zero(f))
+        return false;
+    bs->weight = xs_v3_scale(f, 1.0 / pdf);
+    bs->pdf = pdf;
+    return true;
+}
+
 /*
  * Area lights in media: three strategies make the same path o -> x (scattering at t on the
  * segment) -> y (a point of area light i):
@@ -141,7 +216,8 @@ static xs_v3 nee_medium(const xs_world_t *w, const xs_flight_t *f, xs_v3 wo, con
                                : xs_media_track_pdf_hat(&w->media, seg->o, seg->d, f->t, &f->c);
             pe = equi_area_density(w, seg, f->t, pdf_d, (size_t)ls.entry, ls.y, ls.ny);
         }
-        mis = pe > 0 ? mis3(ls.pdf, ph, pe) : xs_mis_power(ls.pdf, ph);
+        double pc = medium_dir_pdf(w, f->p, ph, ls.wi);
+        mis = pe > 0 ? mis3(ls.pdf, pc, pe) : xs_mis_power(ls.pdf, pc);
     } else if (w->equiangular && xs_light_is_point_like(e)) {
         double a, b, ca, cb;
         if (xs_media_clip(&w->media, seg->o, seg->d, 0.0, seg->tmax, &a, &b) &&
@@ -227,7 +303,7 @@ static xs_v3 equiangular_area(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax
     if (!(cos_y > 0) || xs_v3_is_zero(le) || !(ph > 0))
         return xs_v3_splat(0.0);
     double pe = q_ray * pa * pdf_e * r2 / (cos_y * pdf_d);
-    double mis = mis3(pe, pdf_l, ph);
+    double mis = mis3(pe, pdf_l, medium_dir_pdf(w, x, ph, ls.wi));
     if (!(mis > 0))
         return xs_v3_splat(0.0);
     xs_v3 Tl = shadow(w, x, xs_v3_splat(0.0), &ls, s, st);
@@ -313,7 +389,7 @@ static xs_v3 nee_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3
     xs_v3 f = xs_bsdf_eval(b, wo, ls.wi, &pdf_b);
     if (xs_v3_is_zero(f))
         return xs_v3_splat(0.0);
-    double mis = ls.delta ? 1.0 : xs_mis_power(ls.pdf, pdf_b);
+    double mis = ls.delta ? 1.0 : xs_mis_power(ls.pdf, surface_dir_pdf(w, p, pdf_b, ls.wi));
     xs_v3 T = shadow(w, p, b->ng, &ls, s, st);
     return xs_v3_scale(xs_v3_mul(xs_v3_mul(f, ls.value), T), mis);
 }
@@ -485,7 +561,9 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                     if (!roulette(&beta, depth, rr_depth, s))
                         break;
                     xs_v3 wi;
-                    prev_pdf = xs_coeffs_phase_sample(&f.c, wo, s, &wi);
+                    prev_pdf = medium_continue(w, &f.c, f.p, wo, s, &wi, &beta);
+                    if (!(prev_pdf > 0) || xs_v3_maxc(beta) <= 0)
+                        break;
                     min_pdf = fmin(min_pdf, prev_pdf);
                     mv = (medium_vertex_t){true, seg, f.t, f.pdf_t, f.c};
                     prev_lt = false;
@@ -531,7 +609,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         double u1 = xs_sample_dim(s, XS_DIM_DIR), u2 = xs_sample_dim(s, XS_DIM_DIR + 1),
                u3 = xs_sample_dim(s, XS_DIM_LOBE);
         xs_bsdf_sample_t bs;
-        if (!xs_bsdf_sample(&b, wo, u1, u2, u3, &bs))
+        if (!surface_continue(w, &b, hit.p, wo, u1, u2, u3, s, &bs))
             break;
         beta = xs_v3_mul(beta, bs.weight);
         if (xs_v3_maxc(beta) <= 0)

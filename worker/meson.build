@@ -14,6 +14,7 @@ worker_sources = files(
   'light_tree.c',
   'medium.c',
   'residual.c',
+  'glow.c',
   'world.c',
   'integrator.c',
   'integrator_ref.c',

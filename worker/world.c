@@ -42,6 +42,7 @@ int xs_world_new(const xs_scene_t *s, const xs_world_opts_t *opts, xs_world_t **
         goto fail;
     w->equiangular = w->media.n && (w->lights.has_point || w->lights.has_area) &&
                      !(opts && opts->no_equiangular);
+    xs_glow_init(&w->glow, &w->lights, opts && opts->no_glow ? NULL : &w->media);
     if (s->integrator.estimator == XS_ESTIMATOR_REFERENCE) {
         /* Tracking against an infinite majorant would never advance. Media boxes are finite,
          * so the density bounds are too; this only guards against overflow. */

@@ -8,6 +8,7 @@
 
 #include "../proto/scene.h"
 #include "geometry.h"
+#include "glow.h"
 #include "light.h"
 #include "lighttrace.h"
 #include "medium.h"
@@ -21,6 +22,7 @@ typedef struct xs_camera_rt {
 typedef struct xs_world_opts {
     xs_media_opts_t media;
     int no_equiangular; /* benchmarks and tests: disable equiangular sampling */
+    int no_glow;        /* benchmarks and tests: disable the glow strategy (glow.h) */
 } xs_world_opts_t;
 
 typedef struct xs_world {
@@ -32,6 +34,7 @@ typedef struct xs_world {
     bool equiangular; /* media and point/spot lights present */
     double ref_majorant; /* the reference estimator's global majorant (integrator_ref.c) */
     xs_lt_t lt;          /* light tracing of caustics (lighttrace.h) */
+    xs_glow_t glow;      /* directions towards point lights' glow in media (glow.h) */
 } xs_world_t;
 
 int xs_world_new(const xs_scene_t *scene, const xs_world_opts_t *opts, xs_world_t **out,

@@ -29,6 +29,7 @@ unit_tests = {
   'test_lighttrace' : worker_dep,
   'test_sph_rect' : worker_dep,
   'test_residual' : worker_dep,
+  'test_glow' : worker_dep,
   'test_render' : worker_dep,
   'test_estimators' : worker_dep,
   'test_saliency' : worker_dep,
