@@ -8,6 +8,8 @@ expected set and a JSON body {"error": {"code": ..., "message": ...}} (or, for t
 are valid requests, the expected success). Cases that need files (symlinks out of the scene
 root, a mesh that is /etc/passwd, allocation bombs) are made under ROOT. Prints one line per
 case, "KIND NAME ok|FAIL STATUS CODE detail", then "cases N failed K"; exits 1 when any failed.
+With HOSTILE_DUMP=FILE it also writes each answer, "KIND NAME STATUS BODY" a line, to FILE (the
+golden corpus of the JSON readers, tests/stress/test_xsd_fields_api.sh, replays them).
 """
 import json
 import os
@@ -18,6 +20,13 @@ import time
 SOCK, ROOT = sys.argv[1], sys.argv[2]
 TINY = json.load(open(os.path.join(ROOT, "tiny.json")))
 results = []
+DUMP = open(os.environ["HOSTILE_DUMP"], "w") if os.environ.get("HOSTILE_DUMP") else None
+
+
+def dump(kind, name, status, body):
+    if DUMP:
+        DUMP.write("%s %s %s %s\n" % (kind, name, status, body.decode("latin-1").replace("\n", "\\n")))
+        DUMP.flush()
 
 
 def exchange(raw, timeout=20, expect_close=True):
@@ -94,9 +103,11 @@ def case(kind, name, raw, statuses, codes=None, **kw):
     data = exchange(raw, **kw)
     rs = responses(data)
     if not rs:
+        dump(kind, name, "-", b"")
         record(kind, name, False, "-", "-", "no HTTP answer: %r" % data[:120])
         return
     status, body = rs[0]
+    dump(kind, name, status, body)
     code = err_code(body)
     ok = status in statuses and code is not None and (codes is None or code in codes)
     record(kind, name, ok, status, code, "" if ok else body[:200].decode("latin-1"))
@@ -180,12 +191,14 @@ data = exchange(b"GET /v1/health HTTP/1.1\r\nHost: x\r\n\r\n"
                 b"GET /v1/jobs/j-999999 HTTP/1.1\r\nHost: x\r\n\r\n"
                 b"GET /v1/health HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
 got = [st for st, _ in responses(data)]
+dump("pipelined", "four_in_one_write", got, b"")
 record("pipelined", "four_in_one_write", got == [200, 404, 404, 200], got, "-")
 # Pipelined after a bad one: the bad request is answered, then the connection closes.
 data = exchange(b"GET /v1/health HTTP/1.1\r\nHost: x\r\n\r\n"
                 b"GET /v1/health HTTP/1.1\r\nHost x\r\n\r\n"
                 b"GET /v1/health HTTP/1.1\r\nHost: x\r\n\r\n")
 got = [st for st, _ in responses(data)]
+dump("pipelined", "bad_in_the_middle", got, b"")
 record("pipelined", "bad_in_the_middle", got == [200, 400], got, "-")
 
 # --- paths ----------------------------------------------------------------------------------

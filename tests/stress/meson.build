@@ -13,7 +13,7 @@ stress_env = xsd_env + {'STRESS_COUNTS' : meson.project_build_root() / 'stress-c
                         'XS_STRESS_LIGHT' : sanitized ? '1' : ''}
 stress_sh = ['test_xsd_corrupt_tile', 'test_xsd_isolation', 'test_xsd_disk_full',
              'test_xsd_load', 'test_xsd_hostile', 'test_xsd_late_output', 'test_xsd_drain',
-             'test_xsd_tile_timeout']
+             'test_xsd_tile_timeout', 'test_xsd_fields_api']
 if not sanitized
   stress_sh += ['test_xsd_kill_loop', 'test_xsd_worker_faults']
 endif

@@ -58,3 +58,16 @@ endforeach
 test('test_fsutil', executable('test_fsutil', 'test_fsutil.c', dependencies : [proto_dep],
     link_args : ['-Wl,--wrap=write,--wrap=fsync,--wrap=close,--wrap=rename']),
   suite : 'unit', timeout : 60)
+
+# The golden corpus of the JSON readers (tests/data/fields/): every answer of the scene, job
+# and batch parsers on the shipped scenes, the fuzz corpora and the hand-made cases (written
+# here by make_cases.py), against the fuzzers' scratch scene root.
+fields_cases = custom_target('fields_cases', output : 'fields_cases.txt', capture : true,
+  input : meson.project_source_root() / 'tests/data/fields/make_cases.py',
+  command : [find_program('python3'), '@INPUT@'])
+test('test_fields_golden', executable('test_fields_golden', 'test_fields_golden.c',
+    meson.project_source_root() / 'tests/fuzz/fuzz_support.c', dependencies : [proto_dep],
+    include_directories : include_directories('../fuzz')),
+  suite : 'unit', timeout : 300, depends : [fields_cases],
+  env : {'XS_SOURCE_ROOT' : meson.project_source_root(),
+         'XS_FIELDS_CASES' : fields_cases.full_path()})
