@@ -5,6 +5,7 @@ proto_base_lib = static_library('xsprotobase', proto_base_sources)
 
 proto_sources = files(
   'scene.c',
+  'fields.c',
   'path.c',
   'image.c',
   'exr.c',
