@@ -16,6 +16,8 @@
  */
 #include "scene.h"
 
+#include "fields.h"
+
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -36,7 +38,8 @@
 #define SCENE_PARALLEL_EPS 1e-6
 
 /* ------------------------------------------------------------------------------------------
- * Parse context: where we are in the document and where errors go.
+ * Parse context: the field reader (fields.h), which keeps the JSON path of the value being
+ * read ("media[0].density.octaves") and where errors go, and what the sections share.
  */
 
 /* A material name and its index, sorted by name for lookups while parsing shapes. */
@@ -46,74 +49,31 @@ typedef struct mat_key {
 } mat_key_t;
 
 typedef struct parse_ctx {
-    xs_error_t *err;
+    xs_fields_t f;        /* f.ctx points back here, for the row callbacks */
     const char *base_dir; /* real path, or NULL when the scene may name no relative file */
     const char *root;     /* real path, or NULL when the scene may name no file at all */
     mat_key_t *mat_keys;  /* sorted; n_mat_keys entries */
     size_t n_mat_keys;
-    char path[512]; /* JSON path of the value being read, e.g. "shapes[2].transform" */
-    size_t len;
 } parse_ctx_t;
 
-/* Appends to the JSON path; returns the previous length for ctx_pop. A path too long for the
- * buffer is cut short, which only affects how much of it an error message shows. */
-__attribute__((format(printf, 2, 3))) static size_t ctx_push(parse_ctx_t *c, const char *fmt, ...)
-{
-    size_t mark = c->len;
-    va_list ap;
-    va_start(ap, fmt);
-    int n = vsnprintf(c->path + c->len, sizeof c->path - c->len, fmt, ap);
-    va_end(ap);
-    if (n > 0)
-        c->len += (size_t)n;
-    if (c->len >= sizeof c->path)
-        c->len = sizeof c->path - 1;
-    return mark;
-}
+/* The rows write enums as int. */
+_Static_assert(sizeof(xs_material_type_t) == sizeof(int) && sizeof(xs_shape_type_t) == sizeof(int) &&
+                   sizeof(xs_light_type_t) == sizeof(int) &&
+                   sizeof(xs_density_type_t) == sizeof(int) && sizeof(xs_method_t) == sizeof(int) &&
+                   sizeof(xs_estimator_t) == sizeof(int) &&
+                   sizeof(xs_light_tracing_t) == sizeof(int),
+               "enum members are read as int");
 
-static size_t ctx_key(parse_ctx_t *c, const char *key)
+static parse_ctx_t *ctx_of(xs_fields_t *f)
 {
-    return c->len == 0 ? ctx_push(c, "%s", key) : ctx_push(c, ".%s", key);
-}
-
-static size_t ctx_index(parse_ctx_t *c, size_t i)
-{
-    return ctx_push(c, "[%zu]", i);
-}
-
-static void ctx_pop(parse_ctx_t *c, size_t mark)
-{
-    c->len = mark;
-    c->path[mark] = '\0';
-}
-
-/* Records an error at the current path (or with no field at the top level). */
-__attribute__((format(printf, 3, 4))) static int ctx_fail(parse_ctx_t *c, int code, const char *fmt,
-                                                          ...)
-{
-    char msg[XS_ERROR_MESSAGE_MAX];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    return xs_error_set(c->err, code, c->len ? c->path : NULL, "%s", msg);
-}
-
-/* Describes a number for a message: integers without exponent, others with 6 digits. */
-static const char *fmt_num(char buf[48], double v)
-{
-    if (isfinite(v) && v == floor(v) && fabs(v) < 1e15)
-        snprintf(buf, 48, "%.0f", v);
-    else
-        snprintf(buf, 48, "%.6g", v);
-    return buf;
+    return f->ctx;
 }
 
 const char *xs_json_describe(char buf[48], const void *json_item)
 {
     const cJSON *item = json_item;
     if (cJSON_IsNumber(item))
-        return fmt_num(buf, item->valuedouble);
+        return xs_fields_fmt_num(buf, item->valuedouble);
     if (cJSON_IsString(item))
         return "a string";
     if (cJSON_IsBool(item))
@@ -125,12 +85,6 @@ const char *xs_json_describe(char buf[48], const void *json_item)
     if (cJSON_IsObject(item))
         return "an object";
     return "an invalid value";
-}
-
-/* Keys that start with "_" or "comment" hold notes for people and are skipped everywhere. */
-static bool is_note(const char *key)
-{
-    return key && (key[0] == '_' || strncmp(key, "comment", 7) == 0);
 }
 
 const char *xs_join_names(char *buf, size_t size, const char *const names[])
@@ -146,324 +100,49 @@ const char *xs_join_names(char *buf, size_t size, const char *const names[])
     return buf;
 }
 
-/*
- * Rejects keys of obj that are not in `allowed` (a NULL-terminated list of at most 32 names)
- * and keys given twice. `what` completes "unknown field" ("for a sphere") and may be "".
- */
-static int check_keys(parse_ctx_t *c, const cJSON *obj, const char *what,
-                      const char *const allowed[])
+/* Reads a type-dependent object: its "type" row first (the same row heads each type's
+ * table), then the keys and the other rows of the table of that type. `what` completes
+ * "unknown field" with the type's name ("for a %s light"). */
+static int read_typed(xs_fields_t *f, const cJSON *obj, const xs_field_table_t *tables,
+                      const char *const names[], const char *what, void *out)
 {
-    uint32_t seen = 0;
-    const cJSON *child;
-    cJSON_ArrayForEach(child, obj)
-    {
-        const char *key = child->string ? child->string : "";
-        if (is_note(key))
-            continue;
-        int found = -1;
-        for (int i = 0; allowed[i]; i++) {
-            if (strcmp(key, allowed[i]) == 0) {
-                found = i;
-                break;
-            }
-        }
-        if (found < 0) {
-            char list[256];
-            ctx_key(c, key);
-            return ctx_fail(c, XS_EUNKNOWN_FIELD, "unknown field%s%s (expected one of: %s)",
-                            what[0] ? " " : "", what, xs_join_names(list, sizeof list, allowed));
-        }
-        if (seen & (UINT32_C(1) << found)) {
-            ctx_key(c, key);
-            return ctx_fail(c, XS_EINVALID_FIELD, "is given more than once");
-        }
-        seen |= UINT32_C(1) << found;
-    }
-    return 0;
+    int rc = xs_fields_object(f, obj);
+    if (rc || (rc = xs_fields_read_rows(f, obj, tables[0].rows, 1, out)))
+        return rc;
+    int type = *(const int *)((const char *)out + tables[0].rows[0].offset);
+    char words[48];
+    snprintf(words, sizeof words, what, names[type]);
+    xs_field_table_t t = tables[type];
+    t.what = words;
+    if ((rc = xs_fields_check_keys(f, obj, &t)))
+        return rc;
+    return xs_fields_read_rows(f, obj, t.rows + 1, t.n - 1, out);
 }
 
-/* cJSON's plain lookup ignores case; the scene format does not. */
-static const cJSON *obj_get(const cJSON *obj, const char *key)
-{
-    return cJSON_GetObjectItemCaseSensitive(obj, key);
-}
-
-/* Looks up a key that must be present. */
-static int need(parse_ctx_t *c, const cJSON *obj, const char *key, const cJSON **out)
-{
-    *out = obj_get(obj, key);
-    if (*out)
-        return 0;
-    ctx_key(c, key);
-    return ctx_fail(c, XS_EMISSING_FIELD, "is required");
-}
-
-/* ------------------------------------------------------------------------------------------
- * Typed field readers. Each pushes the key on the path, checks, and pops on success; on
- * failure the path is left pointing at the bad value, which is what the error recorded.
- */
-
-typedef enum num_rule {
-    NUM_ANY,    /* any finite number */
-    NUM_NONNEG, /* finite, >= 0 */
-    NUM_POS,    /* finite, > 0 */
-    NUM_UNIT,   /* finite, in [0, 1] */
-} num_rule_t;
-
-static const char *const num_rule_text[] = {
-    [NUM_ANY] = "must be a finite number",
-    [NUM_NONNEG] = "must be finite and >= 0",
-    [NUM_POS] = "must be finite and > 0",
-    [NUM_UNIT] = "must be finite and in [0, 1]",
-};
-
-static bool num_rule_ok(double v, num_rule_t rule)
-{
-    if (!isfinite(v))
-        return false;
-    switch (rule) {
-    case NUM_ANY:
-        return true;
-    case NUM_NONNEG:
-        return v >= 0;
-    case NUM_POS:
-        return v > 0;
-    case NUM_UNIT:
-        return v >= 0 && v <= 1;
-    }
-    return false;
-}
-
-/* Checks the value at the current path. */
-static int item_number(parse_ctx_t *c, const cJSON *item, num_rule_t rule, double *out)
-{
-    char buf[48];
-    if (!cJSON_IsNumber(item) || !num_rule_ok(item->valuedouble, rule))
-        return ctx_fail(c, XS_EINVALID_FIELD, "%s, got %s", num_rule_text[rule],
-                        xs_json_describe(buf, item));
-    *out = item->valuedouble;
-    return 0;
-}
-
-static int get_number(parse_ctx_t *c, const cJSON *obj, const char *key, bool required, double def,
-                      num_rule_t rule, double *out)
-{
-    const cJSON *item = obj_get(obj, key);
-    if (!item) {
-        if (required)
-            return need(c, obj, key, &item);
-        *out = def;
-        return 0;
-    }
-    size_t mark = ctx_key(c, key);
-    int rc = item_number(c, item, rule, out);
-    if (rc == 0)
-        ctx_pop(c, mark);
-    return rc;
-}
-
-/* A number in the interval lo..hi, each end open or closed. */
-static int get_range(parse_ctx_t *c, const cJSON *obj, const char *key, bool required, double def,
-                     double lo, bool lo_open, double hi, bool hi_open, double *out)
-{
-    const cJSON *item = obj_get(obj, key);
-    if (!item) {
-        if (required)
-            return need(c, obj, key, &item);
-        *out = def;
-        return 0;
-    }
-    size_t mark = ctx_key(c, key);
-    double v = cJSON_IsNumber(item) ? item->valuedouble : NAN;
-    bool ok = isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
-    if (!ok) {
-        char b0[48], b1[48], b2[48];
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be finite and in %c%s, %s%c, got %s",
-                        lo_open ? '(' : '[', fmt_num(b0, lo), fmt_num(b1, hi), hi_open ? ')' : ']',
-                        xs_json_describe(b2, item));
-    }
-    *out = v;
-    ctx_pop(c, mark);
-    return 0;
-}
-
-/* An integer in min..max. Values above max hit a size limit (XS_ETOO_LARGE); anything else
- * out of range or not an integer is an invalid value. */
-static int get_int(parse_ctx_t *c, const cJSON *obj, const char *key, bool required, int def,
-                   int min, int max, int *out)
-{
-    const cJSON *item = obj_get(obj, key);
-    if (!item) {
-        if (required)
-            return need(c, obj, key, &item);
-        *out = def;
-        return 0;
-    }
-    size_t mark = ctx_key(c, key);
-    double v = cJSON_IsNumber(item) ? item->valuedouble : NAN;
-    if (!(isfinite(v) && v == floor(v) && v >= min && v <= max)) {
-        char buf[48];
-        int code = isfinite(v) && v == floor(v) && v > max ? XS_ETOO_LARGE : XS_EINVALID_FIELD;
-        return ctx_fail(c, code, "must be an integer in %d..%d, got %s", min, max,
-                        xs_json_describe(buf, item));
-    }
-    *out = (int)v;
-    ctx_pop(c, mark);
-    return 0;
-}
-
-/* A seed: an integer that a double holds exactly. */
-static int get_seed(parse_ctx_t *c, const cJSON *obj, const char *key, uint64_t *out)
-{
-    const cJSON *item = obj_get(obj, key);
-    if (!item) {
-        *out = 0;
-        return 0;
-    }
-    size_t mark = ctx_key(c, key);
-    double v = cJSON_IsNumber(item) ? item->valuedouble : NAN;
-    if (!(isfinite(v) && v == floor(v) && v >= 0 && v <= SCENE_MAX_SEED)) {
-        char buf[48];
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be an integer in 0..%.0f, got %s",
-                        SCENE_MAX_SEED, xs_json_describe(buf, item));
-    }
-    *out = (uint64_t)v;
-    ctx_pop(c, mark);
-    return 0;
-}
-
-/* Checks the value at the current path as [x, y, z]. */
-static int item_vec3(parse_ctx_t *c, const cJSON *item, num_rule_t rule, xs_vec3_t *out)
+/* The number of elements of the array at the current path, limited to XS_SCENE_MAX_OBJECTS. */
+static int array_count(xs_fields_t *f, const cJSON *item, size_t *count)
 {
     char buf[48];
     if (!cJSON_IsArray(item))
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be an array of 3 numbers, got %s",
-                        xs_json_describe(buf, item));
-    size_t n = 0;
-    const cJSON *e;
-    cJSON_ArrayForEach(e, item)
-    {
-        n++;
-    }
-    if (n != 3)
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be an array of 3 numbers, got %zu elements", n);
-    double v[3];
-    size_t i = 0;
-    cJSON_ArrayForEach(e, item)
-    {
-        size_t mark = ctx_index(c, i);
-        int rc = item_number(c, e, rule, &v[i]);
-        if (rc)
-            return rc;
-        ctx_pop(c, mark);
-        i++;
-    }
-    *out = (xs_vec3_t){v[0], v[1], v[2]};
-    return 0;
-}
-
-static int get_vec3(parse_ctx_t *c, const cJSON *obj, const char *key, bool required, xs_vec3_t def,
-                    num_rule_t rule, xs_vec3_t *out)
-{
-    const cJSON *item = obj_get(obj, key);
-    if (!item) {
-        if (required)
-            return need(c, obj, key, &item);
-        *out = def;
-        return 0;
-    }
-    size_t mark = ctx_key(c, key);
-    int rc = item_vec3(c, item, rule, out);
-    if (rc == 0)
-        ctx_pop(c, mark);
-    return rc;
-}
-
-static int get_string(parse_ctx_t *c, const cJSON *obj, const char *key, const char **out)
-{
-    const cJSON *item;
-    int rc = need(c, obj, key, &item);
-    if (rc)
-        return rc;
-    if (!cJSON_IsString(item) || !item->valuestring) {
-        char buf[48];
-        ctx_key(c, key);
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be a string, got %s", xs_json_describe(buf, item));
-    }
-    *out = item->valuestring;
-    return 0;
-}
-
-/* One of `names` (NULL-terminated); `kind` words the error: unknown material type "metal". */
-static int get_enum(parse_ctx_t *c, const cJSON *obj, const char *key, bool required, int def,
-                    const char *kind, const char *const names[], int *out)
-{
-    if (!required && !obj_get(obj, key)) {
-        *out = def;
-        return 0;
-    }
-    const char *s = NULL;
-    int rc = get_string(c, obj, key, &s);
-    if (rc)
-        return rc;
-    for (int i = 0; names[i]; i++) {
-        if (strcmp(s, names[i]) == 0) {
-            *out = i;
-            return 0;
-        }
-    }
-    char list[256];
-    ctx_key(c, key);
-    return ctx_fail(c, XS_EINVALID_FIELD, "unknown %s \"%s\" (expected %s)", kind, s,
-                    xs_join_names(list, sizeof list, names));
-}
-
-/* Checks that the value at the current path is an object. */
-static int item_object(parse_ctx_t *c, const cJSON *item)
-{
-    char buf[48];
-    if (!cJSON_IsObject(item))
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be an object, got %s", xs_json_describe(buf, item));
-    return 0;
-}
-
-/* An optional top-level array: its item and length, limited to XS_SCENE_MAX_OBJECTS. */
-static int get_array(parse_ctx_t *c, const cJSON *obj, const char *key, const cJSON **out,
-                     size_t *count)
-{
-    *out = obj_get(obj, key);
-    *count = 0;
-    if (!*out)
-        return 0;
-    size_t mark = ctx_key(c, key);
-    if (!cJSON_IsArray(*out)) {
-        char buf[48];
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be an array, got %s", xs_json_describe(buf, *out));
-    }
-    const cJSON *e;
-    cJSON_ArrayForEach(e, *out)
-    {
-        (*count)++;
-    }
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be an array, got %s",
+                              xs_json_describe(buf, item));
+    *count = (size_t)cJSON_GetArraySize(item);
     if (*count > XS_SCENE_MAX_OBJECTS)
-        return ctx_fail(c, XS_ETOO_LARGE, "has %zu entries; the limit is %d", *count,
-                        XS_SCENE_MAX_OBJECTS);
-    ctx_pop(c, mark);
+        return xs_fields_fail(f, XS_ETOO_LARGE, "has %zu entries; the limit is %d", *count,
+                              XS_SCENE_MAX_OBJECTS);
     return 0;
 }
 
-/* Resolves a file field through xs_path_confine, naming the field in its errors. */
-static int get_file(parse_ctx_t *c, const cJSON *obj, const char *key, char **out)
+/* A file (char * member): resolved through xs_path_confine, which names the field. */
+static int read_file_row(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
     const char *rel = NULL;
-    int rc = get_string(c, obj, key, &rel);
+    int rc = xs_fields_string(f, item, &rel);
     if (rc)
         return rc;
-    size_t mark = ctx_key(c, key);
-    rc = xs_path_confine(c->base_dir, c->root, rel, c->path, out, c->err);
-    if (rc == 0)
-        ctx_pop(c, mark);
-    return rc;
+    parse_ctx_t *c = ctx_of(f);
+    return xs_path_confine(c->base_dir, c->root, rel, f->path,
+                           (char **)((char *)out + row->offset), f->err);
 }
 
 /* ------------------------------------------------------------------------------------------
@@ -507,103 +186,103 @@ static bool v_parallel(xs_vec3_t a, xs_vec3_t b)
     return v_len(v_cross(ua, ub)) < SCENE_PARALLEL_EPS;
 }
 
-/* A required direction: non-zero, returned normalised. */
-static int get_direction(parse_ctx_t *c, const cJSON *obj, const char *key, xs_vec3_t *out)
+/* A direction (xs_vec3_t member): non-zero, stored normalised. */
+static int read_direction(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
     xs_vec3_t d;
-    int rc = get_vec3(c, obj, key, true, (xs_vec3_t){0, 0, 0}, NUM_ANY, &d);
+    int rc = xs_fields_vec3(f, item, XS_NUM_ANY, &d);
     if (rc)
         return rc;
-    if (!v_unit(d, out)) {
-        ctx_key(c, key);
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be non-zero");
-    }
+    if (!v_unit(d, (xs_vec3_t *)((char *)out + row->offset)))
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be non-zero");
     return 0;
 }
 
-/* The origin and two edges of a quad (shape or light): edges non-zero and not parallel. */
-static int get_quad(parse_ctx_t *c, const cJSON *obj, xs_vec3_t *origin, xs_vec3_t *edge_u,
-                    xs_vec3_t *edge_v)
+/* The edge_v row of a quad (shape or light), read after origin and edge_u: both edges
+ * non-zero and not parallel. */
+static int read_quad_edge_v(xs_fields_t *f, const void *item, const xs_field_t *row,
+                            xs_vec3_t edge_u, xs_vec3_t *edge_v)
 {
-    const xs_vec3_t zero = {0, 0, 0};
-    int rc = get_vec3(c, obj, "origin", true, zero, NUM_ANY, origin);
-    if (rc == 0)
-        rc = get_vec3(c, obj, "edge_u", true, zero, NUM_ANY, edge_u);
-    if (rc == 0)
-        rc = get_vec3(c, obj, "edge_v", true, zero, NUM_ANY, edge_v);
+    int rc = xs_fields_vec3(f, item, XS_NUM_ANY, edge_v);
     if (rc)
         return rc;
     xs_vec3_t unused;
-    if (!v_unit(*edge_u, &unused)) {
-        ctx_key(c, "edge_u");
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be non-zero");
+    if (!v_unit(edge_u, &unused)) {
+        xs_fields_sibling(f, row, "edge_u");
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be non-zero");
     }
-    if (!v_unit(*edge_v, &unused)) {
-        ctx_key(c, "edge_v");
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be non-zero");
-    }
-    if (v_parallel(*edge_u, *edge_v)) {
-        ctx_key(c, "edge_v");
-        return ctx_fail(c, XS_EINVALID_FIELD, "must not be parallel to edge_u");
-    }
+    if (!v_unit(*edge_v, &unused))
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be non-zero");
+    if (v_parallel(edge_u, *edge_v))
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must not be parallel to edge_u");
     return 0;
+}
+
+static int read_shape_edge_v(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    xs_shape_t *sh = out;
+    return read_quad_edge_v(f, item, row, sh->edge_u, &sh->edge_v);
+}
+
+static int read_light_edge_v(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    xs_light_t *l = out;
+    return read_quad_edge_v(f, item, row, l->edge_u, &l->edge_v);
 }
 
 /* ------------------------------------------------------------------------------------------
  * Sections of the scene, in document order.
  */
 
-static int parse_film(parse_ctx_t *c, const cJSON *doc, xs_film_t *film)
+static const xs_field_t film_rows[] = {
+    XS_F_INT("width", xs_film_t, width, XS_FIELD_REQUIRED | XS_FIELD_SIZE, 0, 1, XS_SCENE_MAX_DIM),
+    XS_F_INT("height", xs_film_t, height, XS_FIELD_REQUIRED | XS_FIELD_SIZE, 0, 1,
+             XS_SCENE_MAX_DIM),
+    XS_F_U64("seed", xs_film_t, seed, 0, 0, 0, (long long)SCENE_MAX_SEED),
+};
+
+static int read_film(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys[] = {"width", "height", "seed", NULL};
-    const cJSON *obj;
-    int rc = need(c, doc, "film", &obj);
+    static const xs_field_table_t t = XS_FIELD_TABLE(film_rows, NULL);
+    xs_film_t *film = &((xs_scene_t *)out)->film;
+    int rc = xs_fields_read(f, item, &t, film);
     if (rc)
-        return rc;
-    size_t mark = ctx_key(c, "film");
-    if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "", keys)) ||
-        (rc = get_int(c, obj, "width", true, 0, 1, XS_SCENE_MAX_DIM, &film->width)) ||
-        (rc = get_int(c, obj, "height", true, 0, 1, XS_SCENE_MAX_DIM, &film->height)) ||
-        (rc = get_seed(c, obj, "seed", &film->seed)))
         return rc;
     long long pixels = (long long)film->width * film->height;
     if (pixels > SCENE_MAX_PIXELS)
-        return ctx_fail(c, XS_ETOO_LARGE, "%d x %d is %lld pixels; the limit is %lld", film->width,
-                        film->height, pixels, SCENE_MAX_PIXELS);
-    ctx_pop(c, mark);
+        return xs_fields_fail(f, XS_ETOO_LARGE, "%d x %d is %lld pixels; the limit is %lld",
+                              film->width, film->height, pixels, SCENE_MAX_PIXELS);
     return 0;
 }
 
-static int parse_camera(parse_ctx_t *c, const cJSON *doc, xs_camera_t *cam)
+static const xs_field_t camera_rows[] = {
+    XS_F_VEC3("eye", xs_camera_t, eye, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+    XS_F_VEC3("look_at", xs_camera_t, look_at, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+    XS_F_VEC3("up", xs_camera_t, up, 0, 0, 1, 0, XS_NUM_ANY),
+    XS_F_RANGE("fov_deg", xs_camera_t, fov_deg, XS_FIELD_REQUIRED, 0, 0, true, 180, true),
+};
+
+static int read_camera(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys[] = {"eye", "look_at", "up", "fov_deg", NULL};
-    const xs_vec3_t zero = {0, 0, 0};
-    const cJSON *obj;
-    int rc = need(c, doc, "camera", &obj);
+    static const xs_field_table_t t = XS_FIELD_TABLE(camera_rows, NULL);
+    xs_camera_t *cam = &((xs_scene_t *)out)->camera;
+    int rc = xs_fields_read(f, item, &t, cam);
     if (rc)
-        return rc;
-    size_t mark = ctx_key(c, "camera");
-    if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "", keys)) ||
-        (rc = get_vec3(c, obj, "eye", true, zero, NUM_ANY, &cam->eye)) ||
-        (rc = get_vec3(c, obj, "look_at", true, zero, NUM_ANY, &cam->look_at)) ||
-        (rc = get_vec3(c, obj, "up", false, (xs_vec3_t){0, 1, 0}, NUM_ANY, &cam->up)) ||
-        (rc = get_range(c, obj, "fov_deg", true, 0, 0, true, 180, true, &cam->fov_deg)))
         return rc;
     xs_vec3_t view = v_sub(cam->look_at, cam->eye), unused;
     if (!v_unit(view, &unused)) {
-        ctx_key(c, "look_at");
-        return ctx_fail(c, XS_EINVALID_FIELD, "must differ from camera.eye");
+        xs_fields_key(f, "look_at");
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must differ from camera.eye");
     }
     if (!v_unit(cam->up, &unused)) {
-        ctx_key(c, "up");
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be non-zero");
+        xs_fields_key(f, "up");
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be non-zero");
     }
     if (v_parallel(view, cam->up)) {
-        ctx_key(c, "up");
-        return ctx_fail(c, XS_EINVALID_FIELD,
-                        "must not be parallel to the view direction (look_at - eye)");
+        xs_fields_key(f, "up");
+        return xs_fields_fail(f, XS_EINVALID_FIELD,
+                              "must not be parallel to the view direction (look_at - eye)");
     }
-    ctx_pop(c, mark);
     return 0;
 }
 
@@ -613,50 +292,38 @@ static const char *const material_type_names[] = {
     [XS_MAT_EMISSIVE] = "emissive",     NULL,
 };
 
-/* One material object; the path already ends in "materials.<name>". */
-static int parse_material(parse_ctx_t *c, const cJSON *obj, xs_material_t *m)
+/* Each type's rows; the defaults of albedo and roughness differ by type: dielectrics tint
+ * transmission, so their neutral albedo is white, and plastic's coat is a little rough. */
+#define MAT_TYPE                                                                                   \
+    XS_F_ENUM("type", xs_material_t, type, XS_FIELD_REQUIRED, 0, material_type_names,              \
+              "material type")
+#define MAT_ALBEDO(d) XS_F_VEC3("albedo", xs_material_t, albedo, 0, d, d, d, XS_NUM_UNIT)
+#define MAT_ROUGHNESS(d) XS_F_RANGE("roughness", xs_material_t, roughness, 0, d, 0, false, 1, false)
+#define MAT_IOR XS_F_NUM("ior", xs_material_t, ior, 0, 1.5, XS_NUM_POS)
+static const xs_field_t mat_diffuse[] = {MAT_TYPE, MAT_ALBEDO(0.8)};
+static const xs_field_t mat_conductor[] = {MAT_TYPE, MAT_ALBEDO(0.8), MAT_ROUGHNESS(0)};
+static const xs_field_t mat_dielectric[] = {MAT_TYPE, MAT_ALBEDO(1), MAT_ROUGHNESS(0), MAT_IOR};
+static const xs_field_t mat_plastic[] = {MAT_TYPE, MAT_ALBEDO(0.8), MAT_ROUGHNESS(0.2), MAT_IOR};
+static const xs_field_t mat_emissive[] = {
+    MAT_TYPE, XS_F_VEC3("radiance", xs_material_t, radiance, XS_FIELD_REQUIRED, 0, 0, 0,
+                        XS_NUM_NONNEG)};
+static const xs_field_table_t material_tables[] = {
+    [XS_MAT_DIFFUSE] = XS_FIELD_TABLE(mat_diffuse, NULL),
+    [XS_MAT_CONDUCTOR] = XS_FIELD_TABLE(mat_conductor, NULL),
+    [XS_MAT_DIELECTRIC] = XS_FIELD_TABLE(mat_dielectric, NULL),
+    [XS_MAT_PLASTIC] = XS_FIELD_TABLE(mat_plastic, NULL),
+    [XS_MAT_EMISSIVE] = XS_FIELD_TABLE(mat_emissive, NULL),
+};
+
+/* One material object; the path already ends in "materials.<name>". The members a type has
+ * no row for keep fixed values: an emissive surface is black, every ior is 1.5. */
+static int parse_material(xs_fields_t *f, const cJSON *obj, xs_material_t *m)
 {
-    static const char *const keys_diffuse[] = {"type", "albedo", NULL};
-    static const char *const keys_conductor[] = {"type", "albedo", "roughness", NULL};
-    static const char *const keys_dielectric[] = {"type", "albedo", "roughness", "ior", NULL};
-    static const char *const keys_plastic[] = {"type", "albedo", "roughness", "ior", NULL};
-    static const char *const keys_emissive[] = {"type", "radiance", NULL};
-    static const char *const *const keys[] = {
-        [XS_MAT_DIFFUSE] = keys_diffuse,       [XS_MAT_CONDUCTOR] = keys_conductor,
-        [XS_MAT_DIELECTRIC] = keys_dielectric, [XS_MAT_PLASTIC] = keys_plastic,
-        [XS_MAT_EMISSIVE] = keys_emissive,
-    };
-    const xs_vec3_t zero = {0, 0, 0};
-    int type, rc;
-    if ((rc = item_object(c, obj)) ||
-        (rc = get_enum(c, obj, "type", true, 0, "material type", material_type_names, &type)))
-        return rc;
-    m->type = (xs_material_type_t)type;
-
-    char what[48];
-    snprintf(what, sizeof what, "for a %s material", material_type_names[type]);
-    if ((rc = check_keys(c, obj, what, keys[type])))
-        return rc;
-
-    /* Dielectrics tint transmission, so their neutral albedo is white; an emissive surface is
-     * black and only emits. */
-    xs_vec3_t albedo_def = {0.8, 0.8, 0.8};
-    if (m->type == XS_MAT_DIELECTRIC)
-        albedo_def = (xs_vec3_t){1, 1, 1};
-    double rough_def = m->type == XS_MAT_PLASTIC ? 0.2 : 0.0;
-    m->albedo = m->type == XS_MAT_EMISSIVE ? zero : albedo_def;
-    m->roughness = rough_def;
+    m->albedo = (xs_vec3_t){0, 0, 0};
+    m->roughness = 0;
     m->ior = 1.5;
-    m->radiance = zero;
-
-    if (m->type == XS_MAT_EMISSIVE)
-        return get_vec3(c, obj, "radiance", true, zero, NUM_NONNEG, &m->radiance);
-    if ((rc = get_vec3(c, obj, "albedo", false, albedo_def, NUM_UNIT, &m->albedo)) ||
-        (rc =
-             get_range(c, obj, "roughness", false, rough_def, 0, false, 1, false, &m->roughness)) ||
-        (rc = get_number(c, obj, "ior", false, 1.5, NUM_POS, &m->ior)))
-        return rc;
-    return 0;
+    m->radiance = (xs_vec3_t){0, 0, 0};
+    return read_typed(f, obj, material_tables, material_type_names, "for a %s material", m);
 }
 
 static int mat_key_cmp(const void *a, const void *b)
@@ -664,13 +331,13 @@ static int mat_key_cmp(const void *a, const void *b)
     return strcmp(((const mat_key_t *)a)->name, ((const mat_key_t *)b)->name);
 }
 
-static int parse_materials(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
+/* The "materials" object: its keys are the names, so it has no table of its own. */
+static int read_materials(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    const cJSON *obj = obj_get(doc, "materials");
-    if (!obj)
-        return 0;
-    size_t mark = ctx_key(c, "materials");
-    int rc = item_object(c, obj);
+    xs_scene_t *s = out;
+    parse_ctx_t *c = ctx_of(f);
+    const cJSON *obj = item;
+    int rc = xs_fields_object(f, obj);
     if (rc)
         return rc;
 
@@ -678,38 +345,36 @@ static int parse_materials(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
     const cJSON *child;
     cJSON_ArrayForEach(child, obj)
     {
-        if (!is_note(child->string))
+        if (!xs_fields_is_note(child->string))
             n++;
     }
     if (n > XS_SCENE_MAX_OBJECTS)
-        return ctx_fail(c, XS_ETOO_LARGE, "has %zu materials; the limit is %d", n,
-                        XS_SCENE_MAX_OBJECTS);
-    if (n == 0) {
-        ctx_pop(c, mark);
+        return xs_fields_fail(f, XS_ETOO_LARGE, "has %zu materials; the limit is %d", n,
+                              XS_SCENE_MAX_OBJECTS);
+    if (n == 0)
         return 0;
-    }
 
     s->materials = calloc(n, sizeof *s->materials);
     c->mat_keys = calloc(n, sizeof *c->mat_keys);
     if (!s->materials || !c->mat_keys)
-        return ctx_fail(c, XS_ENOMEM, "out of memory");
+        return xs_fields_fail(f, XS_ENOMEM, "out of memory");
     s->n_materials = n;
 
     size_t i = 0;
     cJSON_ArrayForEach(child, obj)
     {
-        if (is_note(child->string))
+        if (xs_fields_is_note(child->string))
             continue;
         if (!child->string || !child->string[0])
-            return ctx_fail(c, XS_EINVALID_FIELD, "a material name must not be empty");
+            return xs_fields_fail(f, XS_EINVALID_FIELD, "a material name must not be empty");
         xs_material_t *m = &s->materials[i];
         m->name = strdup(child->string);
         if (!m->name)
-            return ctx_fail(c, XS_ENOMEM, "out of memory");
-        size_t inner = ctx_key(c, child->string);
-        if ((rc = parse_material(c, child, m)))
+            return xs_fields_fail(f, XS_ENOMEM, "out of memory");
+        size_t inner = xs_fields_key(f, child->string);
+        if ((rc = parse_material(f, child, m)))
             return rc;
-        ctx_pop(c, inner);
+        xs_fields_pop(f, inner);
         c->mat_keys[i] = (mat_key_t){m->name, (int)i};
         i++;
     }
@@ -719,11 +384,10 @@ static int parse_materials(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
     qsort(c->mat_keys, n, sizeof *c->mat_keys, mat_key_cmp);
     for (size_t k = 1; k < n; k++) {
         if (strcmp(c->mat_keys[k - 1].name, c->mat_keys[k].name) == 0) {
-            ctx_key(c, c->mat_keys[k].name);
-            return ctx_fail(c, XS_EINVALID_FIELD, "is defined more than once");
+            xs_fields_key(f, c->mat_keys[k].name);
+            return xs_fields_fail(f, XS_EINVALID_FIELD, "is defined more than once");
         }
     }
-    ctx_pop(c, mark);
     return 0;
 }
 
@@ -735,135 +399,136 @@ static const char *const shape_type_names[] = {
 };
 
 /* "scale" is a positive number (uniform) or a vector of three positive numbers. */
-static int parse_transform(parse_ctx_t *c, const cJSON *shape_obj, xs_transform_t *t)
+static int read_scale(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys[] = {"scale", "rotate_deg", "translate", NULL};
-    const xs_vec3_t zero = {0, 0, 0};
-    const cJSON *obj = obj_get(shape_obj, "transform");
-    if (!obj)
-        return 0;
-    size_t mark = ctx_key(c, "transform");
-    int rc;
-    if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "", keys)))
-        return rc;
-
-    const cJSON *scale = obj_get(obj, "scale");
-    if (scale) {
-        size_t inner = ctx_key(c, "scale");
-        if (cJSON_IsArray(scale)) {
-            rc = item_vec3(c, scale, NUM_POS, &t->scale);
-        } else {
-            double k = 0;
-            rc = item_number(c, scale, NUM_POS, &k);
-            t->scale = (xs_vec3_t){k, k, k};
-        }
-        if (rc)
-            return rc;
-        ctx_pop(c, inner);
-    }
-    if ((rc = get_vec3(c, obj, "rotate_deg", false, zero, NUM_ANY, &t->rotate_deg)) ||
-        (rc = get_vec3(c, obj, "translate", false, zero, NUM_ANY, &t->translate)))
-        return rc;
-    ctx_pop(c, mark);
-    return 0;
+    static const xs_field_t positive = {.num = XS_NUM_POS};
+    xs_vec3_t *scale = (xs_vec3_t *)((char *)out + row->offset);
+    if (cJSON_IsArray((const cJSON *)item))
+        return xs_fields_vec3(f, item, XS_NUM_POS, scale);
+    double k = 0;
+    int rc = xs_fields_number(f, item, &positive, &k);
+    *scale = (xs_vec3_t){k, k, k};
+    return rc;
 }
 
-/* One shape; the path already ends in "shapes[i]". */
-static int parse_shape(parse_ctx_t *c, const cJSON *obj, xs_shape_t *sh)
+static const xs_field_t transform_rows[] = {
+    XS_F_MEMBER("scale", xs_transform_t, scale, 0, read_scale),
+    XS_F_VEC3("rotate_deg", xs_transform_t, rotate_deg, 0, 0, 0, 0, XS_NUM_ANY),
+    XS_F_VEC3("translate", xs_transform_t, translate, 0, 0, 0, 0, XS_NUM_ANY),
+};
+
+/* A transform (xs_transform_t member, whose scale the caller set to 1). */
+static int read_transform(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys_sphere[] = {"type", "center", "radius", "material", NULL};
-    static const char *const keys_quad[] = {"type", "origin", "edge_u", "edge_v", "material", NULL};
-    static const char *const keys_mesh[] = {"type", "file", "material", "transform", NULL};
-    static const char *const *const keys[] = {
-        [XS_SHAPE_SPHERE] = keys_sphere,
-        [XS_SHAPE_QUAD] = keys_quad,
-        [XS_SHAPE_MESH] = keys_mesh,
-    };
-    int type, rc;
-    if ((rc = item_object(c, obj)) ||
-        (rc = get_enum(c, obj, "type", true, 0, "shape type", shape_type_names, &type)))
-        return rc;
-    sh->type = (xs_shape_type_t)type;
-    char what[32];
-    snprintf(what, sizeof what, "for a %s", shape_type_names[type]);
-    if ((rc = check_keys(c, obj, what, keys[type])))
-        return rc;
+    static const xs_field_table_t t = XS_FIELD_TABLE(transform_rows, NULL);
+    return xs_fields_read(f, item, &t, (char *)out + row->offset);
+}
 
-    sh->transform = (xs_transform_t){.scale = {1, 1, 1}};
-    switch (sh->type) {
-    case XS_SHAPE_SPHERE:
-        if ((rc = get_vec3(c, obj, "center", true, (xs_vec3_t){0, 0, 0}, NUM_ANY, &sh->center)) ||
-            (rc = get_number(c, obj, "radius", true, 0, NUM_POS, &sh->radius)))
-            return rc;
-        break;
-    case XS_SHAPE_QUAD:
-        if ((rc = get_quad(c, obj, &sh->origin, &sh->edge_u, &sh->edge_v)))
-            return rc;
-        break;
-    case XS_SHAPE_MESH:
-        if ((rc = get_file(c, obj, "file", &sh->file)) ||
-            (rc = parse_transform(c, obj, &sh->transform)))
-            return rc;
-        break;
-    }
-
+/* A shape's material (int member): the index of a material of the scene, by name. */
+static int read_material_ref(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    parse_ctx_t *c = ctx_of(f);
     const char *name = NULL;
-    if ((rc = get_string(c, obj, "material", &name)))
+    int rc = xs_fields_string(f, item, &name);
+    if (rc)
         return rc;
     mat_key_t probe = {name, -1};
     const mat_key_t *hit =
         c->n_mat_keys ? bsearch(&probe, c->mat_keys, c->n_mat_keys, sizeof probe, mat_key_cmp)
                       : NULL;
-    if (!hit) {
-        ctx_key(c, "material");
-        return ctx_fail(c, XS_EINVALID_FIELD, "unknown material \"%s\"%s", name,
-                        c->n_mat_keys ? "" : " (the scene defines no materials)");
-    }
-    sh->material = hit->index;
+    if (!hit)
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "unknown material \"%s\"%s", name,
+                              c->n_mat_keys ? "" : " (the scene defines no materials)");
+    *(int *)((char *)out + row->offset) = hit->index;
     return 0;
 }
 
-/* Parses the top-level array `key` into a new array of n elements of `size` bytes, each by
- * `one` with the path "key[i]"; *out and *n_out are set as soon as the array exists, so the
- * scene owns it (and frees it) even when an element fails. */
-typedef int (*parse_one_fn)(parse_ctx_t *c, const cJSON *obj, void *elem);
+#define SHAPE_TYPE                                                                                 \
+    XS_F_ENUM("type", xs_shape_t, type, XS_FIELD_REQUIRED, 0, shape_type_names, "shape type")
+#define SHAPE_MATERIAL XS_F_MEMBER("material", xs_shape_t, material, XS_FIELD_REQUIRED, read_material_ref)
+static const xs_field_t shape_sphere[] = {
+    SHAPE_TYPE,
+    XS_F_VEC3("center", xs_shape_t, center, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+    XS_F_NUM("radius", xs_shape_t, radius, XS_FIELD_REQUIRED, 0, XS_NUM_POS),
+    SHAPE_MATERIAL,
+};
+static const xs_field_t shape_quad[] = {
+    SHAPE_TYPE,
+    XS_F_VEC3("origin", xs_shape_t, origin, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+    XS_F_VEC3("edge_u", xs_shape_t, edge_u, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+    XS_F_MEMBER("edge_v", xs_shape_t, edge_v, XS_FIELD_REQUIRED, read_shape_edge_v),
+    SHAPE_MATERIAL,
+};
+/* A mesh reads its material last (after file and transform), as it always has. */
+static const xs_field_t shape_mesh[] = {
+    SHAPE_TYPE,
+    XS_F_MEMBER("file", xs_shape_t, file, XS_FIELD_REQUIRED, read_file_row),
+    SHAPE_MATERIAL,
+    XS_F_MEMBER("transform", xs_shape_t, transform, 0, read_transform),
+};
+static const xs_field_table_t shape_tables[] = {
+    [XS_SHAPE_SPHERE] = XS_FIELD_TABLE(shape_sphere, NULL),
+    [XS_SHAPE_QUAD] = XS_FIELD_TABLE(shape_quad, NULL),
+    [XS_SHAPE_MESH] = XS_FIELD_TABLE(shape_mesh, NULL),
+};
 
-static int parse_list(parse_ctx_t *c, const cJSON *doc, const char *key, size_t size,
-                      parse_one_fn one, void **out, size_t *n_out)
+/* One shape; the path already ends in "shapes[i]". */
+static int parse_shape(xs_fields_t *f, const cJSON *obj, void *elem)
 {
-    const cJSON *arr;
-    size_t n;
-    int rc = get_array(c, doc, key, &arr, &n);
+    xs_shape_t *sh = elem;
+    sh->transform = (xs_transform_t){.scale = {1, 1, 1}};
+    int rc = xs_fields_object(f, obj);
+    if (rc || (rc = xs_fields_read_rows(f, obj, shape_sphere, 1, sh)))
+        return rc;
+    xs_field_table_t t = shape_tables[sh->type];
+    char what[32];
+    snprintf(what, sizeof what, "for a %s", shape_type_names[sh->type]);
+    t.what = what;
+    if ((rc = xs_fields_check_keys(f, obj, &t)))
+        return rc;
+    if (sh->type != XS_SHAPE_MESH)
+        return xs_fields_read_rows(f, obj, t.rows + 1, t.n - 1, sh);
+    if ((rc = xs_fields_read_rows(f, obj, &shape_mesh[1], 1, sh)) ||
+        (rc = xs_fields_read_rows(f, obj, &shape_mesh[3], 1, sh)))
+        return rc;
+    return xs_fields_read_rows(f, obj, &shape_mesh[2], 1, sh);
+}
+
+/* Reads the array at the current path into a new array of n elements of `size` bytes, each
+ * by `one` with the path "key[i]"; *out and *n_out are set as soon as the array exists, so
+ * the scene owns it (and frees it) even when an element fails. */
+typedef int (*parse_one_fn)(xs_fields_t *f, const cJSON *obj, void *elem);
+
+static int parse_list(xs_fields_t *f, const cJSON *arr, size_t size, parse_one_fn one, void **out,
+                      size_t *n_out)
+{
+    size_t n = 0;
+    int rc = array_count(f, arr, &n);
     if (rc || n == 0)
         return rc;
     char *elems = calloc(n, size);
     if (!elems)
-        return ctx_fail(c, XS_ENOMEM, "out of memory");
+        return xs_fields_fail(f, XS_ENOMEM, "out of memory");
     *out = elems;
     *n_out = n;
-    size_t mark = ctx_key(c, key), i = 0;
+    size_t i = 0;
     const cJSON *item;
     cJSON_ArrayForEach(item, arr)
     {
-        size_t inner = ctx_index(c, i);
-        if ((rc = one(c, item, elems + i * size)))
+        size_t inner = xs_fields_index(f, i);
+        if ((rc = one(f, item, elems + i * size)))
             return rc;
-        ctx_pop(c, inner);
+        xs_fields_pop(f, inner);
         i++;
     }
-    ctx_pop(c, mark);
     return 0;
 }
 
-static int parse_shape_elem(parse_ctx_t *c, const cJSON *obj, void *elem)
+static int read_shapes(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    return parse_shape(c, obj, elem);
-}
-
-static int parse_shapes(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
-{
+    xs_scene_t *s = out;
     void *elems = NULL;
-    int rc = parse_list(c, doc, "shapes", sizeof(xs_shape_t), parse_shape_elem, &elems, &s->n_shapes);
+    int rc = parse_list(f, item, sizeof(xs_shape_t), parse_shape, &elems, &s->n_shapes);
     s->shapes = elems;
     return rc;
 }
@@ -877,80 +542,69 @@ static const char *const light_type_names[] = {
     NULL,
 };
 
-/* One light; the path already ends in "lights[i]". */
-static int parse_light(parse_ctx_t *c, const cJSON *obj, xs_light_t *l)
-{
-    static const char *const keys_point[] = {"type", "position", "intensity", NULL};
-    static const char *const keys_spot[] = {"type",     "position",    "direction", "intensity",
-                                            "cone_deg", "falloff_deg", NULL};
-    static const char *const keys_quad[] = {"type", "origin", "edge_u", "edge_v", "radiance", NULL};
-    static const char *const keys_directional[] = {"type", "direction", "irradiance", NULL};
-    static const char *const keys_environment[] = {"type", "radiance", NULL};
-    static const char *const *const keys[] = {
-        [XS_LIGHT_POINT] = keys_point,
-        [XS_LIGHT_SPOT] = keys_spot,
-        [XS_LIGHT_QUAD] = keys_quad,
-        [XS_LIGHT_DIRECTIONAL] = keys_directional,
-        [XS_LIGHT_ENVIRONMENT] = keys_environment,
-    };
-    const xs_vec3_t zero = {0, 0, 0};
-    int type, rc;
-    if ((rc = item_object(c, obj)) ||
-        (rc = get_enum(c, obj, "type", true, 0, "light type", light_type_names, &type)))
-        return rc;
-    l->type = (xs_light_type_t)type;
-    char what[48];
-    snprintf(what, sizeof what, "for a %s light", light_type_names[type]);
-    if ((rc = check_keys(c, obj, what, keys[type])))
-        return rc;
+#define LIGHT_TYPE                                                                                 \
+    XS_F_ENUM("type", xs_light_t, type, XS_FIELD_REQUIRED, 0, light_type_names, "light type")
+#define LIGHT_VEC(k, m, rule) XS_F_VEC3(k, xs_light_t, m, XS_FIELD_REQUIRED, 0, 0, 0, rule)
+#define LIGHT_DIRECTION XS_F_MEMBER("direction", xs_light_t, direction, XS_FIELD_REQUIRED, read_direction)
+static const xs_field_t light_point[] = {
+    LIGHT_TYPE,
+    LIGHT_VEC("position", position, XS_NUM_ANY),
+    LIGHT_VEC("intensity", intensity, XS_NUM_NONNEG),
+};
+static const xs_field_t light_spot[] = {
+    LIGHT_TYPE,
+    LIGHT_VEC("position", position, XS_NUM_ANY),
+    LIGHT_DIRECTION,
+    LIGHT_VEC("intensity", intensity, XS_NUM_NONNEG),
+    XS_F_RANGE("cone_deg", xs_light_t, cone_deg, XS_FIELD_REQUIRED, 0, 0, true, 90, false),
+    XS_F_NUM("falloff_deg", xs_light_t, falloff_deg, 0, 0, XS_NUM_NONNEG),
+};
+static const xs_field_t light_quad[] = {
+    LIGHT_TYPE,
+    LIGHT_VEC("origin", origin, XS_NUM_ANY),
+    LIGHT_VEC("edge_u", edge_u, XS_NUM_ANY),
+    XS_F_MEMBER("edge_v", xs_light_t, edge_v, XS_FIELD_REQUIRED, read_light_edge_v),
+    LIGHT_VEC("radiance", radiance, XS_NUM_NONNEG),
+};
+static const xs_field_t light_directional[] = {
+    LIGHT_TYPE,
+    LIGHT_DIRECTION,
+    LIGHT_VEC("irradiance", irradiance, XS_NUM_NONNEG),
+};
+static const xs_field_t light_environment[] = {
+    LIGHT_TYPE,
+    LIGHT_VEC("radiance", radiance, XS_NUM_NONNEG),
+};
+static const xs_field_table_t light_tables[] = {
+    [XS_LIGHT_POINT] = XS_FIELD_TABLE(light_point, NULL),
+    [XS_LIGHT_SPOT] = XS_FIELD_TABLE(light_spot, NULL),
+    [XS_LIGHT_QUAD] = XS_FIELD_TABLE(light_quad, NULL),
+    [XS_LIGHT_DIRECTIONAL] = XS_FIELD_TABLE(light_directional, NULL),
+    [XS_LIGHT_ENVIRONMENT] = XS_FIELD_TABLE(light_environment, NULL),
+};
 
-    switch (l->type) {
-    case XS_LIGHT_POINT:
-        if ((rc = get_vec3(c, obj, "position", true, zero, NUM_ANY, &l->position)) ||
-            (rc = get_vec3(c, obj, "intensity", true, zero, NUM_NONNEG, &l->intensity)))
-            return rc;
-        break;
-    case XS_LIGHT_SPOT:
-        if ((rc = get_vec3(c, obj, "position", true, zero, NUM_ANY, &l->position)) ||
-            (rc = get_direction(c, obj, "direction", &l->direction)) ||
-            (rc = get_vec3(c, obj, "intensity", true, zero, NUM_NONNEG, &l->intensity)) ||
-            (rc = get_range(c, obj, "cone_deg", true, 0, 0, true, 90, false, &l->cone_deg)) ||
-            (rc = get_number(c, obj, "falloff_deg", false, 0, NUM_NONNEG, &l->falloff_deg)))
-            return rc;
-        if (l->falloff_deg > l->cone_deg) {
-            char b0[48], b1[48];
-            ctx_key(c, "falloff_deg");
-            return ctx_fail(c, XS_EINVALID_FIELD, "must be <= cone_deg (%s), got %s",
-                            fmt_num(b0, l->cone_deg), fmt_num(b1, l->falloff_deg));
-        }
-        break;
-    case XS_LIGHT_QUAD:
-        if ((rc = get_quad(c, obj, &l->origin, &l->edge_u, &l->edge_v)) ||
-            (rc = get_vec3(c, obj, "radiance", true, zero, NUM_NONNEG, &l->radiance)))
-            return rc;
-        break;
-    case XS_LIGHT_DIRECTIONAL:
-        if ((rc = get_direction(c, obj, "direction", &l->direction)) ||
-            (rc = get_vec3(c, obj, "irradiance", true, zero, NUM_NONNEG, &l->irradiance)))
-            return rc;
-        break;
-    case XS_LIGHT_ENVIRONMENT:
-        if ((rc = get_vec3(c, obj, "radiance", true, zero, NUM_NONNEG, &l->radiance)))
-            return rc;
-        break;
+/* One light; the path already ends in "lights[i]". */
+static int parse_light(xs_fields_t *f, const cJSON *obj, void *elem)
+{
+    xs_light_t *l = elem;
+    int rc = read_typed(f, obj, light_tables, light_type_names, "for a %s light", l);
+    if (rc)
+        return rc;
+    if (l->type == XS_LIGHT_SPOT && l->falloff_deg > l->cone_deg) {
+        char b0[48], b1[48];
+        xs_fields_key(f, "falloff_deg");
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be <= cone_deg (%s), got %s",
+                              xs_fields_fmt_num(b0, l->cone_deg),
+                              xs_fields_fmt_num(b1, l->falloff_deg));
     }
     return 0;
 }
 
-static int parse_light_elem(parse_ctx_t *c, const cJSON *obj, void *elem)
+static int read_lights(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    return parse_light(c, obj, elem);
-}
-
-static int parse_lights(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
-{
+    xs_scene_t *s = out;
     void *elems = NULL;
-    int rc = parse_list(c, doc, "lights", sizeof(xs_light_t), parse_light_elem, &elems, &s->n_lights);
+    int rc = parse_list(f, item, sizeof(xs_light_t), parse_light, &elems, &s->n_lights);
     s->lights = elems;
     return rc;
 }
@@ -965,58 +619,88 @@ static const char *const density_type_names[] = {
     NULL,
 };
 
-/* The "blobs" list of a blobs density; the path ends in "density". */
-static int parse_blobs(parse_ctx_t *c, const cJSON *obj, xs_density_t *d)
+static const xs_field_t blob_rows[] = {
+    XS_F_VEC3("center", xs_blob_t, center, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+    XS_F_NUM("radius", xs_blob_t, radius, XS_FIELD_REQUIRED, 0, XS_NUM_POS),
+    XS_F_NUM("density", xs_blob_t, density, 0, 1, XS_NUM_NONNEG),
+};
+
+/* The "blobs" list of a blobs density (xs_density_t). */
+static int read_blobs(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys[] = {"center", "radius", "density", NULL};
-    const cJSON *arr;
-    int rc = need(c, obj, "blobs", &arr);
+    static const xs_field_table_t t = XS_FIELD_TABLE(blob_rows, "for a blob");
+    xs_density_t *d = out;
+    size_t n = 0;
+    int rc = array_count(f, item, &n);
     if (rc)
         return rc;
-    size_t n;
-    if ((rc = get_array(c, obj, "blobs", &arr, &n)))
-        return rc;
-    size_t mark = ctx_key(c, "blobs");
     if (n == 0)
-        return ctx_fail(c, XS_EINVALID_FIELD, "must be a non-empty array");
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be a non-empty array");
     d->blobs = calloc(n, sizeof *d->blobs);
     if (!d->blobs)
-        return ctx_fail(c, XS_ENOMEM, "out of memory");
+        return xs_fields_fail(f, XS_ENOMEM, "out of memory");
     d->n_blobs = n;
     size_t i = 0;
-    const cJSON *item;
-    cJSON_ArrayForEach(item, arr)
+    const cJSON *e;
+    cJSON_ArrayForEach(e, (const cJSON *)item)
     {
-        xs_blob_t *b = &d->blobs[i];
-        size_t inner = ctx_index(c, i);
-        if ((rc = item_object(c, item)) || (rc = check_keys(c, item, "for a blob", keys)) ||
-            (rc = get_vec3(c, item, "center", true, (xs_vec3_t){0, 0, 0}, NUM_ANY, &b->center)) ||
-            (rc = get_number(c, item, "radius", true, 0, NUM_POS, &b->radius)) ||
-            (rc = get_number(c, item, "density", false, 1, NUM_NONNEG, &b->density)))
+        size_t inner = xs_fields_index(f, i);
+        if ((rc = xs_fields_read(f, e, &t, &d->blobs[i])))
             return rc;
-        ctx_pop(c, inner);
+        xs_fields_pop(f, inner);
         i++;
     }
-    ctx_pop(c, mark);
     return 0;
 }
 
-/* A medium's density; absent means constant 1. The path ends in "media[i]". */
-static int parse_density(parse_ctx_t *c, const cJSON *medium_obj, xs_density_t *d)
-{
-    static const char *const keys_constant[] = {"type", "value", NULL};
-    static const char *const keys_height[] = {"type", "base", "falloff", "y0", NULL};
-    static const char *const keys_linear[] = {"type", "offset", "gradient", NULL};
-    static const char *const keys_noise[] = {"type",   "octaves", "frequency", "amplitude",
-                                             "offset", "seed",    NULL};
-    static const char *const keys_blobs[] = {"type", "blobs", NULL};
-    static const char *const keys_grid[] = {"type", "file", "scale", NULL};
-    static const char *const *const keys[] = {
-        [XS_DENSITY_CONSTANT] = keys_constant, [XS_DENSITY_HEIGHT_EXP] = keys_height,
-        [XS_DENSITY_LINEAR] = keys_linear,     [XS_DENSITY_NOISE] = keys_noise,
-        [XS_DENSITY_BLOBS] = keys_blobs,       [XS_DENSITY_GRID] = keys_grid,
-    };
+#define DENSITY_TYPE                                                                               \
+    XS_F_ENUM("type", xs_density_t, type, XS_FIELD_REQUIRED, 0, density_type_names, "density type")
+#define DENSITY_NUM(k, m, d, rule) XS_F_NUM(k, xs_density_t, m, 0, d, rule)
+static const xs_field_t density_constant[] = {
+    DENSITY_TYPE,
+    DENSITY_NUM("value", value, 1, XS_NUM_NONNEG),
+};
+static const xs_field_t density_height[] = {
+    DENSITY_TYPE,
+    DENSITY_NUM("base", base, 1, XS_NUM_NONNEG),
+    DENSITY_NUM("falloff", falloff, 1, XS_NUM_ANY),
+    DENSITY_NUM("y0", y0, 0, XS_NUM_ANY),
+};
+static const xs_field_t density_linear[] = {
+    DENSITY_TYPE,
+    DENSITY_NUM("offset", offset, 0, XS_NUM_ANY),
+    XS_F_VEC3("gradient", xs_density_t, gradient, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+};
+static const xs_field_t density_noise[] = {
+    DENSITY_TYPE,
+    XS_F_INT("octaves", xs_density_t, octaves, XS_FIELD_SIZE, 4, 1, XS_SCENE_MAX_OCTAVES),
+    DENSITY_NUM("frequency", frequency, 1, XS_NUM_POS),
+    DENSITY_NUM("amplitude", amplitude, 1, XS_NUM_ANY),
+    DENSITY_NUM("offset", offset, 0, XS_NUM_ANY),
+    XS_F_U64("seed", xs_density_t, seed, 0, 0, 0, (long long)SCENE_MAX_SEED),
+};
+static const xs_field_t density_blobs[] = {
+    DENSITY_TYPE,
+    XS_F_CUSTOM("blobs", XS_FIELD_REQUIRED, read_blobs),
+};
+static const xs_field_t density_grid[] = {
+    DENSITY_TYPE,
+    XS_F_MEMBER("file", xs_density_t, file, XS_FIELD_REQUIRED, read_file_row),
+    DENSITY_NUM("scale", scale, 1, XS_NUM_NONNEG),
+};
+static const xs_field_table_t density_tables[] = {
+    [XS_DENSITY_CONSTANT] = XS_FIELD_TABLE(density_constant, NULL),
+    [XS_DENSITY_HEIGHT_EXP] = XS_FIELD_TABLE(density_height, NULL),
+    [XS_DENSITY_LINEAR] = XS_FIELD_TABLE(density_linear, NULL),
+    [XS_DENSITY_NOISE] = XS_FIELD_TABLE(density_noise, NULL),
+    [XS_DENSITY_BLOBS] = XS_FIELD_TABLE(density_blobs, NULL),
+    [XS_DENSITY_GRID] = XS_FIELD_TABLE(density_grid, NULL),
+};
 
+/* A medium's density (xs_density_t member); absent means constant 1. */
+static int read_density(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    xs_density_t *d = (xs_density_t *)((char *)out + row->offset);
     /* Defaults of every parameter, so a density of any type is fully defined. */
     *d = (xs_density_t){
         .type = XS_DENSITY_CONSTANT,
@@ -1028,119 +712,71 @@ static int parse_density(parse_ctx_t *c, const cJSON *medium_obj, xs_density_t *
         .amplitude = 1,
         .scale = 1,
     };
-    const cJSON *obj = obj_get(medium_obj, "density");
-    if (!obj)
+    if (!item)
         return 0;
-    size_t mark = ctx_key(c, "density");
-    int type, rc;
-    if ((rc = item_object(c, obj)) ||
-        (rc = get_enum(c, obj, "type", true, 0, "density type", density_type_names, &type)))
-        return rc;
-    d->type = (xs_density_type_t)type;
-    char what[48];
-    snprintf(what, sizeof what, "for a %s density", density_type_names[type]);
-    if ((rc = check_keys(c, obj, what, keys[type])))
-        return rc;
-
-    switch (d->type) {
-    case XS_DENSITY_CONSTANT:
-        rc = get_number(c, obj, "value", false, 1, NUM_NONNEG, &d->value);
-        break;
-    case XS_DENSITY_HEIGHT_EXP:
-        if ((rc = get_number(c, obj, "base", false, 1, NUM_NONNEG, &d->base)) ||
-            (rc = get_number(c, obj, "falloff", false, 1, NUM_ANY, &d->falloff)))
-            break;
-        rc = get_number(c, obj, "y0", false, 0, NUM_ANY, &d->y0);
-        break;
-    case XS_DENSITY_LINEAR:
-        if ((rc = get_number(c, obj, "offset", false, 0, NUM_ANY, &d->offset)))
-            break;
-        rc = get_vec3(c, obj, "gradient", true, (xs_vec3_t){0, 0, 0}, NUM_ANY, &d->gradient);
-        break;
-    case XS_DENSITY_NOISE:
-        if ((rc = get_int(c, obj, "octaves", false, 4, 1, XS_SCENE_MAX_OCTAVES, &d->octaves)) ||
-            (rc = get_number(c, obj, "frequency", false, 1, NUM_POS, &d->frequency)) ||
-            (rc = get_number(c, obj, "amplitude", false, 1, NUM_ANY, &d->amplitude)) ||
-            (rc = get_number(c, obj, "offset", false, 0, NUM_ANY, &d->offset)))
-            break;
-        rc = get_seed(c, obj, "seed", &d->seed);
-        break;
-    case XS_DENSITY_BLOBS:
-        rc = parse_blobs(c, obj, d);
-        break;
-    case XS_DENSITY_GRID:
-        if ((rc = get_file(c, obj, "file", &d->file)))
-            break;
-        rc = get_number(c, obj, "scale", false, 1, NUM_NONNEG, &d->scale);
-        break;
-    }
-    if (rc)
-        return rc;
-    ctx_pop(c, mark);
-    return 0;
+    return read_typed(f, item, density_tables, density_type_names, "for a %s density", d);
 }
 
-/* Optional axis-aligned bounds, strictly min < max on every axis. */
-static int parse_bounds(parse_ctx_t *c, const cJSON *medium_obj, xs_medium_t *m)
+static const xs_field_t bounds_rows[] = {
+    XS_F_VEC3("min", xs_medium_t, bmin, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+    XS_F_VEC3("max", xs_medium_t, bmax, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
+};
+
+/* Optional axis-aligned bounds of a medium, strictly min < max on every axis. */
+static int read_bounds(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys[] = {"min", "max", NULL};
+    static const xs_field_table_t t = XS_FIELD_TABLE(bounds_rows, NULL);
     static const char axis_names[3] = {'x', 'y', 'z'};
-    const xs_vec3_t zero = {0, 0, 0};
-    const cJSON *obj = obj_get(medium_obj, "bounds");
-    if (!obj)
-        return 0;
-    size_t mark = ctx_key(c, "bounds");
-    int rc;
-    if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "", keys)) ||
-        (rc = get_vec3(c, obj, "min", true, zero, NUM_ANY, &m->bmin)) ||
-        (rc = get_vec3(c, obj, "max", true, zero, NUM_ANY, &m->bmax)))
+    xs_medium_t *m = out;
+    int rc = xs_fields_read(f, item, &t, m);
+    if (rc)
         return rc;
     const double lo[3] = {m->bmin.x, m->bmin.y, m->bmin.z};
     const double hi[3] = {m->bmax.x, m->bmax.y, m->bmax.z};
     for (int a = 0; a < 3; a++) {
         if (!(lo[a] < hi[a])) {
-            char b0[48], b1[48];
-            ctx_push(c, ".max[%d]", a);
-            return ctx_fail(c, XS_EINVALID_FIELD, "must be > min[%d] (%s) on the %c axis, got %s",
-                            a, fmt_num(b0, lo[a]), axis_names[a], fmt_num(b1, hi[a]));
+            char b0[48], b1[48], key[16];
+            snprintf(key, sizeof key, "max[%d]", a);
+            xs_fields_key(f, key);
+            return xs_fields_fail(f, XS_EINVALID_FIELD,
+                                  "must be > min[%d] (%s) on the %c axis, got %s", a,
+                                  xs_fields_fmt_num(b0, lo[a]), axis_names[a],
+                                  xs_fields_fmt_num(b1, hi[a]));
         }
     }
     m->bounded = true;
-    ctx_pop(c, mark);
     return 0;
 }
+
+#define MEDIUM_VEC(k, m) XS_F_VEC3(k, xs_medium_t, m, 0, 0, 0, 0, XS_NUM_NONNEG)
+static const xs_field_t medium_rows[] = {
+    XS_F_CUSTOM("bounds", 0, read_bounds),
+    MEDIUM_VEC("sigma_a", sigma_a),
+    MEDIUM_VEC("sigma_s", sigma_s),
+    XS_F_RANGE("g", xs_medium_t, g, 0, 0, -1, true, 1, true),
+    MEDIUM_VEC("emission", emission),
+    XS_F_MEMBER("density", xs_medium_t, density, XS_FIELD_ABSENT, read_density),
+    XS_F_MEMBER("transform", xs_medium_t, transform, 0, read_transform),
+};
 
 /* One medium; the path already ends in "media[i]". */
-static int parse_medium(parse_ctx_t *c, const cJSON *obj, xs_medium_t *m)
+static int parse_medium(xs_fields_t *f, const cJSON *obj, void *elem)
 {
-    static const char *const keys[] = {"bounds",  "sigma_a", "sigma_s",   "g",
-                                       "emission", "density", "transform", NULL};
-    const xs_vec3_t zero = {0, 0, 0};
-    int rc;
-    if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "for a medium", keys)) ||
-        (rc = parse_bounds(c, obj, m)) ||
-        (rc = get_vec3(c, obj, "sigma_a", false, zero, NUM_NONNEG, &m->sigma_a)) ||
-        (rc = get_vec3(c, obj, "sigma_s", false, zero, NUM_NONNEG, &m->sigma_s)) ||
-        (rc = get_range(c, obj, "g", false, 0, -1, true, 1, true, &m->g)) ||
-        (rc = get_vec3(c, obj, "emission", false, zero, NUM_NONNEG, &m->emission)) ||
-        (rc = parse_density(c, obj, &m->density)))
-        return rc;
+    static const xs_field_table_t t = XS_FIELD_TABLE(medium_rows, "for a medium");
+    xs_medium_t *m = elem;
     m->transform = (xs_transform_t){.scale = {1, 1, 1}};
-    m->has_transform = obj_get(obj, "transform") != NULL;
-    if ((rc = parse_transform(c, obj, &m->transform)))
+    int rc = xs_fields_read(f, obj, &t, m);
+    if (rc)
         return rc;
+    m->has_transform = cJSON_GetObjectItemCaseSensitive(obj, "transform") != NULL;
     return 0;
 }
 
-static int parse_medium_elem(parse_ctx_t *c, const cJSON *obj, void *elem)
+static int read_media(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    return parse_medium(c, obj, elem);
-}
-
-static int parse_media(parse_ctx_t *c, const cJSON *doc, xs_scene_t *s)
-{
+    xs_scene_t *s = out;
     void *elems = NULL;
-    int rc = parse_list(c, doc, "media", sizeof(xs_medium_t), parse_medium_elem, &elems, &s->n_media);
+    int rc = parse_list(f, item, sizeof(xs_medium_t), parse_medium, &elems, &s->n_media);
     s->media = elems;
     return rc;
 }
@@ -1156,65 +792,55 @@ const char *xs_estimator_name(xs_estimator_t e)
     return (unsigned)e < 2 ? estimator_names[e] : "unknown";
 }
 
-static int parse_integrator(parse_ctx_t *c, const cJSON *doc, xs_integrator_t *in)
+static const char *const light_tracing_names[] = {
+    [XS_LIGHT_TRACING_AUTO] = "auto",
+    [XS_LIGHT_TRACING_OFF] = "off",
+    NULL,
+};
+
+static const char *const method_names[] = {
+    [XS_METHOD_TRACKING] = "tracking",
+    [XS_METHOD_MARCHING] = "marching",
+    NULL,
+};
+
+#define INTEGRATOR_NUM(k, m) XS_F_NUM(k, xs_integrator_t, m, 0, 0, XS_NUM_NONNEG)
+static const xs_field_t integrator_rows[] = {
+    XS_F_INT("max_depth", xs_integrator_t, max_depth, XS_FIELD_SIZE, 8, 1, XS_SCENE_MAX_DEPTH),
+    XS_F_INT("rr_depth", xs_integrator_t, rr_depth, XS_FIELD_SIZE, 3, 0, XS_SCENE_MAX_DEPTH),
+    XS_F_ENUM("method", xs_integrator_t, method, 0, XS_METHOD_TRACKING, method_names,
+              "integrator method"),
+    XS_F_NUM("step", xs_integrator_t, step, 0, 0.05, XS_NUM_POS),
+    INTEGRATOR_NUM("sample_clamp_direct", sample_clamp_direct),
+    INTEGRATOR_NUM("sample_clamp_indirect", sample_clamp_indirect),
+    INTEGRATOR_NUM("filter_glossy", filter_glossy),
+    XS_F_ENUM("estimator", xs_integrator_t, estimator, 0, XS_ESTIMATOR_PRODUCTION,
+              estimator_names, "integrator estimator"),
+    XS_F_ENUM("light_tracing", xs_integrator_t, light_tracing, 0, XS_LIGHT_TRACING_AUTO,
+              light_tracing_names, "integrator light_tracing"),
+    XS_F_RANGE("light_paths", xs_integrator_t, light_paths, 0, 1.0, 0, true, 64, false),
+};
+
+/* The integrator (absent: every default). */
+static int read_integrator(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys[] = {"max_depth",
-                                       "rr_depth",
-                                       "method",
-                                       "step",
-                                       "sample_clamp_direct",
-                                       "sample_clamp_indirect",
-                                       "filter_glossy",
-                                       "estimator",
-                                       "light_tracing",
-                                       "light_paths",
-                                       NULL};
-    static const char *const lt_names[] = {
-        [XS_LIGHT_TRACING_AUTO] = "auto",
-        [XS_LIGHT_TRACING_OFF] = "off",
-        NULL,
-    };
-    static const char *const methods[] = {
-        [XS_METHOD_TRACKING] = "tracking",
-        [XS_METHOD_MARCHING] = "marching",
-        NULL,
-    };
-    *in = (xs_integrator_t){.max_depth = 8,
-                            .rr_depth = 3,
-                            .method = XS_METHOD_TRACKING,
-                            .step = 0.05,
-                            .estimator = XS_ESTIMATOR_PRODUCTION,
-                            .light_tracing = XS_LIGHT_TRACING_AUTO,
-                            .light_paths = 1.0};
-    const cJSON *obj = obj_get(doc, "integrator");
-    if (!obj)
-        return 0;
-    size_t mark = ctx_key(c, "integrator");
-    int method, estimator, light_tracing, rc;
-    if ((rc = item_object(c, obj)) || (rc = check_keys(c, obj, "", keys)) ||
-        (rc = get_int(c, obj, "max_depth", false, 8, 1, XS_SCENE_MAX_DEPTH, &in->max_depth)) ||
-        (rc = get_int(c, obj, "rr_depth", false, 3, 0, XS_SCENE_MAX_DEPTH, &in->rr_depth)) ||
-        (rc = get_enum(c, obj, "method", false, XS_METHOD_TRACKING, "integrator method", methods,
-                       &method)) ||
-        (rc = get_number(c, obj, "step", false, 0.05, NUM_POS, &in->step)) ||
-        (rc = get_number(c, obj, "sample_clamp_direct", false, 0, NUM_NONNEG,
-                         &in->sample_clamp_direct)) ||
-        (rc = get_number(c, obj, "sample_clamp_indirect", false, 0, NUM_NONNEG,
-                         &in->sample_clamp_indirect)) ||
-        (rc = get_number(c, obj, "filter_glossy", false, 0, NUM_NONNEG, &in->filter_glossy)) ||
-        (rc = get_enum(c, obj, "estimator", false, XS_ESTIMATOR_PRODUCTION, "integrator estimator",
-                       estimator_names, &estimator)) ||
-        (rc = get_enum(c, obj, "light_tracing", false, XS_LIGHT_TRACING_AUTO,
-                       "integrator light_tracing", lt_names, &light_tracing)) ||
-        (rc = get_range(c, obj, "light_paths", false, 1.0, 0, true, 64, false,
-                        &in->light_paths)))
-        return rc;
-    in->light_tracing = (xs_light_tracing_t)light_tracing;
-    in->method = (xs_method_t)method;
-    in->estimator = (xs_estimator_t)estimator;
-    ctx_pop(c, mark);
-    return 0;
+    static const xs_field_table_t t = XS_FIELD_TABLE(integrator_rows, NULL);
+    xs_integrator_t *in = &((xs_scene_t *)out)->integrator;
+    if (!item)
+        return xs_fields_read_rows(f, NULL, t.rows, t.n, in);
+    return xs_fields_read(f, item, &t, in);
 }
+
+/* The document's sections, in the order they are read. */
+static const xs_field_t scene_rows[] = {
+    XS_F_CUSTOM("film", XS_FIELD_REQUIRED, read_film),
+    XS_F_CUSTOM("camera", XS_FIELD_REQUIRED, read_camera),
+    XS_F_CUSTOM("materials", 0, read_materials),
+    XS_F_CUSTOM("shapes", 0, read_shapes),
+    XS_F_CUSTOM("lights", 0, read_lights),
+    XS_F_CUSTOM("media", 0, read_media),
+    XS_F_CUSTOM("integrator", XS_FIELD_ABSENT, read_integrator),
+};
 
 /* ------------------------------------------------------------------------------------------
  * Entry points.
@@ -1232,10 +858,9 @@ static int real_dir(const char *dir, const char *what, char **out, xs_error_t *e
 int xs_scene_from_json(const void *cjson_obj, const char *base_dir, const char *root,
                        xs_scene_t **out, xs_error_t *err)
 {
-    static const char *const keys[] = {"film",   "camera", "materials",  "shapes",
-                                       "lights", "media",  "integrator", NULL};
+    static const xs_field_table_t table = XS_FIELD_TABLE(scene_rows, NULL);
     const cJSON *doc = cjson_obj;
-    parse_ctx_t c = {.err = err};
+    parse_ctx_t c = {0};
     int rc = 0;
 
     *out = NULL;
@@ -1261,11 +886,10 @@ int xs_scene_from_json(const void *cjson_obj, const char *base_dir, const char *
     }
     c.base_dir = s->base_dir;
     c.root = s->root;
+    xs_fields_init(&c.f, err, NULL, &c);
 
-    if ((rc = check_keys(&c, doc, "", keys)) || (rc = parse_film(&c, doc, &s->film)) ||
-        (rc = parse_camera(&c, doc, &s->camera)) || (rc = parse_materials(&c, doc, s)) ||
-        (rc = parse_shapes(&c, doc, s)) || (rc = parse_lights(&c, doc, s)) ||
-        (rc = parse_media(&c, doc, s)) || (rc = parse_integrator(&c, doc, &s->integrator)))
+    if ((rc = xs_fields_check_keys(&c.f, doc, &table)) ||
+        (rc = xs_fields_read_rows(&c.f, doc, table.rows, table.n, s)))
         goto fail;
 
     free(c.mat_keys);
