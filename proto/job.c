@@ -17,6 +17,8 @@
  */
 #include "job.h"
 
+#include "fields.h"
+
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -67,110 +69,9 @@ static int parse_text(const char *text, size_t len, cJSON **out, xs_error_t *err
     return rc;
 }
 
-/* "prefix.key", or "key" at the top level. */
-static void field_name(char *buf, size_t size, const char *prefix, const char *key)
-{
-    snprintf(buf, size, "%s%s%s", prefix, prefix[0] ? "." : "", key);
-}
-
-/* Refuses unknown keys (those starting with "_" are notes and always allowed) and keys given
- * twice. `allowed` has at most 32 names. */
-static int check_keys(const cJSON *obj, const char *prefix, const char *const allowed[],
-                      xs_error_t *err)
-{
-    uint32_t seen = 0;
-    const cJSON *child;
-    cJSON_ArrayForEach(child, obj)
-    {
-        const char *key = child->string ? child->string : "";
-        if (key[0] == '_')
-            continue;
-        int found = -1;
-        for (int i = 0; allowed[i]; i++) {
-            if (strcmp(key, allowed[i]) == 0) {
-                found = i;
-                break;
-            }
-        }
-        char field[XS_ERROR_FIELD_MAX], list[256];
-        field_name(field, sizeof field, prefix, key);
-        if (found < 0)
-            return xs_error_set(err, XS_EUNKNOWN_FIELD, field,
-                                "unknown field (expected one of: %s)",
-                                xs_join_names(list, sizeof list, allowed));
-        if (seen & (UINT32_C(1) << found))
-            return xs_error_set(err, XS_EINVALID_FIELD, field, "is given more than once");
-        seen |= UINT32_C(1) << found;
-    }
-    return 0;
-}
-
 static const cJSON *get(const cJSON *obj, const char *key)
 {
     return cJSON_GetObjectItemCaseSensitive(obj, key);
-}
-
-/*
- * An optional integer in min..max. Values above max are a size limit (XS_ETOO_LARGE) when
- * `size` is set, like the scene parser's dimensions; everything else out of range, not an
- * integer or not finite is XS_EINVALID_FIELD. `hint` is added to the range in messages.
- */
-static int get_int(const cJSON *obj, const char *prefix, const char *key, long long def,
-                   long long min, long long max, bool size, const char *hint, long long *out,
-                   xs_error_t *err)
-{
-    const cJSON *item = get(obj, key);
-    if (!item) {
-        *out = def;
-        return 0;
-    }
-    double v = cJSON_IsNumber(item) ? item->valuedouble : NAN;
-    if (isfinite(v) && v == floor(v) && v >= (double)min && v <= (double)max) {
-        *out = (long long)v;
-        return 0;
-    }
-    char field[XS_ERROR_FIELD_MAX], buf[48];
-    field_name(field, sizeof field, prefix, key);
-    int code =
-        size && isfinite(v) && v == floor(v) && v > (double)max ? XS_ETOO_LARGE : XS_EINVALID_FIELD;
-    return xs_error_set(err, code, field, "must be an integer in %lld..%lld%s, got %s", min, max,
-                        hint, xs_json_describe(buf, item));
-}
-
-/* An optional string that must be one of names[]; kind words the error. */
-static int get_enum(const cJSON *obj, const char *prefix, const char *key, int def,
-                    const char *kind, const char *const names[], int *out, xs_error_t *err)
-{
-    const cJSON *item = get(obj, key);
-    if (!item) {
-        *out = def;
-        return 0;
-    }
-    char field[XS_ERROR_FIELD_MAX], buf[48], list[256];
-    field_name(field, sizeof field, prefix, key);
-    if (!cJSON_IsString(item) || !item->valuestring)
-        return xs_error_set(err, XS_EINVALID_FIELD, field, "must be a string, got %s",
-                            xs_json_describe(buf, item));
-    for (int i = 0; names[i]; i++) {
-        if (strcmp(item->valuestring, names[i]) == 0) {
-            *out = i;
-            return 0;
-        }
-    }
-    return xs_error_set(err, XS_EINVALID_FIELD, field, "unknown %s \"%.64s\" (expected %s)", kind,
-                        item->valuestring, xs_join_names(list, sizeof list, names));
-}
-
-/* An optional value that must be an object; *out is NULL when absent. */
-static int get_object(const cJSON *obj, const char *key, const cJSON **out, xs_error_t *err)
-{
-    *out = get(obj, key);
-    if (*out && !cJSON_IsObject(*out)) {
-        char buf[48];
-        return xs_error_set(err, XS_EINVALID_FIELD, key, "must be an object, got %s",
-                            xs_json_describe(buf, *out));
-    }
-    return 0;
 }
 
 /* True when s is valid UTF-8 without control characters. */
@@ -266,84 +167,98 @@ static int canonical(cJSON *item, char **out, xs_error_t *err)
 }
 
 /* ------------------------------------------------------------------------------------------
- * The job's own fields.
+ * The job's own fields, read through proto/fields tables; what the rows' callbacks share.
  */
 
-static int parse_render(const cJSON *doc, const xs_job_limits_t *lim, xs_job_render_t *r,
-                        xs_error_t *err)
+typedef struct job_ctx {
+    const xs_job_limits_t *lim;
+    xs_job_t *job;
+} job_ctx_t;
+
+_Static_assert(sizeof(xs_mode_t) == sizeof(int) && sizeof(xs_op_t) == sizeof(int),
+               "enum members are read as int");
+
+/* min_spp: at most the max_spp read before it, which its message names. */
+static int read_min_spp(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys[] = {"mode", "max_spp", "min_spp", "weights", "op", NULL};
-    const cJSON *obj;
-    int rc = get_object(doc, "render", &obj, err);
-    if (rc)
-        return rc;
+    xs_job_render_t *r = out;
+    long long v;
+    int rc = xs_fields_int(f, item, 0, r->max_spp, false, " (at most max_spp)", &v);
+    if (rc == 0)
+        r->min_spp = (int)v;
+    return rc;
+}
+
+/* weights: [wx, ws], each finite and >= 0. */
+static int read_weights(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    static const xs_field_t weight = {.num = XS_NUM_NONNEG};
+    xs_job_render_t *r = out;
+    const cJSON *w = item;
+    char buf[48];
+    int n = cJSON_IsArray(w) ? cJSON_GetArraySize(w) : -1;
+    if (n < 0)
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be an array of 2 numbers, got %s",
+                              xs_json_describe(buf, w));
+    if (n != 2)
+        return xs_fields_fail(f, XS_EINVALID_FIELD,
+                              "must be an array of 2 numbers, got %d elements", n);
+    for (int i = 0; i < 2; i++) {
+        size_t mark = xs_fields_index(f, (size_t)i);
+        int rc = xs_fields_number(f, cJSON_GetArrayItem(w, i), &weight, &r->weights[i]);
+        if (rc)
+            return rc;
+        xs_fields_pop(f, mark);
+    }
+    return 0;
+}
+
+/* render (xs_job_render_t of the job); absent: every default. */
+static int read_render(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    const job_ctx_t *jc = f->ctx;
+    xs_job_render_t *r = &((xs_job_t *)out)->render;
+    /* The rows in the order of the key list; weights is read last, after op. */
+    const xs_field_t rows[] = {
+        XS_F_ENUM("mode", xs_job_render_t, mode, 0, XS_MODE_XS, xs_mode_names, "mode"),
+        XS_F_INT("max_spp", xs_job_render_t, max_spp, XS_FIELD_SIZE, 16, 1, jc->lim->max_spp),
+        XS_F_CUSTOM("min_spp", 0, read_min_spp),
+        XS_F_CUSTOM("weights", 0, read_weights),
+        XS_F_ENUM("op", xs_job_render_t, op, 0, XS_OP_ADD, xs_op_names, "op"),
+    };
+    const xs_field_table_t t = XS_FIELD_TABLE(rows, NULL);
     *r = (xs_job_render_t){.mode = XS_MODE_XS,
                            .max_spp = 16,
                            .min_spp = 1,
                            .weights = {0.5, 0.5},
                            .op = XS_OP_ADD};
-    if (!obj)
+    if (!item)
         return 0;
-
-    int mode = 0, op = 0;
-    long long max_spp, min_spp;
-    if ((rc = check_keys(obj, "render", keys, err)) ||
-        (rc = get_enum(obj, "render", "mode", XS_MODE_XS, "mode", xs_mode_names, &mode, err)) ||
-        (rc = get_int(obj, "render", "max_spp", 16, 1, lim->max_spp, true, "", &max_spp, err)))
+    int rc = xs_fields_object(f, item);
+    if (rc || (rc = xs_fields_check_keys(f, item, &t)) ||
+        (rc = xs_fields_read_rows(f, item, rows, 3, r)) ||
+        (rc = xs_fields_read_rows(f, item, &rows[4], 1, r)))
         return rc;
-    if ((rc = get_int(obj, "render", "min_spp", 1, 0, max_spp, false, " (at most max_spp)",
-                      &min_spp, err)) ||
-        (rc = get_enum(obj, "render", "op", XS_OP_ADD, "op", xs_op_names, &op, err)))
-        return rc;
-    r->mode = (xs_mode_t)mode;
-    r->op = (xs_op_t)op;
-    r->max_spp = (int)max_spp;
-    r->min_spp = (int)min_spp;
-
-    const cJSON *w = get(obj, "weights");
-    if (w) {
-        char buf[48];
-        int n = cJSON_IsArray(w) ? cJSON_GetArraySize(w) : -1;
-        if (n < 0)
-            return xs_error_set(err, XS_EINVALID_FIELD, "render.weights",
-                                "must be an array of 2 numbers, got %s", xs_json_describe(buf, w));
-        if (n != 2)
-            return xs_error_set(err, XS_EINVALID_FIELD, "render.weights",
-                                "must be an array of 2 numbers, got %d elements", n);
-        for (int i = 0; i < 2; i++) {
-            const cJSON *e = cJSON_GetArrayItem(w, i);
-            if (!cJSON_IsNumber(e) || !isfinite(e->valuedouble) || e->valuedouble < 0) {
-                char field[32];
-                snprintf(field, sizeof field, "render.weights[%d]", i);
-                return xs_error_set(err, XS_EINVALID_FIELD, field,
-                                    "must be finite and >= 0, got %s", xs_json_describe(buf, e));
-            }
-            r->weights[i] = e->valuedouble;
-        }
-    }
-    return 0;
+    return xs_fields_read_rows(f, item, &rows[3], 1, r);
 }
 
 /* The film overrides; they go into the scene before it is validated. */
-static int parse_film(const cJSON *doc, const xs_job_limits_t *lim, xs_job_t *job, xs_error_t *err)
+static int read_film(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    static const char *const keys[] = {"width", "height", "seed", NULL};
-    const cJSON *obj;
-    int rc = get_object(doc, "film", &obj, err);
-    if (rc || !obj)
+    const job_ctx_t *jc = f->ctx;
+    xs_job_t *job = out;
+    const xs_field_t rows[] = {
+        XS_F_INT("width", xs_film_t, width, XS_FIELD_SIZE, 0, 1, jc->lim->max_dim),
+        XS_F_INT("height", xs_film_t, height, XS_FIELD_SIZE, 0, 1, jc->lim->max_dim),
+        XS_F_U64("seed", xs_film_t, seed, 0, 0, 0, (long long)JOB_MAX_SEED),
+    };
+    const xs_field_table_t t = XS_FIELD_TABLE(rows, NULL);
+    int rc = xs_fields_read(f, item, &t, &job->film);
+    if (rc)
         return rc;
-    long long w, h, seed;
-    if ((rc = check_keys(obj, "film", keys, err)) ||
-        (rc = get_int(obj, "film", "width", 0, 1, lim->max_dim, true, "", &w, err)) ||
-        (rc = get_int(obj, "film", "height", 0, 1, lim->max_dim, true, "", &h, err)) ||
-        (rc = get_int(obj, "film", "seed", 0, 0, (long long)JOB_MAX_SEED, false, "", &seed, err)))
-        return rc;
-    job->film_width_set = get(obj, "width") != NULL;
-    job->film_height_set = get(obj, "height") != NULL;
-    job->film_seed_set = get(obj, "seed") != NULL;
-    job->film.width = (int)w;
-    job->film.height = (int)h;
-    job->film.seed = (uint64_t)seed;
+    job->film_width_set = get(item, "width") != NULL;
+    job->film_height_set = get(item, "height") != NULL;
+    job->film_seed_set = get(item, "seed") != NULL;
     return 0;
 }
 
@@ -366,27 +281,39 @@ static char *default_name(const char *scene_path)
     return strdup("job");
 }
 
-static int parse_name(const cJSON *doc, xs_job_t *job, xs_error_t *err)
+/* name (absent: from the scene file's name, else "job"). */
+static int read_name(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
 {
-    const cJSON *item = get(doc, "name");
+    xs_job_t *job = out;
     if (!item) {
         job->name = default_name(job->scene_path);
-        return job->name ? 0 : xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
+        return job->name ? 0 : xs_error_set(f->err, XS_ENOMEM, NULL, "out of memory");
     }
-    char buf[48];
-    if (!cJSON_IsString(item) || !item->valuestring)
-        return xs_error_set(err, XS_EINVALID_FIELD, "name", "must be a string, got %s",
-                            xs_json_describe(buf, item));
-    size_t n = strlen(item->valuestring);
+    const char *name = NULL;
+    int rc = xs_fields_string(f, item, &name);
+    if (rc)
+        return rc;
+    size_t n = strlen(name);
     if (n == 0 || n > XS_JOB_NAME_MAX)
-        return xs_error_set(err, XS_EINVALID_FIELD, "name", "must be 1..%d bytes long, got %zu",
-                            XS_JOB_NAME_MAX, n);
-    if (!printable_utf8(item->valuestring))
-        return xs_error_set(err, XS_EINVALID_FIELD, "name",
-                            "must be valid UTF-8 without control characters");
-    job->name = strdup(item->valuestring);
-    return job->name ? 0 : xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be 1..%d bytes long, got %zu",
+                              XS_JOB_NAME_MAX, n);
+    if (!printable_utf8(name))
+        return xs_fields_fail(f, XS_EINVALID_FIELD,
+                              "must be valid UTF-8 without control characters");
+    job->name = strdup(name);
+    return job->name ? 0 : xs_error_set(f->err, XS_ENOMEM, NULL, "out of memory");
 }
+
+/* The job document's keys in the order they are read; scene and scene_path are read by
+ * xs_job_parse and load_scene (exactly one of them, before the rest). */
+static const xs_field_t job_rows[] = {
+    XS_F_CUSTOM("name", XS_FIELD_ABSENT, read_name),
+    XS_F_CUSTOM("scene", 0, NULL),
+    XS_F_CUSTOM("scene_path", 0, NULL),
+    XS_F_CUSTOM("render", XS_FIELD_ABSENT, read_render),
+    XS_F_CUSTOM("film", 0, read_film),
+    XS_F_INT("priority", xs_job_t, priority, 0, 0, XS_JOB_PRIORITY_MIN, XS_JOB_PRIORITY_MAX),
+};
 
 /* ------------------------------------------------------------------------------------------
  * The scene.
@@ -658,8 +585,7 @@ out:
 int xs_job_parse(const char *json, size_t len, const xs_job_limits_t *lim, const char *scene_root,
                  xs_job_t **out, xs_error_t *err)
 {
-    static const char *const keys[] = {"name", "scene",    "scene_path", "render",
-                                       "film", "priority", NULL};
+    static const xs_field_table_t table = XS_FIELD_TABLE(job_rows, NULL);
     xs_job_limits_t l;
     xs_job_limits_default(&l);
     if (lim) {
@@ -689,7 +615,10 @@ int xs_job_parse(const char *json, size_t len, const xs_job_limits_t *lim, const
                           xs_json_describe(buf, doc));
         goto fail;
     }
-    if ((rc = check_keys(doc, "", keys, err)))
+    xs_fields_t f;
+    job_ctx_t jc = {&l, NULL};
+    xs_fields_init(&f, err, NULL, &jc);
+    if ((rc = xs_fields_check_keys(&f, doc, &table)))
         goto fail;
     if (!(job = calloc(1, sizeof *job))) {
         rc = xs_error_set(err, XS_ENOMEM, NULL, "out of memory");
@@ -711,13 +640,9 @@ int xs_job_parse(const char *json, size_t len, const xs_job_limits_t *lim, const
         }
     }
 
-    long long priority;
-    if ((rc = parse_name(doc, job, err)) || (rc = parse_render(doc, &l, &job->render, err)) ||
-        (rc = parse_film(doc, &l, job, err)) ||
-        (rc = get_int(doc, "", "priority", 0, XS_JOB_PRIORITY_MIN, XS_JOB_PRIORITY_MAX, false, "",
-                      &priority, err)))
+    jc.job = job;
+    if ((rc = xs_fields_read_rows(&f, doc, table.rows, table.n, job)))
         goto fail;
-    job->priority = (int)priority;
 
     if ((rc = load_scene(doc, scene_root, &l, job, err)))
         goto fail;
