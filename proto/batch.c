@@ -19,6 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fields.h"
 #include "jsonpath.h"
 #include "scene.h"
 
@@ -85,47 +86,49 @@ static void join(char *buf, size_t n, const char *prefix, const char *rest)
     buf[used] = 0;
 }
 
-/* Refuses keys outside allowed (keys starting with "_" are notes). */
-static int check_keys(const cJSON *obj, const char *prefix, const char *const allowed[],
+/* Refuses keys of obj (whose field is prefix) that table t does not have, by fields.h's
+ * rules: notes skipped, unknown and repeated keys refused. */
+static int check_keys(const cJSON *obj, const char *prefix, const xs_field_table_t *t,
                       xs_error_t *err)
 {
-    const cJSON *c;
-    cJSON_ArrayForEach(c, obj)
-    {
-        const char *k = c->string ? c->string : "";
-        if (k[0] == '_')
-            continue;
-        bool ok = false;
-        for (int i = 0; allowed[i] && !ok; i++)
-            ok = !strcmp(k, allowed[i]);
-        if (!ok) {
-            char field[XS_ERROR_FIELD_MAX], list[200];
-            join(field, sizeof field, prefix, k);
-            return xs_error_set(err, XS_EUNKNOWN_FIELD, field,
-                                "unknown field (expected one of: %s)",
-                                xs_join_names(list, sizeof list, allowed));
-        }
-    }
-    return 0;
+    xs_fields_t f;
+    xs_fields_init(&f, err, prefix, NULL);
+    return xs_fields_check_keys(&f, obj, t);
 }
 
-/* An integer in lo..hi at obj.key (required). */
+typedef struct count {
+    int n;
+} count_t;
+
+/* An integer in lo..hi at obj.key (required); above hi is a size limit. */
 static int get_count(const cJSON *obj, const char *prefix, const char *key, int lo, int hi,
                      int *out, xs_error_t *err)
 {
-    const cJSON *v = get(obj, key);
-    char field[XS_ERROR_FIELD_MAX], buf[48];
-    join(field, sizeof field, prefix, key);
-    if (!v)
-        return xs_error_set(err, XS_EMISSING_FIELD, field, "is required");
-    double d = cJSON_IsNumber(v) ? v->valuedouble : NAN;
-    if (!isfinite(d) || d != floor(d) || d < lo || d > hi)
-        return xs_error_set(err, d > hi && isfinite(d) ? XS_ETOO_LARGE : XS_EINVALID_FIELD, field,
-                            "must be an integer in %d..%d, got %s", lo, hi,
-                            xs_json_describe(buf, v));
-    *out = (int)d;
-    return 0;
+    const xs_field_t row =
+        XS_F_INT(key, count_t, n, XS_FIELD_REQUIRED | XS_FIELD_SIZE, 0, lo, hi);
+    xs_fields_t f;
+    xs_fields_init(&f, err, prefix, NULL);
+    count_t c;
+    int rc = xs_fields_read_rows(&f, obj, &row, 1, &c);
+    if (rc == 0)
+        *out = c.n;
+    return rc;
 }
+
+/* The keys of each object of a batch document; the code below reads their values. */
+#define KEY(k) XS_F_CUSTOM(k, 0, NULL)
+static const xs_field_t list_rows[] = {KEY("name"), KEY("jobs")};
+static const xs_field_t gen_rows[] = {KEY("name"), KEY("base"), KEY("sweep"), KEY("camera_path")};
+static const xs_field_t sweep_rows[] = {KEY("field"), KEY("values"), KEY("from"),
+                                        KEY("to"),    KEY("steps"),  KEY("spacing")};
+static const xs_field_t path_rows[] = {KEY("frames"), KEY("from"), KEY("to")};
+static const xs_field_t cam_rows[] = {KEY("eye"), KEY("look_at"), KEY("up"), KEY("fov_deg")};
+#undef KEY
+static const xs_field_table_t list_table = XS_FIELD_TABLE(list_rows, NULL);
+static const xs_field_table_t gen_table = XS_FIELD_TABLE(gen_rows, NULL);
+static const xs_field_table_t sweep_table = XS_FIELD_TABLE(sweep_rows, NULL);
+static const xs_field_table_t path_table = XS_FIELD_TABLE(path_rows, NULL);
+static const xs_field_table_t cam_table = XS_FIELD_TABLE(cam_rows, NULL);
 
 /* A number or an array of 1..VEC_MAX numbers (want_dim < 0: either; else exactly that
  * shape, 0 meaning a number). */
@@ -254,12 +257,11 @@ static const char *const job_keys[] = {"name", "scene",    "scene_path", "render
 static int read_sweep(const cJSON *s, const char *field, int max_jobs, sweep_t *out,
                       xs_error_t *err)
 {
-    static const char *const keys[] = {"field", "values", "from", "to", "steps", "spacing", NULL};
     char f[XS_ERROR_FIELD_MAX], buf[48];
     if (!cJSON_IsObject(s))
         return xs_error_set(err, XS_EINVALID_FIELD, field, "must be an object, got %s",
                             xs_json_describe(buf, s));
-    int rc = check_keys(s, field, keys, err);
+    int rc = check_keys(s, field, &sweep_table, err);
     if (rc)
         return rc;
     const cJSON *path = get(s, "field");
@@ -330,13 +332,12 @@ static int read_sweep(const cJSON *s, const char *field, int max_jobs, sweep_t *
 static int read_camera_path(const cJSON *c, const char *field, int max_jobs, gen_t *g,
                             xs_error_t *err)
 {
-    static const char *const keys[] = {"frames", "from", "to", NULL};
     static const char *const cam_keys[] = {"eye", "look_at", "up", "fov_deg", NULL};
     char f[XS_ERROR_FIELD_MAX], buf[48];
     if (!cJSON_IsObject(c))
         return xs_error_set(err, XS_EINVALID_FIELD, field, "must be an object, got %s",
                             xs_json_describe(buf, c));
-    int rc = check_keys(c, field, keys, err);
+    int rc = check_keys(c, field, &path_table, err);
     if (rc || (rc = get_count(c, field, "frames", 1, max_jobs, &g->frames, err)))
         return rc;
     const cJSON *from = get(c, "from"), *to = get(c, "to");
@@ -352,7 +353,7 @@ static int read_camera_path(const cJSON *c, const char *field, int max_jobs, gen
         if (!cJSON_IsObject(ends[e]))
             return xs_error_set(err, XS_EINVALID_FIELD, f, "must be an object, got %s",
                                 xs_json_describe(buf, ends[e]));
-        if ((rc = check_keys(ends[e], f, cam_keys, err)))
+        if ((rc = check_keys(ends[e], f, &cam_table, err)))
             return rc;
     }
     for (int i = 0; cam_keys[i]; i++) {
@@ -390,10 +391,9 @@ static int read_camera_path(const cJSON *c, const char *field, int max_jobs, gen
 /* Reads a generator's structure and counts its frames. */
 static int read_gen(const cJSON *el, const char *prefix, int max_jobs, gen_t *g, xs_error_t *err)
 {
-    static const char *const keys[] = {"name", "base", "sweep", "camera_path", NULL};
     char f[XS_ERROR_FIELD_MAX], buf[48];
     memset(g, 0, sizeof *g);
-    int rc = check_keys(el, prefix, keys, err);
+    int rc = check_keys(el, prefix, &gen_table, err);
     if (rc)
         return rc;
     g->base = get(el, "base");
@@ -729,8 +729,7 @@ int xs_batch_parse(const char *json, size_t len, const xs_batch_limits_t *blim,
     const cJSON *jobs = get(doc, "jobs");
     bool list = jobs != NULL;
     if (list) {
-        static const char *const keys[] = {"name", "jobs", NULL};
-        if ((rc = check_keys(doc, "", keys, err)))
+        if ((rc = check_keys(doc, "", &list_table, err)))
             goto fail;
         int n = cJSON_IsArray(jobs) ? cJSON_GetArraySize(jobs) : -1;
         if (n < 1) {
