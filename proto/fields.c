@@ -17,6 +17,9 @@
 #include <stdio.h>
 #include <string.h>
 
+/* The longest path an error message repeats. */
+#define XS_FIELDS_MESSAGE_PATH (XS_ERROR_MESSAGE_MAX / 2)
+
 void xs_fields_init(xs_fields_t *f, xs_error_t *err, const char *prefix, void *ctx)
 {
     f->err = err;
@@ -76,7 +79,13 @@ int xs_fields_fail(xs_fields_t *f, int code, const char *fmt, ...)
     va_start(ap, fmt);
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
-    return xs_error_set(f->err, code, f->len ? f->path : NULL, "%s", msg);
+    /* A path of more than half a message (a key of thousands of bytes) is cut, so that the
+     * sentence after it survives. */
+    char field[XS_FIELDS_MESSAGE_PATH + 1];
+    size_t n = f->len < XS_FIELDS_MESSAGE_PATH ? f->len : XS_FIELDS_MESSAGE_PATH;
+    memcpy(field, f->path, n);
+    field[n] = '\0';
+    return xs_error_set(f->err, code, f->len ? field : NULL, "%s", msg);
 }
 
 bool xs_fields_is_note(const char *key)
