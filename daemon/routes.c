@@ -13,6 +13,7 @@
 #include <string.h>
 #include <strings.h>
 
+#include "../proto/fields.h"
 #include "../proto/job.h"
 #include "batch.h"
 #include "daemon.h"
@@ -395,38 +396,57 @@ static bool h_retry(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t
     return control(d, c, caps[0], xs_sched_retry);
 }
 
+typedef struct priority_body {
+    int priority;
+} priority_body_t;
+
+/* priority, required with its own message: a PATCH that changes nothing says so. */
+static int read_priority(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    if (!item)
+        return xs_fields_fail(f, XS_EMISSING_FIELD, "nothing to change: give priority");
+    const cJSON *p = item;
+    double v = cJSON_IsNumber(p) ? p->valuedouble : NAN;
+    if (!isfinite(v) || v != floor(v) || v < XS_JOB_PRIORITY_MIN || v > XS_JOB_PRIORITY_MAX)
+        return xs_fields_fail(f, XS_EINVALID_FIELD, "must be an integer in %d..%d",
+                              XS_JOB_PRIORITY_MIN, XS_JOB_PRIORITY_MAX);
+    ((priority_body_t *)out)->priority = (int)v;
+    return 0;
+}
+
+static const xs_field_t priority_rows[] = {
+    XS_F_CUSTOM("priority", XS_FIELD_ABSENT, read_priority),
+};
+
 /* The body of a PATCH: {"priority": P}; answers the error itself. */
 static bool parse_priority(xs_conn_t *c, const xs_http_request_t *req, int *out)
 {
-    cJSON *j = cJSON_ParseWithLength(req->body, req->body_len);
-    if (!j || !cJSON_IsObject(j)) {
-        cJSON_Delete(j);
+    static const xs_field_table_t table = {.rows = priority_rows,
+                                           .n = 1,
+                                           .expected = "only priority can be changed"};
+    xs_error_t err = {0};
+    void *doc = NULL;
+    if (xs_json_parse_untrusted(req->body, req->body_len, XS_JOB_MAX_JSON_DEPTH, &doc, &err)) {
+        xs_conn_respond_error(c, &err);
+        return false;
+    }
+    if (!cJSON_IsObject((const cJSON *)doc)) {
+        cJSON_Delete(doc);
         xs_conn_fail(c, XS_EBAD_JSON, NULL, "the body must be a JSON object like {\"priority\": 5}");
         return false;
     }
-    const cJSON *p = NULL;
-    for (const cJSON *it = j->child; it; it = it->next) {
-        if (strcmp(it->string, "priority")) {
-            xs_conn_fail(c, XS_EUNKNOWN_FIELD, it->string,
-                         "unknown field (only priority can be changed)");
-            cJSON_Delete(j);
-            return false;
-        }
-        p = it;
-    }
-    if (!p) {
-        cJSON_Delete(j);
-        xs_conn_fail(c, XS_EMISSING_FIELD, "priority", "nothing to change: give priority");
+    xs_fields_t f;
+    xs_fields_init(&f, &err, NULL, NULL);
+    priority_body_t body = {0};
+    int rc = xs_fields_check_keys(&f, doc, &table);
+    if (!rc)
+        rc = xs_fields_read_rows(&f, doc, table.rows, table.n, &body);
+    cJSON_Delete(doc);
+    if (rc) {
+        xs_conn_respond_error(c, &err);
         return false;
     }
-    double v = cJSON_IsNumber(p) ? p->valuedouble : NAN;
-    cJSON_Delete(j);
-    if (!isfinite(v) || v != floor(v) || v < XS_JOB_PRIORITY_MIN || v > XS_JOB_PRIORITY_MAX) {
-        xs_conn_fail(c, XS_EINVALID_FIELD, "priority", "must be an integer in %d..%d",
-                     XS_JOB_PRIORITY_MIN, XS_JOB_PRIORITY_MAX);
-        return false;
-    }
-    *out = (int)v;
+    *out = body.priority;
     return true;
 }
 

@@ -4,6 +4,8 @@
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <math.h>
+#include <stddef.h>
+#include <stdint.h>
 #include <sqlite3.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -11,12 +13,15 @@
 #include <sys/random.h>
 
 #include "../proto/buf.h"
+#include "../proto/fields.h"
+#include "../proto/scene.h"
 #include "daemon.h"
 #include "reply.h"
 #include "stats.h"
 
 #define STUDY_MAX_PAIRS 64
 #define STUDY_NAME_MAX 64
+#define STUDY_MAX_JSON_DEPTH 64
 
 static const char *const conditions[] = {"no_reference", "reference"};
 
@@ -62,9 +67,20 @@ static bool parse_pairs(xs_daemon_t *d, xs_conn_t *c, const cJSON *arr, pair_t *
                      STUDY_MAX_PAIRS);
         return false;
     }
+    static const xs_field_t pair_rows[] = {
+        XS_F_CUSTOM("scene", 0, NULL), XS_F_CUSTOM("gold", 0, NULL), XS_F_CUSTOM("test", 0, NULL)};
+    static const xs_field_table_t pair_table = XS_FIELD_TABLE(pair_rows, NULL);
     int i = 0;
     for (const cJSON *it = arr->child; it; it = it->next, i++) {
         char field[64];
+        snprintf(field, sizeof field, "pairs[%d]", i);
+        xs_error_t err = {0};
+        xs_fields_t f;
+        xs_fields_init(&f, &err, field, NULL);
+        if (cJSON_IsObject(it) && xs_fields_check_keys(&f, it, &pair_table)) {
+            xs_conn_respond_error(c, &err);
+            return false;
+        }
         const cJSON *scene = cJSON_GetObjectItemCaseSensitive(it, "scene");
         snprintf(field, sizeof field, "pairs[%d].scene", i);
         if (!cJSON_IsObject(it) || !cJSON_IsString(scene) || !valid_name(scene->valuestring)) {
@@ -152,10 +168,18 @@ static bool first_trials(xs_daemon_t *d, xs_conn_t *c, const char *who, const pa
     return ok;
 }
 
+/* The body as a JSON object, read by the checked parser (proto/scene.h); answers errors
+ * itself. */
 static cJSON *parse_body(xs_conn_t *c, xs_http_request_t *req)
 {
-    cJSON *j = cJSON_ParseWithLength(req->body, req->body_len);
-    if (!j || !cJSON_IsObject(j)) {
+    xs_error_t err = {0};
+    void *doc = NULL;
+    if (xs_json_parse_untrusted(req->body, req->body_len, STUDY_MAX_JSON_DEPTH, &doc, &err)) {
+        xs_conn_respond_error(c, &err);
+        return NULL;
+    }
+    cJSON *j = doc;
+    if (!cJSON_IsObject(j)) {
         cJSON_Delete(j);
         xs_conn_fail(c, XS_EBAD_JSON, NULL, "the body must be a JSON object");
         return NULL;
@@ -163,20 +187,54 @@ static cJSON *parse_body(xs_conn_t *c, xs_http_request_t *req)
     return j;
 }
 
-/* Refuses fields outside names[]. */
-static bool known_fields(xs_conn_t *c, const cJSON *j, const char *const names[])
+/* Reads body j by table t into out; answers errors itself. */
+static bool read_body(xs_conn_t *c, const cJSON *j, const xs_field_table_t *t, void *out)
 {
-    for (const cJSON *it = j->child; it; it = it->next) {
-        bool ok = false;
-        for (int k = 0; names[k]; k++)
-            ok |= !strcmp(it->string, names[k]);
-        if (!ok) {
-            xs_conn_fail(c, XS_EUNKNOWN_FIELD, it->string, "unknown field");
-            return false;
-        }
+    xs_error_t err = {0};
+    xs_fields_t f;
+    xs_fields_init(&f, &err, NULL, NULL);
+    if (xs_fields_check_keys(&f, j, t) || xs_fields_read_rows(&f, j, t->rows, t->n, out)) {
+        xs_conn_respond_error(c, &err);
+        return false;
     }
     return true;
 }
+
+typedef struct session_body {
+    const char *participant; /* borrowed from the body */
+    int condition;           /* index into conditions[] */
+} session_body_t;
+
+/* participant: a name; absent is missing, with the same sentence. */
+static int read_participant(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    const cJSON *who = item;
+    if (!cJSON_IsString(who) || !valid_name(who->valuestring))
+        return xs_fields_fail(f, who ? XS_EINVALID_FIELD : XS_EMISSING_FIELD,
+                              "must be a name of 1..%d characters without commas or quotes",
+                              STUDY_NAME_MAX);
+    ((session_body_t *)out)->participant = who->valuestring;
+    return 0;
+}
+
+static int read_condition(xs_fields_t *f, const void *item, const xs_field_t *row, void *out)
+{
+    const cJSON *cond = item;
+    for (int k = 0; cJSON_IsString(cond) && k < 2; k++) {
+        if (!strcmp(cond->valuestring, conditions[k])) {
+            ((session_body_t *)out)->condition = k;
+            return 0;
+        }
+    }
+    return xs_fields_fail(f, cond ? XS_EINVALID_FIELD : XS_EMISSING_FIELD,
+                          "must be no_reference or reference");
+}
+
+static const xs_field_t session_rows[] = {
+    XS_F_CUSTOM("participant", XS_FIELD_ABSENT, read_participant),
+    XS_F_CUSTOM("condition", XS_FIELD_ABSENT, read_condition),
+    XS_F_CUSTOM("pairs", 0, NULL), /* parse_pairs, which needs the store */
+};
 
 bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
                      char caps[][XS_HTTP_SEGMENT_MAX])
@@ -185,40 +243,18 @@ bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     cJSON *j = parse_body(c, req);
     if (!j)
         return false;
-    static const char *const fields[] = {"participant", "condition", "pairs", NULL};
-    const cJSON *who = cJSON_GetObjectItemCaseSensitive(j, "participant");
-    const cJSON *cond = cJSON_GetObjectItemCaseSensitive(j, "condition");
-    int condition = -1;
-    if (cJSON_IsString(cond))
-        for (int k = 0; k < 2; k++)
-            if (!strcmp(cond->valuestring, conditions[k]))
-                condition = k;
+    static const xs_field_table_t table = XS_FIELD_TABLE(session_rows, NULL);
+    session_body_t body = {NULL, -1};
     pair_t pairs[STUDY_MAX_PAIRS];
     int n = 0;
-    if (!known_fields(c, j, fields)) {
+    if (!read_body(c, j, &table, &body) ||
+        !parse_pairs(d, c, cJSON_GetObjectItemCaseSensitive(j, "pairs"), pairs, &n) ||
+        !first_trials(d, c, body.participant, pairs, n)) {
         cJSON_Delete(j);
         return false;
     }
-    if (!cJSON_IsString(who) || !valid_name(who->valuestring)) {
-        xs_conn_fail(c, who ? XS_EINVALID_FIELD : XS_EMISSING_FIELD, "participant",
-                     "must be a name of 1..%d characters without commas or quotes", STUDY_NAME_MAX);
-        cJSON_Delete(j);
-        return false;
-    }
-    if (condition < 0) {
-        xs_conn_fail(c, cond ? XS_EINVALID_FIELD : XS_EMISSING_FIELD, "condition",
-                     "must be no_reference or reference");
-        cJSON_Delete(j);
-        return false;
-    }
-    if (!parse_pairs(d, c, cJSON_GetObjectItemCaseSensitive(j, "pairs"), pairs, &n)) {
-        cJSON_Delete(j);
-        return false;
-    }
-    if (!first_trials(d, c, who->valuestring, pairs, n)) {
-        cJSON_Delete(j);
-        return false;
-    }
+    const char *who = body.participant;
+    int condition = body.condition;
     /* Random order (Fisher-Yates) and a random slot for the gold image. */
     for (int i = n - 1; i > 0; i--) {
         int k = (int)rand_below((unsigned)i + 1);
@@ -237,7 +273,7 @@ bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
                                        "INSERT INTO study_sessions (participant, condition, "
                                        "created) VALUES (?, ?, ?)",
                                        -1, &st, NULL) == SQLITE_OK)) {
-        sqlite3_bind_text(st, 1, who->valuestring, -1, SQLITE_TRANSIENT);
+        sqlite3_bind_text(st, 1, who, -1, SQLITE_TRANSIENT);
         sqlite3_bind_text(st, 2, conditions[condition], -1, SQLITE_STATIC);
         sqlite3_bind_double(st, 3, xs_now());
         ok = sqlite3_step(st) == SQLITE_DONE;
@@ -272,7 +308,7 @@ bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     }
     cJSON *o = cJSON_CreateObject();
     cJSON_AddNumberToObject(o, "session", (double)session);
-    cJSON_AddStringToObject(o, "participant", who->valuestring);
+    cJSON_AddStringToObject(o, "participant", who);
     cJSON_AddStringToObject(o, "condition", conditions[condition]);
     cJSON *trials = cJSON_AddArrayToObject(o, "trials");
     for (int i = 0; i < n; i++) {
@@ -293,26 +329,27 @@ bool xs_study_create(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     return false;
 }
 
-static bool int_field(xs_conn_t *c, const cJSON *j, const char *name, double lo, double hi,
-                      double *out, bool required)
-{
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(j, name);
-    if (!v && !required) {
-        *out = NAN;
-        return true;
-    }
-    if (!v) {
-        xs_conn_fail(c, XS_EMISSING_FIELD, name, "is required");
-        return false;
-    }
-    double x = cJSON_IsNumber(v) ? v->valuedouble : NAN;
-    if (!isfinite(x) || x < lo || x > hi || (required && x != floor(x))) {
-        xs_conn_fail(c, XS_EINVALID_FIELD, name, "must be a number in %g..%g", lo, hi);
-        return false;
-    }
-    *out = x;
-    return true;
-}
+typedef struct answer_body {
+    uint64_t session;
+    int seq, choice;
+    double response_ms; /* NAN when not given */
+} answer_body_t;
+
+static const xs_field_t answer_rows[] = {
+    {.key = "session", .type = XS_FIELD_U64, .flags = XS_FIELD_REQUIRED,
+     .offset = offsetof(answer_body_t, session), .imin = 1, .imax = 9000000000000000LL,
+     .invalid = "must be a number in 1..9e+15"},
+    {.key = "seq", .type = XS_FIELD_INT, .flags = XS_FIELD_REQUIRED,
+     .offset = offsetof(answer_body_t, seq), .imin = 0, .imax = STUDY_MAX_PAIRS,
+     .invalid = "must be a number in 0..64"},
+    {.key = "choice", .type = XS_FIELD_INT, .flags = XS_FIELD_REQUIRED,
+     .offset = offsetof(answer_body_t, choice), .imin = 0, .imax = 1,
+     .invalid = "must be a number in 0..1"},
+    {.key = "response_ms", .type = XS_FIELD_DOUBLE, .offset = offsetof(answer_body_t, response_ms),
+     .def.d = NAN, .num = XS_NUM_RANGE, .lo = 0, .hi = 1e9,
+     .invalid = "must be a number in 0..1e+09"},
+};
+_Static_assert(STUDY_MAX_PAIRS == 64, "answer_rows' message for seq says 0..64");
 
 bool xs_study_answer(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
                      char caps[][XS_HTTP_SEGMENT_MAX])
@@ -321,15 +358,14 @@ bool xs_study_answer(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req,
     cJSON *j = parse_body(c, req);
     if (!j)
         return false;
-    static const char *const fields[] = {"session", "seq", "choice", "response_ms", NULL};
-    double session, seq, choice, ms;
-    bool ok = known_fields(c, j, fields) && int_field(c, j, "session", 1, 9e15, &session, true) &&
-              int_field(c, j, "seq", 0, STUDY_MAX_PAIRS, &seq, true) &&
-              int_field(c, j, "choice", 0, 1, &choice, true) &&
-              int_field(c, j, "response_ms", 0, 1e9, &ms, false);
+    static const xs_field_table_t table = XS_FIELD_TABLE(answer_rows, NULL);
+    answer_body_t body;
+    bool ok = read_body(c, j, &table, &body);
     cJSON_Delete(j);
     if (!ok)
         return false;
+    double session = (double)body.session, seq = body.seq, choice = body.choice,
+           ms = body.response_ms;
     sqlite3 *db = xs_store_sqlite(d->store);
     sqlite3_stmt *st = NULL;
     if (sqlite3_prepare_v2(db,
