@@ -12,6 +12,7 @@ unit_tests = {
   'test_http' : proto_dep,
   'test_job' : proto_dep,
   'test_batch' : proto_dep,
+  'test_fields' : proto_dep,
   'test_density' : worker_dep,
   'test_majorant' : worker_dep,
   'test_bounds' : worker_dep,
