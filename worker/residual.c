@@ -89,9 +89,9 @@ static bool medium_bounds(const xs_medium_rt_t *m, xs_v3 clo, xs_v3 chi, double 
     return true;
 }
 
-static size_t dims_of(const xs_media_t *M, int res, int n[3])
+static size_t dims_of(xs_v3 lo, xs_v3 hi, int res, int n[3])
 {
-    double ext[3] = {M->hi.x - M->lo.x, M->hi.y - M->lo.y, M->hi.z - M->lo.z};
+    double ext[3] = {hi.x - lo.x, hi.y - lo.y, hi.z - lo.z};
     double longest = fmax(ext[0], fmax(ext[1], ext[2]));
     size_t total = 1;
     for (int a = 0; a < 3; a++) {
@@ -129,19 +129,18 @@ static double cell_control(const xs_media_t *M, const bool *analytic, xs_v3 clo,
     return mu * (1.0 + 16 * DBL_EPSILON);
 }
 
-/* One level: the grid over M's domain with n cells per axis. */
-static int level_build(level_t *l, const xs_media_t *M, const bool *analytic, const int n[3],
-                       xs_error_t *err)
+/* One level: the grid over the box [lo, hi] with n cells per axis. */
+static int level_build(level_t *l, const xs_media_t *M, const bool *analytic, xs_v3 lo,
+                       xs_v3 hi, const int n[3], xs_error_t *err)
 {
     *l = (level_t){0};
     xs_majorant_grid_t *g = &l->mu;
     size_t total = (size_t)n[0] * (size_t)n[1] * (size_t)n[2];
-    g->lo = M->lo;
-    g->hi = M->hi;
+    g->lo = lo;
+    g->hi = hi;
     for (int a = 0; a < 3; a++)
         g->n[a] = n[a];
-    g->cell = (xs_v3){(M->hi.x - M->lo.x) / n[0], (M->hi.y - M->lo.y) / n[1],
-                      (M->hi.z - M->lo.z) / n[2]};
+    g->cell = (xs_v3){(hi.x - lo.x) / n[0], (hi.y - lo.y) / n[1], (hi.z - lo.z) / n[2]};
     g->inv_cell = (xs_v3){1.0 / g->cell.x, 1.0 / g->cell.y, 1.0 / g->cell.z};
     g->sigma = malloc(total * sizeof *g->sigma);
     l->control = malloc(3 * total * sizeof *l->control);
@@ -157,12 +156,12 @@ static int level_build(level_t *l, const xs_media_t *M, const bool *analytic, co
                 const double c[3] = {i, j, k};
                 double clo[3], chi[3];
                 for (int a = 0; a < 3; a++) {
-                    clo[a] = axis(M->lo, a) + (c[a] - CELL_PAD) * axis(g->cell, a);
-                    chi[a] = axis(M->lo, a) + (c[a] + 1 + CELL_PAD) * axis(g->cell, a);
+                    clo[a] = axis(lo, a) + (c[a] - CELL_PAD) * axis(g->cell, a);
+                    chi[a] = axis(lo, a) + (c[a] + 1 + CELL_PAD) * axis(g->cell, a);
                 }
-                /* Clipped to the domain: nothing lies beyond it. */
-                xs_v3 lo3 = xs_v3_max((xs_v3){clo[0], clo[1], clo[2]}, M->lo);
-                xs_v3 hi3 = xs_v3_min((xs_v3){chi[0], chi[1], chi[2]}, M->hi);
+                /* Clipped to the box: no tracked medium lies beyond it. */
+                xs_v3 lo3 = xs_v3_max((xs_v3){clo[0], clo[1], clo[2]}, lo);
+                xs_v3 hi3 = xs_v3_min((xs_v3){chi[0], chi[1], chi[2]}, hi);
                 float *cf = &l->control[3 * idx];
                 double mu = cell_control(M, analytic, lo3, hi3, cf);
                 if (!(mu <= FLT_MAX)) {
@@ -199,25 +198,33 @@ int xs_residual_init(xs_residual_t *r, const xs_media_t *M, xs_error_t *err)
     if (!r->analytic)
         return xs_error_set(err, XS_ENOMEM, "media", "out of memory for the control grid");
     double lookup_ns = 0, bound_ns = 0;
+    /* The grid covers the tracked media only: the analytic ones need no cells. */
+    xs_v3 lo = {INFINITY, INFINITY, INFINITY}, hi = {-INFINITY, -INFINITY, -INFINITY};
     for (size_t m = 0; m < M->n; m++) {
         r->analytic[m] = is_analytic(&M->m[m]);
         if (!M->m[m].empty && !r->analytic[m]) {
             r->tracked = true;
+            lo = xs_v3_min(lo, M->m[m].lo);
+            hi = xs_v3_max(hi, M->m[m].hi);
             lookup_ns += xs_density_eval_cost_ns(M->m[m].density);
             bound_ns += 2.0 * xs_density_bound_cost_ns(M->m[m].density);
         }
     }
     if (!r->tracked)
         return 0;
+    if (!(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z)) { /* a flat box: the whole domain */
+        lo = M->lo;
+        hi = M->hi;
+    }
     level_t best = {0};
     double spent = 0, best_cost = INFINITY;
     for (size_t i = 0; i < N_LEVELS; i++) {
         int n[3];
-        spent += (double)dims_of(M, LEVELS[i], n) * (bound_ns + 10.0);
+        spent += (double)dims_of(lo, hi, LEVELS[i], n) * (bound_ns + 10.0);
         if (i > 0 && spent > BUILD_NS)
             break;
         level_t cand;
-        int rc = level_build(&cand, M, r->analytic, n, err);
+        int rc = level_build(&cand, M, r->analytic, lo, hi, n, err);
         if (rc) {
             level_close(&best);
             xs_residual_close(r);
