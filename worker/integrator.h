@@ -4,9 +4,10 @@
  * Each vertex (a surface bounce or a real scattering event in a medium) estimates direct
  * light by next-event estimation, combined by MIS (power heuristic) with the BSDF or phase
  * sample that continues the path; emitters hit by the continuation are weighted accordingly.
- * In piecewise-constant media, point and spot lights are also sampled by equiangular
- * sampling along every ray segment, MIS-combined with distance sampling. Russian roulette
- * starts at integrator.rr_depth; max_depth counts vertices (1 = direct light only).
+ * In media, point, spot and area lights are also sampled by equiangular sampling along every
+ * ray segment, MIS-combined with distance sampling; the continuation from a vertex mixes the
+ * BSDF or phase sample with directions towards point and spot lights' glow (glow.h). Russian
+ * roulette starts at integrator.rr_depth; max_depth counts vertices (1 = direct light only).
  *
  * All randomness comes from the sampler, whose dimensions are consumed in a fixed order.
  *
