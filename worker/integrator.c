@@ -504,7 +504,8 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
     double min_pdf = INFINITY;  /* smallest pdf of the path's non-delta bounces (filter glossy) */
     medium_vertex_t mv = {0};   /* the ray's origin, when it is a scattering event */
     int depth = 0;
-    bool first_glossy = false;  /* the first vertex is a glossy surface (lighttrace.h) */
+    bool first_glossy = false;  /* the first vertex is a glossy surface, or a scattering event
+                                   next to the eye: its paths stay here (lighttrace.h) */
     bool prev_lt = false;       /* the ray left a glossy vertex of a path whose first was not */
 
     for (;;) {
@@ -556,6 +557,8 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                     break; /* its light is counted above */
                 if (f.scattered) {
                     depth++;
+                    if (depth == 1)
+                        first_glossy = w->lt.on && xs_lt_near_camera(&w->lt, f.p);
                     xs_v3 wo = xs_v3_neg(d);
                     add_light(&L, xs_v3_mul(beta, nee_medium(w, &f, wo, &seg, s, st)), depth, in);
                     if (!roulette(&beta, depth, rr_depth, s))

@@ -196,6 +196,9 @@ int xs_lt_init(xs_lt_t *lt, const xs_scene_t *sc, const xs_geom_t *g, const xs_l
     lt->cdf[lt->n_cones] = 1.0;
     free(w);
     lt->on = true;
+    lt->eye = sc->camera.eye;
+    double r_near = XS_LT_NEAR * xs_v3_len(xs_v3_sub(sc->camera.look_at, sc->camera.eye));
+    lt->near2 = r_near * r_near;
     lt->glossy_share = all > 0 ? fmin(1.0, total / all) : 1.0;
     return 0;
 }
@@ -496,7 +499,7 @@ static void trace_path(share_job_t *j, uint64_t index, uint64_t *rays, uint64_t 
                         return;
                     xs_v3 to_eye = xs_v3_norm(xs_v3_sub(w->camera.eye, fl.p));
                     double ph = xs_coeffs_phase_eval(&fl.c, to_eye, xs_v3_neg(d));
-                    if (ph > 0)
+                    if (ph > 0 && !xs_lt_near_camera(lt, fl.p))
                         splat(j, fl.p, xs_v3_splat(0.0), xs_v3_scale(beta, ph), &s, rays, splats,
                               dropped);
                     if (vertices >= max_depth || !roulette(&beta, beta0, vertices, rr_depth, &s))

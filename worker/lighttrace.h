@@ -11,7 +11,8 @@
  *   light is a point, spot or area light (quad lights, emissive spheres and quads: every
  *   entry of light.h's table but directional and environment lights), xk (the vertex next to
  *   the light) is glossy, and x1 (the vertex the camera sees) is not: a diffuse surface or a
- *   scattering event in a medium. Every other path belongs to the path tracer.
+ *   scattering event in a medium, unless that event is next to the eye
+ *   (xs_lt_near_camera). Every other path belongs to the path tracer.
  *
  * So at glossy vertices of paths whose first vertex was not glossy, the path tracer skips
  * next-event estimation of those lights and the light of those emitters its continuation
@@ -62,6 +63,7 @@
 #define XS_LT_FULL_SHARE 0.01 /* share of the light towards glossy shapes for a full budget */
 #define XS_LT_MIN_PATHS 4096.0 /* fewest light paths of a frame (or its camera samples) */
 #define XS_LT_SHARES XS_LIGHTSUM_SHARES
+#define XS_LT_NEAR 0.1 /* of the framing distance: see xs_lt_near_camera */
 
 struct xs_world;
 struct xs_lights;
@@ -83,6 +85,9 @@ typedef struct xs_lt {
     size_t n_cones;
     double *cdf;          /* n_cones + 1 */
     double glossy_share;  /* share of the lights' power in the cones (the budget's measure) */
+    xs_v3 eye;
+    double near2;         /* squared radius around the eye where medium vertices stay the path
+                             tracer's (xs_lt_near_camera) */
 } xs_lt_t;
 
 /* True if light reaching a surface of this material is light tracing's to carry. */
@@ -104,6 +109,17 @@ void xs_lt_close(xs_lt_t *lt);
  * emitter outside the table) reaching a glossy vertex is light tracing's when the path's first
  * vertex was not glossy. */
 bool xs_lt_light_tracings(const struct xs_world *w, int entry);
+
+/* True for a point within XS_LT_NEAR of the camera's framing distance (eye to look_at) of the
+ * eye. A scattering event there, as the vertex the camera sees, keeps its path with the path
+ * tracer: a light path's connection to the camera weighs 1 / r^2, and the little volume next
+ * to the eye is found by few light paths, which made balls_a's fireflies (its camera sits in
+ * the fog). */
+static inline bool xs_lt_near_camera(const xs_lt_t *lt, xs_v3 p)
+{
+    xs_v3 v = xs_v3_sub(p, lt->eye);
+    return xs_v3_dot(v, v) < lt->near2;
+}
 
 /* Number of light paths of a frame with this many camera samples (0 when off); see above. */
 uint64_t xs_lt_paths(const struct xs_world *w, uint64_t camera_samples);

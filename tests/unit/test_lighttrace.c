@@ -10,7 +10,8 @@
  *    mirror): with light_tracing "off" the image lacks it, which the test also checks, so the
  *    comparison can fail. Rendered where it sits and moved far from the origin.
  * 2. Unbiasedness on a glossy sphere (roughness 0.15, the sample scene's chrome) and a
- *    plastic one (the path tracer's) under a spot, a point, a quad light and an emissive sphere, in fog: light
+ *    plastic one (the path tracer's) under a spot, a point, a quad light and an emissive sphere,
+ *    in fog that ends before the camera and in fog the camera sits in: light
  *    tracing on against off, 4x4 regions and the whole image, replicates
  *    with independent seeds, |z| <= 5 (17 cells x 3 channels; under normality a false alarm
  *    in about 1 of 30 000 runs, and the seeds are fixed, so a run is reproducible).
@@ -151,7 +152,7 @@ static void test_mirror(void)
 #define GH 18
 #define REPS 8
 
-static void glossy_scene(char *buf, size_t n, int seed, const char *lt)
+static void glossy_scene(char *buf, size_t n, int seed, const char *lt, double fog_z)
 {
     snprintf(buf, n,
              "{\"film\": {\"width\": %d, \"height\": %d, \"seed\": %d},"
@@ -172,19 +173,19 @@ static void glossy_scene(char *buf, size_t n, int seed, const char *lt)
              "  {\"type\": \"point\", \"position\": [1.8, 2.2, 1.8], \"intensity\": [3, 3, 4]},"
              "  {\"type\": \"quad\", \"origin\": [-0.3, 2.9, -0.3], \"edge_u\": [0.6, 0, 0],"
              "  \"edge_v\": [0, 0, 0.6], \"radiance\": [4, 4, 4]}],"
-             " \"media\": [{\"bounds\": {\"min\": [-4, 0, -2], \"max\": [4, 4, 4]},"
+             " \"media\": [{\"bounds\": {\"min\": [-4, 0, -2], \"max\": [4, 4, %g]},"
              "  \"sigma_a\": [0.01, 0.01, 0.01], \"sigma_s\": [0.12, 0.12, 0.12], \"g\": 0.3}],"
              " \"integrator\": {\"max_depth\": 4, \"rr_depth\": 2, \"light_tracing\": \"%s\"}}",
-             GW, GH, seed, lt);
+             GW, GH, seed, fog_z, lt);
 }
 
-static void reps(const char *lt, int spp, int seed0, double *mean, double *var)
+static void reps(const char *lt, double fog_z, int spp, int seed0, double *mean, double *var)
 {
     char json[4096];
     memset(mean, 0, sizeof(double) * 3 * GW * GH);
     memset(var, 0, sizeof(double) * 3 * GW * GH);
     for (int r = 0; r < REPS; r++) {
-        glossy_scene(json, sizeof json, seed0 + r, lt);
+        glossy_scene(json, sizeof json, seed0 + r, lt, fog_z);
         xs_image_t *img = render_frame(json, spp, 2);
         XS_CHECK(img != NULL);
         if (!img)
@@ -200,19 +201,20 @@ static void reps(const char *lt, int spp, int seed0, double *mean, double *var)
     xs_reps_finish(mean, var, 3 * GW * GH, REPS);
 }
 
-static void test_glossy_unbiased(void)
+/* Light tracing on against off in the scene with fog up to z = fog_z (the eye is at 4.5). */
+static void glossy_unbiased(double fog_z, const char *what)
 {
     static double am[3 * GW * GH], av[3 * GW * GH], bm[3 * GW * GH], bv[3 * GW * GH];
-    reps("auto", 16, 100, am, av);
-    reps("off", 64, 200, bm, bv);
+    reps("auto", fog_z, 16, 100, am, av);
+    reps("off", fog_z, 64, 200, bm, bv);
     double z = xs_reps_worst_z(am, av, bm, bv, GW, GH);
     double sa = 0, sb = 0;
     for (int i = 0; i < 3 * GW * GH; i++) {
         sa += am[i];
         sb += bm[i];
     }
-    printf("glossy sphere in fog: light tracing on / off = %.4f, worst region |z| %.2f\n", sa / sb,
-           z);
+    printf("glossy sphere in fog, %s: light tracing on / off = %.4f, worst region |z| %.2f\n",
+           what, sa / sb, z);
     XS_CHECK(z <= 5);
     /* The comparison can fail: 5% more light in one of them is caught. */
     for (int i = 0; i < 3 * GW * GH; i++) {
@@ -222,12 +224,20 @@ static void test_glossy_unbiased(void)
     XS_CHECK(xs_reps_worst_z(am, av, bm, bv, GW, GH) > 5);
 }
 
+static void test_glossy_unbiased(void)
+{
+    glossy_unbiased(4, "camera outside it");
+    /* The eye in the fog: scattering next to it stays the path tracer's (xs_lt_near_camera),
+     * and the partition must still count every path once. */
+    glossy_unbiased(6, "camera inside it");
+}
+
 /* ---- 3. the same bits however it is rendered -------------------------------------------- */
 
 static void test_bits(void)
 {
     char json[4096];
-    glossy_scene(json, sizeof json, 7, "auto");
+    glossy_scene(json, sizeof json, 7, "auto", 6);
     xs_image_t *one = render_frame(json, 4, 1), *two = render_frame(json, 4, 2);
     XS_CHECK(one && two);
     if (!one || !two)
