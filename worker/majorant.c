@@ -377,36 +377,3 @@ bool xs_dda_next(xs_dda_t *w, double *t0, double *t1, double *sigma)
     }
     return false;
 }
-
-bool xs_dda_next_cell(xs_dda_t *w, double *t0, double *t1, size_t *cell)
-{
-    const xs_majorant_grid_t *g = w->g;
-    while (!w->done) {
-        double start = w->t, end;
-        size_t idx = ((size_t)w->cell[2] * (size_t)g->n[1] + (size_t)w->cell[1]) * (size_t)g->n[0] +
-                     (size_t)w->cell[0];
-        double tn = min3(w->t_next);
-        if (tn >= w->t_end) {
-            end = w->t_end;
-            w->done = true;
-        } else {
-            /* As in xs_dda_next: every boundary at tn at once. */
-            bool inside = true;
-            do {
-                for (int a = 0; a < 3 && inside; a++)
-                    if (w->t_next[a] <= tn)
-                        inside = advance(w, a);
-            } while (inside && min3(w->t_next) <= tn);
-            end = inside ? tn : w->t_end;
-            w->done = !inside;
-        }
-        w->t = end;
-        if (end > start) {
-            *t0 = start;
-            *t1 = end;
-            *cell = idx;
-            return true;
-        }
-    }
-    return false;
-}

@@ -150,10 +150,6 @@ bool xs_dda_init(xs_dda_t *w, const xs_majorant_grid_t *g, xs_vec3_t o, xs_vec3_
  */
 bool xs_dda_next(xs_dda_t *w, double *t0, double *t1, double *sigma);
 
-/* The same walk one cell at a time, never merged: [*t0, *t1) lies in the cell of linear index
- * *cell (x fastest), for grids that carry more per cell than the majorant (residual.h). */
-bool xs_dda_next_cell(xs_dda_t *w, double *t0, double *t1, size_t *cell);
-
 /* Majorant of the cell containing p (0 outside the grid). For tests and debugging. */
 double xs_majorant_at(const xs_majorant_grid_t *g, xs_vec3_t p);
 

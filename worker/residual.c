@@ -298,19 +298,103 @@ static xs_v3 tracked_sigma_t(const xs_residual_t *r, const xs_media_t *M, xs_v3 
     return st;
 }
 
+/*
+ * The walk over the control grid's cells: Amanatides and Woo's incremental 3D-DDA, crossing
+ * parameters accumulated by t_delta. Cheaper than majorant.c's exact walk (no division per
+ * crossing), and exactness does not matter here: the estimator is unbiased for any piecewise
+ * control as long as each stretch uses one cell's control and rate for both its closed-form
+ * part and its collisions, and the bounds were taken over cells grown by CELL_PAD, far more
+ * than the walk's rounding drift. Every step moves one index by one towards the exit, so a
+ * walk takes at most n[0] + n[1] + n[2] steps.
+ */
+typedef struct walk {
+    int cell[3], step[3], n[3];
+    double t_next[3], t_delta[3];
+    double t, t_end;
+} walk_t;
+
+static bool walk_init(walk_t *k, const xs_majorant_grid_t *g, xs_v3 o, xs_v3 d, double tmax)
+{
+    const double oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
+    double t0 = 0.0, t1 = tmax;
+    for (int a = 0; a < 3; a++) {
+        double lo = axis(g->lo, a), hi = axis(g->hi, a);
+        if (dd[a] == 0) {
+            if (!(oo[a] >= lo && oo[a] <= hi))
+                return false;
+            continue;
+        }
+        double inv = 1.0 / dd[a], ta = (lo - oo[a]) * inv, tb = (hi - oo[a]) * inv;
+        if (ta > tb) {
+            double x = ta;
+            ta = tb;
+            tb = x;
+        }
+        t0 = ta > t0 ? ta : t0;
+        t1 = tb < t1 ? tb : t1;
+    }
+    if (!(t0 < t1) || !isfinite(t0))
+        return false;
+    for (int a = 0; a < 3; a++) {
+        double lo = axis(g->lo, a), size = axis(g->cell, a);
+        k->n[a] = g->n[a];
+        double rel = (oo[a] + t0 * dd[a] - lo) / size;
+        int c = !(rel >= 0) ? 0 : rel >= g->n[a] ? g->n[a] - 1 : (int)rel;
+        k->cell[a] = c;
+        if (dd[a] == 0) {
+            k->step[a] = 0;
+            k->t_next[a] = k->t_delta[a] = INFINITY;
+            continue;
+        }
+        k->step[a] = dd[a] > 0 ? 1 : -1;
+        k->t_delta[a] = size / fabs(dd[a]);
+        double edge = lo + (double)(dd[a] > 0 ? c + 1 : c) * size;
+        k->t_next[a] = (edge - oo[a]) / dd[a];
+        if (k->t_next[a] < t0)
+            k->t_next[a] = t0;
+    }
+    k->t = t0;
+    k->t_end = t1;
+    return true;
+}
+
+/* The next stretch [*ta, *tb) and its cell's index; false at the end. */
+static inline bool walk_next(walk_t *k, double *ta, double *tb, size_t *idx)
+{
+    if (!(k->t < k->t_end))
+        return false;
+    int a = k->t_next[0] < k->t_next[1] ? 0 : 1;
+    if (k->t_next[2] < k->t_next[a])
+        a = 2;
+    double end = k->t_next[a] < k->t_end ? k->t_next[a] : k->t_end;
+    *idx = ((size_t)k->cell[2] * (size_t)k->n[1] + (size_t)k->cell[1]) * (size_t)k->n[0] +
+           (size_t)k->cell[0];
+    *ta = k->t;
+    *tb = end;
+    k->t = end;
+    int c = k->cell[a] + k->step[a];
+    if (c < 0 || c >= k->n[a])
+        k->t_end = end; /* left the grid */
+    else {
+        k->cell[a] = c;
+        k->t_next[a] += k->t_delta[a];
+    }
+    return true;
+}
+
 xs_v3 xs_residual_transmittance(const xs_residual_t *r, const xs_media_t *M, xs_v3 o, xs_v3 d,
                                 double tmax, xs_sampler_t *s)
 {
     double u = xs_sample_1d(s);
     xs_v3 tau_c = analytic_tau(r, M, o, d, tmax); /* the control's optical depth so far */
     xs_v3 T = {1, 1, 1};                          /* the product of the residual's factors */
-    xs_dda_t w;
-    if (!r->tracked || !xs_dda_init(&w, &r->mu, o, d, 0.0, tmax))
+    walk_t w;
+    if (!r->tracked || !walk_init(&w, &r->mu, o, d, tmax))
         return xs_v3_exp_neg(tau_c);
     double tau_left = -log1p(-u);
     double t0, t1;
     size_t cell;
-    while (xs_dda_next_cell(&w, &t0, &t1, &cell)) {
+    while (walk_next(&w, &t0, &t1, &cell)) {
         const float *cf = &r->control[3 * cell];
         xs_v3 c = {cf[0], cf[1], cf[2]};
         double mu = r->mu.sigma[cell];
