@@ -133,11 +133,6 @@ bool xs_conn_is_tcp(const xs_conn_t *c)
     return c->tcp;
 }
 
-bool xs_conn_closed(const xs_conn_t *c)
-{
-    return c->closed;
-}
-
 void xs_conn_set_route(xs_conn_t *c, const char *route)
 {
     c->route = route;

@@ -62,9 +62,6 @@ int xs_server_connections(const xs_server_t *s);
 /* Did this connection come over TCP (and so needs the bearer token)? */
 bool xs_conn_is_tcp(const xs_conn_t *c);
 
-/* Has it been closed (peer went away, timeout, cap)? Answers to it are then dropped. */
-bool xs_conn_closed(const xs_conn_t *c);
-
 /* The route label for metrics; a static string. */
 void xs_conn_set_route(xs_conn_t *c, const char *route);
 

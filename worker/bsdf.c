@@ -49,11 +49,6 @@ bool xs_bsdf_is_delta(const xs_bsdf_t *b)
     }
 }
 
-bool xs_bsdf_is_black(const xs_bsdf_t *b)
-{
-    return !b->mat || b->mat->type == XS_MAT_EMISSIVE;
-}
-
 /* Unpolarised Fresnel reflectance of a dielectric interface; cos_i > 0 on the side with
  * index eta_i, eta = eta_t / eta_i. Returns 1 for total internal reflection. */
 static double fresnel_dielectric(double cos_i, double eta, double *cos_t_out)

@@ -48,8 +48,6 @@ void xs_bsdf_blur(xs_bsdf_t *b, double alpha_min);
 
 /* True if every lobe is a delta (no light sampling is useful). */
 bool xs_bsdf_is_delta(const xs_bsdf_t *b);
-/* True if the material scatters nothing (emissive). */
-bool xs_bsdf_is_black(const xs_bsdf_t *b);
 
 /* f(wo, wi) * |cos(wi, n)| and the pdf of sampling wi; both 0 for delta lobes. */
 xs_v3 xs_bsdf_eval(const xs_bsdf_t *b, xs_v3 wo, xs_v3 wi, double *pdf);

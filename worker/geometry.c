@@ -557,11 +557,6 @@ void xs_geom_ray_out(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 w, xs_geom_seg
     seg->tmax = INFINITY;
 }
 
-xs_v3 xs_geom_base(const xs_geom_t *g)
-{
-    return g->base;
-}
-
 const char *xs_geom_warning(const xs_geom_t *g)
 {
     return g->warning[0] ? g->warning : NULL;

@@ -93,9 +93,6 @@ void xs_geom_ray_out(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 w, xs_geom_seg
 /* World bounds of mesh shape `shape` (scene shape index); false if it is not a loaded mesh. */
 bool xs_geom_mesh_bounds(const xs_geom_t *g, int shape, xs_v3 *lo, xs_v3 *hi);
 
-/* The point Embree's coordinates are relative to (the camera's eye). */
-xs_v3 xs_geom_base(const xs_geom_t *g);
-
 /* A message naming the first shape that single precision cannot hold where it is (its
  * error bound over 10% of its size), or NULL. The renderer still renders; callers print it. */
 const char *xs_geom_warning(const xs_geom_t *g);
