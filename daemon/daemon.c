@@ -194,6 +194,15 @@ int xs_daemon_run(const xs_config_t *cfg)
     }
     if (xs_looplag_start(&d->lag, &loop, cfg->lag_ms))
         fprintf(stderr, "xsd: the loop-lag check could not start\n");
+    /* Signals are watched before the socket exists: a SIGTERM from whoever saw it appear (a
+     * service manager, a test) then waits for the loop and stops the daemon cleanly, instead of
+     * killing it with the default action while it is still recovering its queue. */
+    uv_signal_init(&loop, &d->sig_term);
+    uv_signal_init(&loop, &d->sig_int);
+    d->sig_term.data = d->sig_int.data = d;
+    uv_signal_start(&d->sig_term, on_signal, SIGTERM);
+    uv_signal_start(&d->sig_int, on_signal, SIGINT);
+    d->signals_open = true;
     if (xs_server_start(&loop, cfg, xs_routes_dispatch, xs_routes_observe, d, &d->server, &err)) {
         fprintf(stderr, "xsd: %s\n", err.message);
         xs_looplag_close(&d->lag);
@@ -204,12 +213,6 @@ int xs_daemon_run(const xs_config_t *cfg)
         xs_daemon_shutdown(d);
         goto out_loop;
     }
-    uv_signal_init(&loop, &d->sig_term);
-    uv_signal_init(&loop, &d->sig_int);
-    d->sig_term.data = d->sig_int.data = d;
-    uv_signal_start(&d->sig_term, on_signal, SIGTERM);
-    uv_signal_start(&d->sig_int, on_signal, SIGINT);
-    d->signals_open = true;
     if (!cfg->quiet) {
         fprintf(stderr, "xsd: listening");
         if (cfg->socket_path)
@@ -234,6 +237,11 @@ out_loop:
         xs_server_close(d->server);
         d->server = NULL;
         xs_joblog_close(d->log);
+        if (d->signals_open) {
+            d->signals_open = false;
+            uv_close((uv_handle_t *)&d->sig_term, NULL);
+            uv_close((uv_handle_t *)&d->sig_int, NULL);
+        }
     }
     uv_run(&loop, UV_RUN_DEFAULT);
     if (!exit_code)
