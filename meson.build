@@ -26,6 +26,9 @@ http_parser_dep = cc.find_library('http_parser', has_headers : ['http_parser.h']
 sqlite_dep = dependency('sqlite3')
 uv_dep = dependency('libuv')
 
+# Includes are written from the repository root ("proto/http.h", "worker/medium.h").
+root_inc = include_directories('.')
+
 subdir('proto')
 subdir('worker')
 subdir('daemon')

@@ -8,9 +8,9 @@
  * "film.width: must be an integer in 1..16384, got 0"), an unknown job (2, "no such job ID"),
  * a refused operation on an existing job (1).
  */
-#include "internal.h"
+#include "client/internal.h"
 
-#include "../proto/sockdir_rule.h"
+#include "proto/sockdir_rule.h"
 
 #include <errno.h>
 #include <limits.h>

@@ -16,10 +16,10 @@
  * where anyone could swap the socket: a folder everyone may write without the sticky bit, or,
  * in a sticky one like /tmp, a socket that is not this user's or root's.
  */
-#include "client.h"
-#include "internal.h"
+#include "client/client.h"
+#include "client/internal.h"
 
-#include "../proto/sockdir_rule.h"
+#include "proto/sockdir_rule.h"
 
 #include <errno.h>
 #include <math.h>

@@ -16,7 +16,7 @@
  * each job's result to DIR/NAME.exr. `status` and `cancel` of a batch id (b-...) come here
  * too, and so do `pause`, `resume`, `retry` and `priority` of one (xsc_batch_op).
  */
-#include "internal.h"
+#include "client/internal.h"
 
 #include <errno.h>
 #include <stdlib.h>

@@ -7,7 +7,7 @@
  * Progress and every message go to stderr. Files are written to a temporary name next to
  * the destination and renamed into place once complete, so an OUT.exr that exists is whole.
  */
-#include "internal.h"
+#include "client/internal.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -16,7 +16,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../proto/fsutil.h"
+#include "proto/fsutil.h"
 
 #define MAX_SCENE_BYTES (1u << 30)
 

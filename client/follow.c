@@ -9,7 +9,7 @@
  * stream is polled; a daemon that vanishes (a restart, `kill -9` and start again: jobs survive
  * that) is retried for up to the timeout before we give up with exit code 3.
  */
-#include "internal.h"
+#include "client/internal.h"
 
 #include <errno.h>
 #include <stdlib.h>

@@ -8,7 +8,7 @@
  * If the server closes while we are still sending (it rejected a body that was too large),
  * we still read the answer it wrote before closing: that answer says why.
  */
-#include "http_client.h"
+#include "client/http_client.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -26,7 +26,7 @@
 
 #include <http_parser.h>
 
-#include "../proto/sockdir_rule.h"
+#include "proto/sockdir_rule.h"
 
 #define MAX_BODY (256u << 20)
 #define MAX_HEADERS_BYTES (64u << 10)

@@ -19,12 +19,12 @@
 
 #include <cjson/cJSON.h>
 
-#include "http_client.h"
+#include "client/http_client.h"
 
 #define XSC_VERSION "0.1.0"
 
 /* Exit codes: XS_EXIT_* of proto/vocab.h, the same in all three binaries. */
-#include "../proto/vocab.h"
+#include "proto/vocab.h"
 
 /* Everything a command needs to talk to the daemon, from the global flags and environment. */
 typedef struct xsc_ctx {

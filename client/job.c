@@ -6,7 +6,7 @@
  * carries part of one, or an answer from an older daemon that lacks some fields; whatever was
  * never sent stays "unknown" (-1 or an empty string) and is left out when printed.
  */
-#include "internal.h"
+#include "client/internal.h"
 
 #include <string.h>
 

@@ -1,5 +1,5 @@
 /* xsclient's entry point; everything lives in the client library (see cli.c). */
-#include "client.h"
+#include "client/client.h"
 
 int main(int argc, char **argv)
 {

@@ -1,7 +1,6 @@
 # xsclient: the command-line client of xsd. Everything is in the static library, so tests
 # link exactly the code that ships; main.c only calls xsc_main. Of proto/ it links only the
-# socket folder rule it shares with xsd (proto/sockdir_rule.h) and the atomic file writes
-# (proto/fsutil.h, with the error codes they report in).
+# wire library (proto_wire_dep): no OpenEXR, no libpng.
 client_sources = files(
   'http_client.c',
   'api.c',
@@ -15,10 +14,10 @@ client_sources = files(
 )
 
 xsclient_lib = static_library('xsclient', client_sources,
-  dependencies : [cjson_dep, http_parser_dep, m_dep])
+  dependencies : [proto_wire_dep, m_dep])
 
-client_dep = declare_dependency(link_with : [xsclient_lib, sockdir_rule_lib, proto_base_lib],
+client_dep = declare_dependency(link_with : xsclient_lib,
   include_directories : include_directories('.'),
-  dependencies : [cjson_dep, http_parser_dep, m_dep])
+  dependencies : [proto_wire_dep, m_dep])
 
 xsclient = executable('xsclient', 'main.c', dependencies : [client_dep], install : true)

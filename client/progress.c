@@ -9,7 +9,7 @@
  * Before the tiles are cut (the daemon reports "tiles": {"total": 0} until its prepass has
  * fixed them) there is no "0/0 tiles": the line says what the job is doing instead.
  */
-#include "internal.h"
+#include "client/internal.h"
 
 #include <stdarg.h>
 #include <stdlib.h>

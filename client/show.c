@@ -5,7 +5,7 @@
  * Scripts are meant to use --json, which prints the daemon's own JSON instead; so this text
  * may change for readability, and fields the daemon did not send are simply left out.
  */
-#include "internal.h"
+#include "client/internal.h"
 
 #include <math.h>
 #include <string.h>

@@ -3,7 +3,7 @@
  * the insert queue) and answer (loop); the reads of a batch and its jobs go to the pool's
  * read connection (readq.h), the batch object is batch_view.c's.
  */
-#include "batch.h"
+#include "daemon/batch.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -11,13 +11,13 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../proto/batch.h"
-#include "batch_view.h"
-#include "jobs.h"
-#include "readq.h"
-#include "reply.h"
-#include "scheduler.h"
-#include "submit.h"
+#include "proto/batch.h"
+#include "daemon/batch_view.h"
+#include "daemon/jobs.h"
+#include "daemon/readq.h"
+#include "daemon/reply.h"
+#include "daemon/scheduler.h"
+#include "daemon/submit.h"
 
 /* The id capture as a batch id; answers the 404 itself. */
 static bool parse_batch(xs_conn_t *c, const char *text, int64_t *id)

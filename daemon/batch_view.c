@@ -10,17 +10,17 @@
  * cancelled; running while a job is in prepass, rendering or stitching, or when some are
  * queued and others already ran; paused when every unfinished job is paused; else queued.
  */
-#include "batch_view.h"
+#include "daemon/batch_view.h"
 
 #include <cjson/cJSON.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "jobs.h"
-#include "readq.h"
-#include "reply.h"
-#include "scheduler.h"
+#include "daemon/jobs.h"
+#include "daemon/readq.h"
+#include "daemon/reply.h"
+#include "daemon/scheduler.h"
 
 /* ---- the live fields, taken on the loop ---- */
 

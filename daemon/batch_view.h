@@ -15,9 +15,9 @@
 
 #include <stdint.h>
 
-#include "daemon.h"
-#include "server.h"
-#include "store.h"
+#include "daemon/daemon.h"
+#include "daemon/server.h"
+#include "daemon/store.h"
 
 /* Each answers c later (it holds its own reference to c) or at once on failure. */
 

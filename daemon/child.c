@@ -5,7 +5,7 @@
  * them), the grace timer finishes it anyway after a second. Finishing calls on_exit once,
  * then closes every handle; the struct is freed when the last close callback has run.
  */
-#include "child.h"
+#include "daemon/child.h"
 
 #include <errno.h>
 #include <signal.h>
@@ -13,8 +13,8 @@
 #include <string.h>
 #include <sys/resource.h>
 
-#include "../proto/buf.h"
-#include "isolation.h"
+#include "proto/buf.h"
+#include "daemon/isolation.h"
 
 #define LINE_MAX_BYTES 65536
 #define GRACE_MS 1000

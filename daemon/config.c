@@ -5,8 +5,8 @@
  * command line again, so flags override the file. Defaults are filled last, for what neither
  * set, and the result is checked as a whole (token rules, paths).
  */
-#include "config.h"
-#include "web.h"
+#include "daemon/config.h"
+#include "daemon/web.h"
 
 #include <arpa/inet.h>
 #include <ctype.h>

@@ -16,7 +16,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#include "../proto/error.h"
+#include "proto/error.h"
 
 typedef struct xs_config {
     char *socket_path; /* Unix socket; NULL when disabled with `--socket none` */

@@ -2,7 +2,7 @@
  * The daemon's life (see daemon.h): set-up in dependency order, the loop, and a shutdown that
  * closes things in the reverse order while the loop keeps running their callbacks.
  */
-#include "daemon.h"
+#include "daemon/daemon.h"
 
 #include <errno.h>
 #include <signal.h>
@@ -12,11 +12,11 @@
 #include <sys/stat.h>
 #include <sys/time.h>
 
-#include "isolation.h"
-#include "persist_retry.h"
-#include "readq.h"
-#include "routes.h"
-#include "scheduler.h"
+#include "daemon/isolation.h"
+#include "daemon/persist_retry.h"
+#include "daemon/readq.h"
+#include "daemon/routes.h"
+#include "daemon/scheduler.h"
 
 double xs_now(void)
 {

@@ -27,14 +27,14 @@
 #include <stdint.h>
 #include <uv.h>
 
-#include "config.h"
-#include "events.h"
-#include "joblog.h"
-#include "looplag.h"
-#include "metrics.h"
-#include "serialq.h"
-#include "server.h"
-#include "store.h"
+#include "daemon/config.h"
+#include "daemon/events.h"
+#include "daemon/joblog.h"
+#include "daemon/looplag.h"
+#include "daemon/metrics.h"
+#include "daemon/serialq.h"
+#include "daemon/server.h"
+#include "daemon/store.h"
 
 typedef struct xs_sched xs_sched_t;
 

@@ -3,12 +3,12 @@
  * connection. A follower starts "catching up": appends that the tap sees before its read has
  * returned are held in its backlog and sent right after the read's text.
  */
-#include "events.h"
+#include "daemon/events.h"
 
 #include <stdlib.h>
 #include <string.h>
 
-#include "../proto/buf.h"
+#include "proto/buf.h"
 
 typedef struct stream {
     struct stream *next;

@@ -15,8 +15,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "joblog.h"
-#include "server.h"
+#include "daemon/joblog.h"
+#include "daemon/server.h"
 
 typedef struct xs_events xs_events_t;
 

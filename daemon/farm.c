@@ -2,12 +2,12 @@
  * The backend switch of farm.h: the config names the backend, each backend's ops table does
  * the work.
  */
-#include "farm.h"
+#include "daemon/farm.h"
 
 #include <string.h>
 
-#include "farm_local.h"
-#include "farm_slurm.h"
+#include "daemon/farm_local.h"
+#include "daemon/farm_slurm.h"
 
 int xs_farm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx,
                   xs_farm_t **out)

@@ -19,8 +19,8 @@
 #include <stdint.h>
 #include <uv.h>
 
-#include "config.h"
-#include "joblog.h"
+#include "daemon/config.h"
+#include "daemon/joblog.h"
 
 /* One tile as the farm sees it; the array belongs to the job. */
 typedef struct xs_farm_tile {

@@ -4,7 +4,7 @@
  * owns one more timer, used only to close asynchronously: the farm is freed, and `closed`
  * called, from that timer's close callback once every worker struct is gone.
  */
-#include "farm_local.h"
+#include "daemon/farm_local.h"
 
 #include <cjson/cJSON.h>
 #include <math.h>
@@ -14,10 +14,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../proto/buf.h"
-#include "child.h"
-#include "store.h"
-#include "tile_timeout.h"
+#include "proto/buf.h"
+#include "daemon/child.h"
+#include "daemon/store.h"
+#include "daemon/tile_timeout.h"
 
 typedef struct worker {
     struct worker *next;

@@ -22,7 +22,7 @@
 #ifndef XS_DAEMON_FARM_LOCAL_H
 #define XS_DAEMON_FARM_LOCAL_H
 
-#include "farm.h"
+#include "daemon/farm.h"
 
 /* The local backend (`backend = local`, the default), reached through farm.h. */
 extern const xs_farm_ops_t xs_farm_local_ops;

@@ -4,7 +4,7 @@
  * in the thread pool or through uv_fs_*. `ops` counts everything in flight; the farm closes
  * only when it is zero, so no callback ever sees a freed farm.
  */
-#include "farm_slurm.h"
+#include "daemon/farm_slurm.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -15,12 +15,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../proto/buf.h"
-#include "child.h"
-#include "slurm_files.h"
-#include "slurm_util.h"
-#include "stitch.h"
-#include "store.h"
+#include "proto/buf.h"
+#include "daemon/child.h"
+#include "daemon/slurm_files.h"
+#include "daemon/slurm_util.h"
+#include "daemon/stitch.h"
+#include "daemon/store.h"
 
 #define LOG_READ_MAX ((size_t)1 << 20) /* bytes of a task's log imported (its tail) */
 #define TAIL_MAX 600                   /* bytes of the log's tail quoted in an error */

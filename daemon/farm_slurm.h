@@ -42,7 +42,7 @@
 #ifndef XS_DAEMON_FARM_SLURM_H
 #define XS_DAEMON_FARM_SLURM_H
 
-#include "farm.h"
+#include "daemon/farm.h"
 
 extern const xs_farm_ops_t xs_farm_slurm_ops;
 

@@ -3,7 +3,7 @@
  * struct filled once at startup (xs_isolation_init, before the loop and before any spawn);
  * after that it is only read, from the loop thread (wrap) and the pool (prepare_dir).
  */
-#include "isolation.h"
+#include "daemon/isolation.h"
 
 #include <errno.h>
 #include <grp.h>

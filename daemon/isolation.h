@@ -34,8 +34,8 @@
 
 #include <stdbool.h>
 
-#include "../proto/error.h"
-#include "config.h"
+#include "proto/error.h"
+#include "daemon/config.h"
 
 /* Reads the settings from cfg (after xs_config_load): finds xsd's own binary, looks up
  * worker-user. Blocking (startup only). 0, or a negative code with err naming the setting. */

@@ -4,7 +4,7 @@
  * request whose callback starts the next; a read runs in the thread pool. Consecutive appends
  * to the same file are merged into one write when their turn comes.
  */
-#include "joblog.h"
+#include "daemon/joblog.h"
 
 #include <dirent.h>
 #include <errno.h>
@@ -15,8 +15,8 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#include "../proto/buf.h"
-#include "../proto/error.h"
+#include "proto/buf.h"
+#include "proto/error.h"
 
 typedef struct op {
     struct op *next;

@@ -11,7 +11,7 @@
  * Every callback first counts down `pending` and returns if the run was halted; the run is
  * freed by maybe_free() when it is halted or ended and nothing is pending.
  */
-#include "jobs.h"
+#include "daemon/jobs.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -21,12 +21,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../proto/fsutil.h"
-#include "isolation.h"
-#include "persist_retry.h"
-#include "scheduler.h"
-#include "stitch.h"
-#include "tiling.h"
+#include "proto/fsutil.h"
+#include "daemon/isolation.h"
+#include "daemon/persist_retry.h"
+#include "daemon/scheduler.h"
+#include "daemon/stitch.h"
+#include "daemon/tiling.h"
 
 static void enter_rendering(xs_run_t *r);
 static void start_farm(xs_run_t *r);

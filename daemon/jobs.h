@@ -23,12 +23,12 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "../proto/error.h"
-#include "../proto/job.h"
-#include "../proto/xsmap.h"
-#include "daemon.h"
-#include "farm.h"
-#include "prepass.h"
+#include "proto/error.h"
+#include "proto/job.h"
+#include "proto/xsmap.h"
+#include "daemon/daemon.h"
+#include "daemon/farm.h"
+#include "daemon/prepass.h"
 
 typedef enum xs_run_phase {
     XS_RUN_PREPARING, /* job folder checked or rebuilt */

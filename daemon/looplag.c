@@ -4,7 +4,7 @@
  * check and the next prepare is check, close, timer and idle callbacks. The idle-time metric
  * counts only the waiting, so busy = (now - t_prepare) - (idle_now - idle_prepare).
  */
-#include "looplag.h"
+#include "daemon/looplag.h"
 
 #include <stdio.h>
 #include <string.h>

@@ -5,9 +5,9 @@
  */
 #include <stdio.h>
 
-#include "config.h"
-#include "daemon.h"
-#include "isolation.h"
+#include "daemon/config.h"
+#include "daemon/daemon.h"
+#include "daemon/isolation.h"
 
 int main(int argc, char **argv)
 {

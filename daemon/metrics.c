@@ -3,7 +3,7 @@
  * fixed buckets from 0.5 ms to 10 s; the page writes them cumulatively, as the format wants,
  * with the +Inf bucket equal to the count.
  */
-#include "metrics.h"
+#include "daemon/metrics.h"
 
 #include <math.h>
 #include <string.h>

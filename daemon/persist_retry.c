@@ -2,14 +2,14 @@
  * Retried final states (see persist_retry.h): a list of stuck jobs, oldest first, and one
  * timer with exponential backoff.
  */
-#include "persist_retry.h"
+#include "daemon/persist_retry.h"
 
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "jobs.h"
-#include "store.h"
+#include "daemon/jobs.h"
+#include "daemon/store.h"
 
 #define BASE_MS 1000
 #define CAP_MS 30000

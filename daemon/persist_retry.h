@@ -23,8 +23,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "daemon.h"
-#include "store.h"
+#include "daemon/daemon.h"
+#include "daemon/store.h"
 
 /* Keeps trying to store job id (public id pub) as state (a store state number) with error. */
 void xs_persist_retry_final(xs_daemon_t *d, int64_t id, const char *pub, int state,

@@ -30,10 +30,10 @@
 #include <stdint.h>
 #include <uv.h>
 
-#include "../proto/xsmap.h"
-#include "config.h"
-#include "joblog.h"
-#include "metrics.h"
+#include "proto/xsmap.h"
+#include "daemon/config.h"
+#include "daemon/joblog.h"
+#include "daemon/metrics.h"
 
 typedef struct xs_prepass xs_prepass_t;
 

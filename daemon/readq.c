@@ -1,5 +1,5 @@
 /* The pool's read connection and its queue (readq.h). */
-#include "readq.h"
+#include "daemon/readq.h"
 
 #include <stdlib.h>
 

@@ -19,8 +19,8 @@
 
 #include <uv.h>
 
-#include "daemon.h"
-#include "serialq.h"
+#include "daemon/daemon.h"
+#include "daemon/serialq.h"
 
 typedef struct xs_read_task {
     xs_serialq_task_t base; /* first: the queue (serialq.h) links these */

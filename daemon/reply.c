@@ -1,10 +1,10 @@
 /* Answer helpers (reply.h). */
-#include "reply.h"
+#include "daemon/reply.h"
 
 #include <stdlib.h>
 #include <string.h>
 
-#include "daemon.h"
+#include "daemon/daemon.h"
 
 char *xs_reply_json_text(cJSON *o, size_t *len)
 {

@@ -9,8 +9,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "server.h"
-#include "store.h"
+#include "daemon/server.h"
+#include "daemon/store.h"
 
 struct xs_daemon;
 

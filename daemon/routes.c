@@ -3,7 +3,7 @@
  * request and the route's captures; it returns true when it kept the request for an
  * asynchronous answer (and will free it), false when the dispatcher may free it now.
  */
-#include "routes.h"
+#include "daemon/routes.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -13,19 +13,19 @@
 #include <string.h>
 #include <strings.h>
 
-#include "../proto/fields.h"
-#include "../proto/job.h"
-#include "batch.h"
-#include "daemon.h"
-#include "jobs.h"
-#include "persist_retry.h"
-#include "reply.h"
-#include "scheduler.h"
-#include "stitch.h"
-#include "study.h"
-#include "submit.h"
-#include "views.h"
-#include "web.h"
+#include "proto/fields.h"
+#include "proto/job.h"
+#include "daemon/batch.h"
+#include "daemon/daemon.h"
+#include "daemon/jobs.h"
+#include "daemon/persist_retry.h"
+#include "daemon/reply.h"
+#include "daemon/scheduler.h"
+#include "daemon/stitch.h"
+#include "daemon/study.h"
+#include "daemon/submit.h"
+#include "daemon/views.h"
+#include "daemon/web.h"
 
 typedef char caps_t[XS_ROUTE_MAX_CAPTURES][XS_HTTP_SEGMENT_MAX];
 typedef bool (*handler_fn)(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps);

@@ -4,7 +4,7 @@
  * daemon, resumed, retried), oldest first; queued jobs wait in the store. The kick timer
  * (0 ms) defers slot filling to its own loop turn.
  */
-#include "scheduler.h"
+#include "daemon/scheduler.h"
 
 #include <stdio.h>
 #include <stdlib.h>

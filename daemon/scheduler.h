@@ -14,8 +14,8 @@
 
 #include <stdint.h>
 
-#include "daemon.h"
-#include "jobs.h"
+#include "daemon/daemon.h"
+#include "daemon/jobs.h"
 
 int xs_sched_new(xs_daemon_t *d, xs_sched_t **out);
 

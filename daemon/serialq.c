@@ -1,5 +1,5 @@
 /* The thread pool's one-at-a-time task queue (serialq.h). */
-#include "serialq.h"
+#include "daemon/serialq.h"
 
 #include <stddef.h>
 

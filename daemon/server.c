@@ -9,8 +9,8 @@
  * conn_close() is the only way out: it tells a stream owner, stops reading and closes both
  * handles; the struct goes when both close callbacks have run and no reference is left.
  */
-#include "server.h"
-#include "sockdir.h"
+#include "daemon/server.h"
+#include "daemon/sockdir.h"
 
 #include <errno.h>
 #include <stdarg.h>

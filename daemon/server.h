@@ -22,8 +22,8 @@
 #include <stddef.h>
 #include <uv.h>
 
-#include "../proto/http.h"
-#include "config.h"
+#include "proto/http.h"
+#include "daemon/config.h"
 
 typedef struct xs_server xs_server_t;
 typedef struct xs_conn xs_conn_t;

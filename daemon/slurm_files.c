@@ -1,5 +1,5 @@
 /* The Slurm backend's files (see slurm_files.h). */
-#include "slurm_files.h"
+#include "daemon/slurm_files.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -9,7 +9,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../proto/fsutil.h"
+#include "proto/fsutil.h"
 
 /* The mode is set with fchmod, so the task script is executable whatever the umask. */
 static int write_file(const char *path, const char *data, size_t len, mode_t mode, char *err,

@@ -1,5 +1,5 @@
 /* Helpers of the Slurm backend (see slurm_util.h). */
-#include "slurm_util.h"
+#include "daemon/slurm_util.h"
 
 #include <stdio.h>
 #include <stdlib.h>

@@ -11,7 +11,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "../proto/buf.h"
+#include "proto/buf.h"
 
 /* The squeue format the backend asks for (`squeue -h -t all -o ...`). */
 #define XS_SLURM_SQUEUE_FORMAT "%F|%K|%T|%N"

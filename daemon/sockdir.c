@@ -1,8 +1,8 @@
 /* Is the socket's folder safe from other users (sockdir.h)? The rule is proto/sockdir_rule.c,
  * shared with xsclient; this turns its verdict into an xs_error_t. */
-#include "sockdir.h"
+#include "daemon/sockdir.h"
 
-#include "../proto/sockdir_rule.h"
+#include "proto/sockdir_rule.h"
 
 int xs_sockdir_check(const char *socket_path, const char *field, xs_error_t *err)
 {

@@ -15,7 +15,7 @@
 #ifndef XS_DAEMON_SOCKDIR_H
 #define XS_DAEMON_SOCKDIR_H
 
-#include "../proto/error.h"
+#include "proto/error.h"
 
 int xs_sockdir_check(const char *socket_path, const char *field, xs_error_t *err);
 

@@ -1,9 +1,9 @@
 /* One-sample chi-square against chance (see stats.h). */
-#include "stats.h"
+#include "daemon/stats.h"
 
 #include <math.h>
 
-#include "../proto/error.h"
+#include "proto/error.h"
 
 double xs_chi2_df1_p(double x)
 {

@@ -2,7 +2,7 @@
  * Tile files to frames (see stitch.h). One task struct serves the three entry points; its
  * `kind` says which work function runs and which callback is called.
  */
-#include "stitch.h"
+#include "daemon/stitch.h"
 
 #include <errno.h>
 #include <inttypes.h>
@@ -11,11 +11,11 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "../proto/buf.h"
-#include "../proto/exr.h"
-#include "../proto/png.h"
-#include "../proto/lightsum.h"
-#include "../proto/tilesum.h"
+#include "proto/buf.h"
+#include "proto/exr.h"
+#include "proto/png.h"
+#include "proto/lightsum.h"
+#include "proto/tilesum.h"
 
 enum kind { CHECK, RUN, PREVIEW };
 

@@ -12,7 +12,7 @@
  * The schema lives in migrations[]: migrations[v] takes a database from version v to v + 1.
  * Released migrations are never edited, only appended to.
  */
-#include "store.h"
+#include "daemon/store.h"
 
 #include <errno.h>
 #include <inttypes.h>

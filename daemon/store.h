@@ -47,8 +47,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "../proto/error.h"
-#include "../proto/vocab.h"
+#include "proto/error.h"
+#include "proto/vocab.h"
 
 typedef struct xs_store xs_store_t;
 

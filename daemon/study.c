@@ -1,5 +1,5 @@
 /* The user study's sessions, answers and results (see study.h). */
-#include "study.h"
+#include "daemon/study.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -12,12 +12,12 @@
 #include <string.h>
 #include <sys/random.h>
 
-#include "../proto/buf.h"
-#include "../proto/fields.h"
-#include "../proto/scene.h"
-#include "daemon.h"
-#include "reply.h"
-#include "stats.h"
+#include "proto/buf.h"
+#include "proto/fields.h"
+#include "proto/scene.h"
+#include "daemon/daemon.h"
+#include "daemon/reply.h"
+#include "daemon/stats.h"
 
 #define STUDY_MAX_PAIRS 64
 #define STUDY_NAME_MAX 64

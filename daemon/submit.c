@@ -3,15 +3,15 @@
  * d->insertq (with batch inserts, batch.c) and run one at a time on d->store_insert, the
  * store connection that only the thread pool uses.
  */
-#include "submit.h"
+#include "daemon/submit.h"
 
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "../proto/job.h"
-#include "jobs.h"
-#include "scheduler.h"
+#include "proto/job.h"
+#include "daemon/jobs.h"
+#include "daemon/scheduler.h"
 
 typedef struct xs_submission {
     xs_insert_task_t task; /* first: the insert queue links these */

@@ -2,12 +2,12 @@
  * Per-tile timeouts (see tile_timeout.h): one pass over the job's tiles for the slowest
  * seconds per unit of weight, then the clamp.
  */
-#include "tile_timeout.h"
+#include "daemon/tile_timeout.h"
 
 #include <math.h>
 #include <stdio.h>
 
-#include "store.h"
+#include "daemon/store.h"
 
 static double area(const xs_farm_tile_t *t)
 {

@@ -26,8 +26,8 @@
 
 #include <stdbool.h>
 
-#include "config.h"
-#include "farm.h"
+#include "daemon/config.h"
+#include "daemon/farm.h"
 
 typedef struct xs_tile_timeout {
     double seconds;   /* the timeout */

@@ -34,7 +34,7 @@
 
 #include <stddef.h>
 
-#include "../proto/error.h"
+#include "proto/error.h"
 
 /* The minimum tile edge DESIGN.md asks for. */
 #define XS_TILER_MIN_SIZE 8

@@ -18,8 +18,8 @@
 #include <stdint.h>
 #include <uv.h>
 
-#include "../proto/xsmap.h"
-#include "tiler.h"
+#include "proto/xsmap.h"
+#include "daemon/tiler.h"
 
 typedef struct xs_tiling_opts {
     const char *job_dir; /* copied */

@@ -1,5 +1,5 @@
 /* Map PNGs and comparisons for the web page (see views.h). */
-#include "views.h"
+#include "daemon/views.h"
 
 #include <errno.h>
 #include <math.h>
@@ -10,13 +10,13 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../proto/buf.h"
-#include "../proto/exr.h"
-#include "../proto/png.h"
-#include "child.h"
-#include "daemon.h"
-#include "reply.h"
-#include "web.h"
+#include "proto/buf.h"
+#include "proto/exr.h"
+#include "proto/png.h"
+#include "daemon/child.h"
+#include "daemon/daemon.h"
+#include "daemon/reply.h"
+#include "daemon/web.h"
 
 typedef struct map_spec {
     const char *name, *channel, *source;

@@ -21,7 +21,7 @@
 
 #include <stdbool.h>
 
-#include "../proto/http.h"
+#include "proto/http.h"
 
 struct xs_daemon;
 struct xs_conn;

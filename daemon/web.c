@@ -2,7 +2,7 @@
  * Static files of the web page and benchmark CSVs (see web.h): path checks on the loop
  * thread, realpath confinement and the read in the thread pool.
  */
-#include "web.h"
+#include "daemon/web.h"
 
 #include <cjson/cJSON.h>
 #include <dirent.h>
@@ -15,10 +15,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../proto/buf.h"
-#include "../proto/scene.h"
-#include "daemon.h"
-#include "reply.h"
+#include "proto/buf.h"
+#include "proto/scene.h"
+#include "daemon/daemon.h"
+#include "daemon/reply.h"
 
 #ifndef XS_WEB_INSTALL_DIR
 #define XS_WEB_INSTALL_DIR "/usr/local/share/xsfarm/web"

@@ -26,8 +26,8 @@
 
 #include <stdbool.h>
 
-#include "../proto/error.h"
-#include "../proto/http.h"
+#include "proto/error.h"
+#include "proto/http.h"
 
 struct xs_daemon;
 struct xs_conn;

@@ -9,7 +9,7 @@
  * (exp((1-t)*ln from + t*ln to), the ends again exact), for quantities like density that
  * are swept over decades.
  */
-#include "batch.h"
+#include "proto/batch.h"
 
 #include <cjson/cJSON.h>
 #include <math.h>
@@ -19,9 +19,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fields.h"
-#include "jsonpath.h"
-#include "scene.h"
+#include "proto/fields.h"
+#include "proto/jsonpath.h"
+#include "proto/scene.h"
 
 #define VEC_MAX 16 /* elements of a numeric array that from/to may hold */
 

@@ -27,8 +27,8 @@
 
 #include <stddef.h>
 
-#include "error.h"
-#include "job.h"
+#include "proto/error.h"
+#include "proto/job.h"
 
 #define XS_BATCH_DEFAULT_MAX_JOBS 1000
 /* The expanded jobs' canonical JSON together; a batch of a big inline scene repeats it. */

@@ -4,7 +4,7 @@
  * for overflow first, so a length near SIZE_MAX fails with XS_ENOMEM instead of wrapping
  * around to a small allocation that a later memcpy would overrun.
  */
-#include "buf.h"
+#include "proto/buf.h"
 
 #include <errno.h>
 #include <stdarg.h>
@@ -13,7 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "error.h"
+#include "proto/error.h"
 
 #define BUF_MIN_CAP 64
 

@@ -7,7 +7,7 @@
  * first error recorded in an xs_error_t: the innermost function that notices a problem knows
  * the most precise field, and callers further out only pass its code along.
  */
-#include "error.h"
+#include "proto/error.h"
 
 #include <stdarg.h>
 #include <stdio.h>

@@ -15,8 +15,8 @@
  * image.h before anything is allocated, and every chunk's geometry against the data window
  * before the library is allowed to decode into our arrays.
  */
-#include "exr.h"
-#include "fsutil.h"
+#include "proto/exr.h"
+#include "proto/fsutil.h"
 
 #include <assert.h>
 #include <errno.h>

@@ -14,7 +14,7 @@
 #ifndef XS_PROTO_EXR_H
 #define XS_PROTO_EXR_H
 
-#include "image.h"
+#include "proto/image.h"
 
 /* Write details: channels are sorted by name in the file (OpenEXR's rule) whatever their order
  * in img; names over 31 characters turn on OpenEXR's long-name flag. Attribute names that

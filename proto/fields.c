@@ -9,7 +9,7 @@
  * checks, or with the row's default; on an error the path is left at the bad value, which is
  * what the error names.
  */
-#include "fields.h"
+#include "proto/fields.h"
 
 #include <cjson/cJSON.h>
 #include <math.h>

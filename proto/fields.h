@@ -30,8 +30,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "error.h"
-#include "scene.h"
+#include "proto/error.h"
+#include "proto/scene.h"
 
 typedef enum xs_field_type {
     XS_FIELD_BOOL,   /* bool */

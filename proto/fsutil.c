@@ -4,7 +4,7 @@
  * or partial file), and the folder is fsynced after it (otherwise the rename itself can be
  * lost, and with it a file the caller already reported written).
  */
-#include "fsutil.h"
+#include "proto/fsutil.h"
 
 #include <errno.h>
 #include <fcntl.h>

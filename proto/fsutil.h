@@ -26,7 +26,7 @@
 #include <stddef.h>
 #include <sys/types.h>
 
-#include "error.h"
+#include "proto/error.h"
 
 /* An atomic write under way. Between xs_atomic_open and xs_atomic_commit or
  * xs_atomic_abort, fd is the temporary file, open for writing; the caller may write to it

@@ -16,7 +16,7 @@
  *     request; the bytes after it (pipelined requests) stay with the caller. The parser is
  *     then re-initialised, which gives every request a clean state.
  */
-#include "http.h"
+#include "proto/http.h"
 
 #include <ctype.h>
 #include <stdarg.h>

@@ -23,8 +23,8 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#include "buf.h"
-#include "error.h"
+#include "proto/buf.h"
+#include "proto/error.h"
 
 /* Defaults of xs_http_limits_t (docs/API.md "Limits"). */
 #define XS_HTTP_DEFAULT_MAX_HEADER_BYTES ((size_t)64 << 10)

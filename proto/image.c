@@ -9,7 +9,7 @@
  * holds xs_image_pixels() floats; attribute names are unique and each string attribute owns
  * its value.
  */
-#include "image.h"
+#include "proto/image.h"
 
 #include <assert.h>
 #include <stdlib.h>

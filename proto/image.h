@@ -13,7 +13,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "error.h"
+#include "proto/error.h"
 
 #define XS_IMAGE_MAX_CHANNELS 32
 #define XS_IMAGE_MAX_ATTRS 32

@@ -15,9 +15,9 @@
  * and %.17g that reads back exactly). Two submissions that differ only in formatting or key
  * order therefore store identical text.
  */
-#include "job.h"
+#include "proto/job.h"
 
-#include "fields.h"
+#include "proto/fields.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>

@@ -18,9 +18,9 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#include "error.h"
-#include "scene.h"
-#include "vocab.h"
+#include "proto/error.h"
+#include "proto/scene.h"
+#include "proto/vocab.h"
 
 #define XS_JOB_DEFAULT_MAX_SPP 65535
 #define XS_JOB_DEFAULT_MAX_JSON_BYTES ((size_t)64 << 20)

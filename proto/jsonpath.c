@@ -3,7 +3,7 @@
  * step is a key (of an object) or an index (of an array); the spelling check and the walk
  * share one tokenizer, so a path that passes the check is walked exactly as it reads.
  */
-#include "jsonpath.h"
+#include "proto/jsonpath.h"
 
 #include <cjson/cJSON.h>
 #include <ctype.h>

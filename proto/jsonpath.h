@@ -15,7 +15,7 @@
 
 #include <stdbool.h>
 
-#include "error.h"
+#include "proto/error.h"
 
 #define XS_JSONPATH_MAX 256 /* bytes of a path */
 

@@ -1,7 +1,7 @@
 /*
  * Frame = camera image + light-tracing shares (see lightsum.h).
  */
-#include "lightsum.h"
+#include "proto/lightsum.h"
 
 #include <stdio.h>
 #include <string.h>

@@ -13,7 +13,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#include "image.h"
+#include "proto/image.h"
 
 #define XS_LIGHTSUM_SHARES 4
 

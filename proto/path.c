@@ -12,8 +12,8 @@
  * (the user tried to leave the folder); otherwise it is XS_EBAD_FILE (the file is missing).
  * That way "../../etc/passwd" is reported as escaping whether or not the target exists.
  */
-#include "error.h"
-#include "scene.h"
+#include "proto/error.h"
+#include "proto/scene.h"
 
 #include <errno.h>
 #include <limits.h>

@@ -11,8 +11,8 @@
  * a pointer that never changes) or locals it never modifies, so nothing is indeterminate
  * after the jump and every resource is released by the caller, which libpng cannot skip.
  */
-#include "png.h"
-#include "fsutil.h"
+#include "proto/png.h"
+#include "proto/fsutil.h"
 
 #include <errno.h>
 #include <fcntl.h>

@@ -11,7 +11,7 @@
 #ifndef XS_PROTO_PNG_H
 #define XS_PROTO_PNG_H
 
-#include "image.h"
+#include "proto/image.h"
 
 /* r, g, b: channel indices in img (g, b may be -1 for a grey image). */
 int xs_png_write_preview(const char *path, const xs_image_t *img, int r, int g, int b,

@@ -14,9 +14,9 @@
  * The hashes at the end of the file serialise parsed values (never the JSON text) into
  * FNV-1a, so formatting, key order and default-vs-explicit values do not change them.
  */
-#include "scene.h"
+#include "proto/scene.h"
 
-#include "fields.h"
+#include "proto/fields.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>

@@ -18,7 +18,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "error.h"
+#include "proto/error.h"
 
 /* Limits the parser enforces; the daemon may impose tighter ones. */
 #define XS_SCENE_MAX_DIM 16384      /* film width and height */

@@ -1,5 +1,5 @@
 /* Is a Unix socket's folder safe to trust (sockdir_rule.h)? */
-#include "sockdir_rule.h"
+#include "proto/sockdir_rule.h"
 
 #include <errno.h>
 #include <stdbool.h>

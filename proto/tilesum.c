@@ -1,7 +1,7 @@
 /*
  * Tile checksums (see tilesum.h).
  */
-#include "tilesum.h"
+#include "proto/tilesum.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -10,7 +10,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "fsutil.h"
+#include "proto/fsutil.h"
 
 #define FNV_OFFSET 0xcbf29ce484222325ull
 #define FNV_PRIME 0x100000001b3ull

@@ -18,7 +18,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "error.h"
+#include "proto/error.h"
 
 /* The FNV-1a 64 hash and size of a file's bytes. 0, or a negative errno with err naming it. */
 int xs_tilesum_file(const char *path, uint64_t *hash, uint64_t *size, xs_error_t *err);

@@ -2,7 +2,7 @@
  * The farm's vocabulary (see vocab.h): the name tables expanded from the X-macros, and one
  * lookup each way over them.
  */
-#include "vocab.h"
+#include "proto/vocab.h"
 
 #include <stdio.h>
 #include <string.h>

@@ -1,7 +1,7 @@
 /*
  * The XS-map combination and the per-pixel sample allocation (see xsmap.h for the rules).
  */
-#include "xsmap.h"
+#include "proto/xsmap.h"
 
 #include <math.h>
 #include <stdbool.h>

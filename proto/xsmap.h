@@ -30,8 +30,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "error.h"
-#include "vocab.h"
+#include "proto/error.h"
+#include "proto/vocab.h"
 
 typedef struct xs_sampling {
     xs_mode_t mode;

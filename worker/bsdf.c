@@ -8,9 +8,9 @@
  * G1(wo) D(h) / (4 cos_o) for the reflected direction, so the sample weight of a rough
  * conductor reduces to F * G2 / G1(wo).
  */
-#include "bsdf.h"
+#include "worker/bsdf.h"
 
-#include "sampling.h"
+#include "worker/sampling.h"
 
 void xs_bsdf_init(xs_bsdf_t *b, const xs_material_t *mat, xs_v3 n_shading, xs_v3 n_geom, xs_v3 wo)
 {

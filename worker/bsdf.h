@@ -17,8 +17,8 @@
 
 #include <stdbool.h>
 
-#include "../proto/scene.h"
-#include "vec.h"
+#include "proto/scene.h"
+#include "worker/vec.h"
 
 typedef struct xs_bsdf {
     const xs_material_t *mat;

@@ -1,7 +1,7 @@
 /*
  * xsworker's entry point: dispatches to the subcommand and holds the flag helpers.
  */
-#include "cli.h"
+#include "worker/cli.h"
 
 #include <errno.h>
 #include <math.h>
@@ -10,9 +10,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../proto/error.h"
-#include "cli_util.h"
-#include "world.h"
+#include "proto/error.h"
+#include "worker/cli_util.h"
+#include "worker/world.h"
 
 int xs_cli_fail(const char *fmt, ...)
 {

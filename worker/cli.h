@@ -6,7 +6,7 @@
 #define XS_WORKER_CLI_H
 
 /* Exit codes: XS_EXIT_*, shared by all three binaries (proto/vocab.h). */
-#include "../proto/vocab.h"
+#include "proto/vocab.h"
 
 int xs_worker_main(int argc, char **argv);
 

@@ -15,11 +15,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../proto/exr.h"
-#include "../proto/png.h"
-#include "cli.h"
-#include "cli_util.h"
-#include "metrics.h"
+#include "proto/exr.h"
+#include "proto/png.h"
+#include "worker/cli.h"
+#include "worker/cli_util.h"
+#include "worker/metrics.h"
 
 typedef struct compare_args {
     const char *ref, *test, *map, *vdp_map;

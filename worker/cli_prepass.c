@@ -10,11 +10,11 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#include "../proto/exr.h"
-#include "../proto/png.h"
-#include "cli.h"
-#include "cli_util.h"
-#include "prepass.h"
+#include "proto/exr.h"
+#include "proto/png.h"
+#include "worker/cli.h"
+#include "worker/cli_util.h"
+#include "worker/prepass.h"
 
 static int write_pngs(const char *dir, const xs_image_t *m, xs_error_t *err)
 {

@@ -12,12 +12,12 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "../proto/exr.h"
-#include "../proto/png.h"
-#include "cli.h"
-#include "cli_util.h"
-#include "render.h"
-#include "tile.h"
+#include "proto/exr.h"
+#include "proto/png.h"
+#include "worker/cli.h"
+#include "worker/cli_util.h"
+#include "worker/render.h"
+#include "worker/tile.h"
 
 typedef struct render_args {
     const char *scene, *out, *png, *maps, *mode, *op, *root;

@@ -24,11 +24,11 @@
 #include <sys/stat.h>
 #include <time.h>
 
-#include "../proto/exr.h"
-#include "../proto/png.h"
-#include "cli.h"
-#include "cli_util.h"
-#include "saliency.h"
+#include "proto/exr.h"
+#include "proto/png.h"
+#include "worker/cli.h"
+#include "worker/cli_util.h"
+#include "worker/saliency.h"
 
 typedef struct saliency_args {
     const char *in, *out, *png_dir;

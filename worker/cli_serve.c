@@ -30,12 +30,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../proto/exr.h"
-#include "../proto/tilesum.h"
-#include "cli.h"
-#include "cli_util.h"
-#include "serve_proto.h"
-#include "tile.h"
+#include "proto/exr.h"
+#include "proto/tilesum.h"
+#include "worker/cli.h"
+#include "worker/cli_util.h"
+#include "worker/serve_proto.h"
+#include "worker/tile.h"
 
 #define SERVE_LINE_MAX 65536
 

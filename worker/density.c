@@ -15,14 +15,14 @@
  * Blobs are truncated at 4 radii (the tail there is e^-16 ~ 1e-7 of the peak), which is what
  * gives them the finite support density.h promises; eval and bound truncate identically.
  */
-#include "density.h"
+#include "worker/density.h"
 
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>
 
-#include "grid.h"
-#include "noise.h"
+#include "worker/grid.h"
+#include "worker/noise.h"
 
 /* exp() argument cap for height_exp, so fog that grows with height stays finite. */
 #define HEIGHT_EXP_MAX_EXPONENT 700.0

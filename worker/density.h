@@ -16,7 +16,7 @@
 
 #include <stdbool.h>
 
-#include "../proto/scene.h"
+#include "proto/scene.h"
 
 typedef struct xs_density_field xs_density_field_t;
 

@@ -9,7 +9,7 @@
  * bounds checks (a version that applied the rule inside the loops instead was 8% slower on
  * `xsworker compare`).
  */
-#include "filter.h"
+#include "worker/filter.h"
 
 #include <math.h>
 #include <stddef.h>

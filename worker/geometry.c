@@ -9,7 +9,7 @@
  * sphere, the quad's plane, the plane of the float triangle), which keeps secondary rays from
  * starting inside the surface they left (see geometry.h on precision).
  */
-#include "geometry.h"
+#include "worker/geometry.h"
 
 #include <embree3/rtcore.h>
 #include <float.h>

@@ -28,9 +28,9 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "../proto/scene.h"
-#include "mesh.h"
-#include "vec.h"
+#include "proto/scene.h"
+#include "worker/mesh.h"
+#include "worker/vec.h"
 
 typedef struct xs_hit {
     double t;

@@ -27,9 +27,9 @@
 
 #include <stdbool.h>
 
-#include "light.h"
-#include "medium.h"
-#include "vec.h"
+#include "worker/light.h"
+#include "worker/medium.h"
+#include "worker/vec.h"
 
 #define XS_GLOW_MAX 8      /* point and spot lights the strategy serves (more: off) */
 #define XS_GLOW_ALPHA 0.15 /* probability of the glow strategy at a medium vertex */

@@ -25,7 +25,7 @@
 #define PNANOVDB_BUF_BOUNDS_CHECK
 #include <nanovdb/PNanoVDB.h>
 
-#include "grid.h"
+#include "worker/grid.h"
 
 #include <errno.h>
 #include <fcntl.h>

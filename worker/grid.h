@@ -22,7 +22,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "../proto/scene.h"
+#include "proto/scene.h"
 
 /* Largest .nvdb file accepted (NanoVDB's own reader uses the same chunk size). */
 #define XS_GRID_MAX_FILE_BYTES ((size_t)1 << 30)

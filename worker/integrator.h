@@ -21,8 +21,8 @@
 
 #include <stdint.h>
 
-#include "rng.h"
-#include "world.h"
+#include "worker/rng.h"
+#include "worker/world.h"
 
 typedef struct xs_path_stats {
     uint64_t rays;

@@ -43,10 +43,10 @@
  * does not depend on tiles or threads. The stratified dimensions (xs_sample_dim) are not used
  * here, except for the pixel position that render.c draws before the path starts.
  */
-#include "integrator.h"
+#include "worker/integrator.h"
 
-#include "bsdf.h"
-#include "phase.h"
+#include "worker/bsdf.h"
+#include "worker/phase.h"
 
 /* ---- media ------------------------------------------------------------------------------- */
 

@@ -1,14 +1,14 @@
 /*
  * Light table and light sampling (see light.h).
  */
-#include "light.h"
+#include "worker/light.h"
 
 #include <stdlib.h>
 #include <string.h>
 
-#include "light_tree.h"
-#include "sph_rect.h"
-#include "sampling.h"
+#include "worker/light_tree.h"
+#include "worker/sph_rect.h"
+#include "worker/sampling.h"
 
 static double entry_power(const xs_light_entry_t *e, double scene_radius)
 {

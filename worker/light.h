@@ -34,8 +34,8 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#include "../proto/scene.h"
-#include "vec.h"
+#include "proto/scene.h"
+#include "worker/vec.h"
 
 typedef enum xs_light_kind {
     XS_LK_POINT,

@@ -10,12 +10,12 @@
  * p for every kind alike (a spot is not underweighted by its narrow cone, whose angular
  * cut-off the cone term already applies, and a quad not by the cosine the cone term has).
  */
-#include "light_tree.h"
+#include "worker/light_tree.h"
 
 #include <stdlib.h>
 #include <string.h>
 
-#include "light.h"
+#include "worker/light.h"
 
 /* Angular slack before a cone test may call a light unreachable: covers the rounding of the
  * axes merged by cone_union and of the cosines below, so the zero stays a proof. */

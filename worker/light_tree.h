@@ -34,7 +34,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "vec.h"
+#include "worker/vec.h"
 
 /* Lights per leaf. Chosen among them by their exact weights, a leaf of 16 measured best on
  * the 100-lamp road (tests/bench/many_lights.sh, 64 spp: relMSE 9.7e-4 with 1 light per leaf,

@@ -52,10 +52,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "../proto/image.h"
-#include "../proto/lightsum.h"
-#include "../proto/scene.h"
-#include "vec.h"
+#include "proto/image.h"
+#include "proto/lightsum.h"
+#include "proto/scene.h"
+#include "worker/vec.h"
 
 #define XS_LT_GLOSSY_ROUGHNESS 0.3
 #define XS_LT_STREAM 0x4c54u /* "LT": the light paths' random stream */

@@ -1,4 +1,4 @@
 /* xsworker: see cli.c. */
-#include "cli.h"
+#include "worker/cli.h"
 
 int main(int argc, char **argv) { return xs_worker_main(argc, argv); }

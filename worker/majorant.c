@@ -15,13 +15,13 @@
  * most n[0] + n[1] + n[2] steps whatever the rounding: it cannot loop. Runs of cells with the
  * same majorant (0 in particular) are merged into one segment.
  */
-#include "majorant.h"
+#include "worker/majorant.h"
 
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>
 
-#include "vec.h"
+#include "worker/vec.h"
 
 /* Cells are grown by this fraction of their size when bounding the density. */
 #define CELL_PAD 1e-3

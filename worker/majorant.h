@@ -20,8 +20,8 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#include "density.h"
-#include "xform.h"
+#include "worker/density.h"
+#include "worker/xform.h"
 
 /* One contribution to the majorant: a medium's box, its max-channel sigma_t (sigma_a +
  * sigma_s) and its density field (borrowed for the build only). */

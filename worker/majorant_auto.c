@@ -34,7 +34,7 @@
  * builds the same scene gets the same grids, and images stay independent of how they were
  * rendered.
  */
-#include "majorant.h"
+#include "worker/majorant.h"
 
 #include <math.h>
 #include <stdlib.h>

@@ -40,11 +40,11 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "density.h"
-#include "majorant.h"
-#include "xform.h"
-#include "rng.h"
-#include "vec.h"
+#include "worker/density.h"
+#include "worker/majorant.h"
+#include "worker/xform.h"
+#include "worker/rng.h"
+#include "worker/vec.h"
 
 #define XS_PHASE_MIX 4 /* overlapping media whose phase functions are mixed exactly */
 

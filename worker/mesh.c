@@ -16,7 +16,7 @@
  * Output invariants: every position is finite; normals are unit length or absent; triangles
  * are non-degenerate and wound consistently with the normals even under a mirroring transform.
  */
-#include "mesh.h"
+#include "worker/mesh.h"
 
 #include <assert.h>
 #include <errno.h>
@@ -37,7 +37,7 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
-#include "vec.h"
+#include "worker/vec.h"
 
 #define MESH_OBJ_MAX_BYTES (UINT64_C(2) << 30) /* OBJ files above 2 GiB are refused */
 #define MESH_WINDOW_BYTES (1u << 20)           /* read-ahead window of the pre-scan */

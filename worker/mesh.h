@@ -15,8 +15,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "../proto/scene.h"
-#include "xform.h"
+#include "proto/scene.h"
+#include "worker/xform.h"
 
 #define XS_MESH_MAX_TRIANGLES (1u << 26)
 

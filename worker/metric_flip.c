@@ -36,9 +36,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "metrics.h"
-#include "filter.h"
-#include "metrics_internal.h"
+#include "worker/metrics.h"
+#include "worker/filter.h"
+#include "worker/metrics_internal.h"
 
 /* ---- Colour spaces ---- */
 

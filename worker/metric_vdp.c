@@ -57,8 +57,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "metrics.h"
-#include "metrics_internal.h"
+#include "worker/metrics.h"
+#include "worker/metrics_internal.h"
 
 /* ---- Parameters ---- */
 

@@ -4,15 +4,15 @@
  * of them for `xsworker compare`. See metrics.h for the definitions; sums are accumulated in
  * double so a 4K image does not lose the small errors of a converged render.
  */
-#include "metrics.h"
+#include "worker/metrics.h"
 
 #include <assert.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "filter.h"
-#include "metrics_internal.h"
+#include "worker/filter.h"
+#include "worker/metrics_internal.h"
 
 int xs_rgb_view_from_image(const xs_image_t *img, xs_rgb_view_t *v, xs_error_t *err)
 {

@@ -20,7 +20,7 @@
 
 #include <stddef.h>
 
-#include "../proto/image.h"
+#include "proto/image.h"
 
 /* A borrowed view of a linear RGB image: three planar, row-major arrays of width * height
  * floats each. The view owns nothing. */

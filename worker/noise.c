@@ -25,7 +25,7 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-#include "noise.h"
+#include "worker/noise.h"
 
 #include <math.h>
 #include <string.h>

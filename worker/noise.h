@@ -21,7 +21,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "../proto/scene.h"
+#include "proto/scene.h"
 
 #define XS_FBM_MAX_OCTAVES 16
 

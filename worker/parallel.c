@@ -1,13 +1,13 @@
 /*
  * The row-parallel loop (see parallel.h).
  */
-#include "parallel.h"
+#include "worker/parallel.h"
 
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdlib.h>
 
-#include "render.h"
+#include "worker/render.h"
 
 typedef struct loop {
     xs_row_fn fn;

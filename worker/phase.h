@@ -12,8 +12,8 @@
 #ifndef XS_WORKER_PHASE_H
 #define XS_WORKER_PHASE_H
 
-#include "sampling.h"
-#include "vec.h"
+#include "worker/sampling.h"
+#include "worker/vec.h"
 
 #define XS_PHASE_G_MAX 0.999
 

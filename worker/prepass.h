@@ -36,8 +36,8 @@
 
 #include <stdint.h>
 
-#include "../proto/image.h"
-#include "world.h"
+#include "proto/image.h"
+#include "worker/world.h"
 
 /* Channel names in MAPS.exr. */
 #define XS_CH_DEPTH "depth"

@@ -3,9 +3,9 @@
  * an atomic counter; a row is the unit of scheduling only, never of arithmetic, so the
  * output does not depend on which thread rendered what.
  */
-#include "render.h"
+#include "worker/render.h"
 
-#include "../proto/lightsum.h"
+#include "proto/lightsum.h"
 
 #include <pthread.h>
 #include <stdatomic.h>

@@ -13,9 +13,9 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "../proto/image.h"
-#include "integrator.h"
-#include "world.h"
+#include "proto/image.h"
+#include "worker/integrator.h"
+#include "worker/world.h"
 
 typedef struct xs_render_opts {
     int x0, y0, x1, y1;    /* rectangle, half-open, in film pixels */

@@ -29,7 +29,7 @@
 #ifndef XS_WORKER_RESIDUAL_H
 #define XS_WORKER_RESIDUAL_H
 
-#include "medium.h"
+#include "worker/medium.h"
 
 typedef struct xs_residual {
     bool *analytic;        /* per medium: its optical depth is integrated in closed form */

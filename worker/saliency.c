@@ -45,7 +45,7 @@
  *     of the image look like the end of any texture that touches it, and a uniform array of
  *     bars then has its most salient points along the border.
  */
-#include "saliency.h"
+#include "worker/saliency.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -56,8 +56,8 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "filter.h"
-#include "saliency_internal.h"
+#include "worker/filter.h"
+#include "worker/saliency_internal.h"
 
 #define LEVELS XS_SALIENCY_LEVELS
 #define MAP_SCALE XS_SALIENCY_MAP_SCALE

@@ -34,7 +34,7 @@
 #ifndef XS_WORKER_SALIENCY_H
 #define XS_WORKER_SALIENCY_H
 
-#include "../proto/error.h"
+#include "proto/error.h"
 
 /*
  * The result: four full-resolution maps of width * height floats, row-major, each in [0, 1].

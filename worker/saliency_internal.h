@@ -7,7 +7,7 @@
 #ifndef XS_WORKER_SALIENCY_INTERNAL_H
 #define XS_WORKER_SALIENCY_INTERNAL_H
 
-#include "saliency.h"
+#include "worker/saliency.h"
 
 #define XS_SALIENCY_LEVELS 9
 /* The scale of the conspicuity maps and of S before upsampling. */

@@ -6,7 +6,7 @@
 #ifndef XS_WORKER_SAMPLING_H
 #define XS_WORKER_SAMPLING_H
 
-#include "vec.h"
+#include "worker/vec.h"
 
 static inline xs_v3 xs_sample_cosine_hemisphere(double u1, double u2)
 {

@@ -4,7 +4,7 @@
  * number is range checked before it becomes an int, so no input reaches an undefined
  * conversion, and a refused line changes nothing but the outputs.
  */
-#include "serve_proto.h"
+#include "worker/serve_proto.h"
 
 #include <cjson/cJSON.h>
 

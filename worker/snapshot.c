@@ -1,11 +1,11 @@
 /*
  * The deterministic direct-light snapshot (see snapshot.h).
  */
-#include "snapshot.h"
+#include "worker/snapshot.h"
 
-#include "bsdf.h"
-#include "rng.h"
-#include "sampling.h"
+#include "worker/bsdf.h"
+#include "worker/rng.h"
+#include "worker/sampling.h"
 
 #define SNAPSHOT_AREA_SAMPLES 1
 #define SNAPSHOT_SPECULAR_BOUNCES 4

@@ -9,7 +9,7 @@
 #ifndef XS_WORKER_SNAPSHOT_H
 #define XS_WORKER_SNAPSHOT_H
 
-#include "world.h"
+#include "worker/world.h"
 
 /* Snapshot radiance of pixel (x, y); *depth gets the primary hit distance (+inf if none). */
 xs_v3 xs_snapshot_pixel(const xs_world_t *w, int x, int y, double *depth);

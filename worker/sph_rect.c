@@ -9,7 +9,7 @@
  * form in the angle au = u S + k), then y along that slab's spherical segment so that the
  * fraction of its solid angle is v, through the heights h = y / sqrt(x^2 + z0^2 + y^2).
  */
-#include "sph_rect.h"
+#include "worker/sph_rect.h"
 
 bool xs_sph_rect_init(xs_sph_rect_t *r, xs_v3 corner, xs_v3 eu, xs_v3 ev, xs_v3 o)
 {

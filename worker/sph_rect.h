@@ -17,7 +17,7 @@
 
 #include <stdbool.h>
 
-#include "vec.h"
+#include "worker/vec.h"
 
 #define XS_SPH_RECT_MIN_SOLID 1e-3
 

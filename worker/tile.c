@@ -1,17 +1,17 @@
 /*
  * Tile rendering shared by `xsworker render` and `xsworker serve` (see tile.h).
  */
-#include "tile.h"
+#include "worker/tile.h"
 
 #include <inttypes.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "prepass.h"
-#include "../proto/exr.h"
-#include "../proto/tilesum.h"
-#include "../proto/xsmap.h"
+#include "worker/prepass.h"
+#include "proto/exr.h"
+#include "proto/tilesum.h"
+#include "proto/xsmap.h"
 
 static int check_maps(const xs_tile_ctx_t *ctx, xs_error_t *err)
 {

@@ -13,11 +13,11 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "../proto/image.h"
-#include "../proto/xsmap.h"
-#include "lighttrace.h"
-#include "render.h"
-#include "world.h"
+#include "proto/image.h"
+#include "proto/xsmap.h"
+#include "worker/lighttrace.h"
+#include "worker/render.h"
+#include "worker/world.h"
 
 typedef struct xs_tile_ctx {
     const xs_world_t *world; /* borrowed */

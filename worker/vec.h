@@ -8,7 +8,7 @@
 
 #include <math.h>
 
-#include "../proto/scene.h"
+#include "proto/scene.h"
 
 typedef xs_vec3_t xs_v3;
 

@@ -1,11 +1,11 @@
 /*
  * Building the render-time world from a parsed scene (see world.h).
  */
-#include "world.h"
+#include "worker/world.h"
 
 #include <stdlib.h>
 
-#include "integrator.h"
+#include "worker/integrator.h"
 
 int xs_world_new(const xs_scene_t *s, const xs_world_opts_t *opts, xs_world_t **out,
                  xs_error_t *err)

@@ -6,12 +6,12 @@
 #ifndef XS_WORKER_WORLD_H
 #define XS_WORKER_WORLD_H
 
-#include "../proto/scene.h"
-#include "geometry.h"
-#include "glow.h"
-#include "light.h"
-#include "lighttrace.h"
-#include "medium.h"
+#include "proto/scene.h"
+#include "worker/geometry.h"
+#include "worker/glow.h"
+#include "worker/light.h"
+#include "worker/lighttrace.h"
+#include "worker/medium.h"
 
 typedef struct xs_camera_rt {
     xs_v3 eye, forward, right, up;

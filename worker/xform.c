@@ -3,12 +3,12 @@
  * then y, then z, then translate) as a matrix and an offset, used by mesh import and by media
  * placed with a transform. Rotations by multiples of 90 degrees are exact.
  */
-#include "xform.h"
+#include "worker/xform.h"
 
 #include <math.h>
 #include <string.h>
 
-#include "vec.h"
+#include "worker/vec.h"
 
 /* Sine and cosine of an angle in degrees, exact at multiples of 90 so that axis-aligned
  * rotations keep axis-aligned geometry exactly axis-aligned. */

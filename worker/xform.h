@@ -7,7 +7,7 @@
 
 #include <stdbool.h>
 
-#include "../proto/scene.h"
+#include "proto/scene.h"
 
 typedef struct xs_affine {
     double m[3][3];

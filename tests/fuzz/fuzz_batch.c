@@ -11,11 +11,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "batch.h"
-#include "error.h"
-#include "job.h"
+#include "proto/batch.h"
+#include "proto/error.h"
+#include "proto/job.h"
 
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

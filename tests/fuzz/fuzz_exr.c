@@ -8,11 +8,11 @@
  */
 #include <string.h>
 
-#include "error.h"
-#include "exr.h"
-#include "image.h"
+#include "proto/error.h"
+#include "proto/exr.h"
+#include "proto/image.h"
 
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

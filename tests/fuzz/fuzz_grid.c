@@ -11,10 +11,10 @@
 #include <math.h>
 #include <string.h>
 
-#include "error.h"
-#include "grid.h"
+#include "proto/error.h"
+#include "worker/grid.h"
 
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 /* The rounding slack of the bounds (grid.c promises a conservative bound of the blend). */
 static int at_most(double v, double bound)

@@ -15,11 +15,11 @@
 #include <stdbool.h>
 #include <string.h>
 
-#include "buf.h"
-#include "error.h"
-#include "http.h"
+#include "proto/buf.h"
+#include "proto/error.h"
+#include "proto/http.h"
 
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 static uint64_t next_rand(uint64_t *s)
 {

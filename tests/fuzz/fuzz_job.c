@@ -10,11 +10,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "error.h"
-#include "job.h"
-#include "scene.h"
+#include "proto/error.h"
+#include "proto/job.h"
+#include "proto/scene.h"
 
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

@@ -10,10 +10,10 @@
 #include <math.h>
 #include <string.h>
 
-#include "error.h"
-#include "scene.h"
+#include "proto/error.h"
+#include "proto/scene.h"
 
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 static int inside(const char *path, const char *root)
 {

@@ -6,9 +6,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "serve_proto.h"
+#include "worker/serve_proto.h"
 
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 /* cli_serve.c's line buffer. */
 #define LINE_MAX_BYTES 65536

@@ -2,7 +2,7 @@
  * Helpers for the fuzz targets; see fuzz_support.h. Everything here runs once per process or
  * is cheap enough to run once per input (the memory file is rewritten, never reopened).
  */
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 #include <errno.h>
 #include <ftw.h>

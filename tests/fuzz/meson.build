@@ -34,11 +34,12 @@ if fuzz_build
   fuzz_cov_args = ['-fsanitize=fuzzer-no-link,address,undefined',
                    '-fno-sanitize-recover=undefined']
   fuzz_link_args = ['-fsanitize=fuzzer,address,undefined']
-  fuzz_proto_lib = static_library('xsproto_fuzz', proto_sources + proto_base_sources,
+  fuzz_proto_lib = static_library('xsproto_fuzz', proto_wire_sources + proto_img_sources,
+    include_directories : root_inc,
     c_args : fuzz_cov_args,
     dependencies : [cjson_dep, png_dep, exrcore_dep, m_dep, http_parser_dep])
   fuzz_proto_dep = declare_dependency(link_with : fuzz_proto_lib,
-    include_directories : include_directories('../../proto'),
+    include_directories : [root_inc, include_directories('../../proto')],
     dependencies : [cjson_dep, png_dep, exrcore_dep, m_dep, http_parser_dep])
   fuzz_worker_lib = static_library('xsworker_fuzz',
     files('../../worker/grid.c', '../../worker/serve_proto.c'), c_args : fuzz_cov_args,

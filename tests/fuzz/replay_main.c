@@ -13,7 +13,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#include "fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 static int run_file(const char *path)
 {

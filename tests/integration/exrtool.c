@@ -36,8 +36,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../../proto/exr.h"
-#include "../../proto/lightsum.h"
+#include "proto/exr.h"
+#include "proto/lightsum.h"
 
 static int cmd_same(const char *a, const char *b)
 {

@@ -12,8 +12,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../unit/scene_util.h"
-#include "../unit/xs_test.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 static void check_finite_frame(const xs_tw_t *t, int spp, const char *label, double *mean_out)
 {

@@ -11,9 +11,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../../proto/scene.h"
-#include "../../worker/render.h"
-#include "../../worker/world.h"
+#include "proto/scene.h"
+#include "worker/render.h"
+#include "worker/world.h"
 
 typedef struct xs_tw {
     xs_scene_t *scene;

@@ -12,10 +12,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "batch.h"
-#include "error.h"
-#include "jsonpath.h"
-#include "xs_test.h"
+#include "proto/batch.h"
+#include "proto/error.h"
+#include "proto/jsonpath.h"
+#include "tests/unit/xs_test.h"
 
 static char root[512];
 

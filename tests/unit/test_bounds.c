@@ -28,10 +28,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
-#include "../../worker/density.h"
-#include "../../worker/majorant.h"
+#include "worker/density.h"
+#include "worker/majorant.h"
 
 static uint64_t rng_state = 0xb0a4d5c0ffee1234ull;
 

@@ -26,11 +26,11 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
-#include "../../worker/density.h"
-#include "../../worker/grid.h"
-#include "../../worker/noise.h"
+#include "worker/density.h"
+#include "worker/grid.h"
+#include "worker/noise.h"
 
 /* Pinned noise values (seed 7, 4 octaves, frequency 0.6): the noise is a pure function of
  * integer hashing and IEEE arithmetic, so these must hold on every platform and build. */

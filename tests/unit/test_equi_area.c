@@ -14,8 +14,8 @@
  */
 #include <math.h>
 
-#include "scene_util.h"
-#include "xs_test.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 #define W 24
 #define H 18

@@ -5,8 +5,8 @@
 #include <errno.h>
 #include <string.h>
 
-#include "error.h"
-#include "xs_test.h"
+#include "proto/error.h"
+#include "tests/unit/xs_test.h"
 
 /* Every code in the table has its own name, message and status, and codes do not collide
  * with each other or with errno values. */

@@ -49,10 +49,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../../proto/image.h"
-#include "../../worker/render.h"
-#include "../../worker/world.h"
-#include "xs_test.h"
+#include "proto/image.h"
+#include "worker/render.h"
+#include "worker/world.h"
+#include "tests/unit/xs_test.h"
 
 #define REGIONS 4
 #define Z_LIMIT 4.0

@@ -6,7 +6,7 @@
  * uncompressed) written here with the core API directly, and damaged input: missing,
  * truncated, garbage, mutated and oversized files must all give an error, never a crash.
  */
-#include "exr.h"
+#include "proto/exr.h"
 
 #include <dirent.h>
 #include <errno.h>
@@ -20,7 +20,7 @@
 
 #include <openexr.h>
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
 static char tmpdir[256];
 

@@ -10,7 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fields.h"
+#include "proto/fields.h"
 
 static int checks, failures;
 

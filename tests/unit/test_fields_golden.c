@@ -27,12 +27,12 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "batch.h"
-#include "buf.h"
-#include "job.h"
-#include "scene.h"
+#include "proto/batch.h"
+#include "proto/buf.h"
+#include "proto/job.h"
+#include "proto/scene.h"
 
-#include "../fuzz/fuzz_support.h"
+#include "tests/fuzz/fuzz_support.h"
 
 static xs_buf_t out = XS_BUF_INIT;
 static bool hash_dumps; /* the hand-made cases: a success shows its dump's FNV-1a hash */

@@ -5,11 +5,11 @@
  * double, kernels wider than the image, different horizontal and vertical kernels, and out
  * aliasing in.
  */
-#include "filter.h"
+#include "worker/filter.h"
 
 #include <stdlib.h>
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
 static void test_edges(void)
 {

@@ -14,7 +14,7 @@
  * step, the streaming form (open, write, commit, abort), and the test hook
  * XS_TEST_KILL_AFTER_WRITE in a child process.
  */
-#include "fsutil.h"
+#include "proto/fsutil.h"
 
 #include <dirent.h>
 #include <errno.h>
@@ -25,7 +25,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
 /* ---- The wrapped system calls ---- */
 

@@ -17,10 +17,10 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "buf.h"
-#include "error.h"
-#include "http.h"
-#include "xs_test.h"
+#include "proto/buf.h"
+#include "proto/error.h"
+#include "proto/http.h"
+#include "tests/unit/xs_test.h"
 
 /* Feeds text[*pos..len) in pieces of `step` bytes (0: all at once) until a request is
  * complete, an error occurs or the text runs out; advances *pos by what was consumed. */

@@ -4,9 +4,9 @@
  * data window, and attributes (types, replacement by name without growth or leaks, the
  * attribute limit). The ASan build turns any leak on a replace path into a failure.
  */
-#include "image.h"
+#include "proto/image.h"
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
 static void test_new_windows(void)
 {

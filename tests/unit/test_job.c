@@ -19,10 +19,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "error.h"
-#include "job.h"
-#include "scene.h"
-#include "xs_test.h"
+#include "proto/error.h"
+#include "proto/job.h"
+#include "proto/scene.h"
+#include "tests/unit/xs_test.h"
 
 static char tmp_dir[1024];
 static char root[1100];

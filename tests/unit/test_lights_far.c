@@ -15,8 +15,8 @@
 #include <stdlib.h>
 #include <unistd.h>
 
-#include "scene_util.h"
-#include "xs_test.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 typedef struct v3d {
     double x, y, z;

@@ -20,10 +20,10 @@
  */
 #include <math.h>
 
-#include "../../proto/lightsum.h"
-#include "../../worker/tile.h"
-#include "scene_util.h"
-#include "xs_test.h"
+#include "proto/lightsum.h"
+#include "worker/tile.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 /* A whole-frame gold render through the tile path (what xsworker render does). */
 static xs_image_t *render_frame(const char *json, int spp, int threads)

@@ -19,10 +19,10 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
-#include "../../worker/density.h"
-#include "../../worker/majorant.h"
+#include "worker/density.h"
+#include "worker/majorant.h"
 
 static uint64_t rng_state = 0x0ddba11cafef00dull;
 

@@ -15,10 +15,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../../proto/exr.h"
-#include "../../worker/cli.h"
-#include "../../worker/metrics.h"
-#include "xs_test.h"
+#include "proto/exr.h"
+#include "worker/cli.h"
+#include "worker/metrics.h"
+#include "tests/unit/xs_test.h"
 
 /* An owned planar RGB image and its view. */
 typedef struct img {

@@ -13,9 +13,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "error.h"
-#include "scene.h"
-#include "xs_test.h"
+#include "proto/error.h"
+#include "proto/scene.h"
+#include "tests/unit/xs_test.h"
 
 /* Real path of the mkdtemp folder; kept well below PATH_MAX so that every name built from
  * it fits the PATH_MAX buffers below (and the compiler can see that it does). */

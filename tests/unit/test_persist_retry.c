@@ -16,10 +16,10 @@
 #include <unistd.h>
 #include <uv.h>
 
-#include "daemon.h"
-#include "persist_retry.h"
-#include "store.h"
-#include "xs_test.h"
+#include "daemon/daemon.h"
+#include "daemon/persist_retry.h"
+#include "daemon/store.h"
+#include "tests/unit/xs_test.h"
 
 static char tmp_dir[256], db_path[300];
 

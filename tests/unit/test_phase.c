@@ -3,9 +3,9 @@
  * analytic CDF, the mean cosine equal to g, the sampled pdf equal to the evaluated one, and
  * normalisation of the evaluated phase function by quadrature.
  */
-#include "../../worker/phase.h"
-#include "../../worker/rng.h"
-#include "xs_test.h"
+#include "worker/phase.h"
+#include "worker/rng.h"
+#include "tests/unit/xs_test.h"
 
 /* P(cos <= x) for HG. */
 static double hg_cdf(double g, double x)

@@ -9,9 +9,9 @@
  */
 #include <math.h>
 
-#include "ref_single_scatter.h"
-#include "scene_util.h"
-#include "xs_test.h"
+#include "tests/unit/ref_single_scatter.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 /* A camera at z = 5 looking down -z through a medium slab z in [z0, z1], with a narrow field
  * of view so every ray crosses the slab almost perpendicularly. */

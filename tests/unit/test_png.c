@@ -7,7 +7,7 @@
  * directly, the atomic write, and damaged input: missing, garbage, truncated, mutated and
  * oversized files give an error and no crash.
  */
-#include "png.h"
+#include "proto/png.h"
 
 #include <dirent.h>
 #include <errno.h>
@@ -21,7 +21,7 @@
 /* proto/ comes first on the include path, so <png.h> is our header; libpng by directory. */
 #include <libpng16/png.h>
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
 static char tmpdir[256];
 

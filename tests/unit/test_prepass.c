@@ -5,9 +5,9 @@
  * same maps bit for bit as a fresh prepass, without primary rays; and maps made for another
  * camera, film or geometry are refused.
  */
-#include "../../worker/prepass.h"
-#include "scene_util.h"
-#include "xs_test.h"
+#include "worker/prepass.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 static xs_image_t *prepass(const xs_tw_t *t, const xs_image_t *reuse, xs_prepass_stats_t *st)
 {

@@ -9,8 +9,8 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "ref_single_scatter.h"
-#include "xs_test.h"
+#include "tests/unit/ref_single_scatter.h"
+#include "tests/unit/xs_test.h"
 
 #define PI 3.14159265358979323846
 

@@ -8,8 +8,8 @@
  */
 #include <math.h>
 
-#include "scene_util.h"
-#include "xs_test.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 /* A white floor and ceiling with a bright point light between them, seen from just under the
  * ceiling; max_depth as given. */

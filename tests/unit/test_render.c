@@ -4,9 +4,9 @@
  * gives the same bits. Uses a scene with every kind of light, surface and a heterogeneous and
  * a homogeneous medium, so every estimator's random number use is covered.
  */
-#include "../../proto/image.h"
-#include "scene_util.h"
-#include "xs_test.h"
+#include "proto/image.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 static const char *SCENE =
     "{\"film\": {\"width\": 37, \"height\": 23, \"seed\": 5},"

@@ -12,9 +12,9 @@
  */
 #include <math.h>
 
-#include "../../worker/residual.h"
-#include "scene_util.h"
-#include "xs_test.h"
+#include "worker/residual.h"
+#include "tests/unit/scene_util.h"
+#include "tests/unit/xs_test.h"
 
 #define QUAD_STEPS 400000
 

@@ -16,12 +16,12 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "../../proto/exr.h"
-#include "../../proto/png.h"
-#include "cli.h"
-#include "saliency.h"
-#include "saliency_internal.h"
-#include "xs_test.h"
+#include "proto/exr.h"
+#include "proto/png.h"
+#include "worker/cli.h"
+#include "worker/saliency.h"
+#include "worker/saliency_internal.h"
+#include "tests/unit/xs_test.h"
 
 /* ---- Synthetic pictures. ------------------------------------------------------------------ */
 

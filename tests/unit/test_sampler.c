@@ -4,8 +4,8 @@
  * across pairs and pixels, and a lower-variance estimate of a smooth integral than
  * independent samples; a sampler without a sequence draws exactly as xs_sample_1d.
  */
-#include "../../worker/rng.h"
-#include "xs_test.h"
+#include "worker/rng.h"
+#include "tests/unit/xs_test.h"
 
 static double dim_value(uint64_t seed, uint32_t x, uint32_t y, uint32_t i, int vertex,
                         uint32_t off)

@@ -20,9 +20,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "error.h"
-#include "scene.h"
-#include "xs_test.h"
+#include "proto/error.h"
+#include "proto/scene.h"
+#include "tests/unit/xs_test.h"
 
 /* Real path of the mkdtemp folder and of the scene folder inside it. Kept well below
  * PATH_MAX so every name built from them fits a PATH_MAX buffer. */

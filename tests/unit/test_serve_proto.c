@@ -2,8 +2,8 @@
  * The worker protocol's assignment lines (worker/serve_proto.h): valid lines with and without
  * "attempt", unknown keys ignored, and every malformed or out-of-range line refused.
  */
-#include "../../worker/serve_proto.h"
-#include "xs_test.h"
+#include "worker/serve_proto.h"
+#include "tests/unit/xs_test.h"
 
 static void test_valid(void)
 {

@@ -1,5 +1,5 @@
 /* The Slurm backend's pure helpers: squeue lines, task sets, states, quoting. */
-#include "../../daemon/slurm_util.h"
+#include "daemon/slurm_util.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -7,7 +7,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
 /* Reads "Max NAME  soft  hard  units" of /proc/self/limits as printed by a child. */
 static void limits_of(const char *text, const char *name, char *soft, char *hard)

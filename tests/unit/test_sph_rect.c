@@ -6,9 +6,9 @@
  */
 #include <math.h>
 
-#include "../../worker/rng.h"
-#include "../../worker/sph_rect.h"
-#include "xs_test.h"
+#include "worker/rng.h"
+#include "worker/sph_rect.h"
+#include "tests/unit/xs_test.h"
 
 static double quad_solid(xs_v3 c, xs_v3 eu, xs_v3 ev, xs_v3 o)
 {

@@ -5,9 +5,9 @@
  */
 #include <math.h>
 
-#include "../../daemon/stats.h"
-#include "../../proto/error.h"
-#include "xs_test.h"
+#include "daemon/stats.h"
+#include "proto/error.h"
+#include "tests/unit/xs_test.h"
 
 static void test_known_tables(void)
 {

@@ -16,8 +16,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "store.h"
-#include "xs_test.h"
+#include "daemon/store.h"
+#include "tests/unit/xs_test.h"
 
 /* The schema version this xsd writes (store.c's migrations). */
 #define SCHEMA_NOW 4

@@ -9,11 +9,11 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "config.h"
-#include "farm.h"
-#include "store.h"
-#include "tile_timeout.h"
-#include "xs_test.h"
+#include "daemon/config.h"
+#include "daemon/farm.h"
+#include "daemon/store.h"
+#include "daemon/tile_timeout.h"
+#include "tests/unit/xs_test.h"
 
 static xs_farm_tile_t tile(int w, int h, double cost, int state, double seconds, int attempts)
 {

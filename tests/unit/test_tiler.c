@@ -13,8 +13,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "tiler.h"
-#include "xs_test.h"
+#include "daemon/tiler.h"
+#include "tests/unit/xs_test.h"
 
 static float *map_new(int w, int h, float v)
 {

@@ -29,8 +29,8 @@
 #include <stdint.h>
 #include <stdlib.h>
 
-#include "../../worker/metrics.h"
-#include "xs_test.h"
+#include "worker/metrics.h"
+#include "tests/unit/xs_test.h"
 
 /* ---- Daly's CSF and masking, restated from [D93] for the hand computations ---- */
 

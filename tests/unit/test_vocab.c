@@ -4,9 +4,9 @@
  * protocol and of every database), the enum order the store's arrays rely on, name and parse
  * as inverses, out-of-range values, the exit codes, and the joined lists in error messages.
  */
-#include "vocab.h"
+#include "proto/vocab.h"
 
-#include "xs_test.h"
+#include "tests/unit/xs_test.h"
 
 static void check_names(const char *const *names, int n, const char *want)
 {

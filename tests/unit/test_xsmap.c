@@ -3,9 +3,9 @@
  * xs with weights (1,0) and (0,1), gold as max_spp everywhere, the mul operator, and
  * xs-adaptive spending exactly the stated budget within its caps.
  */
-#include "../../worker/rng.h"
-#include "../../proto/xsmap.h"
-#include "xs_test.h"
+#include "worker/rng.h"
+#include "proto/xsmap.h"
+#include "tests/unit/xs_test.h"
 
 static void test_formula(void)
 {
