@@ -3,6 +3,7 @@
 # libraries the binaries ship.
 unit_tests = {
   'test_error' : proto_dep,
+  'test_args' : proto_dep,
   'test_vocab' : proto_dep,
   'test_scene' : proto_dep,
   'test_path' : proto_dep,
