@@ -227,13 +227,16 @@ int xs_args_parse(const xs_args_spec_t *spec, int argc, char **argv, const char 
         if (!o)
             return usage_error(err, NULL, "unknown flag %.*s (see %s --help)", (int)len, a,
                                spec->prog);
+        /* Errors name the option as the user spelled it ("-o", not "--output"). */
+        char spelled[XS_ERROR_FIELD_MAX];
+        snprintf(spelled, sizeof spelled, "%.*s", (int)len, a);
         const char *value = eq ? eq + 1 : NULL;
         if (!value && o->type != XS_ARGS_BOOL) {
             if (i + 1 >= argc)
-                return usage_error(err, o->name, "%s: needs a value", o->name);
+                return usage_error(err, spelled, "%s: needs a value", spelled);
             value = argv[++i];
         }
-        int rc = xs_args_set(o, value, o->name, err);
+        int rc = xs_args_set(o, value, spelled, err);
         if (rc)
             return rc;
     }

@@ -11,7 +11,7 @@
  * Anything else that starts with '-' (and is not "-" alone, which names stdin or stdout) is
  * an unknown option. Each value is converted and range-checked as it is read.
  *
- * Errors are XS_EUSAGE with err->field the option as the table spells it and a message a
+ * Errors are XS_EUSAGE with err->field the option as the user spelled it and a message a
  * user can act on, the same wording in every binary (the caller prefixes its own name):
  *   unknown flag --frob (see xsworker render --help)
  *   --max-spp: needs a value

@@ -1,10 +1,9 @@
 /*
- * xsworker's entry point: dispatches to the subcommand and holds the flag helpers.
+ * xsworker's entry point: dispatches to the subcommand, and the two ways every subcommand
+ * reads its options (proto/args.h) and reports a failure.
  */
 #include "worker/cli.h"
 
-#include <errno.h>
-#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -32,55 +31,16 @@ void xs_cli_warn_world(const struct xs_world *w)
         fprintf(stderr, "xsworker: warning: %s\n", msg);
 }
 
-int xs_cli_int(const char *s, long lo, long hi, int *out)
+int xs_cli_args(const xs_args_spec_t *spec, int argc, char **argv, const char **pos, int *npos)
 {
-    char *end;
-    errno = 0;
-    long v = strtol(s, &end, 10);
-    if (errno || end == s || *end || v < lo || v > hi)
-        return -1;
-    *out = (int)v;
-    return 0;
-}
-
-int xs_cli_ints(const char *s, int *out, int n)
-{
-    const char *p = s;
-    for (int i = 0; i < n; i++) {
-        char *end;
-        errno = 0;
-        long v = strtol(p, &end, 10);
-        if (errno || end == p || v < -1000000000L || v > 1000000000L)
-            return -1;
-        out[i] = (int)v;
-        if (i + 1 < n) {
-            if (*end != ',')
-                return -1;
-            p = end + 1;
-        } else if (*end) {
-            return -1;
-        }
+    xs_error_t err = {0};
+    int rc = xs_args_parse(spec, argc, argv, pos, npos, &err);
+    if (rc == XS_ARGS_HELP) {
+        xs_args_help(spec, stdout);
+        return XS_ARGS_HELP;
     }
-    return 0;
-}
-
-int xs_cli_doubles(const char *s, double *out, int n)
-{
-    const char *p = s;
-    for (int i = 0; i < n; i++) {
-        char *end;
-        double v = strtod(p, &end);
-        if (end == p || !isfinite(v))
-            return -1;
-        out[i] = v;
-        if (i + 1 < n) {
-            if (*end != ',')
-                return -1;
-            p = end + 1;
-        } else if (*end) {
-            return -1;
-        }
-    }
+    if (rc)
+        return xs_cli_fail("%s: %s", argv[0], err.message);
     return 0;
 }
 
@@ -111,15 +71,15 @@ int xs_worker_main(int argc, char **argv)
     }
     const char *cmd = argv[1];
     if (!strcmp(cmd, "render"))
-        return xs_cli_render(argc - 2, argv + 2);
+        return xs_cli_render(argc - 1, argv + 1);
     if (!strcmp(cmd, "saliency"))
-        return xs_cli_saliency(argc - 2, argv + 2);
+        return xs_cli_saliency(argc - 1, argv + 1);
     if (!strcmp(cmd, "prepass"))
-        return xs_cli_prepass(argc - 2, argv + 2);
+        return xs_cli_prepass(argc - 1, argv + 1);
     if (!strcmp(cmd, "serve"))
-        return xs_cli_serve(argc - 2, argv + 2);
+        return xs_cli_serve(argc - 1, argv + 1);
     if (!strcmp(cmd, "compare"))
-        return xs_cli_compare(argc - 2, argv + 2);
+        return xs_cli_compare(argc - 1, argv + 1);
     if (!strcmp(cmd, "-h") || !strcmp(cmd, "--help") || !strcmp(cmd, "help")) {
         usage(stdout);
         return XS_EXIT_OK;

@@ -26,49 +26,40 @@ typedef struct compare_args {
     bool json;
 } compare_args_t;
 
-static void compare_usage(FILE *f)
-{
-    fprintf(f,
-            "usage: xsworker compare REF.exr TEST.exr [--json] [--map DIFF.png]\n"
-            "         [--vdp-map P.png]\n"
-            "  prints MSE, RMSE, relMSE, PSNR, SSIM, LDR- and HDR-FLIP, the fraction of pixels\n"
-            "  in error for FLIP (> %g) and for the squared error (> %g), and Daly's VDP\n"
-            "  (fraction of pixels with detection probability > %g)\n"
-            "  --json          one JSON object on stdout (psnr is null for identical images)\n"
-            "  --map P.png     the LDR-FLIP error map as a heat PNG (0..1)\n"
-            "  --vdp-map P.png the VDP detection probability map as a heat PNG (0..1)\n",
-            XS_FLIP_ERROR_THRESHOLD, XS_SQ_ERROR_THRESHOLD, XS_VDP_DETECTION_THRESHOLD);
-}
-
-/* 0, 1 for --help, -1 for bad usage (reported). */
+/* 0, XS_ARGS_HELP after printing the help, or -1 after printing the error. */
 static int parse_compare_args(int argc, char **argv, compare_args_t *a)
 {
     *a = (compare_args_t){0};
-    for (int i = 0; i < argc; i++) {
-        const char *arg = argv[i];
-        const char *val = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(arg, "--json")) {
-            a->json = true;
-        } else if (!strcmp(arg, "--map") || !strcmp(arg, "--vdp-map")) {
-            if (!val)
-                return xs_cli_fail("compare: %s needs a value", arg);
-            *(!strcmp(arg, "--map") ? &a->map : &a->vdp_map) = val;
-            i++;
-        } else if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
-            return 1;
-        } else if (arg[0] == '-' && arg[1]) {
-            return xs_cli_fail("compare: unknown option %s (see xsworker compare --help)", arg);
-        } else if (!a->ref) {
-            a->ref = arg;
-        } else if (!a->test) {
-            a->test = arg;
-        } else {
-            return xs_cli_fail("compare: more than two images given (\"%s\")", arg);
-        }
-    }
-    if (!a->test)
+    const xs_args_opt_t opts[] = {
+        {"--json", NULL, XS_ARGS_BOOL, &a->json, 0, 0, NULL,
+         "one JSON object on stdout (psnr is null for identical images)"},
+        {"--map", NULL, XS_ARGS_STRING, &a->map, 0, 0, "P.png",
+         "the LDR-FLIP error map as a heat PNG (0..1)"},
+        {"--vdp-map", NULL, XS_ARGS_STRING, &a->vdp_map, 0, 0, "P.png",
+         "the VDP detection probability map as a heat PNG (0..1)"},
+        {0},
+    };
+    char notes[512];
+    snprintf(notes, sizeof notes,
+             "Prints MSE, RMSE, relMSE, PSNR, SSIM, LDR- and HDR-FLIP, the fraction of pixels\n"
+             "in error for FLIP (> %g) and for the squared error (> %g), and Daly's VDP\n"
+             "(fraction of pixels with detection probability > %g).\n",
+             XS_FLIP_ERROR_THRESHOLD, XS_SQ_ERROR_THRESHOLD, XS_VDP_DETECTION_THRESHOLD);
+    const xs_args_spec_t spec = {.prog = "xsworker compare",
+                                 .synopsis = "REF.exr TEST.exr [OPTION]...", .opts = opts,
+                                 .notes = notes, .max_pos = -1};
+    const char *pos[argc > 0 ? argc : 1];
+    int npos = 0;
+    int rc = xs_cli_args(&spec, argc, argv, pos, &npos);
+    if (rc)
+        return rc;
+    if (npos > 2)
+        return xs_cli_fail("compare: more than two images given (\"%s\")", pos[2]);
+    if (npos < 2)
         return xs_cli_fail("compare: needs two images, REF.exr TEST.exr (see xsworker compare "
                            "--help)");
+    a->ref = pos[0];
+    a->test = pos[1];
     return 0;
 }
 
@@ -177,12 +168,8 @@ int xs_cli_compare(int argc, char **argv)
 {
     compare_args_t a;
     int prc = parse_compare_args(argc, argv, &a);
-    if (prc > 0) {
-        compare_usage(stdout);
-        return XS_EXIT_OK;
-    }
-    if (prc < 0)
-        return XS_EXIT_USAGE;
+    if (prc)
+        return prc == XS_ARGS_HELP ? XS_EXIT_OK : XS_EXIT_USAGE;
 
     int rc;
     xs_image_t *ref = NULL, *test = NULL;

@@ -65,45 +65,32 @@ int xs_cli_prepass(int argc, char **argv)
     const char *root = NULL;
     int threads = 0, pilot = 0;
     bool quiet = false;
-    for (int i = 0; i < argc; i++) {
-        const char *arg = argv[i], *val = i + 1 < argc ? argv[i + 1] : NULL;
-        bool takes = !strcmp(arg, "-o") || !strcmp(arg, "--reuse-depth") ||
-                     !strcmp(arg, "--scene-root") ||
-                     !strcmp(arg, "--png-dir") || !strcmp(arg, "--threads") ||
-                     !strcmp(arg, "--pilot-spp");
-        if (takes && !val)
-            return xs_cli_fail("prepass: %s needs a value", arg), XS_EXIT_USAGE;
-        if (!strcmp(arg, "-o"))
-            out = argv[++i];
-        else if (!strcmp(arg, "--reuse-depth"))
-            reuse_path = argv[++i];
-        else if (!strcmp(arg, "--png-dir"))
-            png_dir = argv[++i];
-        else if (!strcmp(arg, "--scene-root"))
-            root = argv[++i];
-        else if (!strcmp(arg, "--threads")) {
-            if (xs_cli_int(argv[++i], 1, 1024, &threads))
-                return xs_cli_fail("prepass: --threads must be an integer in 1..1024"),
-                       XS_EXIT_USAGE;
-        } else if (!strcmp(arg, "--pilot-spp")) {
-            if (xs_cli_int(argv[++i], 2, 65535, &pilot))
-                return xs_cli_fail("prepass: --pilot-spp must be an integer in 2..65535"),
-                       XS_EXIT_USAGE;
-        } else if (!strcmp(arg, "--quiet") || !strcmp(arg, "-q"))
-            quiet = true;
-        else if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
-            printf("usage: xsworker prepass SCENE -o MAPS.exr [--reuse-depth OLD_MAPS.exr]\n"
-                   "         [--png-dir DIR] [--threads N] [--pilot-spp N] [--scene-root DIR]\n"
-                   "         [--quiet]\n");
-            return XS_EXIT_OK;
-        } else if (arg[0] == '-' && arg[1])
-            return xs_cli_fail("prepass: unknown option %s (see xsworker prepass --help)", arg),
-                   XS_EXIT_USAGE;
-        else if (!scene_path)
-            scene_path = arg;
-        else
-            return xs_cli_fail("prepass: more than one scene given"), XS_EXIT_USAGE;
-    }
+    const xs_args_opt_t opts[] = {
+        {"--output", "-o", XS_ARGS_STRING, &out, 0, 0, "MAPS.exr", "the maps (required)"},
+        {"--reuse-depth", NULL, XS_ARGS_STRING, &reuse_path, 0, 0, "OLD_MAPS.exr",
+         "reuse the depth of an earlier prepass of the same geometry and camera"},
+        {"--png-dir", NULL, XS_ARGS_STRING, &png_dir, 0, 0, "DIR", "also each map as a PNG"},
+        {"--threads", NULL, XS_ARGS_INT, &threads, 1, 1024, "N", "threads (all cores)"},
+        {"--pilot-spp", NULL, XS_ARGS_INT, &pilot, 2, 65535, "N",
+         "samples of xs-adaptive's pilot pass"},
+        {"--scene-root", NULL, XS_ARGS_STRING, &root, 0, 0, "DIR",
+         "folder asset files must stay inside (the scene's)"},
+        {"--quiet", "-q", XS_ARGS_BOOL, &quiet, 0, 0, NULL, "no timings"},
+        {0},
+    };
+    const xs_args_spec_t spec = {.prog = "xsworker prepass",
+                                 .synopsis = "SCENE -o MAPS.exr [OPTION]...", .opts = opts,
+                                 .max_pos = -1};
+    const char *pos[argc > 0 ? argc : 1];
+    int npos = 0;
+    int parsed = xs_cli_args(&spec, argc, argv, pos, &npos);
+    if (parsed)
+        return parsed == XS_ARGS_HELP ? XS_EXIT_OK : XS_EXIT_USAGE;
+    if (npos > 1)
+        return xs_cli_fail("prepass: more than one scene given (\"%s\" and \"%s\")", pos[0],
+                           pos[1]),
+               XS_EXIT_USAGE;
+    scene_path = npos ? pos[0] : NULL;
     if (!scene_path)
         return xs_cli_fail("prepass: no scene given (see xsworker prepass --help)"),
                XS_EXIT_USAGE;

@@ -28,107 +28,66 @@ typedef struct render_args {
     bool quiet;
 } render_args_t;
 
-static void render_usage(FILE *f)
-{
-    fprintf(f,
-            "usage: xsworker render SCENE -o OUT.exr [--mode gold|xs|x|s|xs-adaptive]\n"
-            "         [--max-spp N] [--min-spp N] [--weights WX,WS] [--op add|mul]\n"
-            "         [--spp-gamma G]\n"
-            "         [--maps MAPS.exr] [--tile X0,Y0,X1,Y1] [--threads N] [--png P]\n"
-            "         [--exposure E] [--scene-root DIR] [--quiet]\n"
-            "  --scene-root DIR: folder asset files must stay inside (default: the scene's)\n"
-            "  --exposure E: the --png preview shows 2^E times the linear image (default 0)\n"
-            "  --spp-gamma G: spp = ceil(max_spp * XS^G) (default 1, the paper's linear rule)\n"
-            "  --tile: the camera paths' part of the rectangle; the light-tracing shares whose\n"
-            "          anchors it holds go beside OUT as OUT.light-S.exr (the frame is the tiles\n"
-            "          pasted plus the four shares added in order, as xsd's stitcher does)\n");
-}
+static const char render_notes[] =
+    "The light-tracing shares whose anchors a --tile holds go beside OUT as OUT.light-S.exr\n"
+    "(the frame is the tiles pasted plus the four shares added in order, as xsd's stitcher\n"
+    "does).\n";
 
+/* 0, XS_ARGS_HELP after printing the help, or -1 after printing the error. */
 static int parse_render_args(int argc, char **argv, render_args_t *a)
 {
     *a = (render_args_t){.mode = "xs", .op = "add", .max_spp = 16, .min_spp = 1, .wx = 0.5,
                          .ws = 0.5, .spp_gamma = 1.0};
-    for (int i = 0; i < argc; i++) {
-        const char *arg = argv[i];
-        const char *val = i + 1 < argc ? argv[i + 1] : NULL;
-#define NEED_VALUE()                                                                           \
-    do {                                                                                       \
-        if (!val)                                                                              \
-            return xs_cli_fail("render: %s needs a value", arg);                               \
-        i++;                                                                                   \
-    } while (0)
-        if (!strcmp(arg, "-o") || !strcmp(arg, "--output")) {
-            NEED_VALUE();
-            a->out = val;
-        } else if (!strcmp(arg, "--png")) {
-            NEED_VALUE();
-            a->png = val;
-        } else if (!strcmp(arg, "--maps")) {
-            NEED_VALUE();
-            a->maps = val;
-        } else if (!strcmp(arg, "--scene-root")) {
-            NEED_VALUE();
-            a->root = val;
-        } else if (!strcmp(arg, "--mode")) {
-            NEED_VALUE();
-            a->mode = val;
-        } else if (!strcmp(arg, "--op")) {
-            NEED_VALUE();
-            a->op = val;
-        } else if (!strcmp(arg, "--max-spp")) {
-            NEED_VALUE();
-            if (xs_cli_int(val, 1, 65535, &a->max_spp))
-                return xs_cli_fail("render: --max-spp must be an integer in 1..65535, got \"%s\"",
-                                   val);
-        } else if (!strcmp(arg, "--min-spp")) {
-            NEED_VALUE();
-            if (xs_cli_int(val, 0, 65535, &a->min_spp))
-                return xs_cli_fail("render: --min-spp must be an integer in 0..65535, got \"%s\"",
-                                   val);
-        } else if (!strcmp(arg, "--threads")) {
-            NEED_VALUE();
-            if (xs_cli_int(val, 1, 1024, &a->threads))
-                return xs_cli_fail("render: --threads must be an integer in 1..1024, got \"%s\"",
-                                   val);
-        } else if (!strcmp(arg, "--weights")) {
-            NEED_VALUE();
-            double w[2];
-            if (xs_cli_doubles(val, w, 2) || w[0] < 0 || w[1] < 0)
-                return xs_cli_fail("render: --weights must be two finite numbers >= 0 as WX,WS, "
-                                   "got \"%s\"", val);
-            a->wx = w[0];
-            a->ws = w[1];
-        } else if (!strcmp(arg, "--spp-gamma")) {
-            NEED_VALUE();
-            if (xs_cli_doubles(val, &a->spp_gamma, 1) || !(a->spp_gamma > 0) ||
-                a->spp_gamma > 16)
-                return xs_cli_fail("render: --spp-gamma must be a number in (0, 16], got \"%s\"",
-                                   val);
-        } else if (!strcmp(arg, "--exposure")) {
-            NEED_VALUE();
-            if (xs_cli_doubles(val, &a->exposure, 1))
-                return xs_cli_fail("render: --exposure must be a finite number, got \"%s\"", val);
-        } else if (!strcmp(arg, "--tile")) {
-            NEED_VALUE();
-            if (xs_cli_ints(val, a->tile, 4))
-                return xs_cli_fail("render: --tile must be four integers X0,Y0,X1,Y1, got \"%s\"",
-                                   val);
-            a->have_tile = true;
-        } else if (!strcmp(arg, "--quiet") || !strcmp(arg, "-q")) {
-            a->quiet = true;
-        } else if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
-            render_usage(stdout);
-            exit(XS_EXIT_OK);
-        } else if (arg[0] == '-' && arg[1]) {
-            return xs_cli_fail("render: unknown option %s (see xsworker render --help)", arg);
-        } else if (!a->scene) {
-            a->scene = arg;
-        } else {
-            return xs_cli_fail("render: more than one scene given (\"%s\" and \"%s\")", a->scene,
-                               arg);
-        }
-#undef NEED_VALUE
-    }
+    const char *weights = NULL, *spp_gamma = NULL, *exposure = NULL, *tile = NULL;
+    const xs_args_opt_t opts[] = {
+        {"--output", "-o", XS_ARGS_STRING, &a->out, 0, 0, "OUT.exr", "the image (required)"},
+        {"--mode", NULL, XS_ARGS_STRING, &a->mode, 0, 0, "M", "gold|xs|x|s|xs-adaptive (xs)"},
+        {"--max-spp", NULL, XS_ARGS_INT, &a->max_spp, 1, 65535, "N", "samples per pixel (16)"},
+        {"--min-spp", NULL, XS_ARGS_INT, &a->min_spp, 0, 65535, "N", "least samples (1)"},
+        {"--weights", NULL, XS_ARGS_STRING, &weights, 0, 0, "WX,WS", "XS weights (0.5,0.5)"},
+        {"--op", NULL, XS_ARGS_STRING, &a->op, 0, 0, "add|mul", "XS operator (add)"},
+        {"--spp-gamma", NULL, XS_ARGS_STRING, &spp_gamma, 0, 0, "G",
+         "spp = ceil(max_spp * XS^G) (1, the paper's linear rule)"},
+        {"--maps", NULL, XS_ARGS_STRING, &a->maps, 0, 0, "MAPS.exr", "a prepass to reuse"},
+        {"--tile", NULL, XS_ARGS_STRING, &tile, 0, 0, "X0,Y0,X1,Y1",
+         "render the camera paths of this rectangle only"},
+        {"--threads", NULL, XS_ARGS_INT, &a->threads, 1, 1024, "N", "threads (all cores)"},
+        {"--png", NULL, XS_ARGS_STRING, &a->png, 0, 0, "P", "also a PNG preview"},
+        {"--exposure", NULL, XS_ARGS_STRING, &exposure, 0, 0, "E",
+         "the preview shows 2^E times the linear image (0)"},
+        {"--scene-root", NULL, XS_ARGS_STRING, &a->root, 0, 0, "DIR",
+         "folder asset files must stay inside (the scene's)"},
+        {"--quiet", "-q", XS_ARGS_BOOL, &a->quiet, 0, 0, NULL, "no progress or timings"},
+        {0},
+    };
+    const xs_args_spec_t spec = {.prog = "xsworker render", .synopsis = "SCENE -o OUT.exr [OPTION]...",
+                                 .opts = opts, .notes = render_notes, .max_pos = -1};
+    const char *pos[argc > 0 ? argc : 1];
+    int npos = 0;
+    int rc = xs_cli_args(&spec, argc, argv, pos, &npos);
+    if (rc)
+        return rc;
+    if (npos > 1)
+        return xs_cli_fail("render: more than one scene given (\"%s\" and \"%s\")", pos[0],
+                           pos[1]);
+    a->scene = npos ? pos[0] : NULL;
+
+    xs_error_t err = {0};
+    double w[2];
+    if (weights && (xs_args_doubles("--weights", weights, w, 2, &err) || w[0] < 0 || w[1] < 0))
+        return xs_cli_fail("render: --weights: must be two finite numbers >= 0 as WX,WS, got "
+                           "\"%s\"", weights);
+    if (weights)
+        a->wx = w[0], a->ws = w[1];
+    if (spp_gamma && (xs_args_doubles("--spp-gamma", spp_gamma, &a->spp_gamma, 1, &err) ||
+                      !(a->spp_gamma > 0) || a->spp_gamma > 16))
+        return xs_cli_fail("render: --spp-gamma: must be a number in (0, 16], got \"%s\"",
+                           spp_gamma);
+    if (exposure && xs_args_doubles("--exposure", exposure, &a->exposure, 1, &err))
+        return xs_cli_fail("render: %s", err.message);
+    if (tile && xs_args_ints("--tile", tile, a->tile, 4, -1000000000L, 1000000000L, &err))
+        return xs_cli_fail("render: --tile: must be four integers X0,Y0,X1,Y1, got \"%s\"", tile);
+    a->have_tile = tile != NULL;
     if (!a->scene)
         return xs_cli_fail("render: no scene given (see xsworker render --help)");
     if (!a->out)
@@ -137,11 +96,11 @@ static int parse_render_args(int argc, char **argv, render_args_t *a)
         return xs_cli_fail("render: --min-spp %d is larger than --max-spp %d", a->min_spp,
                            a->max_spp);
     if (xs_op_parse(a->op) < 0)
-        return xs_cli_fail("render: --op must be add or mul, got \"%s\"", a->op);
+        return xs_cli_fail("render: --op: must be add or mul, got \"%s\"", a->op);
     if (xs_mode_parse(a->mode) < 0) {
         char list[128];
         xs_vocab_join(list, sizeof list, xs_mode_names, ", ");
-        return xs_cli_fail("render: --mode must be one of %s, got \"%s\"", list, a->mode);
+        return xs_cli_fail("render: --mode: must be one of %s, got \"%s\"", list, a->mode);
     }
     return 0;
 }
@@ -149,8 +108,9 @@ static int parse_render_args(int argc, char **argv, render_args_t *a)
 int xs_cli_render(int argc, char **argv)
 {
     render_args_t a;
-    if (parse_render_args(argc, argv, &a))
-        return XS_EXIT_USAGE;
+    int parsed = parse_render_args(argc, argv, &a);
+    if (parsed)
+        return parsed == XS_ARGS_HELP ? XS_EXIT_OK : XS_EXIT_USAGE;
     xs_mode_t mode = (xs_mode_t)xs_mode_parse(a.mode);
     if (mode == XS_MODE_GOLD && a.maps)
         return xs_cli_fail("render: --maps is for the selective modes; gold needs no prepass"),

@@ -36,59 +36,36 @@ typedef struct saliency_args {
     bool quiet;
 } saliency_args_t;
 
-static void saliency_usage(FILE *f)
-{
-    fprintf(f, "usage: xsworker saliency IMAGE(.exr|.png) -o S.exr [--png-dir DIR] [--threads N]\n"
-               "         [--quiet]\n"
-               "Itti-Koch-Niebur saliency of an image: writes the channels xs.S, xs.I, xs.C, xs.O\n"
-               "(all in [0,1]); --png-dir also writes each as a grey PNG and a heat map.\n");
-}
-
-/* 0 on success, 1 after printing a usage error, 2 after printing the help. */
+/* 0, XS_ARGS_HELP after printing the help, or -1 after printing the error. */
 static int parse_saliency_args(int argc, char **argv, saliency_args_t *a)
 {
     *a = (saliency_args_t){.threads = 1};
-    for (int i = 0; i < argc; i++) {
-        const char *arg = argv[i];
-        const char *val = i + 1 < argc ? argv[i + 1] : NULL;
-        bool takes_value = !strcmp(arg, "-o") || !strcmp(arg, "--output") ||
-                           !strcmp(arg, "--png-dir") || !strcmp(arg, "--threads");
-        if (takes_value && !val) {
-            xs_cli_fail("saliency: %s needs a value", arg);
-            return 1;
-        }
-        if (!strcmp(arg, "-o") || !strcmp(arg, "--output")) {
-            a->out = argv[++i];
-        } else if (!strcmp(arg, "--png-dir")) {
-            a->png_dir = argv[++i];
-        } else if (!strcmp(arg, "--threads")) {
-            if (xs_cli_int(argv[++i], 1, 1024, &a->threads)) {
-                xs_cli_fail("saliency: --threads must be an integer in 1..1024, got \"%s\"", val);
-                return 1;
-            }
-        } else if (!strcmp(arg, "--quiet") || !strcmp(arg, "-q")) {
-            a->quiet = true;
-        } else if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
-            saliency_usage(stdout);
-            return 2;
-        } else if (arg[0] == '-' && arg[1]) {
-            xs_cli_fail("saliency: unknown option %s (see xsworker saliency --help)", arg);
-            return 1;
-        } else if (!a->in) {
-            a->in = arg;
-        } else {
-            xs_cli_fail("saliency: more than one image given (\"%s\" and \"%s\")", a->in, arg);
-            return 1;
-        }
-    }
-    if (!a->in) {
-        xs_cli_fail("saliency: no image given (see xsworker saliency --help)");
-        return 1;
-    }
-    if (!a->out) {
-        xs_cli_fail("saliency: no output given: -o S.exr");
-        return 1;
-    }
+    const xs_args_opt_t opts[] = {
+        {"--output", "-o", XS_ARGS_STRING, &a->out, 0, 0, "S.exr", "the maps (required)"},
+        {"--png-dir", NULL, XS_ARGS_STRING, &a->png_dir, 0, 0, "DIR",
+         "also each map as a grey PNG and a heat map"},
+        {"--threads", NULL, XS_ARGS_INT, &a->threads, 1, 1024, "N", "threads (1)"},
+        {"--quiet", "-q", XS_ARGS_BOOL, &a->quiet, 0, 0, NULL, "no timings"},
+        {0},
+    };
+    const xs_args_spec_t spec = {
+        .prog = "xsworker saliency", .synopsis = "IMAGE(.exr|.png) -o S.exr [OPTION]...",
+        .opts = opts, .max_pos = -1,
+        .notes = "Itti-Koch-Niebur saliency of an image: writes the channels xs.S, xs.I, xs.C, "
+                 "xs.O\n(all in [0,1]).\n"};
+    const char *pos[argc > 0 ? argc : 1];
+    int npos = 0;
+    int rc = xs_cli_args(&spec, argc, argv, pos, &npos);
+    if (rc)
+        return rc;
+    if (npos > 1)
+        return xs_cli_fail("saliency: more than one image given (\"%s\" and \"%s\")", pos[0],
+                           pos[1]);
+    a->in = npos ? pos[0] : NULL;
+    if (!a->in)
+        return xs_cli_fail("saliency: no image given (see xsworker saliency --help)");
+    if (!a->out)
+        return xs_cli_fail("saliency: no output given: -o S.exr");
     return 0;
 }
 
@@ -174,7 +151,7 @@ int xs_cli_saliency(int argc, char **argv)
     saliency_args_t a;
     int parsed = parse_saliency_args(argc, argv, &a);
     if (parsed)
-        return parsed == 2 ? XS_EXIT_OK : XS_EXIT_USAGE;
+        return parsed == XS_ARGS_HELP ? XS_EXIT_OK : XS_EXIT_USAGE;
 
     file_format_t fmt = FMT_UNKNOWN;
     int code = sniff_format(a.in, &fmt);

@@ -196,26 +196,25 @@ int xs_cli_serve(int argc, char **argv)
     const char *dir = NULL, *root = NULL, *table = NULL;
     int threads = 0, one_tile = -1, one_rect[4] = {0};
 
-    for (int i = 0; i < argc; i++) {
-        if (!strcmp(argv[i], "--job") && i + 1 < argc)
-            dir = argv[++i];
-        else if (!strcmp(argv[i], "--scene-root") && i + 1 < argc)
-            root = argv[++i];
-        else if (!strcmp(argv[i], "--threads") && i + 1 < argc) {
-            if (xs_cli_int(argv[++i], 1, 1024, &threads))
-                return xs_cli_fail("serve: --threads must be an integer in 1..1024"),
-                       XS_EXIT_USAGE;
-        } else if (!strcmp(argv[i], "--tile") && i + 1 < argc) {
-            if (xs_cli_int(argv[++i], 0, 9999999, &one_tile))
-                return xs_cli_fail("serve: --tile must be an integer in 0..9999999"),
-                       XS_EXIT_USAGE;
-        } else if (!strcmp(argv[i], "--tiles") && i + 1 < argc)
-            table = argv[++i];
-        else
-            return xs_cli_fail("serve: usage: xsworker serve --job DIR [--scene-root R] "
-                               "[--threads N] [--tile N --tiles FILE]"),
-                   XS_EXIT_USAGE;
-    }
+    const xs_args_opt_t opts[] = {
+        {"--job", NULL, XS_ARGS_STRING, &dir, 0, 0, "DIR", "the job folder (required)"},
+        {"--scene-root", NULL, XS_ARGS_STRING, &root, 0, 0, "R",
+         "folder asset files must stay inside (the job folder)"},
+        {"--threads", NULL, XS_ARGS_INT, &threads, 1, 1024, "N", "threads (all cores)"},
+        {"--tile", NULL, XS_ARGS_INT, &one_tile, 0, 9999999, "N",
+         "render only tile N of --tiles, then exit (a Slurm array task)"},
+        {"--tiles", NULL, XS_ARGS_STRING, &table, 0, 0, "FILE", "the tile table for --tile"},
+        {0},
+    };
+    const xs_args_spec_t spec = {
+        .prog = "xsworker serve", .synopsis = "--job DIR [OPTION]...", .opts = opts, .max_pos = 0,
+        .notes = "The farm's worker protocol (not for people): tile assignments as JSON lines\n"
+                 "on stdin, progress and results on stdout.\n"};
+    const char *pos[1];
+    int npos = 0;
+    int parsed = xs_cli_args(&spec, argc, argv, pos, &npos);
+    if (parsed)
+        return parsed == XS_ARGS_HELP ? XS_EXIT_OK : XS_EXIT_USAGE;
     if (!dir)
         return xs_cli_fail("serve: --job DIR is required"), XS_EXIT_USAGE;
     if ((one_tile >= 0) != (table != NULL))

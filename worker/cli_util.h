@@ -1,20 +1,21 @@
 /*
- * Small helpers shared by the xsworker subcommands: strict number parsing for flags and the
- * one way errors are printed ("xsworker: ..." on stderr).
+ * Small helpers shared by the xsworker subcommands: reading the options (proto/args.h) and the
+ * one way errors are printed ("xsworker: ..." on stderr). Each subcommand gets its argv with
+ * argv[0] its own name.
  */
 #ifndef XS_WORKER_CLI_UTIL_H
 #define XS_WORKER_CLI_UTIL_H
 
 #include <stdbool.h>
 
+#include "proto/args.h"
+
 /* Prints "xsworker: <message>\n" to stderr and returns -1. */
 int xs_cli_fail(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 
-/* Whole string is an integer in [lo, hi]: 0, else -1. */
-int xs_cli_int(const char *s, long lo, long hi, int *out);
-/* Exactly n comma-separated integers / finite doubles: 0, else -1. */
-int xs_cli_ints(const char *s, int *out, int n);
-int xs_cli_doubles(const char *s, double *out, int n);
+/* Parses a subcommand's argv (argv[0] its name: "render") with proto/args.h. 0; XS_ARGS_HELP
+ * after printing the help on stdout; or -1 after printing "xsworker: render: <error>". */
+int xs_cli_args(const xs_args_spec_t *spec, int argc, char **argv, const char **pos, int *npos);
 
 /* Prints the world's precision warning (geometry.h), if any, as "xsworker: warning: ...". */
 struct xs_world;

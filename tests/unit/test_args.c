@@ -186,7 +186,9 @@ static void test_errors(void)
     expect_error("--frob=1", "", "unknown flag --frob (see xstest run --help)");
     expect_error("-o=x", "", "unknown flag -o=x (see xstest run --help)");
     expect_error("--max-spp", "--max-spp", "--max-spp: needs a value");
-    expect_error("-o", "--output", "--output: needs a value");
+    expect_error("-o", "-o", "-o: needs a value");
+    expect_error("--output", "--output", "--output: needs a value");
+    expect_error("-q=1", "", "unknown flag -q=1 (see xstest run --help)");
     expect_error("--max-spp lots", "--max-spp",
                  "--max-spp: must be an integer in 1..65535, got \"lots\"");
     expect_error("--max-spp 0", "--max-spp", "--max-spp: must be an integer in 1..65535, got \"0\"");
