@@ -18,6 +18,7 @@
  */
 #include "client/client.h"
 #include "client/internal.h"
+#include "proto/args.h"
 
 #include "proto/sockdir_rule.h"
 
@@ -55,30 +56,17 @@ int xsc_usage_error(const char *fmt, ...)
 
 int xsc_parse_int(const char *flag, const char *s, long lo, long hi, long *out)
 {
-    char *end;
-    errno = 0;
-    long v = strtol(s, &end, 10);
-    if (errno || end == s || *end)
-        return xsc_usage_error("%s: expected an integer, got \"%s\"", flag, s);
-    if (v < lo || v > hi)
-        return xsc_usage_error("%s: must be in %ld..%ld, got %ld", flag, lo, hi, v);
-    *out = v;
+    xs_error_t err = {0};
+    if (xs_args_long(flag, s, lo, hi, out, &err))
+        return xsc_usage_error("%s", err.message);
     return 0;
 }
 
 int xsc_parse_doubles(const char *flag, const char *s, double *out, int n)
 {
-    const char *p = s;
-    for (int i = 0; i < n; i++) {
-        char *end;
-        errno = 0;
-        double v = strtod(p, &end);
-        if (end == p || errno || !isfinite(v) || (i + 1 < n ? *end != ',' : *end != '\0'))
-            return xsc_usage_error("%s: expected %d comma-separated finite numbers, got \"%s\"",
-                                   flag, n, s);
-        out[i] = v;
-        p = end + 1;
-    }
+    xs_error_t err = {0};
+    if (xs_args_doubles(flag, s, out, n, &err))
+        return xsc_usage_error("%s", err.message);
     return 0;
 }
 
@@ -179,96 +167,51 @@ static int resolve(xsc_ctx_t *ctx)
 static const char global_usage[] =
     "[--server unix:PATH | http://HOST:PORT] [--token-file F] [--json] [--timeout S]";
 
-static const xsc_flag_t *find_flag(const xsc_flag_t *flags, const char *name, size_t len)
+/* The global flags, writing into ctx; room for XSC_GLOBALS rows. */
+#define XSC_GLOBALS 6
+static void global_flags(xsc_ctx_t *ctx, xs_args_opt_t g[XSC_GLOBALS], bool *version)
 {
-    for (const xsc_flag_t *f = flags; f && f->name; f++) {
-        if (strlen(f->name) == len && !strncmp(f->name, name, len))
-            return f;
-        if (f->alias && strlen(f->alias) == len && !strncmp(f->alias, name, len))
-            return f;
-    }
-    return NULL;
-}
-
-/* A "-5" is a number, not a flag (`xsclient priority ID -5`). */
-static bool looks_negative(const char *a)
-{
-    return a[0] == '-' && a[1] >= '0' && a[1] <= '9';
-}
-
-/* Handles argv[*i] as a flag from flags or the global table. 0, or an exit code. */
-static int take_flag(xsc_ctx_t *ctx, const xsc_flag_t *flags, int argc, char **argv, int *i)
-{
-    const xsc_flag_t globals[] = {
-        {"--server", NULL, XSC_FLAG_VALUE, &ctx->server_arg},
-        {"--token-file", NULL, XSC_FLAG_VALUE, &ctx->token_file},
-        {"--timeout", NULL, XSC_FLAG_VALUE, &ctx->timeout_arg},
-        {"--json", NULL, XSC_FLAG_BOOL, &ctx->json},
-        {NULL, NULL, 0, NULL},
+    const xs_args_opt_t rows[XSC_GLOBALS] = {
+        {"--server", NULL, XS_ARGS_STRING, &ctx->server_arg, 0, 0, "ADDR",
+         "unix:PATH or http://HOST:PORT"},
+        {"--token-file", NULL, XS_ARGS_STRING, &ctx->token_file, 0, 0, "F",
+         "the file holding the bearer token"},
+        {"--timeout", NULL, XS_ARGS_STRING, &ctx->timeout_arg, 0, 0, "S",
+         "longest wait for the daemon, in seconds (30)"},
+        {"--json", NULL, XS_ARGS_BOOL, &ctx->json, 0, 0, NULL, "print the daemon's JSON"},
+        {version ? "--version" : NULL, NULL, XS_ARGS_BOOL, version, 0, 0, NULL,
+         "print the version"},
+        {0},
     };
-    const char *arg = argv[*i];
-    const char *eq = strncmp(arg, "--", 2) ? NULL : strchr(arg, '=');
-    size_t len = eq ? (size_t)(eq - arg) : strlen(arg);
-    const xsc_flag_t *f = find_flag(flags, arg, len);
-    if (!f)
-        f = find_flag(globals, arg, len);
-    if (!f)
-        return xsc_usage_error("unknown flag %.*s", (int)len, arg);
-    if (f->kind == XSC_FLAG_BOOL) {
-        if (eq)
-            return xsc_usage_error("%s takes no value", f->name);
-        *(bool *)f->dest = true;
-        return 0;
-    }
-    const char *val = eq ? eq + 1 : NULL;
-    if (!val) {
-        if (*i + 1 >= argc)
-            return xsc_usage_error("%s needs a value", f->name);
-        val = argv[++*i];
-    }
-    if (f->kind == XSC_FLAG_VALUE) {
-        *(const char **)f->dest = val;
-        return 0;
-    }
-    xsc_strlist_t *list = f->dest;
-    if (list->n >= XSC_STRLIST_MAX)
-        return xsc_usage_error("%s given more than %d times", f->name, XSC_STRLIST_MAX);
-    list->v[list->n++] = val;
-    return 0;
+    memcpy(g, rows, sizeof rows);
 }
 
-int xsc_args_parse(xsc_ctx_t *ctx, int argc, char **argv, const xsc_flag_t *flags,
-                   const char *usage, int min_pos, int max_pos, char ***pos, int *npos)
+int xsc_args_parse(xsc_ctx_t *ctx, int argc, char **argv, const xs_args_opt_t *flags,
+                   const char *usage, int min_pos, int max_pos, const char ***pos, int *npos)
 {
     *npos = 0;
     *pos = calloc((size_t)argc + 1, sizeof **pos);
     if (!*pos)
         return xsc_usage_error("out of memory");
-    bool only_pos = false;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (!only_pos && !strcmp(a, "--")) {
-            only_pos = true;
-            continue;
-        }
-        if (!only_pos && (!strcmp(a, "-h") || !strcmp(a, "--help"))) {
-            printf("usage: xsclient %s %s\n       (global flags: %s)\n", argv[0], usage,
-                   global_usage);
-            return XSC_ARGS_HELP;
-        }
-        if (!only_pos && a[0] == '-' && a[1] && !looks_negative(a)) {
-            int rc = take_flag(ctx, flags, argc, argv, &i);
-            if (rc)
-                return rc;
-            continue;
-        }
-        (*pos)[(*npos)++] = argv[i];
+    xs_args_opt_t globals[XSC_GLOBALS];
+    global_flags(ctx, globals, NULL);
+    char prog[64];
+    snprintf(prog, sizeof prog, "xsclient %s", argv[0]);
+    const xs_args_spec_t spec = {.prog = prog, .synopsis = usage, .opts = flags,
+                                 .more = globals, .more_title = "global flags",
+                                 .max_pos = max_pos, .flags = XS_ARGS_NEGATIVE_POSITIONAL};
+    xs_error_t err = {0};
+    int rc = xs_args_parse(&spec, argc, argv, *pos, npos, &err);
+    if (rc == XS_ARGS_HELP) {
+        xs_args_help(&spec, stdout);
+        return XSC_ARGS_HELP;
     }
-    if (*npos < min_pos || (max_pos >= 0 && *npos > max_pos)) {
-        if (*npos < min_pos)
-            xsc_say("%s: missing arguments", argv[0]);
-        else
-            xsc_say("%s: unexpected argument \"%s\"", argv[0], (*pos)[max_pos]);
+    if (rc) {
+        xsc_say("%s", err.message);
+        return XS_EXIT_USAGE;
+    }
+    if (*npos < min_pos) {
+        xsc_say("%s: missing arguments", argv[0]);
         fprintf(stderr, "usage: xsclient %s %s\n", argv[0], usage);
         return XS_EXIT_USAGE;
     }
@@ -309,21 +252,30 @@ static void print_usage(FILE *fp)
 int xsc_main(int argc, char **argv)
 {
     xsc_ctx_t ctx = {.timeout_ms = DEFAULT_TIMEOUT_MS};
-    int i = 1;
-    for (; i < argc && argv[i][0] == '-'; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
-            print_usage(stdout);
-            return XS_EXIT_OK;
-        }
-        if (!strcmp(a, "--version")) {
-            printf("xsclient %s\n", XSC_VERSION);
-            return XS_EXIT_OK;
-        }
-        int rc = take_flag(&ctx, NULL, argc, argv, &i);
-        if (rc)
-            return rc;
+    bool version = false;
+    xs_args_opt_t globals[XSC_GLOBALS];
+    global_flags(&ctx, globals, &version);
+    /* The global flags before the command; the command and its arguments are left alone. */
+    const xs_args_spec_t spec = {.prog = "xsclient", .opts = globals, .max_pos = -1,
+                                 .flags = XS_ARGS_STOP_AT_POSITIONAL};
+    const char **pos = calloc((size_t)argc + 1, sizeof *pos);
+    if (!pos)
+        return xsc_usage_error("out of memory");
+    int npos = 0;
+    xs_error_t err = {0};
+    int rc = xs_args_parse(&spec, argc, argv, pos, &npos, &err);
+    free(pos);
+    if (rc == XS_ARGS_HELP) {
+        print_usage(stdout);
+        return XS_EXIT_OK;
     }
+    if (rc)
+        return xsc_usage_error("%s", err.message);
+    if (version) {
+        printf("xsclient %s\n", XSC_VERSION);
+        return XS_EXIT_OK;
+    }
+    int i = argc - npos; /* the command's index in argv */
     if (i >= argc) {
         print_usage(stderr);
         return XS_EXIT_USAGE;
@@ -337,7 +289,7 @@ int xsc_main(int argc, char **argv)
         cmd++;
     if (!cmd->name)
         return xsc_usage_error("unknown command \"%s\" (try: xsclient --help)", argv[i]);
-    int rc = cmd->run(&ctx, argc - i, argv + i);
+    rc = cmd->run(&ctx, argc - i, argv + i);
     free(ctx.auth);
     fflush(stdout);
     if (ferror(stdout) && rc == XS_EXIT_OK) {

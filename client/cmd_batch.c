@@ -350,12 +350,15 @@ int xsc_cmd_batch(xsc_ctx_t *ctx, int argc, char **argv)
     xsc_job_flags_t jf = {0};
     bool wait = false;
     const char *dir = NULL;
-    const xsc_flag_t flags[] = {XSC_JOB_FLAGS(jf),
-                                {"--name", NULL, XSC_FLAG_VALUE, &jf.name},
-                                {"--wait", NULL, XSC_FLAG_BOOL, &wait},
-                                {"--output-dir", "-o", XSC_FLAG_VALUE, &dir},
-                                {0}};
-    char **pos = NULL, *body = NULL, *raw = NULL;
+    const xs_args_opt_t flags[] = {
+        XSC_JOB_FLAGS(jf),
+        {"--name", NULL, XS_ARGS_STRING, &jf.name, 0, 0, "N", "the batch's name"},
+        {"--wait", NULL, XS_ARGS_BOOL, &wait, 0, 0, NULL, "wait for every job"},
+        {"--output-dir", "-o", XS_ARGS_STRING, &dir, 0, 0, "DIR", "wait, then write each result"},
+        {0},
+    };
+    const char **pos = NULL;
+    char *body = NULL, *raw = NULL;
     int npos = 0;
     cJSON *frag = NULL, *doc = NULL, *ans = NULL;
     int rc = xsc_args_parse(ctx, argc, argv, flags, XSC_BATCH_USAGE, 1, -1, &pos, &npos);

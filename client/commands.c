@@ -379,16 +379,18 @@ static int cmd_submit(xsc_ctx_t *ctx, int argc, char **argv)
     xsc_job_flags_t jf = {0};
     const char *scene_path = NULL, *out = NULL;
     bool wait = false, inline_ = false;
-    const xsc_flag_t flags[] = {
+    const xs_args_opt_t flags[] = {
         XSC_JOB_FLAGS(jf),
-        {"--name", NULL, XSC_FLAG_VALUE, &jf.name},
-        {"--scene-path", NULL, XSC_FLAG_VALUE, &scene_path},
-        {"--inline", NULL, XSC_FLAG_BOOL, &inline_},
-        {"--wait", NULL, XSC_FLAG_BOOL, &wait},
-        {"--output", "-o", XSC_FLAG_VALUE, &out},
+        {"--name", NULL, XS_ARGS_STRING, &jf.name, 0, 0, "N", "the job's name"},
+        {"--scene-path", NULL, XS_ARGS_STRING, &scene_path, 0, 0, "REL",
+         "a scene file under the daemon's scene root, instead of SCENE"},
+        {"--inline", NULL, XS_ARGS_BOOL, &inline_, 0, 0, NULL, "send SCENE's JSON inline (the default)"},
+        {"--wait", NULL, XS_ARGS_BOOL, &wait, 0, 0, NULL, "wait for the job, showing progress"},
+        {"--output", "-o", XS_ARGS_STRING, &out, 0, 0, "OUT.exr", "wait, then write the result"},
         {0},
     };
-    char **pos = NULL, *body = NULL, *raw = NULL, id[128];
+    const char **pos = NULL;
+    char *body = NULL, *raw = NULL, id[128];
     int npos;
     int rc = xsc_args_parse(ctx, argc, argv, flags, SUBMIT_USAGE, 0, 1, &pos, &npos);
     if (rc)
@@ -424,7 +426,8 @@ out:
 
 static int cmd_status(xsc_ctx_t *ctx, int argc, char **argv)
 {
-    char **pos = NULL, path[512], *raw = NULL;
+    const char **pos = NULL;
+    char path[512], *raw = NULL;
     int npos;
     cJSON *obj = NULL;
     int rc = xsc_args_parse(ctx, argc, argv, NULL, "ID", 1, 1, &pos, &npos);
@@ -455,8 +458,11 @@ out:
 static int cmd_wait(xsc_ctx_t *ctx, int argc, char **argv)
 {
     const char *out = NULL;
-    const xsc_flag_t flags[] = {{"--output", "-o", XSC_FLAG_VALUE, &out}, {0}};
-    char **pos = NULL;
+    const xs_args_opt_t flags[] = {
+        {"--output", "-o", XS_ARGS_STRING, &out, 0, 0, "OUT", "write the result (a batch: into folder OUT)"},
+        {0},
+    };
+    const char **pos = NULL;
     int npos;
     int rc = xsc_args_parse(ctx, argc, argv, flags, "ID [-o OUT.exr]", 1, 1, &pos, &npos);
     if (!rc && !strncmp(pos[0], "b-", 2)) {
@@ -475,11 +481,15 @@ static int cmd_wait(xsc_ctx_t *ctx, int argc, char **argv)
 
 static int cmd_list(xsc_ctx_t *ctx, int argc, char **argv)
 {
-    xsc_strlist_t states = {0};
+    xs_args_list_t states = {0};
     const char *limit = NULL;
-    const xsc_flag_t flags[] = {
-        {"--state", NULL, XSC_FLAG_LIST, &states}, {"--limit", NULL, XSC_FLAG_VALUE, &limit}, {0}};
-    char **pos = NULL, path[2048] = "/v1/jobs", *raw = NULL;
+    const xs_args_opt_t flags[] = {
+        {"--state", NULL, XS_ARGS_LIST, &states, 0, 0, "S", "only jobs in state S (repeatable)"},
+        {"--limit", NULL, XS_ARGS_STRING, &limit, 0, 0, "N", "at most N jobs"},
+        {0},
+    };
+    const char **pos = NULL;
+    char path[2048] = "/v1/jobs", *raw = NULL;
     int npos;
     cJSON *obj = NULL;
     int rc =
@@ -564,7 +574,7 @@ static int job_op(xsc_ctx_t *ctx, const char *id, const char *method, const char
 /* cancel, pause, resume and retry: `xsclient VERB ID`. */
 static int simple_op(xsc_ctx_t *ctx, int argc, char **argv, const char *method, const char *suffix)
 {
-    char **pos = NULL;
+    const char **pos = NULL;
     int npos;
     int rc = xsc_args_parse(ctx, argc, argv, NULL, "ID", 1, 1, &pos, &npos);
     if (!rc && !strncmp(pos[0], "b-", 2))
@@ -597,7 +607,8 @@ static int cmd_retry(xsc_ctx_t *ctx, int argc, char **argv)
 
 static int cmd_priority(xsc_ctx_t *ctx, int argc, char **argv)
 {
-    char **pos = NULL, body[64];
+    const char **pos = NULL;
+    char body[64];
     int npos;
     long p;
     int rc = xsc_args_parse(ctx, argc, argv, NULL, "ID P", 2, 2, &pos, &npos);
@@ -616,11 +627,13 @@ static int cmd_fetch(xsc_ctx_t *ctx, int argc, char **argv)
 {
     const char *out = NULL, *png = NULL;
     bool maps = false;
-    const xsc_flag_t flags[] = {{"--output", "-o", XSC_FLAG_VALUE, &out},
-                                {"--maps", NULL, XSC_FLAG_BOOL, &maps},
-                                {"--png", NULL, XSC_FLAG_VALUE, &png},
-                                {0}};
-    char **pos = NULL;
+    const xs_args_opt_t flags[] = {
+        {"--output", "-o", XS_ARGS_STRING, &out, 0, 0, "OUT.exr", "where the EXR goes"},
+        {"--maps", NULL, XS_ARGS_BOOL, &maps, 0, 0, NULL, "the prepass maps, not the result"},
+        {"--png", NULL, XS_ARGS_STRING, &png, 0, 0, "P", "also the PNG preview"},
+        {0},
+    };
+    const char **pos = NULL;
     int npos;
     int rc = xsc_args_parse(ctx, argc, argv, flags, "ID -o OUT.exr [--maps] [--png P]", 1, 1, &pos,
                             &npos);
@@ -657,9 +670,13 @@ static int cmd_logs(xsc_ctx_t *ctx, int argc, char **argv)
 {
     bool follow = false;
     const char *tile = NULL;
-    const xsc_flag_t flags[] = {
-        {"--follow", "-f", XSC_FLAG_BOOL, &follow}, {"--tile", NULL, XSC_FLAG_VALUE, &tile}, {0}};
-    char **pos = NULL, path[600];
+    const xs_args_opt_t flags[] = {
+        {"--follow", "-f", XS_ARGS_BOOL, &follow, 0, 0, NULL, "keep printing as the log grows"},
+        {"--tile", NULL, XS_ARGS_STRING, &tile, 0, 0, "N", "only tile N's log"},
+        {0},
+    };
+    const char **pos = NULL;
+    char path[600];
     int npos;
     long t = 0;
     xsc_http_response_t resp = {0};

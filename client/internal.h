@@ -20,6 +20,7 @@
 #include <cjson/cJSON.h>
 
 #include "client/http_client.h"
+#include "proto/args.h"
 
 #define XSC_VERSION "0.1.0"
 
@@ -45,37 +46,19 @@ void xsc_say(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 
 /* ---- cli.c: flags ---- */
 
-typedef enum xsc_flag_kind {
-    XSC_FLAG_BOOL,  /* bool *dest */
-    XSC_FLAG_VALUE, /* const char **dest: the value, borrowed from argv */
-    XSC_FLAG_LIST,  /* xsc_strlist_t *dest: a flag that may repeat */
-} xsc_flag_kind_t;
-
-#define XSC_STRLIST_MAX 32
-typedef struct xsc_strlist {
-    const char *v[XSC_STRLIST_MAX];
-    int n;
-} xsc_strlist_t;
-
-typedef struct xsc_flag {
-    const char *name;  /* "--max-spp" */
-    const char *alias; /* "-o", or NULL */
-    xsc_flag_kind_t kind;
-    void *dest;
-} xsc_flag_t;
-
-/* Parses one command's arguments (argv[0] is the command's name): its own flags (a table
- * ended by a zero entry), the global flags wherever they appear, "--flag=value" and "--".
- * Positional arguments are stored in *pos (a malloc'd array of borrowed pointers, caller
- * frees, also on failure) and counted in *npos, which must lie in [min_pos, max_pos]
- * (max_pos < 0: no limit). Then resolves the server and the token. Returns 0 to go on,
- * XSC_ARGS_HELP after printing the command's help for --help, or an exit code. */
+/* Parses one command's arguments (argv[0] is the command's name) with proto/args.h: its own
+ * flags (a table ended by a zero row) and the global flags wherever they appear. A "-5" is a
+ * positional argument (`xsclient priority ID -5`). Positional arguments are stored in *pos (a
+ * malloc'd array of borrowed pointers, caller frees, also on failure) and counted in *npos,
+ * which must lie in [min_pos, max_pos] (max_pos < 0: no limit). Then resolves the server and
+ * the token. Returns 0 to go on, XSC_ARGS_HELP after printing the command's help for --help,
+ * or an exit code. */
 #define XSC_ARGS_HELP (-1)
-int xsc_args_parse(xsc_ctx_t *ctx, int argc, char **argv, const xsc_flag_t *flags,
-                   const char *usage, int min_pos, int max_pos, char ***pos, int *npos);
+int xsc_args_parse(xsc_ctx_t *ctx, int argc, char **argv, const xs_args_opt_t *flags,
+                   const char *usage, int min_pos, int max_pos, const char ***pos, int *npos);
 
-/* Strict number parsing for flag values; on failure prints "--flag: ..." and returns
- * XS_EXIT_USAGE. */
+/* Strict number parsing for flag values (proto/args.h's wording); on failure prints
+ * "xsclient: --flag: ..." and returns XS_EXIT_USAGE. */
 int xsc_parse_int(const char *flag, const char *s, long lo, long hi, long *out);
 int xsc_parse_doubles(const char *flag, const char *s, double *out, int n);
 
@@ -222,15 +205,15 @@ typedef struct xsc_job_flags {
 
 /* The job flags, shared by submit and batch (clang-format would mangle the table). */
 /* clang-format off */
-#define XSC_JOB_FLAGS(jf)                                     \
-    {"--mode", NULL, XSC_FLAG_VALUE, &(jf).mode},             \
-    {"--op", NULL, XSC_FLAG_VALUE, &(jf).op},                 \
-    {"--max-spp", NULL, XSC_FLAG_VALUE, &(jf).max_spp},       \
-    {"--min-spp", NULL, XSC_FLAG_VALUE, &(jf).min_spp},       \
-    {"--weights", NULL, XSC_FLAG_VALUE, &(jf).weights},       \
-    {"--priority", NULL, XSC_FLAG_VALUE, &(jf).priority},     \
-    {"--width", NULL, XSC_FLAG_VALUE, &(jf).width},           \
-    {"--height", NULL, XSC_FLAG_VALUE, &(jf).height}
+#define XSC_JOB_FLAGS(jf)                                                                  \
+    {"--mode", NULL, XS_ARGS_STRING, &(jf).mode, 0, 0, "M", "gold|xs|x|s|xs-adaptive"},   \
+    {"--op", NULL, XS_ARGS_STRING, &(jf).op, 0, 0, "OP", "add|mul"},                      \
+    {"--max-spp", NULL, XS_ARGS_STRING, &(jf).max_spp, 0, 0, "N", "most samples"},        \
+    {"--min-spp", NULL, XS_ARGS_STRING, &(jf).min_spp, 0, 0, "N", "least samples"},       \
+    {"--weights", NULL, XS_ARGS_STRING, &(jf).weights, 0, 0, "WX,WS", "XS weights"},      \
+    {"--priority", NULL, XS_ARGS_STRING, &(jf).priority, 0, 0, "P", "higher runs first"}, \
+    {"--width", NULL, XS_ARGS_STRING, &(jf).width, 0, 0, "W", "film width"},              \
+    {"--height", NULL, XS_ARGS_STRING, &(jf).height, 0, 0, "H", "film height"}
 /* clang-format on */
 
 #define XSC_JOB_USAGE                                                                              \
