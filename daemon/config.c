@@ -7,6 +7,7 @@
  */
 #include "daemon/config.h"
 #include "daemon/web.h"
+#include "proto/args.h"
 
 #include <arpa/inet.h>
 #include <ctype.h>
@@ -33,185 +34,98 @@
 #define XS_DEFAULT_WORKER_AS ((size_t)16 << 30)
 #endif
 
-typedef enum opt_type { OPT_STRING, OPT_INT, OPT_DOUBLE, OPT_SIZE, OPT_FLAG } opt_type_t;
-
+/* A setting: its option row (proto/args.h; dest left NULL) and where it lives in xs_config_t.
+ * bind_opts points the rows at one config. */
 typedef struct opt {
-    const char *name; /* without the leading "--"; the config file key */
-    opt_type_t type;
+    xs_args_opt_t arg;
     size_t offset;
-    double min, max;
-    const char *help;
 } opt_t;
 
 #define OFF(f) offsetof(xs_config_t, f)
+/* A row of the table: name without "--" (the config file's key), type, field, range, help. */
+#define OPT(name, type, field, min, max, help)                                                 \
+    {{"--" name, NULL, type, NULL, min, max, type == XS_ARGS_BOOL ? NULL : "V", help}, OFF(field)}
 
 static const opt_t opts[] = {
-    {"socket", OPT_STRING, OFF(socket_path), 0, 0, "Unix socket path, or `none`"},
-    {"listen", OPT_STRING, OFF(listen), 0, 0, "also listen on TCP HOST:PORT"},
-    {"token-file", OPT_STRING, OFF(token_file), 0, 0, "bearer token for TCP (mode 0600)"},
-    {"state", OPT_STRING, OFF(state_dir), 0, 0, "state folder (jobs, cache, database)"},
-    {"scene-root", OPT_STRING, OFF(scene_root), 0, 0, "folder scene paths are confined to"},
-    {"workers", OPT_INT, OFF(workers), 1, 1024, "worker processes per job (default: cores)"},
-    {"max-jobs", OPT_INT, OFF(max_jobs), 1, 1024, "jobs rendering at once (default 1)"},
-    {"backend", OPT_STRING, OFF(backend), 0, 0, "farm backend: local or slurm"},
-    {"slurm-dir", OPT_STRING, OFF(slurm_dir), 0, 0, "slurm: shared folder for job folders"},
-    {"slurm-partition", OPT_STRING, OFF(slurm_partition), 0, 0, "slurm: sbatch --partition"},
-    {"slurm-conf", OPT_STRING, OFF(slurm_conf), 0, 0, "slurm: slurm.conf (sets SLURM_CONF)"},
-    {"slurm-sbatch-args", OPT_STRING, OFF(slurm_sbatch_args), 0, 0,
-     "slurm: extra sbatch arguments (space-split)"},
-    {"slurm-poll", OPT_DOUBLE, OFF(slurm_poll), 0.05, 3600, "slurm: seconds between polls (1)"},
-    {"slurm-cpus", OPT_INT, OFF(slurm_cpus), 1, 1024, "slurm: CPUs per array task (1)"},
-    {"slurm-max-array", OPT_INT, OFF(slurm_max_array), 1, 100000,
-     "slurm: most tasks in one sbatch --array (1000; also capped by MaxArraySize)"},
-    {"worker", OPT_STRING, OFF(worker_path), 0, 0, "the xsworker binary"},
-    {"tile-timeout", OPT_DOUBLE, OFF(tile_timeout), 0.1, 1e7,
-     "most seconds per tile, the ceiling of its own timeout (600)"},
-    {"tile-timeout-floor", OPT_DOUBLE, OFF(tile_timeout_floor), 0.1, 1e7,
-     "least seconds per tile (10)"},
-    {"tile-timeout-factor", OPT_DOUBLE, OFF(tile_timeout_factor), 1, 1000,
-     "a tile's timeout: this x its predicted seconds (4)"},
-    {"tile-attempts", OPT_INT, OFF(tile_attempts), 1, 100, "attempts per tile (3)"},
-    {"prepass-timeout", OPT_DOUBLE, OFF(prepass_timeout), 0.1, 1e7, "prepass seconds (3600)"},
-    {"worker-start-timeout", OPT_DOUBLE, OFF(worker_start_timeout), 0.1, 1e7,
-     "seconds for a worker to load the scene (300)"},
-    {"compare-timeout", OPT_DOUBLE, OFF(compare_timeout), 0.1, 1e7,
-     "seconds for GET /v1/compare (120)"},
-    {"max-body", OPT_SIZE, OFF(max_body), 1024, 1e12, "request body bytes (64 MiB)"},
-    {"max-header", OPT_SIZE, OFF(max_header), 1024, 1e9, "request head bytes (64 KiB)"},
-    {"header-timeout", OPT_DOUBLE, OFF(header_timeout), 0.01, 1e6, "seconds to send a head (10)"},
-    {"idle-timeout", OPT_DOUBLE, OFF(idle_timeout), 0.01, 1e6, "idle keep-alive seconds (60)"},
-    {"max-write-queue", OPT_SIZE, OFF(max_write_queue), 4096, 1e12,
-     "bytes queued to one connection (256 MiB)"},
-    {"max-connections", OPT_INT, OFF(max_connections), 1, 1000000, "open connections (1024)"},
-    {"max-dim", OPT_INT, OFF(max_dim), 1, 16384, "film width and height (16384)"},
-    {"max-spp", OPT_INT, OFF(max_spp), 1, 65535, "render.max_spp (65535)"},
-    {"max-queue", OPT_INT, OFF(max_queue), 1, 100000000, "unfinished jobs (10000)"},
-    {"max-batch-jobs", OPT_INT, OFF(max_batch_jobs), 1, 100000, "jobs in one batch (1000)"},
-    {"worker-nice", OPT_INT, OFF(worker_nice), 0, 19, "nice steps for workers (10)"},
-    {"worker-max-memory", OPT_SIZE, OFF(worker_max_memory), 0, 1e15,
-     "address space per worker (16G; 0 = none)"},
-    {"worker-cpu-seconds", OPT_DOUBLE, OFF(worker_cpu_seconds), 0, 1e9,
-     "CPU seconds per worker (604800; 0 = none)"},
-    {"worker-max-files", OPT_INT, OFF(worker_max_files), 0, 1000000,
-     "open files per worker (256; 0 = none)"},
-    {"worker-max-file-size", OPT_SIZE, OFF(worker_max_file_size), 0, 1e15,
-     "bytes per file a worker writes (0 = none)"},
-    {"worker-user", OPT_STRING, OFF(worker_user), 0, 0,
-     "run workers as this user (xsd as root)"},
-    {"drain-seconds", OPT_DOUBLE, OFF(drain_seconds), 0, 1e7,
-     "on SIGTERM, let running tiles finish this long (0)"},
-    {"lag-ms", OPT_DOUBLE, OFF(lag_ms), 0, 1e6, "log loop turns over this (20; 0 = off)"},
-    {"web-root", OPT_STRING, OFF(web_root), 0, 0, "the web page's files (default: installed)"},
-    {"bench-dir", OPT_STRING, OFF(bench_dir), 0, 0, "benchmark CSVs the page may plot"},
-    {"quiet", OPT_FLAG, OFF(quiet), 0, 0, "log only warnings and errors"},
+    OPT("socket", XS_ARGS_COPY, socket_path, 0, 0, "Unix socket path, or `none`"),
+    OPT("listen", XS_ARGS_COPY, listen, 0, 0, "also listen on TCP HOST:PORT"),
+    OPT("token-file", XS_ARGS_COPY, token_file, 0, 0, "bearer token for TCP (mode 0600)"),
+    OPT("state", XS_ARGS_COPY, state_dir, 0, 0, "state folder (jobs, cache, database)"),
+    OPT("scene-root", XS_ARGS_COPY, scene_root, 0, 0, "folder scene paths are confined to"),
+    OPT("workers", XS_ARGS_INT, workers, 1, 1024, "worker processes per job (default: cores)"),
+    OPT("max-jobs", XS_ARGS_INT, max_jobs, 1, 1024, "jobs rendering at once (default 1)"),
+    OPT("backend", XS_ARGS_COPY, backend, 0, 0, "farm backend: local or slurm"),
+    OPT("slurm-dir", XS_ARGS_COPY, slurm_dir, 0, 0, "slurm: shared folder for job folders"),
+    OPT("slurm-partition", XS_ARGS_COPY, slurm_partition, 0, 0, "slurm: sbatch --partition"),
+    OPT("slurm-conf", XS_ARGS_COPY, slurm_conf, 0, 0, "slurm: slurm.conf (sets SLURM_CONF)"),
+    OPT("slurm-sbatch-args", XS_ARGS_COPY, slurm_sbatch_args, 0, 0,
+     "slurm: extra sbatch arguments (space-split)"),
+    OPT("slurm-poll", XS_ARGS_DOUBLE, slurm_poll, 0.05, 3600, "slurm: seconds between polls (1)"),
+    OPT("slurm-cpus", XS_ARGS_INT, slurm_cpus, 1, 1024, "slurm: CPUs per array task (1)"),
+    OPT("slurm-max-array", XS_ARGS_INT, slurm_max_array, 1, 100000,
+     "slurm: most tasks in one sbatch --array (1000; also capped by MaxArraySize)"),
+    OPT("worker", XS_ARGS_COPY, worker_path, 0, 0, "the xsworker binary"),
+    OPT("tile-timeout", XS_ARGS_DOUBLE, tile_timeout, 0.1, 1e7,
+     "most seconds per tile, the ceiling of its own timeout (600)"),
+    OPT("tile-timeout-floor", XS_ARGS_DOUBLE, tile_timeout_floor, 0.1, 1e7,
+     "least seconds per tile (10)"),
+    OPT("tile-timeout-factor", XS_ARGS_DOUBLE, tile_timeout_factor, 1, 1000,
+     "a tile's timeout: this x its predicted seconds (4)"),
+    OPT("tile-attempts", XS_ARGS_INT, tile_attempts, 1, 100, "attempts per tile (3)"),
+    OPT("prepass-timeout", XS_ARGS_DOUBLE, prepass_timeout, 0.1, 1e7, "prepass seconds (3600)"),
+    OPT("worker-start-timeout", XS_ARGS_DOUBLE, worker_start_timeout, 0.1, 1e7,
+     "seconds for a worker to load the scene (300)"),
+    OPT("compare-timeout", XS_ARGS_DOUBLE, compare_timeout, 0.1, 1e7,
+     "seconds for GET /v1/compare (120)"),
+    OPT("max-body", XS_ARGS_BYTES, max_body, 1024, 1e12, "request body bytes (64 MiB)"),
+    OPT("max-header", XS_ARGS_BYTES, max_header, 1024, 1e9, "request head bytes (64 KiB)"),
+    OPT("header-timeout", XS_ARGS_DOUBLE, header_timeout, 0.01, 1e6, "seconds to send a head (10)"),
+    OPT("idle-timeout", XS_ARGS_DOUBLE, idle_timeout, 0.01, 1e6, "idle keep-alive seconds (60)"),
+    OPT("max-write-queue", XS_ARGS_BYTES, max_write_queue, 4096, 1e12,
+     "bytes queued to one connection (256 MiB)"),
+    OPT("max-connections", XS_ARGS_INT, max_connections, 1, 1000000, "open connections (1024)"),
+    OPT("max-dim", XS_ARGS_INT, max_dim, 1, 16384, "film width and height (16384)"),
+    OPT("max-spp", XS_ARGS_INT, max_spp, 1, 65535, "render.max_spp (65535)"),
+    OPT("max-queue", XS_ARGS_INT, max_queue, 1, 100000000, "unfinished jobs (10000)"),
+    OPT("max-batch-jobs", XS_ARGS_INT, max_batch_jobs, 1, 100000, "jobs in one batch (1000)"),
+    OPT("worker-nice", XS_ARGS_INT, worker_nice, 0, 19, "nice steps for workers (10)"),
+    OPT("worker-max-memory", XS_ARGS_BYTES, worker_max_memory, 0, 1e15,
+     "address space per worker (16G; 0 = none)"),
+    OPT("worker-cpu-seconds", XS_ARGS_DOUBLE, worker_cpu_seconds, 0, 1e9,
+     "CPU seconds per worker (604800; 0 = none)"),
+    OPT("worker-max-files", XS_ARGS_INT, worker_max_files, 0, 1000000,
+     "open files per worker (256; 0 = none)"),
+    OPT("worker-max-file-size", XS_ARGS_BYTES, worker_max_file_size, 0, 1e15,
+     "bytes per file a worker writes (0 = none)"),
+    OPT("worker-user", XS_ARGS_COPY, worker_user, 0, 0,
+     "run workers as this user (xsd as root)"),
+    OPT("drain-seconds", XS_ARGS_DOUBLE, drain_seconds, 0, 1e7,
+     "on SIGTERM, let running tiles finish this long (0)"),
+    OPT("lag-ms", XS_ARGS_DOUBLE, lag_ms, 0, 1e6, "log loop turns over this (20; 0 = off)"),
+    OPT("web-root", XS_ARGS_COPY, web_root, 0, 0, "the web page's files (default: installed)"),
+    OPT("bench-dir", XS_ARGS_COPY, bench_dir, 0, 0, "benchmark CSVs the page may plot"),
+    OPT("quiet", XS_ARGS_BOOL, quiet, 0, 0, "log only warnings and errors"),
 };
 
 #define N_OPTS (sizeof opts / sizeof *opts)
 
-const char *xs_config_usage(void)
+/* Every row, pointed at cfg, then --config and --version, then the end. */
+static void bind_opts(xs_config_t *cfg, bool *version, xs_args_opt_t out[N_OPTS + 3])
 {
-    static char text[8192];
-    if (text[0])
-        return text;
-    size_t n = (size_t)snprintf(text, sizeof text,
-                                "usage: xsd [--config FILE] [OPTION VALUE]...\n"
-                                "  --config FILE            `key = value` lines, keys as below\n");
-    for (size_t i = 0; i < N_OPTS && n < sizeof text; i++) {
-        char left[64];
-        snprintf(left, sizeof left, "--%s%s", opts[i].name,
-                 opts[i].type == OPT_FLAG ? "" : " V");
-        n += (size_t)snprintf(text + n, sizeof text - n, "  %-24s %s\n", left, opts[i].help);
+    out[0] = (xs_args_opt_t){"--config", NULL, XS_ARGS_COPY, &cfg->config_file, 0, 0, "FILE",
+                             "`key = value` lines, keys as below"};
+    for (size_t i = 0; i < N_OPTS; i++) {
+        out[i + 1] = opts[i].arg;
+        out[i + 1].dest = (char *)cfg + opts[i].offset;
     }
-    return text;
+    out[N_OPTS + 1] = (xs_args_opt_t){"--version", NULL, XS_ARGS_BOOL, version, 0, 0, NULL, NULL};
+    out[N_OPTS + 2] = (xs_args_opt_t){0};
 }
 
-static const opt_t *opt_find(const char *name)
+static xs_args_spec_t spec_of(const xs_args_opt_t *table)
 {
-    for (size_t i = 0; i < N_OPTS; i++)
-        if (!strcmp(opts[i].name, name))
-            return &opts[i];
-    return NULL;
-}
-
-/* Parses "64M", "1k", "1048576" (binary multiples) into *out. */
-static int parse_size(const char *s, double *out)
-{
-    char *end;
-    errno = 0;
-    double v = strtod(s, &end);
-    if (end == s || errno || !isfinite(v))
-        return -1;
-    switch (toupper((unsigned char)*end)) {
-    case 'K': v *= 1024.0; end++; break;
-    case 'M': v *= 1024.0 * 1024.0; end++; break;
-    case 'G': v *= 1024.0 * 1024.0 * 1024.0; end++; break;
-    default: break;
-    }
-    if (toupper((unsigned char)*end) == 'I' && toupper((unsigned char)end[1]) == 'B')
-        end += 2;
-    else if (toupper((unsigned char)*end) == 'B')
-        end++;
-    if (*end)
-        return -1;
-    *out = v;
-    return 0;
-}
-
-/* Applies one setting; `where` names the flag or the file line for the error. */
-static int opt_apply(xs_config_t *cfg, const opt_t *o, const char *val, const char *where,
-                     xs_error_t *err)
-{
-    char *base = (char *)cfg;
-    double v;
-    char *end;
-    switch (o->type) {
-    case OPT_STRING: {
-        char **slot = (char **)(base + o->offset);
-        if (!*val)
-            return xs_error_set(err, XS_EUSAGE, where, "needs a non-empty value");
-        char *copy = strdup(val);
-        if (!copy)
-            return xs_error_set(err, XS_ENOMEM, where, "out of memory");
-        free(*slot);
-        *slot = copy;
-        return 0;
-    }
-    case OPT_FLAG: {
-        bool *slot = (bool *)(base + o->offset);
-        if (!val || !strcmp(val, "true") || !strcmp(val, "1") || !strcmp(val, "yes"))
-            *slot = true;
-        else if (!strcmp(val, "false") || !strcmp(val, "0") || !strcmp(val, "no"))
-            *slot = false;
-        else
-            return xs_error_set(err, XS_EUSAGE, where, "must be true or false, got '%s'", val);
-        return 0;
-    }
-    case OPT_INT:
-        errno = 0;
-        v = strtod(val, &end);
-        if (end == val || *end || errno || v != floor(v) || v < o->min || v > o->max)
-            return xs_error_set(err, XS_EUSAGE, where, "must be an integer in %.0f..%.0f, got '%s'",
-                                o->min, o->max, val);
-        *(int *)(base + o->offset) = (int)v;
-        return 0;
-    case OPT_DOUBLE:
-        errno = 0;
-        v = strtod(val, &end);
-        if (end == val || *end || errno || !isfinite(v) || v < o->min || v > o->max)
-            return xs_error_set(err, XS_EUSAGE, where, "must be a number in %g..%g, got '%s'",
-                                o->min, o->max, val);
-        *(double *)(base + o->offset) = v;
-        return 0;
-    case OPT_SIZE:
-        if (parse_size(val, &v) || v < o->min || v > o->max || v != floor(v))
-            return xs_error_set(err, XS_EUSAGE, where,
-                                "must be a byte count (e.g. 65536, 64K, 64M) in %.0f..%.0f, "
-                                "got '%s'",
-                                o->min, o->max, val);
-        *(size_t *)(base + o->offset) = (size_t)v;
-        return 0;
-    }
-    return XS_EINTERNAL;
+    return (xs_args_spec_t){.prog = "xsd", .synopsis = "[--config FILE] [OPTION VALUE]...",
+                            .opts = table, .max_pos = 0};
 }
 
 static char *trim(char *s)
@@ -226,6 +140,9 @@ static char *trim(char *s)
 
 static int load_file(xs_config_t *cfg, const char *path, xs_error_t *err)
 {
+    bool version = false;
+    xs_args_opt_t table[N_OPTS + 3];
+    bind_opts(cfg, &version, table);
     FILE *f = fopen(path, "r");
     if (!f)
         return xs_error_set(err, -errno, "--config", "cannot open %s: %s", path,
@@ -249,79 +166,40 @@ static int load_file(xs_config_t *cfg, const char *path, xs_error_t *err)
             rc = xs_error_set(err, XS_EUSAGE, where, "a config file cannot name another one");
             break;
         }
-        const opt_t *o = opt_find(key);
-        if (!o)
+        char name[160];
+        snprintf(name, sizeof name, "--%s", key);
+        const xs_args_opt_t *o = xs_args_find(table + 1, NULL, name); /* not --config */
+        if (!o || o->dest == (void *)&version)
             rc = xs_error_set(err, XS_EUSAGE, where, "unknown setting '%s'", key);
-        else if (!val && o->type != OPT_FLAG)
+        else if (!val && o->type != XS_ARGS_BOOL)
             rc = xs_error_set(err, XS_EUSAGE, where, "expected `%s = VALUE`", key);
         else
-            rc = opt_apply(cfg, o, val, where, err);
+            rc = xs_args_set(o, val, where, err);
     }
     fclose(f);
     return rc;
 }
 
-/* One pass over argv: with config_only it only records --config, otherwise applies the rest. */
-static int parse_args(xs_config_t *cfg, int argc, char **argv, bool config_only, bool *exit_now,
-                      xs_error_t *err)
+/* One pass over argv into cfg. 0 with *exit_now set after printing the help or the version. */
+static int parse_args(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_error_t *err)
 {
-    for (int i = 1; i < argc; i++) {
-        const char *arg = argv[i];
-        if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
-            if (!config_only) {
-                fputs(xs_config_usage(), stdout);
-                *exit_now = true;
-            }
-            return 0;
-        }
-        if (!strcmp(arg, "--version")) {
-            if (!config_only) {
-                puts("xsd 0.1.0");
-                *exit_now = true;
-            }
-            return 0;
-        }
-        if (strncmp(arg, "--", 2))
-            return xs_error_set(err, XS_EUSAGE, arg, "unexpected argument (see xsd --help)");
-        char name[128];
-        const char *val = NULL;
-        const char *eq = strchr(arg + 2, '=');
-        size_t n = eq ? (size_t)(eq - arg - 2) : strlen(arg + 2);
-        if (n >= sizeof name)
-            return xs_error_set(err, XS_EUSAGE, arg, "unknown option (see xsd --help)");
-        memcpy(name, arg + 2, n);
-        name[n] = 0;
-        if (eq)
-            val = eq + 1;
-        if (!strcmp(name, "config")) {
-            if (!val && i + 1 < argc)
-                val = argv[++i];
-            if (!val)
-                return xs_error_set(err, XS_EUSAGE, "--config", "needs a value");
-            if (config_only) {
-                free(cfg->config_file);
-                if (!(cfg->config_file = strdup(val)))
-                    return XS_ENOMEM;
-            }
-            continue;
-        }
-        const opt_t *o = opt_find(name);
-        if (!o)
-            return xs_error_set(err, XS_EUSAGE, arg, "unknown option (see xsd --help)");
-        if (!val && o->type != OPT_FLAG) {
-            if (i + 1 >= argc)
-                return xs_error_set(err, XS_EUSAGE, arg, "needs a value");
-            val = argv[++i];
-        }
-        if (config_only)
-            continue;
-        char where[160];
-        snprintf(where, sizeof where, "--%s", o->name);
-        int rc = opt_apply(cfg, o, val, where, err);
-        if (rc)
-            return rc;
+    bool version = false;
+    xs_args_opt_t table[N_OPTS + 3];
+    bind_opts(cfg, &version, table);
+    xs_args_spec_t spec = spec_of(table);
+    const char *pos[1];
+    int npos = 0;
+    int rc = xs_args_parse(&spec, argc, argv, pos, &npos, err);
+    if (rc == XS_ARGS_HELP) {
+        xs_args_help(&spec, stdout);
+        *exit_now = true;
+        return 0;
     }
-    return 0;
+    if (!rc && version) {
+        puts("xsd 0.1.0");
+        *exit_now = true;
+    }
+    return rc;
 }
 
 /* The slurm backend runs these through PATH: refuse to start without them. */
@@ -509,12 +387,19 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
                          .slurm_poll = 1,
                          .slurm_cpus = 1,
                          .slurm_max_array = 1000};
+    /* The command line once into a scratch config, for --config (and to stop early at --help
+     * or a bad flag), then the file, then the command line again so that flags win. */
     *exit_now = false;
-    int rc = parse_args(cfg, argc, argv, true, exit_now, err);
-    if (!rc && cfg->config_file)
+    xs_config_t first = {0};
+    int rc = parse_args(&first, argc, argv, exit_now, err);
+    if (!rc && !*exit_now && first.config_file) {
+        cfg->config_file = first.config_file;
+        first.config_file = NULL;
         rc = load_file(cfg, cfg->config_file, err);
-    if (!rc)
-        rc = parse_args(cfg, argc, argv, false, exit_now, err);
+    }
+    xs_config_free(&first);
+    if (!rc && !*exit_now)
+        rc = parse_args(cfg, argc, argv, exit_now, err);
     if (rc || *exit_now)
         return rc;
 
@@ -597,7 +482,7 @@ void xs_config_free(xs_config_t *cfg)
     if (!cfg)
         return;
     for (size_t i = 0; i < N_OPTS; i++)
-        if (opts[i].type == OPT_STRING) {
+        if (opts[i].arg.type == XS_ARGS_COPY) {
             char **slot = (char **)((char *)cfg + opts[i].offset);
             free(*slot);
             *slot = NULL;

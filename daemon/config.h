@@ -88,7 +88,4 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
 /* Frees every string of cfg. */
 void xs_config_free(xs_config_t *cfg);
 
-/* The usage text. */
-const char *xs_config_usage(void);
-
 #endif
