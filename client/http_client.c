@@ -2,8 +2,9 @@
  * The HTTP/1.1 client behind every xsclient command (see http_client.h for the contract).
  *
  * One request is one connection: connect (non-blocking, so a dead TCP host cannot hang us
- * past the timeout), write the request, feed whatever arrives to http-parser until it reports
- * the end of the message, close. Every wait goes through poll() with the request's idle
+ * past the timeout), write the request, feed whatever arrives to the answer's framing
+ * (proto/http_answer.h, over http-parser) until it is complete, close. This file moves bytes;
+ * the request head and the answer's framing are the wire library's. Every wait goes through poll() with the request's idle
  * timeout, and sends use MSG_NOSIGNAL so a server that hangs up costs an error, not SIGPIPE.
  * If the server closes while we are still sending (it rejected a body that was too large),
  * we still read the answer it wrote before closing: that answer says why.
@@ -14,7 +15,6 @@
 #include <fcntl.h>
 #include <netdb.h>
 #include <poll.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,8 +24,9 @@
 #include <time.h>
 #include <unistd.h>
 
-#include <http_parser.h>
-
+#include "proto/buf.h"
+#include "proto/error.h"
+#include "proto/http_answer.h"
 #include "proto/sockdir_rule.h"
 
 #define MAX_BODY (256u << 20)
@@ -238,259 +239,41 @@ static int send_all(int fd, const char *p, size_t n, int timeout_ms)
     return 0;
 }
 
-/* ---- building the request ---- */
+/* ---- the request and its answer (framed by proto/http_answer.h) ---- */
 
-typedef struct strbuf {
-    char *p;
-    size_t len, cap;
-} strbuf_t;
-
-static int sb_add(strbuf_t *b, const char *s, size_t n)
+static int build_head(const xsc_http_target_t *t, const xsc_http_request_t *req, xs_buf_t *b)
 {
-    if (b->len + n + 1 > b->cap) {
-        size_t cap = b->cap ? b->cap : 512;
-        while (cap < b->len + n + 1)
-            cap *= 2;
-        char *np = realloc(b->p, cap);
-        if (!np)
-            return -ENOMEM;
-        b->p = np;
-        b->cap = cap;
-    }
-    memcpy(b->p + b->len, s, n);
-    b->len += n;
-    b->p[b->len] = '\0';
-    return 0;
+    char host[300];
+    if (t->kind == XSC_HTTP_UNIX)
+        snprintf(host, sizeof host, "localhost");
+    else if (strchr(t->host, ':'))
+        snprintf(host, sizeof host, "[%s]:%s", t->host, t->port);
+    else
+        snprintf(host, sizeof host, "%s:%s", t->host, t->port);
+    int rc = xs_http_request_head(b, req->method, req->path, host, req->headers,
+                                  req->body != NULL, req->body_len, req->content_type);
+    return rc == XS_EINVALID_FIELD ? -EINVAL : rc ? -ENOMEM : 0;
 }
 
-static int sb_printf(strbuf_t *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-
-static int sb_printf(strbuf_t *b, const char *fmt, ...)
+/* Feeds n bytes (0 = end of stream) to the answer; 0, or the error that ends the request:
+ * on_body's own value, or an errno for what proto/ reports. */
+static int feed(xs_http_answer_t *a, const char *buf, size_t n)
 {
-    va_list ap;
-    va_start(ap, fmt);
-    int n = vsnprintf(NULL, 0, fmt, ap);
-    va_end(ap);
-    if (n < 0)
-        return -EINVAL;
-    char *tmp = malloc((size_t)n + 1);
-    if (!tmp)
+    int rc = xs_http_answer_feed(a, buf, n);
+    if (rc == XS_ETOO_LARGE)
+        return -EMSGSIZE;
+    if (rc == XS_ENOMEM)
         return -ENOMEM;
-    va_start(ap, fmt);
-    vsnprintf(tmp, (size_t)n + 1, fmt, ap);
-    va_end(ap);
-    int rc = sb_add(b, tmp, (size_t)n);
-    free(tmp);
+    if (rc == XS_EINVALID_FIELD)
+        return -EPROTO;
     return rc;
 }
 
-/* A header line must not smuggle in another header or end the head early. */
-static int header_ok(const char *h)
+static int read_answer(int fd, const xsc_http_request_t *req, xs_http_answer_t *a)
 {
-    for (const char *p = h; *p; p++)
-        if (*p == '\r' || *p == '\n')
-            return 0;
-    return strchr(h, ':') != NULL;
-}
-
-static int build_head(const xsc_http_target_t *t, const xsc_http_request_t *req, strbuf_t *b)
-{
-    int rc = 0;
-    if (!req->path || req->path[0] != '/' || strpbrk(req->path, " \r\n"))
-        return -EINVAL;
-    rc |= sb_printf(b, "%s %s HTTP/1.1\r\n", req->method, req->path);
-    if (t->kind == XSC_HTTP_UNIX)
-        rc |= sb_printf(b, "Host: localhost\r\n");
-    else if (strchr(t->host, ':'))
-        rc |= sb_printf(b, "Host: [%s]:%s\r\n", t->host, t->port);
-    else
-        rc |= sb_printf(b, "Host: %s:%s\r\n", t->host, t->port);
-    rc |= sb_printf(b, "User-Agent: xsclient\r\nAccept: */*\r\nConnection: close\r\n");
-    for (const char *const *h = req->headers; h && *h; h++) {
-        if (!header_ok(*h))
-            return -EINVAL;
-        rc |= sb_add(b, *h, strlen(*h));
-        rc |= sb_add(b, "\r\n", 2);
-    }
-    int has_body = req->body != NULL;
-    if (has_body || !strcmp(req->method, "POST") || !strcmp(req->method, "PUT") ||
-        !strcmp(req->method, "PATCH"))
-        rc |= sb_printf(b, "Content-Length: %zu\r\n", has_body ? req->body_len : 0);
-    if (has_body)
-        rc |= sb_printf(b, "Content-Type: %s\r\n",
-                        req->content_type ? req->content_type : "application/json");
-    rc |= sb_add(b, "\r\n", 2);
-    return rc ? -ENOMEM : 0;
-}
-
-/* ---- reading the answer ---- */
-
-typedef struct reader {
-    const xsc_http_request_t *req;
-    xsc_http_response_t *resp;
-    size_t head_bytes;
-    int in_value; /* the last header callback was a value (a new field starts a header) */
-    int complete;
-    int cb_rc; /* what on_body returned when it stopped us */
-    int err;   /* our own failure inside a parser callback */
-    size_t body_cap;
-} reader_t;
-
-static int append(char **dst, const char *at, size_t len)
-{
-    size_t old = *dst ? strlen(*dst) : 0;
-    char *np = realloc(*dst, old + len + 1);
-    if (!np)
-        return -ENOMEM;
-    memcpy(np + old, at, len);
-    np[old + len] = '\0';
-    *dst = np;
-    return 0;
-}
-
-static int count_head(reader_t *r, size_t len)
-{
-    r->head_bytes += len;
-    if (r->head_bytes > MAX_HEADERS_BYTES) {
-        r->err = -EMSGSIZE;
-        snprintf(r->resp->error, sizeof r->resp->error, "the answer's headers exceed 64 KiB");
-        return -1;
-    }
-    return 0;
-}
-
-static int on_header_field(http_parser *p, const char *at, size_t len)
-{
-    reader_t *r = p->data;
-    xsc_http_response_t *resp = r->resp;
-    if (count_head(r, len))
-        return -1;
-    if (r->in_value || resp->n_headers == 0) {
-        xsc_http_header_t *nh = realloc(resp->headers, (resp->n_headers + 1) * sizeof *nh);
-        if (!nh) {
-            r->err = -ENOMEM;
-            return -1;
-        }
-        resp->headers = nh;
-        resp->headers[resp->n_headers++] = (xsc_http_header_t){0};
-        r->in_value = 0;
-    }
-    if (append(&resp->headers[resp->n_headers - 1].name, at, len)) {
-        r->err = -ENOMEM;
-        return -1;
-    }
-    return 0;
-}
-
-static int on_header_value(http_parser *p, const char *at, size_t len)
-{
-    reader_t *r = p->data;
-    xsc_http_response_t *resp = r->resp;
-    if (count_head(r, len))
-        return -1;
-    r->in_value = 1;
-    if (resp->n_headers == 0)
-        return 0;
-    if (append(&resp->headers[resp->n_headers - 1].value, at, len)) {
-        r->err = -ENOMEM;
-        return -1;
-    }
-    return 0;
-}
-
-static int on_headers_complete(http_parser *p)
-{
-    reader_t *r = p->data;
-    r->resp->status = p->status_code;
-    /* Only a success streams: an error's JSON body is for the caller to read. */
-    r->resp->streamed = r->req->on_body && p->status_code >= 200 && p->status_code < 300;
-    for (size_t i = 0; i < r->resp->n_headers; i++)
-        if (!r->resp->headers[i].value && append(&r->resp->headers[i].value, "", 0)) {
-            r->err = -ENOMEM;
-            return -1;
-        }
-    return 0;
-}
-
-static int on_body(http_parser *p, const char *at, size_t len)
-{
-    reader_t *r = p->data;
-    xsc_http_response_t *resp = r->resp;
-    if (resp->streamed) {
-        int rc = r->req->on_body(r->req->ud, at, len);
-        if (rc) {
-            r->cb_rc = rc;
-            return -1;
-        }
-        return 0;
-    }
-    if (resp->body_len + len > MAX_BODY) {
-        r->err = -EMSGSIZE;
-        snprintf(resp->error, sizeof resp->error, "the answer's body exceeds 256 MiB");
-        return -1;
-    }
-    if (resp->body_len + len + 1 > r->body_cap) {
-        size_t cap = r->body_cap ? r->body_cap : 4096;
-        while (cap < resp->body_len + len + 1)
-            cap *= 2;
-        char *np = realloc(resp->body, cap);
-        if (!np) {
-            r->err = -ENOMEM;
-            return -1;
-        }
-        resp->body = np;
-        r->body_cap = cap;
-    }
-    memcpy(resp->body + resp->body_len, at, len);
-    resp->body_len += len;
-    resp->body[resp->body_len] = '\0';
-    return 0;
-}
-
-static int on_message_complete(http_parser *p)
-{
-    reader_t *r = p->data;
-    /* An interim 1xx answer is not the answer; keep reading for the real one. */
-    if (p->status_code >= 100 && p->status_code < 200)
-        return 0;
-    r->complete = 1;
-    http_parser_pause(p, 1);
-    return 0;
-}
-
-/* Feeds n bytes (0 = end of stream) to the parser; 0, or the error that ends the request. */
-static int feed(http_parser *p, const http_parser_settings *s, reader_t *r, const char *buf,
-                size_t n)
-{
-    http_parser_execute(p, s, buf, n);
-    enum http_errno e = HTTP_PARSER_ERRNO(p);
-    if (e == HPE_OK || (e == HPE_PAUSED && r->complete))
-        return 0;
-    if (r->cb_rc)
-        return r->cb_rc;
-    if (r->err)
-        return r->err;
-    snprintf(r->resp->error, sizeof r->resp->error, "malformed answer: %s",
-             http_errno_description(e));
-    return -EPROTO;
-}
-
-static int read_answer(int fd, const xsc_http_request_t *req, xsc_http_response_t *resp)
-{
-    http_parser_settings settings;
-    http_parser_settings_init(&settings);
-    settings.on_header_field = on_header_field;
-    settings.on_header_value = on_header_value;
-    settings.on_headers_complete = on_headers_complete;
-    settings.on_body = on_body;
-    settings.on_message_complete = on_message_complete;
-    reader_t r = {.req = req, .resp = resp};
-    http_parser parser;
-    http_parser_init(&parser, HTTP_RESPONSE);
-    parser.data = &r;
     char buf[64 * 1024];
     size_t total = 0;
-    while (!r.complete) {
+    while (!a->complete) {
         ssize_t n = recv(fd, buf, sizeof buf, 0);
         if (n < 0 && errno == EINTR)
             continue;
@@ -503,11 +286,11 @@ static int read_answer(int fd, const xsc_http_request_t *req, xsc_http_response_
         if (n < 0)
             return -errno;
         if (n == 0) {
-            int rc = feed(&parser, &settings, &r, NULL, 0);
+            int rc = feed(a, NULL, 0);
             if (rc)
                 return rc;
-            if (!r.complete) {
-                snprintf(resp->error, sizeof resp->error, "%s",
+            if (!a->complete) {
+                snprintf(a->error, sizeof a->error, "%s",
                          total ? "the server hung up in the middle of its answer"
                                : "the server hung up without answering");
                 return -ECONNRESET;
@@ -515,17 +298,34 @@ static int read_answer(int fd, const xsc_http_request_t *req, xsc_http_response_
             break;
         }
         total += (size_t)n;
-        int rc = feed(&parser, &settings, &r, buf, (size_t)n);
+        int rc = feed(a, buf, (size_t)n);
         if (rc)
             return rc;
     }
     return 0;
 }
 
+/* Hands what the answer holds to the response, which then owns it. */
+static void take_answer(xs_http_answer_t *a, xsc_http_response_t *resp)
+{
+    resp->status = a->status;
+    resp->streamed = a->streamed;
+    resp->headers = a->headers;
+    resp->n_headers = a->n_headers;
+    resp->body = a->body.data;
+    resp->body_len = a->body.len;
+    snprintf(resp->error, sizeof resp->error, "%s", a->error);
+    a->headers = NULL;
+    a->n_headers = 0;
+    xs_buf_init(&a->body);
+}
+
 int xsc_http_request(const xsc_http_target_t *t, const xsc_http_request_t *req,
                      xsc_http_response_t *resp)
 {
-    strbuf_t head = {0};
+    xs_buf_t head = XS_BUF_INIT;
+    xs_http_answer_t answer;
+    xs_http_answer_init(&answer, MAX_HEADERS_BYTES, MAX_BODY, req->on_body, req->ud);
     int fd = -1;
     resp->error[0] = '\0';
     int rc = build_head(t, req, &head);
@@ -535,30 +335,32 @@ int xsc_http_request(const xsc_http_target_t *t, const xsc_http_request_t *req,
                                   : open_tcp(t, req->timeout_ms, &fd);
     if (rc)
         goto out;
-    rc = send_all(fd, head.p, head.len, req->timeout_ms);
+    rc = send_all(fd, head.data, head.len, req->timeout_ms);
     if (!rc && req->body && req->body_len)
         rc = send_all(fd, req->body, req->body_len, req->timeout_ms);
     if (rc == -EPIPE || rc == -ECONNRESET) {
         /* The server stopped listening to us; it may have said why before closing. */
         int send_rc = rc;
-        rc = read_answer(fd, req, resp);
-        if (rc || resp->status == 0)
+        rc = read_answer(fd, req, &answer);
+        if (rc || answer.status == 0)
             rc = send_rc;
     } else if (!rc) {
         /* No shutdown(SHUT_WR): some servers take a half-close for a vanished client. */
-        rc = read_answer(fd, req, resp);
+        rc = read_answer(fd, req, &answer);
     }
 out:
+    take_answer(&answer, resp);
+    xs_http_answer_close(&answer);
     if (fd >= 0)
         close(fd);
-    free(head.p);
+    xs_buf_free(&head);
     return rc;
 }
 
 const char *xsc_http_response_header(const xsc_http_response_t *resp, const char *name)
 {
     for (size_t i = 0; i < resp->n_headers; i++)
-        if (resp->headers[i].name && !strcasecmp(resp->headers[i].name, name))
+        if (resp->headers[i].key && !strcasecmp(resp->headers[i].key, name))
             return resp->headers[i].value;
     return NULL;
 }
@@ -568,7 +370,7 @@ void xsc_http_response_close(xsc_http_response_t *resp)
     if (!resp)
         return;
     for (size_t i = 0; i < resp->n_headers; i++) {
-        free(resp->headers[i].name);
+        free(resp->headers[i].key);
         free(resp->headers[i].value);
     }
     free(resp->headers);

@@ -1,8 +1,8 @@
 /*
  * A small blocking HTTP/1.1 client, just enough for xsclient to talk to xsd: one request per
  * connection (it sends "Connection: close"), over a Unix socket or TCP, with an idle timeout
- * on every wait. Responses are parsed with http-parser, so Content-Length, chunked and
- * close-delimited bodies all work. A caller that expects a long or endless body (an EXR, the
+ * on every wait. The request head and the answer's framing are proto/http_answer.h's (over
+ * http-parser), so Content-Length, chunked and close-delimited bodies all work. A caller that expects a long or endless body (an EXR, the
  * event stream, `log?follow=1`) gives a callback that sees the body of a 2xx answer as it
  * arrives; any other answer is buffered so the caller can read the JSON error in it.
  *
@@ -13,6 +13,9 @@
 #define XSC_HTTP_CLIENT_H
 
 #include <stddef.h>
+
+#include "proto/http.h"
+#include "proto/http_answer.h"
 
 typedef enum xsc_http_kind { XSC_HTTP_UNIX, XSC_HTTP_TCP } xsc_http_kind_t;
 
@@ -42,7 +45,7 @@ int xsc_http_target_parse(const char *s, xsc_http_target_t *t, const char **why)
 /* Receives the body of a 2xx answer piece by piece. Return 0 to go on; any other value stops
  * the transfer and becomes xsc_http_request's return value (use a positive value for "I have
  * what I need", a negative errno for a failure of your own). */
-typedef int (*xsc_http_body_cb)(void *ud, const char *data, size_t len);
+typedef xs_http_body_cb xsc_http_body_cb;
 
 typedef struct xsc_http_request {
     const char *method;         /* "GET", "POST", ... */
@@ -57,16 +60,11 @@ typedef struct xsc_http_request {
     void *ud;
 } xsc_http_request_t;
 
-typedef struct xsc_http_header {
-    char *name;
-    char *value;
-} xsc_http_header_t;
-
 /* Zero-initialise before xsc_http_request; release with xsc_http_response_close, also after
  * a failed request. */
 typedef struct xsc_http_response {
     int status; /* 0 until a status line arrived */
-    xsc_http_header_t *headers;
+    xs_http_kv_t *headers; /* names and values as sent */
     size_t n_headers;
     char *body; /* buffered body, NUL-terminated (not counted in body_len);
                    NULL when empty or when it went to on_body */

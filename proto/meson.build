@@ -11,6 +11,7 @@ proto_wire_sources = files(
   'fsutil.c',
   'buf.c',
   'http.c',
+  'http_answer.c',
   'args.c',
   'fields.c',
   'jsonpath.c',

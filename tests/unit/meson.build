@@ -11,6 +11,7 @@ unit_tests = {
   'test_exr' : proto_dep,
   'test_png' : proto_dep,
   'test_http' : proto_dep,
+  'test_http_answer' : proto_wire_dep,
   'test_job' : proto_dep,
   'test_batch' : proto_dep,
   'test_fields' : proto_dep,
