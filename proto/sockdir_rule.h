@@ -3,7 +3,7 @@
  * before it listens) and xsclient (client/http_client.c, once connected, before it sends
  * anything) both apply. Whoever can write a socket's folder can unlink the socket and bind
  * their own in its place, and the client would then send its jobs and token to them. libc
- * only, so the client links it without the rest of proto/.
+ * only, in the wire library.
  *
  * Every check sees the socket path's folder (its last '/'; "." when there is none):
  * - always: not writable by everyone, unless sticky (as /tmp is: there only a file's owner

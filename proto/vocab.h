@@ -9,7 +9,7 @@
  * strings appear only where text crosses an edge (JSON, SQL, argv), and are read there once
  * with xs_*_parse.
  *
- * libc only (proto_base_lib): xsclient links it too.
+ * libc only, in the wire library (proto_wire_dep) that all three binaries link.
  */
 #ifndef XS_PROTO_VOCAB_H
 #define XS_PROTO_VOCAB_H
