@@ -44,6 +44,21 @@ int xs_cli_args(const xs_args_spec_t *spec, int argc, char **argv, const char **
     return 0;
 }
 
+int xs_cli_args_one(const xs_args_spec_t *spec, int argc, char **argv, const char *what,
+                    const char **first)
+{
+    const char *pos[argc > 0 ? argc : 1];
+    int npos = 0;
+    int rc = xs_cli_args(spec, argc, argv, pos, &npos);
+    if (rc)
+        return rc;
+    if (npos > 1)
+        return xs_cli_fail("%s: more than one %s given (\"%s\" and \"%s\")", argv[0], what,
+                           pos[0], pos[1]);
+    *first = npos ? pos[0] : NULL;
+    return 0;
+}
+
 int xs_cli_is_input_error(int code)
 {
     return code == XS_EBAD_FILE || code == XS_EBAD_PATH || code == XS_ETOO_LARGE ||

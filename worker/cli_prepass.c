@@ -81,16 +81,9 @@ int xs_cli_prepass(int argc, char **argv)
     const xs_args_spec_t spec = {.prog = "xsworker prepass",
                                  .synopsis = "SCENE -o MAPS.exr [OPTION]...", .opts = opts,
                                  .max_pos = -1};
-    const char *pos[argc > 0 ? argc : 1];
-    int npos = 0;
-    int parsed = xs_cli_args(&spec, argc, argv, pos, &npos);
+    int parsed = xs_cli_args_one(&spec, argc, argv, "scene", &scene_path);
     if (parsed)
         return parsed == XS_ARGS_HELP ? XS_EXIT_OK : XS_EXIT_USAGE;
-    if (npos > 1)
-        return xs_cli_fail("prepass: more than one scene given (\"%s\" and \"%s\")", pos[0],
-                           pos[1]),
-               XS_EXIT_USAGE;
-    scene_path = npos ? pos[0] : NULL;
     if (!scene_path)
         return xs_cli_fail("prepass: no scene given (see xsworker prepass --help)"),
                XS_EXIT_USAGE;

@@ -62,15 +62,9 @@ static int parse_render_args(int argc, char **argv, render_args_t *a)
     };
     const xs_args_spec_t spec = {.prog = "xsworker render", .synopsis = "SCENE -o OUT.exr [OPTION]...",
                                  .opts = opts, .notes = render_notes, .max_pos = -1};
-    const char *pos[argc > 0 ? argc : 1];
-    int npos = 0;
-    int rc = xs_cli_args(&spec, argc, argv, pos, &npos);
+    int rc = xs_cli_args_one(&spec, argc, argv, "scene", &a->scene);
     if (rc)
         return rc;
-    if (npos > 1)
-        return xs_cli_fail("render: more than one scene given (\"%s\" and \"%s\")", pos[0],
-                           pos[1]);
-    a->scene = npos ? pos[0] : NULL;
 
     xs_error_t err = {0};
     double w[2];

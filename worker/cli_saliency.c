@@ -53,15 +53,9 @@ static int parse_saliency_args(int argc, char **argv, saliency_args_t *a)
         .opts = opts, .max_pos = -1,
         .notes = "Itti-Koch-Niebur saliency of an image: writes the channels xs.S, xs.I, xs.C, "
                  "xs.O\n(all in [0,1]).\n"};
-    const char *pos[argc > 0 ? argc : 1];
-    int npos = 0;
-    int rc = xs_cli_args(&spec, argc, argv, pos, &npos);
+    int rc = xs_cli_args_one(&spec, argc, argv, "image", &a->in);
     if (rc)
         return rc;
-    if (npos > 1)
-        return xs_cli_fail("saliency: more than one image given (\"%s\" and \"%s\")", pos[0],
-                           pos[1]);
-    a->in = npos ? pos[0] : NULL;
     if (!a->in)
         return xs_cli_fail("saliency: no image given (see xsworker saliency --help)");
     if (!a->out)

@@ -16,6 +16,10 @@ int xs_cli_fail(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Parses a subcommand's argv (argv[0] its name: "render") with proto/args.h. 0; XS_ARGS_HELP
  * after printing the help on stdout; or -1 after printing "xsworker: render: <error>". */
 int xs_cli_args(const xs_args_spec_t *spec, int argc, char **argv, const char **pos, int *npos);
+/* The same for a subcommand of at most one positional argument (what: "scene"), in *first
+ * (NULL when none was given). */
+int xs_cli_args_one(const xs_args_spec_t *spec, int argc, char **argv, const char *what,
+                    const char **first);
 
 /* Prints the world's precision warning (geometry.h), if any, as "xsworker: warning: ...". */
 struct xs_world;
