@@ -43,6 +43,7 @@ if fuzz_build
     dependencies : [cjson_dep, png_dep, exrcore_dep, m_dep, http_parser_dep])
   fuzz_worker_lib = static_library('xsworker_fuzz',
     files('../../worker/grid.c', '../../worker/serve_proto.c'), c_args : fuzz_cov_args,
+    include_directories : root_inc,
     dependencies : [cjson_dep, m_dep])
   fuzz_deps = {
     'proto' : fuzz_proto_dep,
