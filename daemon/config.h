@@ -16,7 +16,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#include "../proto/error.h"
+#include "proto/error.h"
 
 typedef struct xs_config {
     char *socket_path; /* Unix socket; NULL when disabled with `--socket none` */
@@ -87,8 +87,5 @@ int xs_config_load(xs_config_t *cfg, int argc, char **argv, bool *exit_now, xs_e
 
 /* Frees every string of cfg. */
 void xs_config_free(xs_config_t *cfg);
-
-/* The usage text. */
-const char *xs_config_usage(void);
 
 #endif

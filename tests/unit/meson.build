@@ -3,6 +3,7 @@
 # libraries the binaries ship.
 unit_tests = {
   'test_error' : proto_dep,
+  'test_args' : proto_dep,
   'test_vocab' : proto_dep,
   'test_scene' : proto_dep,
   'test_path' : proto_dep,
@@ -10,6 +11,7 @@ unit_tests = {
   'test_exr' : proto_dep,
   'test_png' : proto_dep,
   'test_http' : proto_dep,
+  'test_http_answer' : proto_wire_dep,
   'test_job' : proto_dep,
   'test_batch' : proto_dep,
   'test_fields' : proto_dep,
