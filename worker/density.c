@@ -23,6 +23,7 @@
 
 #include "grid.h"
 #include "noise.h"
+#include "workmeter.h"
 
 /* exp() argument cap for height_exp, so fog that grows with height stays finite. */
 #define HEIGHT_EXP_MAX_EXPONENT 700.0
@@ -50,6 +51,7 @@ struct xs_density_field {
     xs_grid_t *grid; /* grid */
     double scale;    /* grid */
     double scale_tight; /* > 0: bounds are refined by splitting, to within a fraction of this */
+    uint64_t cost_q;    /* xs_density_eval_cost_ns in quarter ns, for the work meter */
 };
 
 /* ---------------------------------------------------------------------------------------- */
@@ -186,6 +188,7 @@ int xs_density_field_new(const xs_density_t *desc, xs_density_field_t **out, xs_
         }
         break;
     }
+    f->cost_q = (uint64_t)llround(4.0 * xs_density_eval_cost_ns(f));
     *out = f;
     return 0;
 }
@@ -242,6 +245,9 @@ static double blobs_at(const xs_density_field_t *f, xs_vec3_t p)
 
 double xs_density_eval(const xs_density_field_t *f, xs_vec3_t p)
 {
+    xs_work_t *wk = xs_work_here();
+    wk->density++;
+    wk->density_q += f->cost_q;
     switch (f->type) {
     case XS_DENSITY_CONSTANT:
         return f->value;

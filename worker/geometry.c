@@ -17,6 +17,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "workmeter.h"
+
 enum { KIND_SPHERES, KIND_QUADS, KIND_MESH };
 
 typedef struct geom_info {
@@ -430,6 +432,7 @@ bool xs_geom_intersect(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double
 {
     if (!ray_ok(g, o, d, tmin, tmax))
         return false;
+    xs_work_here()->isect++;
     struct RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     struct RTCRayHit rh;
@@ -507,6 +510,7 @@ bool xs_geom_occluded(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double 
 {
     if (!ray_ok(g, o, d, tmin, tmax))
         return false;
+    xs_work_here()->occl++;
     struct RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     struct RTCRay r;

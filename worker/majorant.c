@@ -22,6 +22,7 @@
 #include <stdlib.h>
 
 #include "vec.h"
+#include "workmeter.h"
 
 /* Cells are grown by this fraction of their size when bounding the density. */
 #define CELL_PAD 1e-3
@@ -338,10 +339,12 @@ static inline double min3(const double v[3])
 bool xs_dda_next(xs_dda_t *w, double *t0, double *t1, double *sigma)
 {
     const xs_majorant_grid_t *g = w->g;
+    uint64_t cells = 0; /* the cells this call enters, for the work meter */
     while (!w->done) {
         double start = w->t, end;
         float s = sigma_at(g, w->cell);
         for (;;) {
+            cells++;
             double tn = min3(w->t_next);
             if (tn >= w->t_end) {
                 end = w->t_end;
@@ -372,8 +375,10 @@ bool xs_dda_next(xs_dda_t *w, double *t0, double *t1, double *sigma)
             *t0 = start;
             *t1 = end;
             *sigma = s;
+            xs_work_here()->dda += cells;
             return true;
         }
     }
+    xs_work_here()->dda += cells;
     return false;
 }

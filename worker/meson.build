@@ -1,5 +1,6 @@
 worker_sources = files(
   'density.c',
+  'workmeter.c',
   'noise.c',
   'grid.c',
   'majorant.c',
@@ -24,6 +25,7 @@ worker_sources = files(
   'parallel.c',
   'saliency.c',
   'prepass.c',
+  'cost.c',
   'cli_prepass.c',
   'tile.c',
   'cli_serve.c',
