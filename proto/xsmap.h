@@ -33,6 +33,11 @@
 #include "error.h"
 #include "vocab.h"
 
+/* The version of the prepass's cost model (worker/cost.h) that the maps' xs.cost channel and
+ * attributes follow, stored as xs.cost_model; bumped whenever the model or its weights change,
+ * so the daemon recomputes cached maps of another (daemon/prepass.c). */
+#define XS_COST_MODEL 2
+
 typedef struct xs_sampling {
     xs_mode_t mode;
     int max_spp, min_spp;

@@ -1,8 +1,9 @@
 /*
  * `xsworker prepass SCENE -o MAPS.exr [--reuse-depth OLD_MAPS.exr] [--png-dir DIR]
- *  [--threads N] [--pilot-spp N] [--scene-root DIR] [--quiet]`: the XS-map prepass of a scene, written as one EXR
+ *  [--threads N] [--pilot-spp N] [--cost-terms] [--scene-root DIR] [--quiet]`: the XS-map prepass of a scene, written as one EXR
  * (channels in prepass.h), optionally each map as a PNG in DIR (greyscale for X, heat maps for
  * S, XS and the conspicuity maps, tone-mapped colour for the snapshot and the estimate).
+ * --cost-terms adds the cost pilot's raw counts (cost.h), for fitting the cost model.
  */
 #include <errno.h>
 #include <stdio.h>
@@ -14,6 +15,7 @@
 #include "../proto/png.h"
 #include "cli.h"
 #include "cli_util.h"
+#include "cost.h"
 #include "prepass.h"
 
 static int write_pngs(const char *dir, const xs_image_t *m, xs_error_t *err)
@@ -64,7 +66,7 @@ int xs_cli_prepass(int argc, char **argv)
     const char *scene_path = NULL, *out = NULL, *reuse_path = NULL, *png_dir = NULL;
     const char *root = NULL;
     int threads = 0, pilot = 0;
-    bool quiet = false;
+    bool quiet = false, cost_terms = false;
     for (int i = 0; i < argc; i++) {
         const char *arg = argv[i], *val = i + 1 < argc ? argv[i + 1] : NULL;
         bool takes = !strcmp(arg, "-o") || !strcmp(arg, "--reuse-depth") ||
@@ -89,12 +91,14 @@ int xs_cli_prepass(int argc, char **argv)
             if (xs_cli_int(argv[++i], 2, 65535, &pilot))
                 return xs_cli_fail("prepass: --pilot-spp must be an integer in 2..65535"),
                        XS_EXIT_USAGE;
-        } else if (!strcmp(arg, "--quiet") || !strcmp(arg, "-q"))
+        } else if (!strcmp(arg, "--cost-terms"))
+            cost_terms = true;
+        else if (!strcmp(arg, "--quiet") || !strcmp(arg, "-q"))
             quiet = true;
         else if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
             printf("usage: xsworker prepass SCENE -o MAPS.exr [--reuse-depth OLD_MAPS.exr]\n"
-                   "         [--png-dir DIR] [--threads N] [--pilot-spp N] [--scene-root DIR]\n"
-                   "         [--quiet]\n");
+                   "         [--png-dir DIR] [--threads N] [--pilot-spp N] [--cost-terms]\n"
+                   "         [--scene-root DIR] [--quiet]\n");
             return XS_EXIT_OK;
         } else if (arg[0] == '-' && arg[1])
             return xs_cli_fail("prepass: unknown option %s (see xsworker prepass --help)", arg),
@@ -138,6 +142,10 @@ int xs_cli_prepass(int argc, char **argv)
         goto done;
     }
     rc = XS_EXIT_FAILED;
+    if (cost_terms && xs_cost_measure(world, maps, threads, true, &err)) {
+        xs_cli_fail("%s", err.message);
+        goto done;
+    }
     if (pilot && xs_prepass_pilot(world, maps, pilot, threads, &err)) {
         xs_cli_fail("%s", err.message);
         goto done;
@@ -149,9 +157,9 @@ int xs_cli_prepass(int argc, char **argv)
     if (!quiet)
         fprintf(stderr,
                 "xsworker: prepass %dx%d in %.3f s: depth+snapshot %.3f s%s, X %.3f s, "
-                "saliency %.3f s, combine %.3f s; %llu quadrature steps\n",
+                "cost pilot %.3f s, saliency %.3f s, combine %.3f s; %llu quadrature steps\n",
                 scene->film.width, scene->film.height, st.t_total, st.t_snapshot,
-                reuse ? " (reused)" : "", st.t_depth_x, st.t_saliency, st.t_combine,
+                reuse ? " (reused)" : "", st.t_depth_x, st.t_cost, st.t_saliency, st.t_combine,
                 (unsigned long long)st.quadrature_steps);
     rc = XS_EXIT_OK;
 done:

@@ -10,15 +10,13 @@
 #include <time.h>
 
 #include "../proto/png.h"
+#include "cost.h"
 #include "parallel.h"
 #include "render.h"
 #include "saliency.h"
 #include "snapshot.h"
 #include "../proto/xsmap.h"
 
-#ifndef XS_COST_PER_TAU
-#define XS_COST_PER_TAU 0.03
-#endif
 
 static double now(void)
 {
@@ -153,7 +151,7 @@ int xs_prepass_check(const xs_scene_t *scene, const xs_image_t *maps, xs_error_t
 typedef struct stage {
     const xs_world_t *w;
     xs_image_t *img;
-    int c_depth, c_x, c_cost, c_snap[3];
+    int c_depth, c_x, c_snap[3];
     _Atomic uint64_t steps;
 } stage_t;
 
@@ -172,8 +170,8 @@ static void row_snapshot(void *arg, int y)
     }
 }
 
-/* X and cost of one row, from the depth as stored (float), so that a reuse of the same depth
- * buffer gives the same bits as a fresh prepass. */
+/* X of one row, from the depth as stored (float), so that a reuse of the same depth buffer
+ * gives the same bits as a fresh prepass. */
 static void row_x(void *arg, int y)
 {
     stage_t *st = arg;
@@ -182,17 +180,14 @@ static void row_x(void *arg, int y)
     uint64_t steps = 0;
     for (int x = 0; x < img->width; x++) {
         double depth = *xs_image_at(img, st->c_depth, x, y);
-        double X = 1.0, cost = 1.0;
+        double X = 1.0;
         if (xs_media_any(&w->media)) {
             xs_v3 d = xs_camera_dir(&w->camera, x + 0.5, y + 0.5);
             xs_v3 tau = xs_media_tau_quadrature(&w->media, w->camera.eye, d,
                                                 isfinite(depth) ? depth : INFINITY, &steps);
             X = xs_luminance(xs_v3_exp_neg(tau));
-            cost += XS_COST_PER_TAU * fmin(100.0, xs_media_majorant_depth(&w->media, w->camera.eye, d,
-                                                          isfinite(depth) ? depth : INFINITY));
         }
         *xs_image_at(img, st->c_x, x, y) = (float)X;
-        *xs_image_at(img, st->c_cost, x, y) = (float)cost;
     }
     atomic_fetch_add(&st->steps, steps);
 }
@@ -284,7 +279,6 @@ int xs_prepass_run(const xs_world_t *w, const xs_image_t *reuse, int threads, xs
     stage_t st = {.w = w, .img = img};
     st.c_depth = xs_image_channel(img, XS_CH_DEPTH);
     st.c_x = xs_image_channel(img, XS_CH_X);
-    st.c_cost = xs_image_channel(img, XS_CH_COST);
     st.c_snap[0] = xs_image_channel(img, "snapshot.R");
     st.c_snap[1] = xs_image_channel(img, "snapshot.G");
     st.c_snap[2] = xs_image_channel(img, "snapshot.B");
@@ -297,6 +291,12 @@ int xs_prepass_run(const xs_world_t *w, const xs_image_t *reuse, int threads, xs
     ps->t_depth_x = now() - t0;
     ps->quadrature_steps = atomic_load(&st.steps);
     ps->primary_rays = reuse ? 0 : n;
+
+    /* The measured cost of a sample (cost.h). */
+    t0 = now();
+    if ((rc = xs_cost_measure(w, img, threads, false, err)))
+        goto fail;
+    ps->t_cost = now() - t0;
 
     /* Estimate E = X snapshot + (1 - X) F, then tone-mapped display values for saliency. */
     t0 = now();

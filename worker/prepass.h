@@ -11,11 +11,10 @@
  *   estimate  E = X * snapshot + (1 - X) * F with the airlight colour F (below)
  *   S         Itti-Koch-Niebur saliency of the tone-mapped estimate, with conspicuity maps
  *   XS        0.5 X + 0.5 S (the paper's XS-map; renders recombine with their own weights)
- *   cost      relative cost of one sample, 1 + 0.03 min(tau_maj, 100), tau_maj the optical
- *             depth of the majorant along the primary ray (the tentative collisions tracking
- *             pays): what the farm's tiler balances, times spp. The constant was fitted on
- *             the road and balls_a scenes with tests/bench/bench_tiles (per-tile time per unit
- *             of cost within 0.64..1.15 of the mean on road, against 0.69..1.49 for spp alone)
+ *   cost      modelled CPU nanoseconds of one camera sample at the pixel, measured by the
+ *             cost pilot (cost.h): the work the pixel's first sample does, counted, with
+ *             fixed weights; with the attributes it sets (xs.cost_model, the per-pixel and
+ *             light-path costs), what the farm's tiler balances
  *
  * The airlight F is the radiance an optically thick medium would show if lit, unshadowed, by
  * every light as seen from its box centre c, with single scattering by an isotropic phase
@@ -28,8 +27,9 @@
  * and applies the sRGB curve.
  *
  * With a previous prepass (reuse), depth and snapshot are taken from it and X onwards
- * recomputed, without intersecting any geometry: valid only for the same geometry, camera,
- * film and lights, which is checked through the hashes stored in the maps.
+ * recomputed without primary rays: valid only for the same geometry, camera, film and
+ * lights, which is checked through the hashes stored in the maps. The cost pilot does trace
+ * paths (a medium change changes what samples cost).
  */
 #ifndef XS_WORKER_PREPASS_H
 #define XS_WORKER_PREPASS_H
@@ -56,6 +56,7 @@
 typedef struct xs_prepass_stats {
     /* seconds: depth and snapshot (one primary ray each pixel), X, saliency, estimate and XS */
     double t_snapshot, t_depth_x, t_saliency, t_combine, t_total;
+    double t_cost; /* the cost pilot (cost.h) */
     uint64_t quadrature_steps; /* medium evaluations spent on the X-map */
     uint64_t primary_rays;     /* 0 when depth was reused */
 } xs_prepass_stats_t;
