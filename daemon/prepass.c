@@ -69,6 +69,10 @@ static bool maps_fit(const xs_prepass_t *p, const xs_image_t *m, const char *ful
         return false;
     if (xs_image_channel(m, "xs.X") < 0 || xs_image_channel(m, "xs.S") < 0)
         return false;
+    /* Maps of another cost model would tile by another measure of time: trace afresh. */
+    const xs_image_attr_t *cm = xs_image_get_attr(m, "xs.cost_model");
+    if (!cm || cm->type != XS_ATTR_INT || cm->i != XS_COST_MODEL)
+        return false;
     if (p->o.mode == XS_MODE_XS_ADAPTIVE) {
         const xs_image_attr_t *pa = xs_image_get_attr(m, "xs.pilot_spp");
         if (xs_image_channel(m, "xs.var") < 0 || !pa || pa->type != XS_ATTR_INT ||

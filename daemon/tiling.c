@@ -6,12 +6,14 @@
 #include "tiling.h"
 
 #include <dirent.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
 #include "../proto/exr.h"
+#include "../proto/lightsum.h"
 
 typedef struct job {
     uv_work_t work;
@@ -45,6 +47,56 @@ static void clear_tiles(const char *dir)
     closedir(d);
 }
 
+uint64_t xs_tiling_light_paths(double rate, double min_paths, uint64_t samples)
+{
+    if (!(rate > 0))
+        return 0;
+    double n = rate * (double)samples;
+    double floor_n = fmin((double)samples, min_paths);
+    return n >= floor_n ? (uint64_t)llround(n) : (uint64_t)fmax(1.0, floor_n);
+}
+
+static double attr_double(const xs_image_t *m, const char *name)
+{
+    const xs_image_attr_t *a = xs_image_get_attr(m, name);
+    return a && a->type == XS_ATTR_DOUBLE ? a->d : 0.0;
+}
+
+void xs_tiling_cost(const xs_image_t *maps, const uint16_t *spp, int width, int height,
+                    float *cost, xs_tiling_cost_info_t *info)
+{
+    size_t n = (size_t)width * (size_t)height;
+    xs_tiling_cost_info_t local = {0};
+    xs_tiling_cost_info_t *in = info ? info : &local;
+    memset(in, 0, sizeof *in);
+    int cc = maps ? xs_image_channel(maps, "xs.cost") : -1;
+    const float *c = cc >= 0 ? maps->data[cc] : NULL;
+    const xs_image_attr_t *ma = maps ? xs_image_get_attr(maps, "xs.cost_model") : NULL;
+    in->model = c && ma && ma->type == XS_ATTR_INT ? (int)ma->i : 0;
+    double pixel_ns = in->model ? attr_double(maps, "xs.cost_pixel_ns") : 0.0;
+    for (size_t i = 0; i < n; i++) {
+        cost[i] = (float)((double)spp[i] * (c ? c[i] : 1.0f) + pixel_ns);
+        in->samples += spp[i];
+    }
+    if (!in->model)
+        return;
+    in->light_paths = xs_tiling_light_paths(attr_double(maps, "xs.light_rate"),
+                                            attr_double(maps, "xs.light_min_paths"),
+                                            in->samples);
+    double path_ns = attr_double(maps, "xs.cost_light_path_ns");
+    for (int s = 0; in->light_paths && s < XS_LIGHTSUM_SHARES; s++) {
+        /* Share s is paths [n s / 4, n (s + 1) / 4), as worker/lighttrace.c splits them. */
+        uint64_t a = in->light_paths * (uint64_t)s / XS_LIGHTSUM_SHARES;
+        uint64_t b = in->light_paths * (uint64_t)(s + 1) / XS_LIGHTSUM_SHARES;
+        int ax, ay;
+        xs_lightsum_anchor(width, height, s, &ax, &ay);
+        double share_ns = (double)(b - a) * path_ns;
+        size_t i = (size_t)ay * (size_t)width + (size_t)ax;
+        cost[i] = (float)((double)cost[i] + share_ns);
+        in->light_ns += share_ns;
+    }
+}
+
 static void work(uv_work_t *w)
 {
     job_t *j = w->data;
@@ -62,7 +114,6 @@ static void work(uv_work_t *w)
         goto done;
     }
     clear_tiles(j->dir);
-    const float *ccost = NULL;
     if (s->mode == XS_MODE_GOLD) {
         xs_spp_map(s, NULL, NULL, n, NULL, spp);
     } else {
@@ -73,7 +124,7 @@ static void work(uv_work_t *w)
             goto done;
         }
         int cx = xs_image_channel(maps, "xs.X"), cs = xs_image_channel(maps, "xs.S");
-        int cc = xs_image_channel(maps, "xs.cost"), cv = xs_image_channel(maps, "xs.var");
+        int cv = xs_image_channel(maps, "xs.var");
         if (maps->width != W || maps->height != H || maps->x0 || maps->y0 || maps->x1 != W ||
             maps->y1 != H || cx < 0 || cs < 0 ||
             (s->mode == XS_MODE_XS_ADAPTIVE && cv < 0)) {
@@ -86,11 +137,8 @@ static void work(uv_work_t *w)
         const xs_image_attr_t *pa = xs_image_get_attr(maps, "xs.pilot_spp");
         xs_spp_map_mode(s, maps->data[cx], maps->data[cs], cv >= 0 ? maps->data[cv] : NULL,
                         pa && pa->type == XS_ATTR_INT ? (int)pa->i : -1, W, H, XS, spp);
-        if (cc >= 0)
-            ccost = maps->data[cc];
     }
-    for (size_t i = 0; i < n; i++)
-        cost[i] = (float)spp[i] * (ccost ? ccost[i] : 1.0f);
+    xs_tiling_cost(maps, spp, W, H, cost, NULL);
     if ((j->rc = xs_tiler_split(cost, W, H, j->o.k, XS_TILER_MIN_SIZE, &j->tiles, &j->n,
                                 &err))) {
         snprintf(j->error, sizeof j->error, "tiling: %s", err.message);
