@@ -34,6 +34,7 @@ unit_tests = {
   'test_xsmap' : worker_dep,
   'test_serve_proto' : worker_dep,
   'test_prepass' : worker_dep,
+  'test_cost' : [worker_dep, daemon_dep],
   'test_metrics' : worker_dep,
   'test_filter' : worker_dep,
   'test_vdp_calib' : worker_dep,
