@@ -4,13 +4,19 @@
  * step does (daemon/tiling.c) for both tilers and times the tiles with the real renderer.
  *
  *   bench_tiles --worker XSWORKER --scene SCENE.json --maps MAPS.exr [--name NAME]
+ *               [--base-maps OLD_MAPS.exr] [--terms FILE.csv]
  *               [--mode xs|x|s] [--max-spp N] [--min-spp N] [--workers 2,3]
  *               [--tiles-per-worker 4] [--tile-reps 3] [--tmp DIR]
  *
- * 1. The per-pixel cost is what the daemon balances: spp(p) from proto/xsmap.h's xs_spp_map
- *    (the maps' xs.X and xs.S, the job's sampling) times the prepass's xs.cost (1 if absent).
+ * 1. The per-pixel cost is what the daemon balances: daemon/tiling.h's xs_tiling_cost of the
+ *    maps, that is spp(p) from proto/xsmap.h's xs_spp_map (the maps' xs.X and xs.S, the job's
+ *    sampling) times the prepass's measured xs.cost, plus the per-pixel cost and the light
+ *    shares at their anchors. --base-maps: maps made by an earlier xsworker (before the
+ *    measured cost model), whose cost map (spp x its xs.cost) is tiled and judged beside it
+ *    on the same rendered tiles: before and after in one run, with one renderer and clock.
  * 2. For each W in --workers, K = tiles-per-worker x W tiles, cut by xs_tiler_split (what xsd
- *    dispatches) and by xs_tiler_equal_area (the uniform grid), both in dispatch order.
+ *    dispatches; with --base-maps also of the base cost map) and by xs_tiler_equal_area (the
+ *    uniform grid), all in dispatch order.
  * 3. Every distinct tile is rendered --tile-reps times by `xsworker render --tile X0,Y0,X1,Y1
  *    --threads 1` (one thread: one farm worker, which xsd starts with --threads 1). Its time
  *    is the least CPU time (user + system, from wait4) of those processes minus the least
@@ -21,9 +27,13 @@
  *    load, against a few % for CPU time). The clock-based figure is kept as a check: the
  *    least xs.render_seconds (the worker's own wall clock around the render) of the same
  *    processes, with which the whole simulation is repeated in one line.
- *    How well the cost map predicts time: over all tiles rendered, each tile's seconds per
- *    unit of cost relative to the pooled ratio (1 = exactly as predicted), min and max; the
- *    same for its samples alone (spp without xs.cost) and its area, for comparison.
+ *    How well the cost map predicts time: over all tiles rendered, each tile's predicted
+ *    over actual CPU time relative to the pooled ratio (sum of predictions over sum of
+ *    times; 1 = exactly as predicted), min and max, and every tile's value; the same for the
+ *    base cost map, the samples alone and the area, for comparison. --terms appends one CSV
+ *    row per rendered tile with its CPU time and its summed work counts (the maps must come
+ *    from `xsworker prepass --cost-terms`), which is what tests/bench/cost_fit.py fits the
+ *    cost model's weights on.
  * 4. Dispatch is simulated as xsd does it: W workers start together, tiles go out largest
  *    (estimated cost) first, each to the worker that is free first. Makespan is when the
  *    last worker finishes; a worker's busy time is the sum of its tiles' times; max/mean
@@ -45,8 +55,10 @@
 #include <unistd.h>
 
 #include "../../proto/exr.h"
+#include "../../proto/lightsum.h"
 #include "../../proto/xsmap.h"
 #include "tiler.h"
+#include "tiling.h"
 
 extern char **environ;
 
@@ -55,15 +67,26 @@ extern char **environ;
 /* The clocks a tile is timed with. */
 enum { TIME_CPU, TIME_RENDER_WALL, N_TIMES };
 
+/* The predictors of a tile's time that are judged. */
+enum { PRED_COST, PRED_BASE, PRED_SAMPLES, PRED_AREA, N_PRED };
+static const char *const pred_name[N_PRED] = {"cost map", "base cost map", "samples alone",
+                                              "area"};
+
+/* The work terms of --terms: camera samples, pixels, then (camera and light paths together)
+ * closest-hit rays, shadow rays, majorant cells, density ns, and light paths. */
+#define N_TERMS 7
+static const char *const term_name[N_TERMS] = {"samples", "pixels", "isect", "occl",
+                                               "dda", "density_ns", "light_paths"};
+
 typedef struct rendered {
     int x0, y0, x1, y1;
-    double cost;             /* the tile's sum of the cost map */
-    double samples;          /* its sum of spp */
+    double pred[N_PRED];     /* sums over the tile */
+    double terms[N_TERMS];
     double seconds[N_TIMES]; /* CPU beyond the 1-pixel process; xs.render_seconds (least) */
 } rendered_t;
 
 typedef struct opts {
-    const char *worker, *scene, *maps, *name, *tmp;
+    const char *worker, *scene, *maps, *name, *tmp, *base_maps, *terms;
     xs_sampling_t sampling;
     int workers[MAX_W];
     int n_workers;
@@ -84,7 +107,11 @@ static int n_renders;
 static double wall_sum, cpu_sum; /* over every tile process, for the overhead figure */
 static double base_cpu;          /* least CPU time of a 1-pixel render */
 static const uint16_t *spp_map;  /* the frame's spp, for the tiles' sample counts */
-static int frame_w;
+static const float *cost_maps[2]; /* the cost maps tiled: measured, base (or NULL) */
+static const float *term_ch[4];   /* per-sample isect, occl, dda, density_ns, or NULL */
+static double lt_terms[4];        /* the same per light path */
+static uint64_t light_paths;      /* the frame's */
+static int frame_w, frame_h;
 
 static double now(void)
 {
@@ -98,6 +125,7 @@ static void usage(void)
     fprintf(stderr,
             "usage: bench_tiles --worker XSWORKER --scene SCENE.json --maps MAPS.exr "
             "[--name NAME]\n"
+            "                   [--base-maps OLD_MAPS.exr] [--terms FILE.csv]\n"
             "                   [--mode xs|x|s] [--max-spp N] [--min-spp N] [--workers 2,3]\n"
             "                   [--tiles-per-worker 4] [--tile-reps 3] [--tmp DIR]\n");
     exit(2);
@@ -138,6 +166,10 @@ static void parse_args(int argc, char **argv, opts_t *o)
             o->maps = v;
         } else if (!strcmp(a, "--name")) {
             o->name = v;
+        } else if (!strcmp(a, "--base-maps")) {
+            o->base_maps = v;
+        } else if (!strcmp(a, "--terms")) {
+            o->terms = v;
         } else if (!strcmp(a, "--tmp")) {
             o->tmp = v;
         } else if (!strcmp(a, "--mode")) {
@@ -284,13 +316,29 @@ static int render_tile(const opts_t *o, const xs_tile_rect_t *t, const rendered_
         cache = c;
         cap_cache = cap;
     }
-    double samples = 0;
-    for (int y = t->y0; y < t->y1; y++)
-        for (int x = t->x0; x < t->x1; x++)
-            samples += spp_map[(size_t)y * frame_w + x];
     rendered_t *e = &cache[n_cache++];
-    *e = (rendered_t){.x0 = t->x0, .y0 = t->y0, .x1 = t->x1, .y1 = t->y1, .cost = t->cost,
-                      .samples = samples};
+    *e = (rendered_t){.x0 = t->x0, .y0 = t->y0, .x1 = t->x1, .y1 = t->y1};
+    for (int y = t->y0; y < t->y1; y++)
+        for (int x = t->x0; x < t->x1; x++) {
+            size_t i = (size_t)y * frame_w + x;
+            double spp = spp_map[i];
+            for (int k = 0; k < 2; k++)
+                e->pred[PRED_COST + k] += cost_maps[k] ? cost_maps[k][i] : 0.0;
+            e->pred[PRED_SAMPLES] += spp;
+            e->terms[0] += spp;
+            for (int k = 0; k < 4 && term_ch[0]; k++)
+                e->terms[2 + k] += spp * term_ch[k][i];
+        }
+    e->pred[PRED_AREA] = (double)(t->x1 - t->x0) * (double)(t->y1 - t->y0);
+    e->terms[1] = e->pred[PRED_AREA];
+    for (int s = 0; s < XS_LIGHTSUM_SHARES; s++)
+        if (xs_lightsum_carries(frame_w, frame_h, s, t->x0, t->y0, t->x1, t->y1)) {
+            double paths = (double)(light_paths * (uint64_t)(s + 1) / XS_LIGHTSUM_SHARES -
+                                    light_paths * (uint64_t)s / XS_LIGHTSUM_SHARES);
+            e->terms[6] += paths;
+            for (int k = 0; k < 4; k++)
+                e->terms[2 + k] += paths * lt_terms[k];
+        }
     e->seconds[TIME_CPU] = best_cpu > base_cpu ? best_cpu - base_cpu : 0;
     e->seconds[TIME_RENDER_WALL] = best_render;
     *out = e;
@@ -333,32 +381,55 @@ static int simulate(const opts_t *o, const xs_tile_rect_t *tiles, size_t n, int 
     return 0;
 }
 
-/* The predictor of a tile's time: 0 its cost, 1 its samples, 2 its area. */
-static double predictor(const rendered_t *r, int which)
+/* A tile's prediction over its CPU time, relative to the pooled ratio (sum of predictions
+ * over sum of times): 1 for a perfect predictor; 0 for a tile that took no time. */
+static double pred_ratio(const rendered_t *r, int which)
 {
-    return which == 0 ? r->cost
-           : which == 1 ? r->samples
-                        : (double)(r->x1 - r->x0) * (double)(r->y1 - r->y0);
-}
-
-/* Seconds (CPU clock) per unit of a predictor of each rendered tile relative to the pooled
- * ratio: min and max (both 1 for a perfect predictor). */
-static void cost_fit(int which, double *lo, double *hi)
-{
-    double ts = 0, cs = 0;
+    double ts = 0, ps = 0;
     for (size_t i = 0; i < n_cache; i++) {
         ts += cache[i].seconds[TIME_CPU];
-        cs += predictor(&cache[i], which);
+        ps += cache[i].pred[which];
     }
+    double t = r->seconds[TIME_CPU];
+    return t > 0 && ps > 0 ? (r->pred[which] / t) / (ps / ts) : 0;
+}
+
+/* Min and max of pred_ratio over every rendered tile. */
+static void cost_fit(int which, double *lo, double *hi)
+{
     *lo = *hi = 0;
-    for (size_t i = 0; i < n_cache && ts > 0 && cs > 0; i++) {
-        double c = predictor(&cache[i], which);
-        double r = c > 0 ? (cache[i].seconds[TIME_CPU] / c) / (ts / cs) : 0;
+    for (size_t i = 0; i < n_cache; i++) {
+        double r = pred_ratio(&cache[i], which);
         if (i == 0 || r < *lo)
             *lo = r;
         if (i == 0 || r > *hi)
             *hi = r;
     }
+}
+
+/* --terms: one row per rendered tile. */
+static int write_terms(const opts_t *o)
+{
+    FILE *f = fopen(o->terms, "a");
+    if (!f) {
+        fprintf(stderr, "bench_tiles: cannot open %s: %s\n", o->terms, strerror(errno));
+        return 1;
+    }
+    if (ftell(f) == 0) {
+        fprintf(f, "scene,x0,y0,x1,y1,cpu_s");
+        for (int k = 0; k < N_TERMS; k++)
+            fprintf(f, ",%s", term_name[k]);
+        fprintf(f, "\n");
+    }
+    for (size_t i = 0; i < n_cache; i++) {
+        const rendered_t *r = &cache[i];
+        fprintf(f, "%s,%d,%d,%d,%d,%.6f", o->name, r->x0, r->y0, r->x1, r->y1,
+                r->seconds[TIME_CPU]);
+        for (int k = 0; k < N_TERMS; k++)
+            fprintf(f, ",%.6g", r->terms[k]);
+        fprintf(f, "\n");
+    }
+    return fclose(f) ? 1 : 0;
 }
 
 static double ratio(double a, double b) { return b > 0 ? a / b : 0; }
@@ -380,109 +451,201 @@ static void json_sim(const char *what, const sim_t *s)
            ratio(s->max_busy, s->mean_busy), s->time_spread, s->cost_spread);
 }
 
+/* Reads maps and checks they are a full frame with xs.X and xs.S. */
+static xs_image_t *read_maps(const char *path)
+{
+    xs_error_t err = {0};
+    xs_image_t *m = NULL;
+    if (xs_exr_read(path, &m, &err)) {
+        fprintf(stderr, "bench_tiles: %s\n", err.message);
+        return NULL;
+    }
+    if (xs_image_channel(m, "xs.X") < 0 || xs_image_channel(m, "xs.S") < 0 || m->x0 || m->y0 ||
+        m->x1 != m->width || m->y1 != m->height) {
+        fprintf(stderr, "bench_tiles: %s is not a full map with xs.X and xs.S\n", path);
+        xs_image_free(m);
+        return NULL;
+    }
+    return m;
+}
+
+static double attr_d(const xs_image_t *m, const char *name)
+{
+    const xs_image_attr_t *a = xs_image_get_attr(m, name);
+    return a && a->type == XS_ATTR_DOUBLE ? a->d : 0.0;
+}
+
+enum { TILING_BALANCED, TILING_BASE, TILING_EQUAL, N_TILINGS };
+static const char *const tiling_name[N_TILINGS] = {"balanced", "base-bal.", "equal-area"};
+static const char *const tiling_json[N_TILINGS] = {"balanced", "balanced_base", "equal_area"};
+
 int main(int argc, char **argv)
 {
     opts_t o;
     parse_args(argc, argv, &o);
     xs_error_t err = {0};
-    xs_image_t *maps = NULL;
-    if (xs_exr_read(o.maps, &maps, &err)) {
-        fprintf(stderr, "bench_tiles: %s\n", err.message);
+    xs_image_t *maps = read_maps(o.maps), *base = NULL;
+    if (!maps || (o.base_maps && !(base = read_maps(o.base_maps))))
         return 1;
-    }
-    int cx = xs_image_channel(maps, "xs.X"), cs = xs_image_channel(maps, "xs.S");
-    int cc = xs_image_channel(maps, "xs.cost");
     int W = maps->width, H = maps->height;
-    if (cx < 0 || cs < 0 || maps->x0 || maps->y0 || maps->x1 != W || maps->y1 != H) {
-        fprintf(stderr, "bench_tiles: %s is not a full map with xs.X and xs.S\n", o.maps);
+    if (base && (base->width != W || base->height != H)) {
+        fprintf(stderr, "bench_tiles: %s is %dx%d, %s %dx%d\n", o.base_maps, base->width,
+                base->height, o.maps, W, H);
         return 1;
     }
     size_t n = (size_t)W * H;
-    uint16_t *spp = malloc(n * sizeof *spp);
-    float *cost = malloc(n * sizeof *cost);
-    if (!spp || !cost) {
+    uint16_t *spp = malloc(n * sizeof *spp), *spp_base = malloc(n * sizeof *spp_base);
+    float *cost = malloc(n * sizeof *cost), *cost_base = malloc(n * sizeof *cost_base);
+    if (!spp || !cost || !spp_base || !cost_base) {
         fprintf(stderr, "bench_tiles: out of memory\n");
         return 1;
     }
+    int cx = xs_image_channel(maps, "xs.X"), cs = xs_image_channel(maps, "xs.S");
     xs_spp_map(&o.sampling, maps->data[cx], maps->data[cs], n, NULL, spp);
-    spp_map = spp;
-    frame_w = W;
-    uint64_t samples = 0;
-    for (size_t i = 0; i < n; i++) {
-        cost[i] = (float)spp[i] * (cc >= 0 ? maps->data[cc][i] : 1.0f);
-        samples += spp[i];
+    xs_tiling_cost_info_t info;
+    xs_tiling_cost(maps, spp, W, H, cost, &info);
+    if (base) {
+        /* The base maps' spp should be the new ones' (same X and S); their own is used for
+         * their own cost map, exactly as the base daemon would have. */
+        int bx = xs_image_channel(base, "xs.X"), bs = xs_image_channel(base, "xs.S");
+        xs_spp_map(&o.sampling, base->data[bx], base->data[bs], n, NULL, spp_base);
+        xs_tiling_cost(base, spp_base, W, H, cost_base, NULL);
+        if (memcmp(spp, spp_base, n * sizeof *spp))
+            fprintf(stderr, "bench_tiles: note: the base maps give other spp than the new\n");
     }
-    printf("%s: %dx%d, mode %s, max %d spp, %.2f spp mean, cost map %s\n", o.name, W, H,
-           xs_mode_name(o.sampling.mode), o.sampling.max_spp, (double)samples / (double)n,
-           cc >= 0 ? "spp x xs.cost" : "spp (no xs.cost)");
+    spp_map = spp;
+    cost_maps[0] = cost;
+    cost_maps[1] = base ? cost_base : NULL;
+    frame_w = W;
+    frame_h = H;
+    light_paths = info.light_paths;
+    static const char *const tn[4] = {"xs.cost.isect", "xs.cost.occl", "xs.cost.dda",
+                                      "xs.cost.density_ns"};
+    static const char *const ltn[4] = {"xs.cost.lt_isect", "xs.cost.lt_occl", "xs.cost.lt_dda",
+                                       "xs.cost.lt_density_ns"};
+    for (int k = 0; k < 4; k++) {
+        int c = xs_image_channel(maps, tn[k]);
+        term_ch[k] = c >= 0 ? maps->data[c] : NULL;
+        lt_terms[k] = attr_d(maps, ltn[k]);
+    }
+    if (o.terms && !term_ch[0]) {
+        fprintf(stderr, "bench_tiles: --terms needs maps from xsworker prepass --cost-terms\n");
+        return 1;
+    }
+    double light_share = 0;
+    for (size_t i = 0; i < n; i++)
+        light_share += cost[i];
+    light_share = light_share > 0 ? info.light_ns / light_share : 0;
+    printf("%s: %dx%d, mode %s, max %d spp, %.2f spp mean, cost model %d%s; %llu light paths "
+           "(%.1f%% of the predicted time, on the tiles of the 4 anchors)\n",
+           o.name, W, H, xs_mode_name(o.sampling.mode), o.sampling.max_spp,
+           (double)info.samples / (double)n, info.model,
+           base ? ", base maps given" : "", (unsigned long long)info.light_paths,
+           100.0 * light_share);
     if (measure_base(&o))
         return 1;
 
-    sim_t sims[MAX_W][N_TIMES][2]; /* [run][clock][balanced, equal-area] */
+    sim_t sims[MAX_W][N_TIMES][N_TILINGS]; /* [run][clock][tiling] */
     int k_of[MAX_W];
     for (int r = 0; r < o.n_workers; r++) {
         int w = o.workers[r], k = o.per_worker * w;
         k_of[r] = k;
-        xs_tile_rect_t *tb = NULL, *te = NULL;
-        size_t nb = 0, ne = 0;
-        if (xs_tiler_split(cost, W, H, k, XS_TILER_MIN_SIZE, &tb, &nb, &err) ||
-            xs_tiler_equal_area(cost, W, H, k, XS_TILER_MIN_SIZE, &te, &ne, &err)) {
+        xs_tile_rect_t *tl[N_TILINGS] = {0};
+        size_t nt[N_TILINGS] = {0};
+        if (xs_tiler_split(cost, W, H, k, XS_TILER_MIN_SIZE, &tl[TILING_BALANCED],
+                           &nt[TILING_BALANCED], &err) ||
+            (base && xs_tiler_split(cost_base, W, H, k, XS_TILER_MIN_SIZE, &tl[TILING_BASE],
+                                    &nt[TILING_BASE], &err)) ||
+            xs_tiler_equal_area(cost, W, H, k, XS_TILER_MIN_SIZE, &tl[TILING_EQUAL],
+                                &nt[TILING_EQUAL], &err)) {
             fprintf(stderr, "bench_tiles: tiler: %s\n", err.message);
             return 1;
         }
         for (int c = 0; c < N_TIMES; c++)
-            if (simulate(&o, tb, nb, w, c, &sims[r][c][0]) ||
-                simulate(&o, te, ne, w, c, &sims[r][c][1]))
-                return 1;
-        const sim_t *b = &sims[r][TIME_CPU][0], *e = &sims[r][TIME_CPU][1];
+            for (int t = 0; t < N_TILINGS; t++)
+                if (tl[t] && simulate(&o, tl[t], nt[t], w, c, &sims[r][c][t]))
+                    return 1;
+        const sim_t *b = &sims[r][TIME_CPU][TILING_BALANCED];
+        const sim_t *e = &sims[r][TIME_CPU][TILING_EQUAL];
         printf("  W = %d, K = %d (tile CPU seconds):\n", w, k);
-        print_sim("balanced", b);
-        print_sim("equal-area", e);
-        printf("    balanced makespan = %.3f x equal-area's (ideal total/W: %.3f s); by the "
-               "render's wall clock instead: %.3f x\n",
-               ratio(b->makespan, e->makespan), b->mean_busy,
-               ratio(sims[r][TIME_RENDER_WALL][0].makespan,
-                     sims[r][TIME_RENDER_WALL][1].makespan));
-        free(tb);
-        free(te);
+        for (int t = 0; t < N_TILINGS; t++)
+            if (tl[t])
+                print_sim(tiling_name[t], &sims[r][TIME_CPU][t]);
+        printf("    balanced makespan = %.3f x ideal (total/W %.3f s), %.3f x equal-area's",
+               ratio(b->makespan, b->mean_busy), b->mean_busy, ratio(b->makespan, e->makespan));
+        if (base) {
+            const sim_t *bb = &sims[r][TIME_CPU][TILING_BASE];
+            printf("; base: %.3f x ideal, %.3f x equal-area's", ratio(bb->makespan, bb->mean_busy),
+                   ratio(bb->makespan, e->makespan));
+        }
+        printf("; by the render's wall clock: %.3f x equal-area's\n",
+               ratio(sims[r][TIME_RENDER_WALL][TILING_BALANCED].makespan,
+                     sims[r][TIME_RENDER_WALL][TILING_EQUAL].makespan));
+        for (int t = 0; t < N_TILINGS; t++)
+            free(tl[t]);
     }
-    double fit_lo[3], fit_hi[3];
-    for (int p = 0; p < 3; p++)
+    double fit_lo[N_PRED], fit_hi[N_PRED];
+    for (int p = 0; p < N_PRED; p++)
         cost_fit(p, &fit_lo[p], &fit_hi[p]);
     double overhead_wall = n_renders ? wall_sum / n_renders : 0;
     double overhead_cpu = n_renders ? cpu_sum / n_renders : 0;
     printf("  %zu distinct tiles x %d renders; the 1-pixel process (start, scene load, BVH, EXR"
            " write) costs %.3f CPU s, subtracted; mean tile process %.3f s wall, %.3f s CPU\n",
            n_cache, o.reps, base_cpu, overhead_wall, overhead_cpu);
-    printf("  how well each predicts a tile's CPU time (seconds per unit, min to max, relative"
-           " to the pooled ratio; 1 to 1 is perfect):\n"
-           "    cost map (spp x xs.cost) %.2f to %.2f, samples alone %.2f to %.2f, area %.2f to "
-           "%.2f\n",
-           fit_lo[0], fit_hi[0], fit_lo[1], fit_hi[1], fit_lo[2], fit_hi[2]);
+    printf("  how well each predicts a tile's CPU time (predicted / actual relative to the pooled"
+           " ratio, min to max; 1 to 1 is perfect):\n   ");
+    for (int p = 0; p < N_PRED; p++)
+        if (p != PRED_BASE || base)
+            printf(" %s %.2f to %.2f%s", pred_name[p], fit_lo[p], fit_hi[p],
+                   p + 1 < N_PRED ? "," : "\n");
+    for (int p = 0; p < 2; p++) {
+        if (p == PRED_BASE && !base)
+            continue;
+        printf("    each tile, %s:", pred_name[p]);
+        for (size_t i = 0; i < n_cache; i++)
+            printf(" %.2f", pred_ratio(&cache[i], p));
+        printf("\n");
+    }
+    if (o.terms && write_terms(&o)) {
+        fprintf(stderr, "bench_tiles: cannot write %s\n", o.terms);
+        return 1;
+    }
     printf("{\"scene\":\"%s\",\"width\":%d,\"height\":%d,\"mode\":\"%s\",\"max_spp\":%d,"
            "\"method\":\"simulation: each tile rendered %d times by xsworker render --tile "
            "--threads 1, its time the least CPU time minus a 1-pixel render's; greedy "
            "largest-first dispatch to W workers simulated\","
-           "\"distinct_tiles\":%zu,\"base_cpu_s\":%.4f,"
-           "\"time_per_cost\":[%.4f,%.4f],\"time_per_sample\":[%.4f,%.4f],"
-           "\"time_per_pixel\":[%.4f,%.4f],\"runs\":[",
+           "\"distinct_tiles\":%zu,\"base_cpu_s\":%.4f,\"cost_model\":%d,\"light_paths\":%llu,"
+           "\"pred_over_actual\":{",
            o.name, W, H, xs_mode_name(o.sampling.mode), o.sampling.max_spp, o.reps, n_cache,
-           base_cpu, fit_lo[0], fit_hi[0], fit_lo[1], fit_hi[1], fit_lo[2], fit_hi[2]);
+           base_cpu, info.model, (unsigned long long)info.light_paths);
+    static const char *const pj[N_PRED] = {"cost", "base_cost", "samples", "area"};
+    for (int p = 0; p < N_PRED; p++)
+        printf("%s\"%s\":[%.4f,%.4f]", p ? "," : "", pj[p], base || p != PRED_BASE ? fit_lo[p] : 0,
+               base || p != PRED_BASE ? fit_hi[p] : 0);
+    printf("},\"runs\":[");
     for (int r = 0; r < o.n_workers; r++) {
-        const sim_t *b = &sims[r][TIME_CPU][0], *e = &sims[r][TIME_CPU][1];
-        printf("%s{\"workers\":%d,\"k\":%d,", r ? "," : "", o.workers[r], k_of[r]);
-        json_sim("balanced", b);
-        putchar(',');
-        json_sim("equal_area", e);
-        printf(",\"makespan_ratio\":%.4f,\"makespan_ratio_render_wall\":%.4f}",
-               ratio(b->makespan, e->makespan),
-               ratio(sims[r][TIME_RENDER_WALL][0].makespan,
-                     sims[r][TIME_RENDER_WALL][1].makespan));
+        printf("%s{\"workers\":%d,\"k\":%d", r ? "," : "", o.workers[r], k_of[r]);
+        for (int t = 0; t < N_TILINGS; t++) {
+            if (t == TILING_BASE && !base)
+                continue;
+            putchar(',');
+            json_sim(tiling_json[t], &sims[r][TIME_CPU][t]);
+        }
+        const sim_t *b = &sims[r][TIME_CPU][TILING_BALANCED];
+        const sim_t *e = &sims[r][TIME_CPU][TILING_EQUAL];
+        printf(",\"makespan_over_ideal\":%.4f,\"makespan_ratio\":%.4f,"
+               "\"makespan_ratio_render_wall\":%.4f}",
+               ratio(b->makespan, b->mean_busy), ratio(b->makespan, e->makespan),
+               ratio(sims[r][TIME_RENDER_WALL][TILING_BALANCED].makespan,
+                     sims[r][TIME_RENDER_WALL][TILING_EQUAL].makespan));
     }
     printf("]}\n");
     free(spp);
+    free(spp_base);
     free(cost);
+    free(cost_base);
     free(cache);
     xs_image_free(maps);
+    xs_image_free(base);
     return 0;
 }
