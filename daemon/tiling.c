@@ -84,13 +84,14 @@ void xs_tiling_cost(const xs_image_t *maps, const uint16_t *spp, int width, int 
                                             attr_double(maps, "xs.light_min_paths"),
                                             in->samples);
     double path_ns = attr_double(maps, "xs.cost_light_path_ns");
+    double fixed_ns = attr_double(maps, "xs.cost_light_share_ns");
     for (int s = 0; in->light_paths && s < XS_LIGHTSUM_SHARES; s++) {
         /* Share s is paths [n s / 4, n (s + 1) / 4), as worker/lighttrace.c splits them. */
         uint64_t a = in->light_paths * (uint64_t)s / XS_LIGHTSUM_SHARES;
         uint64_t b = in->light_paths * (uint64_t)(s + 1) / XS_LIGHTSUM_SHARES;
         int ax, ay;
         xs_lightsum_anchor(width, height, s, &ax, &ay);
-        double share_ns = (double)(b - a) * path_ns;
+        double share_ns = (double)(b - a) * path_ns + fixed_ns;
         size_t i = (size_t)ay * (size_t)width + (size_t)ax;
         cost[i] = (float)((double)cost[i] + share_ns);
         in->light_ns += share_ns;

@@ -43,7 +43,7 @@ typedef struct xs_tiling_cost_info {
  * The per-pixel cost the tiler balances, in modelled CPU ns (worker/cost.h), into cost
  * (width x height): cost(p) = spp(p) x xs.cost(p) + xs.cost_pixel_ns, and the anchor pixel of
  * each light-tracing share (proto/lightsum.h) also carries that share's paths times
- * xs.cost_light_path_ns, since the tile holding it traces them. maps NULL (gold: no prepass):
+ * xs.cost_light_path_ns plus xs.cost_light_share_ns, since the tile holding it traces them. maps NULL (gold: no prepass):
  * spp alone; maps without xs.cost_model (made before the model): spp x xs.cost, or spp.
  * info may be NULL.
  */

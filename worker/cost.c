@@ -20,19 +20,28 @@
 #include "render.h"
 #include "workmeter.h"
 
-#define COST_SAMPLE_NS 300.0  /* a camera sample beyond its rays and lookups */
-#define COST_ISECT_NS 250.0   /* a closest-hit ray (Embree and the hit's shading set-up) */
-#define COST_OCCL_NS 150.0    /* a shadow ray */
-#define COST_DDA_NS 5.0       /* a majorant cell walked */
-#define COST_DENSITY 1.0      /* times density.h's modelled cost of the lookups */
-#define COST_PIXEL_NS 400.0   /* a tile's pixel whatever its spp */
-#define COST_LT_PATH_NS 300.0 /* a light path beyond its rays and lookups */
+/* Fitted on 200 tiles of the five scenes (tests/bench/COST_RESULTS.md, section 1); a weight
+ * the fit wanted negative was dropped (0): a camera sample's own overhead goes with its
+ * first ray, a light path's with its rays. */
+#define COST_SAMPLE_NS 0.0        /* a camera sample beyond its rays and lookups */
+#define COST_ISECT_NS 211.3       /* a closest-hit ray (Embree and the hit's shading set-up) */
+#define COST_OCCL_NS 565.0        /* a shadow ray (with the light sample that aims it) */
+#define COST_DDA_NS 60.3          /* a majorant cell walked (and the tentative collisions) */
+#define COST_DENSITY 2.348        /* times density.h's modelled cost of the lookups */
+#define COST_PIXEL_NS 1345.6      /* a tile's pixel whatever its spp (depth AOV ray, EXR) */
+#define COST_LT_PATH_NS 0.0       /* a light path beyond its rays and lookups */
+#define COST_SHARE_PIXEL_NS 259.1 /* a light share, per film pixel (its full-film image) */
 
 /* Light paths the pilot traces (their mean work is what a share's paths cost). */
 #define COST_LT_PILOT 8192
 
-/* Camera samples per pixel the pilot traces: samples 0..COST_PILOT_SPP-1 of stream 0. */
+/* The pilot traces one pixel of every COST_PILOT_STRIDE x COST_PILOT_STRIDE block, its
+ * samples 0..COST_PILOT_SPP-1 of stream 0, and gives the block that pixel's cost. A tile of
+ * the minimum 8 x 8 pixels still holds 16 such pixels, and a sample's cost varies by about
+ * 30% about its mean (balls_a), so a tile of 1000 pixels is predicted within about 2% for
+ * a quarter of the pilot's work at every pixel. */
 #define COST_PILOT_SPP 1
+#define COST_PILOT_STRIDE 2
 
 double xs_cost_sample_ns(const xs_cost_terms_t *t)
 {
@@ -48,6 +57,11 @@ double xs_cost_light_path_ns(const xs_cost_terms_t *t)
 
 double xs_cost_pixel_ns(void) { return COST_PIXEL_NS; }
 
+double xs_cost_light_share_ns(int width, int height)
+{
+    return COST_SHARE_PIXEL_NS * (double)width * (double)height;
+}
+
 static xs_cost_terms_t terms_of(const xs_work_t *d, double n)
 {
     return (xs_cost_terms_t){(double)d->isect / n, (double)d->occl / n, (double)d->dda / n,
@@ -56,31 +70,58 @@ static xs_cost_terms_t terms_of(const xs_work_t *d, double n)
 
 typedef struct pilot {
     const xs_world_t *w;
-    int width;
+    int width, height;
     float *cost;
     float *term[4]; /* NULL unless terms were asked for */
 } pilot_t;
 
-static void row_cost(void *arg, int y)
+/* The pixel of block (bx, by) the pilot traces: a fixed pseudo-random one of the block, so
+ * that no regular structure of the image lines up with the pilot's grid. */
+static void block_pixel(const pilot_t *p, int bx, int by, int *x, int *y)
+{
+    uint32_t h = (uint32_t)bx * 0x9e3779b1u ^ (uint32_t)by * 0x85ebca77u;
+    h ^= h >> 15;
+    h *= 0x2c1b3c6du;
+    h ^= h >> 12;
+    int k = (int)(h % (COST_PILOT_STRIDE * COST_PILOT_STRIDE));
+    int x0 = bx * COST_PILOT_STRIDE, y0 = by * COST_PILOT_STRIDE;
+    *x = x0 + k % COST_PILOT_STRIDE;
+    *y = y0 + k / COST_PILOT_STRIDE;
+    if (*x >= p->width)
+        *x = p->width - 1;
+    if (*y >= p->height)
+        *y = p->height - 1;
+}
+
+static void block_row(void *arg, int by)
 {
     pilot_t *p = arg;
     xs_path_stats_t st = {0};
-    for (int x = 0; x < p->width; x++) {
+    int nbx = (p->width + COST_PILOT_STRIDE - 1) / COST_PILOT_STRIDE;
+    for (int bx = 0; bx < nbx; bx++) {
+        int px, py;
+        block_pixel(p, bx, by, &px, &py);
         /* Counters are this thread's own: the difference is this pixel's work exactly. */
         xs_work_t a = *xs_work_here(), b, d;
         for (int i = 0; i < COST_PILOT_SPP; i++)
-            (void)xs_render_sample(p->w, x, y, i, 0, &st);
+            (void)xs_render_sample(p->w, px, py, i, 0, &st);
         b = *xs_work_here();
         xs_work_diff(&b, &a, &d);
         xs_cost_terms_t t = terms_of(&d, COST_PILOT_SPP);
-        size_t i = (size_t)y * (size_t)p->width + (size_t)x;
-        p->cost[i] = (float)xs_cost_sample_ns(&t);
-        if (p->term[0]) {
-            p->term[0][i] = (float)t.isect;
-            p->term[1][i] = (float)t.occl;
-            p->term[2][i] = (float)t.dda;
-            p->term[3][i] = (float)t.density_ns;
-        }
+        float c = (float)xs_cost_sample_ns(&t);
+        for (int y = by * COST_PILOT_STRIDE; y < (by + 1) * COST_PILOT_STRIDE && y < p->height;
+             y++)
+            for (int x = bx * COST_PILOT_STRIDE;
+                 x < (bx + 1) * COST_PILOT_STRIDE && x < p->width; x++) {
+                size_t i = (size_t)y * (size_t)p->width + (size_t)x;
+                p->cost[i] = c;
+                if (p->term[0]) {
+                    p->term[0][i] = (float)t.isect;
+                    p->term[1][i] = (float)t.occl;
+                    p->term[2][i] = (float)t.dda;
+                    p->term[3][i] = (float)t.density_ns;
+                }
+            }
     }
 }
 
@@ -121,7 +162,7 @@ static int light_pilot(const xs_world_t *w, int threads, xs_cost_terms_t *t, xs_
 int xs_cost_measure(const xs_world_t *w, xs_image_t *maps, int threads, bool terms,
                     xs_error_t *err)
 {
-    pilot_t p = {.w = w, .width = maps->width};
+    pilot_t p = {.w = w, .width = maps->width, .height = maps->height};
     int rc = channel(maps, "xs.cost", &p.cost, err);
     static const char *const names[4] = {"xs.cost.isect", "xs.cost.occl", "xs.cost.dda",
                                          "xs.cost.density_ns"};
@@ -129,7 +170,8 @@ int xs_cost_measure(const xs_world_t *w, xs_image_t *maps, int threads, bool ter
         rc = channel(maps, names[k], &p.term[k], err);
     if (rc)
         return rc;
-    xs_parallel_rows(maps->height, threads, row_cost, &p);
+    xs_parallel_rows((maps->height + COST_PILOT_STRIDE - 1) / COST_PILOT_STRIDE, threads,
+                     block_row, &p);
 
     xs_cost_terms_t lt;
     if ((rc = light_pilot(w, threads, &lt, err)))
@@ -141,6 +183,8 @@ int xs_cost_measure(const xs_world_t *w, xs_image_t *maps, int threads, bool ter
     xs_image_set_attr_double(maps, "xs.cost_pixel_ns", xs_cost_pixel_ns());
     xs_image_set_attr_double(maps, "xs.cost_light_path_ns",
                              w->lt.on ? xs_cost_light_path_ns(&lt) : 0.0);
+    xs_image_set_attr_double(maps, "xs.cost_light_share_ns",
+                             w->lt.on ? xs_cost_light_share_ns(maps->width, maps->height) : 0.0);
     xs_image_set_attr_double(maps, "xs.light_rate", rate);
     xs_image_set_attr_double(maps, "xs.light_min_paths", w->lt.on ? XS_LT_MIN_PATHS : 0.0);
     if (terms) {

@@ -73,10 +73,11 @@ static const char *const pred_name[N_PRED] = {"cost map", "base cost map", "samp
                                               "area"};
 
 /* The work terms of --terms: camera samples, pixels, then (camera and light paths together)
- * closest-hit rays, shadow rays, majorant cells, density ns, and light paths. */
-#define N_TERMS 7
-static const char *const term_name[N_TERMS] = {"samples", "pixels", "isect", "occl",
-                                               "dda", "density_ns", "light_paths"};
+ * closest-hit rays, shadow rays, majorant cells, density ns, and light paths, and the film
+ * pixels of the light shares carried (each share writes a full-film image). */
+#define N_TERMS 8
+static const char *const term_name[N_TERMS] = {"samples", "pixels", "isect", "occl", "dda",
+                                               "density_ns", "light_paths", "share_pixels"};
 
 typedef struct rendered {
     int x0, y0, x1, y1;
@@ -336,6 +337,7 @@ static int render_tile(const opts_t *o, const xs_tile_rect_t *t, const rendered_
             double paths = (double)(light_paths * (uint64_t)(s + 1) / XS_LIGHTSUM_SHARES -
                                     light_paths * (uint64_t)s / XS_LIGHTSUM_SHARES);
             e->terms[6] += paths;
+            e->terms[7] += (double)frame_w * (double)frame_h;
             for (int k = 0; k < 4; k++)
                 e->terms[2 + k] += paths * lt_terms[k];
         }

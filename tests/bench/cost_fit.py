@@ -6,7 +6,8 @@
 Each row of the CSV files (bench_tiles --terms, with maps from `xsworker prepass --cost-terms`)
 is one rendered tile: its least CPU time over a few processes, less a 1-pixel process, and the
 work its pixels' samples and light paths do, summed from the cost pilot's counts (camera
-samples, pixels, closest-hit rays, shadow rays, majorant cells, density ns, light paths).
+samples, pixels, closest-hit rays, shadow rays, majorant cells, density ns, light paths, and
+the film pixels of the light shares it traces).
 
 The fit is the least-squares solution of cpu_s = sum_k w_k term_k in relative error (each row
 divided by its time), with non-negative weights (a term whose weight comes out negative is
@@ -19,7 +20,8 @@ No numpy: the normal equations are small and solved by Gaussian elimination.
 import csv
 import sys
 
-TERMS = ["samples", "pixels", "isect", "occl", "dda", "density_ns", "light_paths"]
+TERMS = ["samples", "pixels", "isect", "occl", "dda", "density_ns", "light_paths",
+         "share_pixels"]
 
 
 def solve(a, b):

@@ -139,7 +139,7 @@ static void test_combination(void)
     /* The combination is affine in the counts, and each operation costs something. */
     xs_cost_terms_t z = {0}, a = {2, 3, 10, 100}, b = {1, 0, 5, 50}, ab = {3, 3, 15, 150};
     double c0 = xs_cost_sample_ns(&z);
-    XS_CHECK(c0 > 0);
+    XS_CHECK(c0 >= 0);
     XS_CHECK_NEAR(xs_cost_sample_ns(&ab) - c0,
                   (xs_cost_sample_ns(&a) - c0) + (xs_cost_sample_ns(&b) - c0), 1e-9);
     xs_cost_terms_t unit[4] = {{.isect = 1}, {.occl = 1}, {.dda = 1}, {.density_ns = 1}};
@@ -251,6 +251,7 @@ static xs_image_t *fake_maps(int w, int h, bool model)
         xs_image_set_attr_int(m, "xs.cost_model", XS_COST_MODEL);
         xs_image_set_attr_double(m, "xs.cost_pixel_ns", 7.0);
         xs_image_set_attr_double(m, "xs.cost_light_path_ns", 3.0);
+        xs_image_set_attr_double(m, "xs.cost_light_share_ns", 11.0);
         xs_image_set_attr_double(m, "xs.light_rate", 0.5);
         xs_image_set_attr_double(m, "xs.light_min_paths", 10.0);
     }
@@ -271,7 +272,8 @@ static void test_tiling_cost(void)
     XS_CHECK_INT(info.model, XS_COST_MODEL);
     XS_CHECK_INT(info.samples, total);
     XS_CHECK_INT(info.light_paths, xs_tiling_light_paths(0.5, 10.0, total));
-    XS_CHECK_NEAR(info.light_ns, 3.0 * (double)info.light_paths, 1e-6);
+    XS_CHECK_NEAR(info.light_ns, 3.0 * (double)info.light_paths + 11.0 * XS_LIGHTSUM_SHARES,
+                  1e-6);
     bool anchor[W * H] = {0};
     double light = 0;
     for (int s = 0; s < XS_LIGHTSUM_SHARES; s++) {
