@@ -8,13 +8,17 @@
 #     --reps runs per W. The rendering phase alone (the job's timings.rendering) is shown too,
 #     and, as the yardstick of what the machine gives two threads at that moment, the same
 #     frame by `xsworker render --maps --threads 1` and `--threads 2` without the farm.
-#  2. Balanced against equal-area tiles on road and balls_a (256x192, xs, 16 spp): xsd has no
-#     switch for the equal-area tiler, so bench_tiles (bench_tiles.c) simulates it from the
-#     maps `xsworker prepass` makes: both tilings of the daemon's cost map for K = 4 x W,
-#     W = 2 and 3, each tile rendered by `xsworker render --tile --threads 1` for its real
-#     cost (least CPU time of --tile-reps processes, less that of a 1-pixel render; CPU time
-#     because a shared machine's clock also counts waiting for a core), then greedy
-#     largest-first dispatch to W workers simulated: makespan, max/mean busy.
+#  2. Balanced against equal-area tiles on every scene of scenes/ (256x192, xs, 16 spp): xsd
+#     has no switch for the equal-area tiler, so bench_tiles (bench_tiles.c) simulates it from
+#     the maps `xsworker prepass` makes: both tilings of the daemon's cost map for K = 4 x W,
+#     W = 2, 3, 4 and 8 (--tile-workers), each tile rendered by `xsworker render --tile
+#     --threads 1` for its real cost (least CPU time of --tile-reps processes, less that of a
+#     1-pixel render; CPU time because a shared machine's clock also counts waiting for a
+#     core), then greedy largest-first dispatch to W workers simulated: makespan against the
+#     ideal total/W and against equal-area tiles. Before and after in the same run: the maps
+#     of the base xsworker (--base, or built from --base-commit, the commit before the
+#     measured cost model) are tiled and judged beside the current ones on the same rendered
+#     tiles: each tile's predicted/actual CPU time relative to the pooled ratio, min and max.
 #  3. The API under load while a job renders (xsd --workers 2 on 127.0.0.1 with a token):
 #     submit latency (POST /v1/jobs until its 201, curl's time_total, 50 submits) and
 #     `wrk -t 2 -c 16 -d 5s` against GET /v1/jobs/{id} (requests per second, p50/p99).
@@ -27,7 +31,8 @@
 # of output is one JSON object with every figure. Exit 0, 1 when a step fails, 2 on bad usage.
 #
 #   farm.sh [--scale F] [--reps N] [--tile-reps N] [--jobs N] [--wrk-seconds S]
-#           [--parts 1,2,3,4] [--keep]
+#           [--parts 1,2,3,4] [--scenes "road balls_a ..."] [--tile-workers 2,3,4,8]
+#           [--base XSWORKER | --base-commit C] [--keep]
 #
 # Run it through meson: `ninja -C build bench-farm`, or
 # `meson test -C build --benchmark --suite bench -v farm`.
@@ -47,11 +52,16 @@ n_jobs=1000
 wrk_seconds=5
 parts=1,2,3,4
 keep=0
+tile_scenes=
+tile_workers=2,3,4,8
+base=
+base_commit=91e1b6a # the last commit before issue 17's measured cost model
 
 usage() {
     cat <<'EOF'
 usage: farm.sh [--scale F] [--reps N] [--tile-reps N] [--jobs N] [--wrk-seconds S]
-               [--parts 1,2,3,4] [--keep]
+               [--parts 1,2,3,4] [--scenes "road balls_a ..."] [--tile-workers 2,3,4,8]
+               [--base XSWORKER | --base-commit C] [--keep]
 
   --scale F        multiply the films' width and height in parts 1 and 2 by F (1)
   --reps N         runs per worker count in part 1; the best counts (3)
@@ -59,6 +69,11 @@ usage: farm.sh [--scale F] [--reps N] [--tile-reps N] [--jobs N] [--wrk-seconds 
   --jobs N         queued jobs in part 4 (1000)
   --wrk-seconds S  duration of the wrk run in part 3 (5)
   --parts L        which parts to run (1,2,3,4)
+  --scenes "A B"   part 2's scenes (every scenes/*.json)
+  --tile-workers L part 2's worker counts W, K = 4 x W (2,3,4,8)
+  --base X         part 2's before: this xsworker's maps (default: built from --base-commit
+                   into BUILD/bench-farm/base-src, once)
+  --base-commit C  the commit to build it from (91e1b6a)
   --keep           keep the temporary folder (daemon logs, maps) and print its path
 
 Environment: XSD, XSWORKER, BENCH_TILES, JSONTOOL, XS_SOURCE_ROOT, XS_BUILD_ROOT (meson sets
@@ -74,6 +89,10 @@ while [ $# -gt 0 ]; do
     --jobs) n_jobs=${2:-}; shift 2 ;;
     --wrk-seconds) wrk_seconds=${2:-}; shift 2 ;;
     --parts) parts=${2:-}; shift 2 ;;
+    --scenes) tile_scenes=${2:-}; shift 2 ;;
+    --tile-workers) tile_workers=${2:-}; shift 2 ;;
+    --base) base=${2:-}; shift 2 ;;
+    --base-commit) base_commit=${2:-}; shift 2 ;;
     --keep) keep=1; shift ;;
     -h | --help) usage; exit 0 ;;
     *) usage >&2; exit 2 ;;
@@ -286,26 +305,65 @@ if has_part 1; then
 fi
 
 # ---------------------------------------------------------------------------------------------
-# 2. Balanced against equal-area tiles (simulation from measured tile times).
+# 2. Balanced against equal-area tiles (simulation from measured tile times), before and after.
 if has_part 2; then
+    if [ -z "$base" ]; then
+        wt=$BUILD/bench-farm/base-src
+        if [ ! -x "$wt/build/worker/xsworker" ]; then
+            mkdir -p "$BUILD/bench-farm"
+            git -C "$SRC" rev-parse --verify -q "$base_commit^{commit}" >/dev/null ||
+                die "part 2: no commit $base_commit in $SRC (give --base XSWORKER)"
+            rm -rf "$wt"
+            git -C "$SRC" worktree add --detach "$wt" "$base_commit" >"$BUILD/bench-farm/base-build.log" 2>&1 ||
+                die "part 2: git worktree failed: $(tail -3 "$BUILD/bench-farm/base-build.log")"
+            { meson setup "$wt/build" "$wt" --buildtype=release && ninja -C "$wt/build" worker/xsworker; } \
+                >>"$BUILD/bench-farm/base-build.log" 2>&1 ||
+                die "part 2: building $base_commit failed: see $BUILD/bench-farm/base-build.log"
+        fi
+        base=$wt/build/worker/xsworker
+    fi
+    [ -x "$base" ] || die "part 2: no base xsworker at $base"
+    if [ -z "$tile_scenes" ]; then
+        tile_scenes=$(cd "$SRC/scenes" && ls *.json | sed 's/\.json$//' | tr '\n' ' ')
+    fi
     echo
-    echo "2. balanced vs equal-area tiles: ${p2_w}x${p2_h}, xs, 16 spp, K = 4 x W; method: SIMULATION --"
+    echo "2. balanced vs equal-area tiles: ${p2_w}x${p2_h}, xs, 16 spp, K = 4 x W, W = $tile_workers; method: SIMULATION --"
     echo "   each tile rendered $tile_reps times by xsworker render --tile --threads 1, its time the least CPU"
     echo "   time of those processes minus a 1-pixel render's, then greedy largest-first dispatch to W"
-    echo "   workers simulated (xsd cannot dispatch equal-area tiles)"
+    echo "   workers simulated (xsd cannot dispatch equal-area tiles); before = the maps of $base"
+    # Scenes with asset files (statue's mesh) find them beside the copies.
+    cp -r "$SRC/scenes/assets" "$WORK/" 2>/dev/null
     tiles_json=
-    for s in road balls_a; do
+    summary=
+    for s in $tile_scenes; do
         scene="$WORK/${s}_${p2_w}x${p2_h}.json"
         film_copy "$SRC/scenes/$s.json" "$p2_w" "$p2_h" "$scene" || die "part 2: cannot write $scene"
         "$XSWORKER" prepass "$scene" -o "$WORK/${s}_maps.exr" >"$WORK/${s}_prepass.log" 2>&1 ||
             die "part 2: xsworker prepass $s failed: $(tail -3 "$WORK/${s}_prepass.log")"
+        "$base" prepass "$scene" -o "$WORK/${s}_base_maps.exr" >"$WORK/${s}_base_prepass.log" 2>&1 ||
+            die "part 2: base xsworker prepass $s failed: $(tail -3 "$WORK/${s}_base_prepass.log")"
         out=$("$BENCH_TILES" --worker "$XSWORKER" --scene "$scene" --maps "$WORK/${s}_maps.exr" \
-            --name "$s" --mode xs --max-spp 16 --workers 2,3 --tiles-per-worker 4 \
+            --base-maps "$WORK/${s}_base_maps.exr" \
+            --name "$s" --mode xs --max-spp 16 --workers "$tile_workers" --tiles-per-worker 4 \
             --tile-reps "$tile_reps" --tmp "$WORK") ||
             die "part 2: bench_tiles $s failed"
         printf '%s\n' "$out" | sed '$d' | sed 's/^/   /'
-        tiles_json="$tiles_json${tiles_json:+,}$(printf '%s\n' "$out" | tail -1)"
+        j=$(printf '%s\n' "$out" | tail -1)
+        tiles_json="$tiles_json${tiles_json:+,}$j"
+        summary="$summary$(printf '%s' "$j" | python3 -c '
+import json, sys
+d = json.load(sys.stdin)
+p = d["pred_over_actual"]
+runs = " ".join("W=%d %.3f/%.3f/%.3f" % (r["workers"], r["makespan_over_ideal"],
+                r["makespan_ratio"], r["balanced_base"]["makespan_s"] / r["equal_area"]["makespan_s"])
+                for r in d["runs"])
+print("   %-8s predicted/actual before %.2f..%.2f, after %.2f..%.2f | makespan/ideal, /equal-area, base/equal-area: %s"
+      % (d["scene"], p["base_cost"][0], p["base_cost"][1], p["cost"][0], p["cost"][1], runs))')
+"
     done
+    echo
+    echo "   summary (CPU time per tile, predicted/actual relative to the pooled ratio; makespans simulated):"
+    printf '%s' "$summary"
     json_tiles="[$tiles_json]"
 fi
 
