@@ -2,7 +2,8 @@
 # xsworker prepass and the selective modes end to end: maps and PNGs written; rendering with
 # --maps from a separate prepass equals rendering in one go, bit for bit, also by tiles; x and s
 # equal xs with weights (1,0) and (0,1); gold equals xs with XS = 1 everywhere; xs-adaptive
-# spends the budget xs would; --reuse-depth refuses another camera.
+# spends the budget xs would; --reuse-depth refuses another camera; the maps are the same on
+# 1 and 2 threads.
 . "$(dirname "$0")/lib.sh"
 
 write_scene() { # write_scene FILE EYE_X SIGMA_S
@@ -38,6 +39,19 @@ for ch in depth xs.X xs.S xs.XS xs.I xs.C xs.O xs.cost snapshot.R estimate.G; do
     grep -q "^channel $ch " "$TMP/maps.txt" || fail "maps lack channel $ch"
 done
 grep -q "^attr xs.hash_camera " "$TMP/maps.txt" || fail "maps lack the camera hash"
+grep -q "^attr xs.cost_model " "$TMP/maps.txt" || fail "maps lack the cost model"
+
+# The maps, measured cost included, do not depend on the thread count: every channel bit for
+# bit and every attribute but the timings (issue 17).
+for t in 1 2; do
+    expect_ok "prepass --threads $t" "$W" prepass "$TMP/scene.json" -o "$TMP/maps_t$t.exr" \
+        --threads "$t" --pilot-spp 2 --quiet
+    "$EXRTOOL" stat "$TMP/maps_t$t.exr" | grep -v '_seconds ' >"$TMP/maps_t$t.txt"
+done
+expect_ok "prepass 1 thread equals 2" "$EXRTOOL" same "$TMP/maps_t1.exr" "$TMP/maps_t2.exr"
+expect_ok "prepass 2 threads equals 1" "$EXRTOOL" same "$TMP/maps_t2.exr" "$TMP/maps_t1.exr"
+cmp -s "$TMP/maps_t1.txt" "$TMP/maps_t2.txt" ||
+    fail "prepass attributes differ between 1 and 2 threads: $(diff "$TMP/maps_t1.txt" "$TMP/maps_t2.txt" | head -5)"
 
 R() { "$W" render "$TMP/scene.json" --max-spp 4 --quiet "$@"; }
 expect_ok "xs in one go" R --mode xs -o "$TMP/xs_direct.exr"
