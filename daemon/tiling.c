@@ -62,8 +62,8 @@ static double attr_double(const xs_image_t *m, const char *name)
     return a && a->type == XS_ATTR_DOUBLE ? a->d : 0.0;
 }
 
-void xs_tiling_cost(const xs_image_t *maps, const uint16_t *spp, int width, int height,
-                    float *cost, xs_tiling_cost_info_t *info)
+void xs_tiling_cost(const xs_image_t *maps, const uint16_t *spp, int prefix_n, int width,
+                    int height, float *cost, xs_tiling_cost_info_t *info)
 {
     size_t n = (size_t)width * (size_t)height;
     xs_tiling_cost_info_t local = {0};
@@ -75,7 +75,8 @@ void xs_tiling_cost(const xs_image_t *maps, const uint16_t *spp, int width, int 
     in->model = c && ma && ma->type == XS_ATTR_INT ? (int)ma->i : 0;
     double pixel_ns = in->model ? attr_double(maps, "xs.cost_pixel_ns") : 0.0;
     for (size_t i = 0; i < n; i++) {
-        cost[i] = (float)((double)spp[i] * (c ? c[i] : 1.0f) + pixel_ns);
+        int traced = prefix_n > 0 && spp[i] >= prefix_n ? spp[i] - prefix_n : spp[i];
+        cost[i] = (float)((double)traced * (c ? c[i] : 1.0f) + pixel_ns);
         in->samples += spp[i];
     }
     if (!in->model)
@@ -115,6 +116,7 @@ static void work(uv_work_t *w)
         goto done;
     }
     clear_tiles(j->dir);
+    int prefix_n = 0;
     if (s->mode == XS_MODE_GOLD) {
         xs_spp_map(s, NULL, NULL, n, NULL, spp);
     } else {
@@ -136,10 +138,15 @@ static void work(uv_work_t *w)
             goto done;
         }
         const xs_image_attr_t *pa = xs_image_get_attr(maps, "xs.pilot_spp");
+        int pilot = pa && pa->type == XS_ATTR_INT ? (int)pa->i : -1;
         xs_spp_map_mode(s, maps->data[cx], maps->data[cs], cv >= 0 ? maps->data[cv] : NULL,
-                        pa && pa->type == XS_ATTR_INT ? (int)pa->i : -1, W, H, XS, spp);
+                        pilot, W, H, XS, spp);
+        /* xs-adaptive renders continue from the pilot's samples (worker/tile.c). */
+        if (s->mode == XS_MODE_XS_ADAPTIVE && pilot > 0 &&
+            xs_image_channel(maps, "xs.pilot.R") >= 0)
+            prefix_n = pilot;
     }
-    xs_tiling_cost(maps, spp, W, H, cost, NULL);
+    xs_tiling_cost(maps, spp, prefix_n, W, H, cost, NULL);
     if ((j->rc = xs_tiler_split(cost, W, H, j->o.k, XS_TILER_MIN_SIZE, &j->tiles, &j->n,
                                 &err))) {
         snprintf(j->error, sizeof j->error, "tiling: %s", err.message);

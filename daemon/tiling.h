@@ -43,12 +43,14 @@ typedef struct xs_tiling_cost_info {
  * The per-pixel cost the tiler balances, in modelled CPU ns (worker/cost.h), into cost
  * (width x height): cost(p) = spp(p) x xs.cost(p) + xs.cost_pixel_ns, and the anchor pixel of
  * each light-tracing share (proto/lightsum.h) also carries that share's paths times
- * xs.cost_light_path_ns plus xs.cost_light_share_ns, since the tile holding it traces them. maps NULL (gold: no prepass):
- * spp alone; maps without xs.cost_model (made before the model): spp x xs.cost, or spp.
- * info may be NULL.
+ * xs.cost_light_path_ns plus xs.cost_light_share_ns, since the tile holding it traces them.
+ * prefix_n > 0 (xs-adaptive): a pixel of spp >= prefix_n traces only spp - prefix_n samples,
+ * continuing from the pilot's (worker/render.h), and is weighed so; the light paths still
+ * follow the frame's spp. maps NULL (gold: no prepass): spp alone; maps without
+ * xs.cost_model (made before the model): spp x xs.cost, or spp. info may be NULL.
  */
-void xs_tiling_cost(const xs_image_t *maps, const uint16_t *spp, int width, int height,
-                    float *cost, xs_tiling_cost_info_t *info);
+void xs_tiling_cost(const xs_image_t *maps, const uint16_t *spp, int prefix_n, int width,
+                    int height, float *cost, xs_tiling_cost_info_t *info);
 
 /* The frame's light paths for this many camera samples at the maps' xs.light_rate and
  * xs.light_min_paths (worker/lighttrace.h's xs_lt_paths); 0 when the rate is 0. */

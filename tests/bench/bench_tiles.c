@@ -505,13 +505,13 @@ int main(int argc, char **argv)
     int cx = xs_image_channel(maps, "xs.X"), cs = xs_image_channel(maps, "xs.S");
     xs_spp_map(&o.sampling, maps->data[cx], maps->data[cs], n, NULL, spp);
     xs_tiling_cost_info_t info;
-    xs_tiling_cost(maps, spp, W, H, cost, &info);
+    xs_tiling_cost(maps, spp, 0, W, H, cost, &info);
     if (base) {
         /* The base maps' spp should be the new ones' (same X and S); their own is used for
          * their own cost map, exactly as the base daemon would have. */
         int bx = xs_image_channel(base, "xs.X"), bs = xs_image_channel(base, "xs.S");
         xs_spp_map(&o.sampling, base->data[bx], base->data[bs], n, NULL, spp_base);
-        xs_tiling_cost(base, spp_base, W, H, cost_base, NULL);
+        xs_tiling_cost(base, spp_base, 0, W, H, cost_base, NULL);
         if (memcmp(spp, spp_base, n * sizeof *spp))
             fprintf(stderr, "bench_tiles: note: the base maps give other spp than the new\n");
     }

@@ -9,7 +9,8 @@
  *     looking through more fog cost more;
  *   - the work meter counts what threads it does not run did, once they exit;
  *   - xs_tiling_cost: spp x cost + the per-pixel cost, each light share's paths at its anchor,
- *     legacy maps as spp x xs.cost, no maps as spp; xs_tiling_light_paths is the worker's
+ *     xs-adaptive's pilot samples not counted again, legacy maps as spp x xs.cost, no maps as
+ *     spp; xs_tiling_light_paths is the worker's
  *     xs_lt_paths for every sample count.
  */
 #include <pthread.h>
@@ -268,7 +269,7 @@ static void test_tiling_cost(void)
     float cost[W * H];
     xs_image_t *m = fake_maps(W, H, true);
     xs_tiling_cost_info_t info;
-    xs_tiling_cost(m, spp, W, H, cost, &info);
+    xs_tiling_cost(m, spp, 0, W, H, cost, &info);
     XS_CHECK_INT(info.model, XS_COST_MODEL);
     XS_CHECK_INT(info.samples, total);
     XS_CHECK_INT(info.light_paths, xs_tiling_light_paths(0.5, 10.0, total));
@@ -297,7 +298,7 @@ static void test_tiling_cost(void)
 
     /* Legacy maps (no model): spp x xs.cost, nothing else; no maps: spp. */
     m = fake_maps(W, H, false);
-    xs_tiling_cost(m, spp, W, H, cost, &info);
+    xs_tiling_cost(m, spp, 0, W, H, cost, &info);
     XS_CHECK_INT(info.model, 0);
     XS_CHECK_INT(info.light_paths, 0);
     off = 0;
@@ -305,12 +306,27 @@ static void test_tiling_cost(void)
         off += cost[i] != (float)spp[i] * (float)(100 + i % W);
     XS_CHECK_INT(off, 0);
     xs_image_free(m);
-    xs_tiling_cost(NULL, spp, W, H, cost, NULL);
+    xs_tiling_cost(NULL, spp, 0, W, H, cost, NULL);
     off = 0;
     for (int i = 0; i < W * H; i++)
         off += cost[i] != (float)spp[i];
     XS_CHECK_INT(off, 0);
     XS_CHECK_INT(xs_tiling_light_paths(0.0, 4096, 1000), 0);
+
+    /* xs-adaptive: pixels of spp >= 2 trace spp - 2 samples after a 2-sample pilot; the
+     * light paths follow every sample of the frame. */
+    m = fake_maps(W, H, true);
+    xs_tiling_cost(m, spp, 2, W, H, cost, &info);
+    XS_CHECK_INT(info.samples, total);
+    XS_CHECK_INT(info.light_paths, xs_tiling_light_paths(0.5, 10.0, total));
+    off = 0;
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            int i = y * W + x, traced = spp[i] >= 2 ? spp[i] - 2 : spp[i];
+            off += !anchor[i] && fabs(cost[i] - (traced * (100.0 + x) + 7.0)) > 1e-3;
+        }
+    XS_CHECK_INT(off, 0);
+    xs_image_free(m);
 }
 
 int main(void)
