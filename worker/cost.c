@@ -20,17 +20,17 @@
 #include "render.h"
 #include "workmeter.h"
 
-/* Fitted on 200 tiles of the five scenes (tests/bench/COST_RESULTS.md, section 1); a weight
- * the fit wanted negative was dropped (0): a camera sample's own overhead goes with its
- * first ray, a light path's with its rays. */
-#define COST_SAMPLE_NS 0.0        /* a camera sample beyond its rays and lookups */
-#define COST_ISECT_NS 211.3       /* a closest-hit ray (Embree and the hit's shading set-up) */
-#define COST_OCCL_NS 565.0        /* a shadow ray (with the light sample that aims it) */
-#define COST_DDA_NS 60.3          /* a majorant cell walked (and the tentative collisions) */
-#define COST_DENSITY 2.348        /* times density.h's modelled cost of the lookups */
-#define COST_PIXEL_NS 1345.6      /* a tile's pixel whatever its spp (depth AOV ray, EXR) */
+/* Fitted on 400 tiles of the five scenes, two runs of 200 (tests/bench/COST_RESULTS.md,
+ * section 1); the light paths' own weight came out negative, so a light path's overhead
+ * goes with its rays. */
+#define COST_SAMPLE_NS 96.5       /* a camera sample beyond its rays and lookups */
+#define COST_ISECT_NS 233.9       /* a closest-hit ray (Embree and the hit's shading set-up) */
+#define COST_OCCL_NS 521.6        /* a shadow ray (with the light sample that aims it) */
+#define COST_DDA_NS 59.1          /* a majorant cell walked (and the tentative collisions) */
+#define COST_DENSITY 2.67         /* times density.h's modelled cost of the lookups */
+#define COST_PIXEL_NS 1351.1      /* a tile's pixel whatever its spp (depth AOV ray, EXR) */
 #define COST_LT_PATH_NS 0.0       /* a light path beyond its rays and lookups */
-#define COST_SHARE_PIXEL_NS 259.1 /* a light share, per film pixel (its full-film image) */
+#define COST_SHARE_PIXEL_NS 207.4 /* a light share, per film pixel (its full-film image) */
 
 /* Light paths the pilot traces (their mean work is what a share's paths cost). */
 #define COST_LT_PILOT 8192
