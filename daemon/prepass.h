@@ -6,12 +6,15 @@
  * jobs.c starts it when a job enters the prepass state (not for gold). Steps: (1) in the
  * thread pool, keep DIR/maps.exr if it already belongs to this scene; else look up
  * STATE/cache/<key>.exr, key = the scene's geometry, camera (with film) and lights hashes
- * (proto/scene.h); an entry made for this exact scene (its xs.hash_scene, and for xs-adaptive
- * its pilot variance with the same pilot spp) is copied as the job's maps. (2) Otherwise
- * spawn `xsworker prepass DIR/scene.json -o DIR/maps.exr`, with `--reuse-depth ENTRY` when an
- * entry exists (same geometry and camera: only the medium differs, so the depth buffer and
- * snapshot are reused) and `--pilot-spp max(min_spp, 2)` for xs-adaptive; its output goes to
- * logs/prepass.log. (3) In the thread pool, copy the new maps into the cache (atomically).
+ * (proto/scene.h); an entry made for this exact scene (its xs.hash_scene, its cost model
+ * XS_COST_MODEL, and for xs-adaptive its pilot variance with the same pilot spp) is copied as
+ * the job's maps. (2) Otherwise spawn `xsworker prepass DIR/scene.json -o DIR/maps.exr
+ * --threads W` (W = the job's workers: the prepass has the job's cores, and its maps are the
+ * same bits on any number of them), with `--reuse-depth ENTRY` when an entry exists (same
+ * geometry and camera: only the medium differs, or the entry predates the cost model, so the
+ * depth buffer and snapshot are reused) and `--pilot-spp max(min_spp, 2)` for xs-adaptive; its
+ * output goes to logs/prepass.log. (3) In the thread pool, copy the new maps into the cache
+ * (atomically).
  *
  * Prepasses of the same cache key never trace the geometry twice at once: one that would run
  * afresh while another of its key is running afresh (the frames of a medium sweep, started
