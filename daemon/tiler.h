@@ -2,8 +2,9 @@
  * Importance-balanced tiling of one frame (DESIGN.md §2 step 4), called by the daemon after
  * the prepass, once per job, off the loop thread (it reads every pixel of the cost map).
  *
- * The input is a per-pixel cost map (float, row-major, width x height: spp(p) times the
- * cost of one sample at p). xs_tiler_split builds a summed-area table of it and cuts the
+ * The input is a per-pixel cost map (float, row-major, width x height: the modelled CPU time
+ * of pixel p, spp(p) times the measured cost of one sample at p plus what else the tile that
+ * holds p pays for it, daemon/tiling.h). xs_tiler_split builds a summed-area table of it and cuts the
  * frame by count-allocating recursive bisection: a region that is to become k tiles (the
  * frame: K) is cut in two, across the axis and at the position where the first side (left
  * or top) carries as nearly as possible k1 / k of the region's cost, with k1 = k / 2, and
