@@ -18,7 +18,8 @@
  *    dispatches; with --base-maps also of the base cost map) and by xs_tiler_equal_area (the
  *    uniform grid), all in dispatch order.
  * 3. Every distinct tile is rendered --tile-reps times by `xsworker render --tile X0,Y0,X1,Y1
- *    --threads 1` (one thread: one farm worker, which xsd starts with --threads 1). Its time
+ *    --threads 1` (one thread: one farm worker, which xsd starts with --threads 1), in passes
+ *    over all the tiles, so a tile's repetitions lie far apart in time. Its time
  *    is the least CPU time (user + system, from wait4) of those processes minus the least
  *    CPU time of a process that renders a single pixel: what the tile costs beyond the
  *    process start, scene load and BVH build that a farm worker pays once per job. CPU time
@@ -84,6 +85,7 @@ typedef struct rendered {
     double pred[N_PRED];     /* sums over the tile */
     double terms[N_TERMS];
     double seconds[N_TIMES]; /* CPU beyond the 1-pixel process; xs.render_seconds (least) */
+    double best_cpu;         /* least CPU time of its processes so far */
 } rendered_t;
 
 typedef struct opts {
@@ -269,22 +271,9 @@ static int render_once(const opts_t *o, const char *rect, double *cpu, double *w
     return rc;
 }
 
-/* The least CPU time of --tile-reps renders of the single pixel (0, 0). */
-static int measure_base(const opts_t *o)
-{
-    for (int r = 0; r < o->reps; r++) {
-        double cpu, wall, render;
-        if (render_once(o, "0,0,1,1", &cpu, &wall, &render))
-            return 1;
-        if (r == 0 || cpu < base_cpu)
-            base_cpu = cpu;
-    }
-    return 0;
-}
-
-/* A tile's times (each the least of --tile-reps renders), from the cache when that rectangle
- * was rendered already for another tiling. */
-static int render_tile(const opts_t *o, const xs_tile_rect_t *t, const rendered_t **out)
+/* The tile's entry, made (with its predictors and terms, not yet rendered) when it is new:
+ * tilings share rectangles, and each is rendered once per pass. */
+static int add_tile(const xs_tile_rect_t *t, rendered_t **out)
 {
     for (size_t i = 0; i < n_cache; i++)
         if (cache[i].x0 == t->x0 && cache[i].y0 == t->y0 && cache[i].x1 == t->x1 &&
@@ -292,21 +281,6 @@ static int render_tile(const opts_t *o, const xs_tile_rect_t *t, const rendered_
             *out = &cache[i];
             return 0;
         }
-    char rect[80];
-    snprintf(rect, sizeof rect, "%d,%d,%d,%d", t->x0, t->y0, t->x1, t->y1);
-    double best_cpu = 0, best_render = 0;
-    for (int r = 0; r < o->reps; r++) {
-        double cpu, wall, render;
-        if (render_once(o, rect, &cpu, &wall, &render))
-            return 1;
-        if (r == 0 || cpu < best_cpu)
-            best_cpu = cpu;
-        if (r == 0 || render < best_render)
-            best_render = render;
-        wall_sum += wall;
-        cpu_sum += cpu;
-        n_renders++;
-    }
     if (n_cache == cap_cache) {
         size_t cap = cap_cache ? 2 * cap_cache : 64;
         rendered_t *c = realloc(cache, cap * sizeof *c);
@@ -341,24 +315,54 @@ static int render_tile(const opts_t *o, const xs_tile_rect_t *t, const rendered_
             for (int k = 0; k < 4; k++)
                 e->terms[2 + k] += paths * lt_terms[k];
         }
-    e->seconds[TIME_CPU] = best_cpu > base_cpu ? best_cpu - base_cpu : 0;
-    e->seconds[TIME_RENDER_WALL] = best_render;
     *out = e;
+    return 0;
+}
+
+/* Renders every tile --tile-reps times, in passes over all of them (a pass also renders the
+ * single pixel (0, 0), the process overhead), so that the repetitions of a tile lie minutes
+ * apart and a burst of load from elsewhere on a shared machine cannot spoil all of them; each
+ * tile keeps its least times. */
+static int render_all(const opts_t *o)
+{
+    for (int r = 0; r < o->reps; r++) {
+        double cpu, wall, render;
+        if (render_once(o, "0,0,1,1", &cpu, &wall, &render))
+            return 1;
+        if (r == 0 || cpu < base_cpu)
+            base_cpu = cpu;
+        for (size_t i = 0; i < n_cache; i++) {
+            rendered_t *e = &cache[i];
+            char rect[80];
+            snprintf(rect, sizeof rect, "%d,%d,%d,%d", e->x0, e->y0, e->x1, e->y1);
+            if (render_once(o, rect, &cpu, &wall, &render))
+                return 1;
+            if (r == 0 || cpu < e->best_cpu)
+                e->best_cpu = cpu;
+            if (r == 0 || render < e->seconds[TIME_RENDER_WALL])
+                e->seconds[TIME_RENDER_WALL] = render;
+            wall_sum += wall;
+            cpu_sum += cpu;
+            n_renders++;
+        }
+    }
+    for (size_t i = 0; i < n_cache; i++)
+        cache[i].seconds[TIME_CPU] = cache[i].best_cpu > base_cpu ? cache[i].best_cpu - base_cpu
+                                                                  : 0;
     return 0;
 }
 
 /* Greedy largest-first dispatch of the tiles (already in dispatch order) to w workers, with
  * the tiles' times on the given clock. */
-static int simulate(const opts_t *o, const xs_tile_rect_t *tiles, size_t n, int w, int which,
-                    sim_t *s)
+static int simulate(const xs_tile_rect_t *tiles, size_t n, int w, int which, sim_t *s)
 {
     double busy[64] = {0};
     double cost_sum = 0, cost_max = 0, time_max = 0;
     memset(s, 0, sizeof *s);
     s->tiles = n;
     for (size_t i = 0; i < n; i++) {
-        const rendered_t *r;
-        if (render_tile(o, &tiles[i], &r))
+        rendered_t *r;
+        if (add_tile(&tiles[i], &r))
             return 1;
         double t = r->seconds[which];
         int best = 0;
@@ -544,34 +548,44 @@ int main(int argc, char **argv)
            (double)info.samples / (double)n, info.model,
            base ? ", base maps given" : "", (unsigned long long)info.light_paths,
            100.0 * light_share);
-    if (measure_base(&o))
-        return 1;
-
+    /* Every tiling first, then every distinct tile rendered in passes, then the dispatch of
+     * each tiling simulated with those times. */
     sim_t sims[MAX_W][N_TIMES][N_TILINGS]; /* [run][clock][tiling] */
+    xs_tile_rect_t *tl[MAX_W][N_TILINGS] = {{0}};
+    size_t nt[MAX_W][N_TILINGS] = {{0}};
     int k_of[MAX_W];
     for (int r = 0; r < o.n_workers; r++) {
-        int w = o.workers[r], k = o.per_worker * w;
+        int k = o.per_worker * o.workers[r];
         k_of[r] = k;
-        xs_tile_rect_t *tl[N_TILINGS] = {0};
-        size_t nt[N_TILINGS] = {0};
-        if (xs_tiler_split(cost, W, H, k, XS_TILER_MIN_SIZE, &tl[TILING_BALANCED],
-                           &nt[TILING_BALANCED], &err) ||
-            (base && xs_tiler_split(cost_base, W, H, k, XS_TILER_MIN_SIZE, &tl[TILING_BASE],
-                                    &nt[TILING_BASE], &err)) ||
-            xs_tiler_equal_area(cost, W, H, k, XS_TILER_MIN_SIZE, &tl[TILING_EQUAL],
-                                &nt[TILING_EQUAL], &err)) {
+        if (xs_tiler_split(cost, W, H, k, XS_TILER_MIN_SIZE, &tl[r][TILING_BALANCED],
+                           &nt[r][TILING_BALANCED], &err) ||
+            (base && xs_tiler_split(cost_base, W, H, k, XS_TILER_MIN_SIZE, &tl[r][TILING_BASE],
+                                    &nt[r][TILING_BASE], &err)) ||
+            xs_tiler_equal_area(cost, W, H, k, XS_TILER_MIN_SIZE, &tl[r][TILING_EQUAL],
+                                &nt[r][TILING_EQUAL], &err)) {
             fprintf(stderr, "bench_tiles: tiler: %s\n", err.message);
             return 1;
         }
+        for (int t = 0; t < N_TILINGS; t++)
+            for (size_t i = 0; i < nt[r][t]; i++) {
+                rendered_t *e;
+                if (add_tile(&tl[r][t][i], &e))
+                    return 1;
+            }
+    }
+    if (render_all(&o))
+        return 1;
+    for (int r = 0; r < o.n_workers; r++) {
+        int w = o.workers[r];
         for (int c = 0; c < N_TIMES; c++)
             for (int t = 0; t < N_TILINGS; t++)
-                if (tl[t] && simulate(&o, tl[t], nt[t], w, c, &sims[r][c][t]))
+                if (tl[r][t] && simulate(tl[r][t], nt[r][t], w, c, &sims[r][c][t]))
                     return 1;
         const sim_t *b = &sims[r][TIME_CPU][TILING_BALANCED];
         const sim_t *e = &sims[r][TIME_CPU][TILING_EQUAL];
-        printf("  W = %d, K = %d (tile CPU seconds):\n", w, k);
+        printf("  W = %d, K = %d (tile CPU seconds):\n", w, k_of[r]);
         for (int t = 0; t < N_TILINGS; t++)
-            if (tl[t])
+            if (tl[r][t])
                 print_sim(tiling_name[t], &sims[r][TIME_CPU][t]);
         printf("    balanced makespan = %.3f x ideal (total/W %.3f s), %.3f x equal-area's",
                ratio(b->makespan, b->mean_busy), b->mean_busy, ratio(b->makespan, e->makespan));
@@ -584,7 +598,7 @@ int main(int argc, char **argv)
                ratio(sims[r][TIME_RENDER_WALL][TILING_BALANCED].makespan,
                      sims[r][TIME_RENDER_WALL][TILING_EQUAL].makespan));
         for (int t = 0; t < N_TILINGS; t++)
-            free(tl[t]);
+            free(tl[r][t]);
     }
     double fit_lo[N_PRED], fit_hi[N_PRED];
     for (int p = 0; p < N_PRED; p++)
@@ -613,8 +627,9 @@ int main(int argc, char **argv)
         return 1;
     }
     printf("{\"scene\":\"%s\",\"width\":%d,\"height\":%d,\"mode\":\"%s\",\"max_spp\":%d,"
-           "\"method\":\"simulation: each tile rendered %d times by xsworker render --tile "
-           "--threads 1, its time the least CPU time minus a 1-pixel render's; greedy "
+           "\"method\":\"simulation: each tile rendered %d times (in passes over all tiles) by "
+           "xsworker render --tile --threads 1, its time the least CPU time minus a 1-pixel "
+           "render's; greedy "
            "largest-first dispatch to W workers simulated\","
            "\"distinct_tiles\":%zu,\"base_cpu_s\":%.4f,\"cost_model\":%d,\"light_paths\":%llu,"
            "\"pred_over_actual\":{",
