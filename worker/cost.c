@@ -2,11 +2,13 @@
  * The cost pilot and the cost model (see cost.h).
  *
  * The weights are CPU nanoseconds per counted operation on the machine they were fitted on:
- * least squares of each tile's measured CPU time (tests/bench/bench_tiles, `xsworker render
- * --tile --threads 1`, least of 3 processes less a 1-pixel process) on its summed counts, over
- * the tiles of road, balls_a, balls_b and statue at 256x192 (tests/bench/cost_fit.py; the
- * figures are in tests/bench/COST_RESULTS.md). Only their ratios matter to the tiler: a
- * machine that is uniformly faster or slower gives the same tiles.
+ * least squares, in relative error, of each tile's measured CPU time (tests/bench/bench_tiles
+ * --terms: `xsworker render --tile --threads 1`, least of 3 processes less a 1-pixel process)
+ * on its summed counts, over the tiles of road, balls_a, balls_b, statue and sample at
+ * 256x192, xs, 16 spp (tests/bench/cost_fit.py; the figures are in
+ * tests/bench/COST_RESULTS.md). Only their ratios matter to the tiler: a machine that is
+ * uniformly faster or slower gives the same tiles. They are fixed here, never measured at run
+ * time, so the cost map is a function of the scene alone.
  */
 #include "cost.h"
 
@@ -20,17 +22,18 @@
 #include "render.h"
 #include "workmeter.h"
 
-/* Fitted on 400 tiles of the five scenes, two runs of 200 (tests/bench/COST_RESULTS.md,
- * section 1); the light paths' own weight came out negative, so a light path's overhead
- * goes with its rays. */
-#define COST_SAMPLE_NS 96.5       /* a camera sample beyond its rays and lookups */
-#define COST_ISECT_NS 233.9       /* a closest-hit ray (Embree and the hit's shading set-up) */
-#define COST_OCCL_NS 521.6        /* a shadow ray (with the light sample that aims it) */
-#define COST_DDA_NS 59.1          /* a majorant cell walked (and the tentative collisions) */
-#define COST_DENSITY 2.67         /* times density.h's modelled cost of the lookups */
-#define COST_PIXEL_NS 1351.1      /* a tile's pixel whatever its spp (depth AOV ray, EXR) */
+/* Fitted on the 200 tiles of the five scenes of tests/bench/COST_RESULTS.md, section 1 (their
+ * repetitions rendered in passes, minutes apart); the weights of a camera sample's and a light
+ * path's own overhead came out negative and were dropped: they go with the first ray. */
+#define COST_SAMPLE_NS 0.0        /* a camera sample beyond its rays and lookups */
+#define COST_ISECT_NS 217.0       /* a closest-hit ray (Embree and the hit's shading set-up) */
+#define COST_RAY_LIGHT_NS 19.74   /* and per light it weighs for equiangular sampling */
+#define COST_OCCL_NS 659.1        /* a shadow ray (with the light sample that aims it) */
+#define COST_DDA_NS 24.9          /* a majorant cell walked (and the tentative collisions) */
+#define COST_DENSITY 1.65         /* times density.h's modelled cost of the lookups */
+#define COST_PIXEL_NS 1728.5      /* a tile's pixel whatever its spp (depth AOV ray, EXR) */
 #define COST_LT_PATH_NS 0.0       /* a light path beyond its rays and lookups */
-#define COST_SHARE_PIXEL_NS 207.4 /* a light share, per film pixel (its full-film image) */
+#define COST_SHARE_PIXEL_NS 166.8 /* a light share, per film pixel (its full-film image) */
 
 /* Light paths the pilot traces (their mean work is what a share's paths cost). */
 #define COST_LT_PILOT 8192
@@ -45,8 +48,8 @@
 
 double xs_cost_sample_ns(const xs_cost_terms_t *t)
 {
-    return COST_SAMPLE_NS + COST_ISECT_NS * t->isect + COST_OCCL_NS * t->occl +
-           COST_DDA_NS * t->dda + COST_DENSITY * t->density_ns;
+    return COST_SAMPLE_NS + (COST_ISECT_NS + COST_RAY_LIGHT_NS * t->ray_lights) * t->isect +
+           COST_OCCL_NS * t->occl + COST_DDA_NS * t->dda + COST_DENSITY * t->density_ns;
 }
 
 double xs_cost_light_path_ns(const xs_cost_terms_t *t)
@@ -62,15 +65,24 @@ double xs_cost_light_share_ns(int width, int height)
     return COST_SHARE_PIXEL_NS * (double)width * (double)height;
 }
 
+/* The lights a ray segment in a medium weighs for equiangular sampling (light.c's
+ * xs_lights_pick_for_ray and xs_lights_prob_for_ray loop over all of them): 0 when the
+ * integrator does not sample equiangularly. */
+static int ray_lights(const xs_world_t *w)
+{
+    return w->equiangular ? (int)w->lights.n : 0;
+}
+
 static xs_cost_terms_t terms_of(const xs_work_t *d, double n)
 {
     return (xs_cost_terms_t){(double)d->isect / n, (double)d->occl / n, (double)d->dda / n,
-                             0.25 * (double)d->density_q / n};
+                             0.25 * (double)d->density_q / n, 0.0};
 }
 
 typedef struct pilot {
     const xs_world_t *w;
     int width, height;
+    double ray_lights;
     float *cost;
     float *term[4]; /* NULL unless terms were asked for */
 } pilot_t;
@@ -108,6 +120,7 @@ static void block_row(void *arg, int by)
         b = *xs_work_here();
         xs_work_diff(&b, &a, &d);
         xs_cost_terms_t t = terms_of(&d, COST_PILOT_SPP);
+        t.ray_lights = p->ray_lights;
         float c = (float)xs_cost_sample_ns(&t);
         for (int y = by * COST_PILOT_STRIDE; y < (by + 1) * COST_PILOT_STRIDE && y < p->height;
              y++)
@@ -162,7 +175,8 @@ static int light_pilot(const xs_world_t *w, int threads, xs_cost_terms_t *t, xs_
 int xs_cost_measure(const xs_world_t *w, xs_image_t *maps, int threads, bool terms,
                     xs_error_t *err)
 {
-    pilot_t p = {.w = w, .width = maps->width, .height = maps->height};
+    pilot_t p = {.w = w, .width = maps->width, .height = maps->height,
+                 .ray_lights = ray_lights(w)};
     int rc = channel(maps, "xs.cost", &p.cost, err);
     static const char *const names[4] = {"xs.cost.isect", "xs.cost.occl", "xs.cost.dda",
                                          "xs.cost.density_ns"};
@@ -192,6 +206,7 @@ int xs_cost_measure(const xs_world_t *w, xs_image_t *maps, int threads, bool ter
         xs_image_set_attr_double(maps, "xs.cost.lt_occl", lt.occl);
         xs_image_set_attr_double(maps, "xs.cost.lt_dda", lt.dda);
         xs_image_set_attr_double(maps, "xs.cost.lt_density_ns", lt.density_ns);
+        xs_image_set_attr_int(maps, "xs.cost.ray_lights", ray_lights(w));
     }
     return 0;
 }

@@ -25,7 +25,8 @@
  *
  * With terms, the raw mean counts go beside them (channels xs.cost.isect, xs.cost.occl,
  * xs.cost.dda, xs.cost.density_ns per camera sample; attributes xs.cost.lt_isect, ...,
- * per light path), which is what the weights were fitted on (tests/bench/cost_fit.py).
+ * per light path, and xs.cost.ray_lights), which is what the weights were fitted on
+ * (tests/bench/cost_fit.py).
  */
 #ifndef XS_WORKER_COST_H
 #define XS_WORKER_COST_H
@@ -42,6 +43,8 @@ typedef struct xs_cost_terms {
     double occl;       /* shadow rays */
     double dda;        /* majorant cells walked */
     double density_ns; /* density lookups, at density.h's modelled cost */
+    double ray_lights; /* lights each ray segment in a medium weighs for equiangular sampling
+                          (the scene's light count, 0 without it or for light paths) */
 } xs_cost_terms_t;
 
 /* The model: modelled CPU ns of a camera sample, of a light path, with those terms. */

@@ -74,11 +74,13 @@ static const char *const pred_name[N_PRED] = {"cost map", "base cost map", "samp
                                               "area"};
 
 /* The work terms of --terms: camera samples, pixels, then (camera and light paths together)
- * closest-hit rays, shadow rays, majorant cells, density ns, and light paths, and the film
- * pixels of the light shares carried (each share writes a full-film image). */
-#define N_TERMS 8
-static const char *const term_name[N_TERMS] = {"samples", "pixels", "isect", "occl", "dda",
-                                               "density_ns", "light_paths", "share_pixels"};
+ * closest-hit rays, shadow rays, majorant cells, density ns, and light paths, the film
+ * pixels of the light shares carried (each share writes a full-film image), and the camera
+ * paths' closest-hit rays times the lights each weighs for equiangular sampling. */
+#define N_TERMS 9
+static const char *const term_name[N_TERMS] = {"samples",     "pixels",      "isect",
+                                               "occl",        "dda",         "density_ns",
+                                               "light_paths", "share_pixels", "isect_lights"};
 
 typedef struct rendered {
     int x0, y0, x1, y1;
@@ -114,6 +116,7 @@ static const float *cost_maps[2]; /* the cost maps tiled: measured, base (or NUL
 static const float *term_ch[4];   /* per-sample isect, occl, dda, density_ns, or NULL */
 static double lt_terms[4];        /* the same per light path */
 static uint64_t light_paths;      /* the frame's */
+static double ray_lights;         /* the maps' xs.cost.ray_lights */
 static int frame_w, frame_h;
 
 static double now(void)
@@ -303,6 +306,8 @@ static int add_tile(const xs_tile_rect_t *t, rendered_t **out)
             e->terms[0] += spp;
             for (int k = 0; k < 4 && term_ch[0]; k++)
                 e->terms[2 + k] += spp * term_ch[k][i];
+            if (term_ch[0])
+                e->terms[8] += spp * term_ch[0][i] * ray_lights;
         }
     e->pred[PRED_AREA] = (double)(t->x1 - t->x0) * (double)(t->y1 - t->y0);
     e->terms[1] = e->pred[PRED_AREA];
@@ -534,6 +539,8 @@ int main(int argc, char **argv)
         term_ch[k] = c >= 0 ? maps->data[c] : NULL;
         lt_terms[k] = attr_d(maps, ltn[k]);
     }
+    const xs_image_attr_t *rl = xs_image_get_attr(maps, "xs.cost.ray_lights");
+    ray_lights = rl && rl->type == XS_ATTR_INT ? (double)rl->i : 0.0;
     if (o.terms && !term_ch[0]) {
         fprintf(stderr, "bench_tiles: --terms needs maps from xsworker prepass --cost-terms\n");
         return 1;

@@ -6,8 +6,9 @@
 Each row of the CSV files (bench_tiles --terms, with maps from `xsworker prepass --cost-terms`)
 is one rendered tile: its least CPU time over a few processes, less a 1-pixel process, and the
 work its pixels' samples and light paths do, summed from the cost pilot's counts (camera
-samples, pixels, closest-hit rays, shadow rays, majorant cells, density ns, light paths, and
-the film pixels of the light shares it traces).
+samples, pixels, closest-hit rays, shadow rays, majorant cells, density ns, light paths, the
+film pixels of the light shares it traces, and the camera rays times the lights each weighs for
+equiangular sampling).
 
 The fit is the least-squares solution of cpu_s = sum_k w_k term_k in relative error (each row
 divided by its time), with non-negative weights (a term whose weight comes out negative is
@@ -21,7 +22,7 @@ import csv
 import sys
 
 TERMS = ["samples", "pixels", "isect", "occl", "dda", "density_ns", "light_paths",
-         "share_pixels"]
+         "share_pixels", "isect_lights"]
 
 
 def solve(a, b):

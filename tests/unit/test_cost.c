@@ -138,7 +138,8 @@ static void test_combination(void)
     }
     xs_tw_close(&t);
     /* The combination is affine in the counts, and each operation costs something. */
-    xs_cost_terms_t z = {0}, a = {2, 3, 10, 100}, b = {1, 0, 5, 50}, ab = {3, 3, 15, 150};
+    xs_cost_terms_t z = {0}, a = {2, 3, 10, 100, 0}, b = {1, 0, 5, 50, 0},
+                    ab = {3, 3, 15, 150, 0};
     double c0 = xs_cost_sample_ns(&z);
     XS_CHECK(c0 >= 0);
     XS_CHECK_NEAR(xs_cost_sample_ns(&ab) - c0,
