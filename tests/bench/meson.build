@@ -49,7 +49,10 @@ run_target('bench-paper-full', command : [paper_sh, '--full'], env : paper_env,
 # The farm (issue 4): farm.sh starts real xsd daemons (private state and socket, loopback TCP)
 # for parallel efficiency, API latency under wrk and memory with queued jobs; bench_tiles
 # simulates balanced against equal-area tiles from measured tile times, since xsd always
-# dispatches the balanced tiling. Two to three minutes on two cores.
+# dispatches the balanced tiling, on every scene for W = 2, 3, 4, 8, and judges the cost map
+# of the base commit's xsworker (built once under build/bench-farm/) beside the current one
+# (issue 17; figures in COST_RESULTS.md). Part 2 takes 5 to 8 CPU minutes per scene at
+# --tile-reps 3; `farm.sh --parts 1,3,4` is the quick rest.
 bench_tiles = executable('bench_tiles', 'bench_tiles.c', dependencies : [daemon_dep])
 
 farm_sh = find_program('farm.sh')
