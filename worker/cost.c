@@ -13,9 +13,7 @@
 #include "cost.h"
 
 #include <math.h>
-#include <stdatomic.h>
 #include <stdint.h>
-#include <stdlib.h>
 
 #include "lighttrace.h"
 #include "parallel.h"
