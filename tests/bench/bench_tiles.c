@@ -6,7 +6,10 @@
  *   bench_tiles --worker XSWORKER --scene SCENE.json --maps MAPS.exr [--name NAME]
  *               [--base-maps OLD_MAPS.exr] [--terms FILE.csv]
  *               [--mode xs|x|s] [--max-spp N] [--min-spp N] [--workers 2,3]
- *               [--tiles-per-worker 4] [--tile-reps 3] [--tmp DIR]
+ *               [--tiles-per-worker 4] [--tile-reps 3] [--tmp DIR] [--list]
+ *
+ * (--list prints the distinct tiles in the order of the per-tile figures, each with the W
+ * whose tilings first had it, and renders nothing.)
  *
  * 1. The per-pixel cost is what the daemon balances: daemon/tiling.h's xs_tiling_cost of the
  *    maps, that is spp(p) from proto/xsmap.h's xs_spp_map (the maps' xs.X and xs.S, the job's
@@ -88,6 +91,7 @@ typedef struct rendered {
     double terms[N_TERMS];
     double seconds[N_TIMES]; /* CPU beyond the 1-pixel process; xs.render_seconds (least) */
     double best_cpu;         /* least CPU time of its processes so far */
+    int run;                 /* the --workers entry whose tilings first had it */
 } rendered_t;
 
 typedef struct opts {
@@ -97,6 +101,7 @@ typedef struct opts {
     int n_workers;
     int per_worker;
     int reps;
+    int list; /* --list: print the distinct tiles (W first met, rectangle) and render none */
 } opts_t;
 
 typedef struct sim {
@@ -133,7 +138,7 @@ static void usage(void)
             "[--name NAME]\n"
             "                   [--base-maps OLD_MAPS.exr] [--terms FILE.csv]\n"
             "                   [--mode xs|x|s] [--max-spp N] [--min-spp N] [--workers 2,3]\n"
-            "                   [--tiles-per-worker 4] [--tile-reps 3] [--tmp DIR]\n");
+            "                   [--tiles-per-worker 4] [--tile-reps 3] [--tmp DIR] [--list]\n");
     exit(2);
 }
 
@@ -161,6 +166,10 @@ static void parse_args(int argc, char **argv, opts_t *o)
     o->tmp = "/tmp";
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--list")) {
+            o->list = 1;
+            continue;
+        }
         if (!v)
             usage();
         i++;
@@ -276,7 +285,7 @@ static int render_once(const opts_t *o, const char *rect, double *cpu, double *w
 
 /* The tile's entry, made (with its predictors and terms, not yet rendered) when it is new:
  * tilings share rectangles, and each is rendered once per pass. */
-static int add_tile(const xs_tile_rect_t *t, rendered_t **out)
+static int add_tile(const xs_tile_rect_t *t, int run, rendered_t **out)
 {
     for (size_t i = 0; i < n_cache; i++)
         if (cache[i].x0 == t->x0 && cache[i].y0 == t->y0 && cache[i].x1 == t->x1 &&
@@ -295,7 +304,7 @@ static int add_tile(const xs_tile_rect_t *t, rendered_t **out)
         cap_cache = cap;
     }
     rendered_t *e = &cache[n_cache++];
-    *e = (rendered_t){.x0 = t->x0, .y0 = t->y0, .x1 = t->x1, .y1 = t->y1};
+    *e = (rendered_t){.x0 = t->x0, .y0 = t->y0, .x1 = t->x1, .y1 = t->y1, .run = run};
     for (int y = t->y0; y < t->y1; y++)
         for (int x = t->x0; x < t->x1; x++) {
             size_t i = (size_t)y * frame_w + x;
@@ -367,7 +376,7 @@ static int simulate(const xs_tile_rect_t *tiles, size_t n, int w, int which, sim
     s->tiles = n;
     for (size_t i = 0; i < n; i++) {
         rendered_t *r;
-        if (add_tile(&tiles[i], &r))
+        if (add_tile(&tiles[i], -1, &r))
             return 1;
         double t = r->seconds[which];
         int best = 0;
@@ -415,6 +424,24 @@ static void cost_fit(int which, double *lo, double *hi)
             *lo = r;
         if (i == 0 || r > *hi)
             *hi = r;
+    }
+}
+
+/* Min and max of pred_ratio over the tiles the tilings of --workers entry `run` have (each of
+ * them, rendered once, belongs to the first entry whose tilings had it). */
+static void cost_fit_run(int which, int run, double *lo, double *hi)
+{
+    int first = 1;
+    *lo = *hi = 0;
+    for (size_t i = 0; i < n_cache; i++) {
+        if (cache[i].run != run)
+            continue;
+        double r = pred_ratio(&cache[i], which);
+        if (first || r < *lo)
+            *lo = r;
+        if (first || r > *hi)
+            *hi = r;
+        first = 0;
     }
 }
 
@@ -576,9 +603,15 @@ int main(int argc, char **argv)
         for (int t = 0; t < N_TILINGS; t++)
             for (size_t i = 0; i < nt[r][t]; i++) {
                 rendered_t *e;
-                if (add_tile(&tl[r][t][i], &e))
+                if (add_tile(&tl[r][t][i], r, &e))
                     return 1;
             }
+    }
+    if (o.list) {
+        for (size_t i = 0; i < n_cache; i++)
+            printf("%d %d,%d,%d,%d\n", o.workers[cache[i].run], cache[i].x0, cache[i].y0,
+                   cache[i].x1, cache[i].y1);
+        return 0;
     }
     if (render_all(&o))
         return 1;
@@ -604,6 +637,14 @@ int main(int argc, char **argv)
         printf("; by the render's wall clock: %.3f x equal-area's\n",
                ratio(sims[r][TIME_RENDER_WALL][TILING_BALANCED].makespan,
                      sims[r][TIME_RENDER_WALL][TILING_EQUAL].makespan));
+        double lo, hi, blo, bhi;
+        cost_fit_run(PRED_COST, r, &lo, &hi);
+        cost_fit_run(PRED_BASE, r, &blo, &bhi);
+        printf("    predicted/actual of the tiles first met at this W: cost map %.2f to %.2f",
+               lo, hi);
+        if (base)
+            printf(", base cost map %.2f to %.2f", blo, bhi);
+        printf("\n");
         for (int t = 0; t < N_TILINGS; t++)
             free(tl[r][t]);
     }
