@@ -1,8 +1,9 @@
 /*
  * `xsworker prepass SCENE -o MAPS.exr [--reuse-depth OLD_MAPS.exr] [--png-dir DIR]
- *  [--threads N] [--pilot-spp N] [--scene-root DIR] [--quiet]`: the XS-map prepass of a scene, written as one EXR
+ *  [--threads N] [--pilot-spp N] [--cost-terms] [--scene-root DIR] [--quiet]`: the XS-map prepass of a scene, written as one EXR
  * (channels in prepass.h), optionally each map as a PNG in DIR (greyscale for X, heat maps for
  * S, XS and the conspicuity maps, tone-mapped colour for the snapshot and the estimate).
+ * --cost-terms adds the cost pilot's raw counts (cost.h), for fitting the cost model.
  */
 #include <errno.h>
 #include <stdio.h>
@@ -14,6 +15,7 @@
 #include "proto/png.h"
 #include "worker/cli.h"
 #include "worker/cli_util.h"
+#include "worker/cost.h"
 #include "worker/prepass.h"
 
 static int write_pngs(const char *dir, const xs_image_t *m, xs_error_t *err)
@@ -64,7 +66,7 @@ int xs_cli_prepass(int argc, char **argv)
     const char *scene_path = NULL, *out = NULL, *reuse_path = NULL, *png_dir = NULL;
     const char *root = NULL;
     int threads = 0, pilot = 0;
-    bool quiet = false;
+    bool quiet = false, cost_terms = false;
     const xs_args_opt_t opts[] = {
         {"--output", "-o", XS_ARGS_STRING, &out, 0, 0, "MAPS.exr", "the maps (required)"},
         {"--reuse-depth", NULL, XS_ARGS_STRING, &reuse_path, 0, 0, "OLD_MAPS.exr",
@@ -75,6 +77,8 @@ int xs_cli_prepass(int argc, char **argv)
          "samples of xs-adaptive's pilot pass"},
         {"--scene-root", NULL, XS_ARGS_STRING, &root, 0, 0, "DIR",
          "folder asset files must stay inside (the scene's)"},
+        {"--cost-terms", NULL, XS_ARGS_BOOL, &cost_terms, 0, 0, NULL,
+         "also the cost pilot's raw work counts (for tests/bench/cost_fit.py)"},
         {"--quiet", "-q", XS_ARGS_BOOL, &quiet, 0, 0, NULL, "no timings"},
         {0},
     };
@@ -118,6 +122,10 @@ int xs_cli_prepass(int argc, char **argv)
         goto done;
     }
     rc = XS_EXIT_FAILED;
+    if (cost_terms && xs_cost_measure(world, maps, threads, true, &err)) {
+        xs_cli_fail("%s", err.message);
+        goto done;
+    }
     if (pilot && xs_prepass_pilot(world, maps, pilot, threads, &err)) {
         xs_cli_fail("%s", err.message);
         goto done;
@@ -129,9 +137,9 @@ int xs_cli_prepass(int argc, char **argv)
     if (!quiet)
         fprintf(stderr,
                 "xsworker: prepass %dx%d in %.3f s: depth+snapshot %.3f s%s, X %.3f s, "
-                "saliency %.3f s, combine %.3f s; %llu quadrature steps\n",
+                "cost pilot %.3f s, saliency %.3f s, combine %.3f s; %llu quadrature steps\n",
                 scene->film.width, scene->film.height, st.t_total, st.t_snapshot,
-                reuse ? " (reused)" : "", st.t_depth_x, st.t_saliency, st.t_combine,
+                reuse ? " (reused)" : "", st.t_depth_x, st.t_cost, st.t_saliency, st.t_combine,
                 (unsigned long long)st.quadrature_steps);
     rc = XS_EXIT_OK;
 done:

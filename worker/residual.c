@@ -7,6 +7,8 @@
 #include <math.h>
 #include <stdlib.h>
 
+#include "worker/workmeter.h"
+
 /* Cells are grown by this fraction of their size when bounding (as majorant.c does). */
 #define CELL_PAD 1e-3
 
@@ -372,6 +374,7 @@ static inline bool walk_next(walk_t *k, double *ta, double *tb, size_t *idx)
     *ta = k->t;
     *tb = end;
     k->t = end;
+    xs_work_here()->dda++; /* counted as a majorant segment is (workmeter.h) */
     int c = k->cell[a] + k->step[a];
     if (c < 0 || c >= k->n[a])
         k->t_end = end; /* left the grid */
