@@ -197,9 +197,13 @@ int xsc_args_parse(xsc_ctx_t *ctx, int argc, char **argv, const xs_args_opt_t *f
     global_flags(ctx, globals, NULL);
     char prog[64];
     snprintf(prog, sizeof prog, "xsclient %s", argv[0]);
-    const xs_args_spec_t spec = {.prog = prog, .synopsis = usage, .opts = flags,
-                                 .more = globals, .more_title = "global flags",
-                                 .max_pos = max_pos, .flags = XS_ARGS_NEGATIVE_POSITIONAL};
+    const xs_args_spec_t spec = {.prog = prog,
+                                 .synopsis = usage,
+                                 .opts = flags,
+                                 .more = globals,
+                                 .more_title = "global flags",
+                                 .max_pos = max_pos,
+                                 .flags = XS_ARGS_NEGATIVE_POSITIONAL};
     xs_error_t err = {0};
     int rc = xs_args_parse(&spec, argc, argv, *pos, npos, &err);
     if (rc == XS_ARGS_HELP) {
@@ -256,8 +260,8 @@ int xsc_main(int argc, char **argv)
     xs_args_opt_t globals[XSC_GLOBALS];
     global_flags(&ctx, globals, &version);
     /* The global flags before the command; the command and its arguments are left alone. */
-    const xs_args_spec_t spec = {.prog = "xsclient", .opts = globals, .max_pos = -1,
-                                 .flags = XS_ARGS_STOP_AT_POSITIONAL};
+    const xs_args_spec_t spec = {
+        .prog = "xsclient", .opts = globals, .max_pos = -1, .flags = XS_ARGS_STOP_AT_POSITIONAL};
     const char **pos = calloc((size_t)argc + 1, sizeof *pos);
     if (!pos)
         return xsc_usage_error("out of memory");

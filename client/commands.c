@@ -237,7 +237,7 @@ static int add_int(cJSON *obj, const char *key, const char *flag, const char *va
  * scene_path for the daemon to read under its scene root; render and film only as far as
  * flags were given, so the daemon's defaults apply to the rest. 0 or an exit code. */
 int xsc_build_job(const xsc_job_flags_t *jf, const char *scene_file, const char *scene_path,
-                     char **body)
+                  char **body)
 {
     static bool noted;
     cJSON *job = cJSON_CreateObject(), *render = NULL, *film = NULL, *scene = NULL;
@@ -384,7 +384,8 @@ static int cmd_submit(xsc_ctx_t *ctx, int argc, char **argv)
         {"--name", NULL, XS_ARGS_STRING, &jf.name, 0, 0, "N", "the job's name"},
         {"--scene-path", NULL, XS_ARGS_STRING, &scene_path, 0, 0, "REL",
          "a scene file under the daemon's scene root, instead of SCENE"},
-        {"--inline", NULL, XS_ARGS_BOOL, &inline_, 0, 0, NULL, "send SCENE's JSON inline (the default)"},
+        {"--inline", NULL, XS_ARGS_BOOL, &inline_, 0, 0, NULL,
+         "send SCENE's JSON inline (the default)"},
         {"--wait", NULL, XS_ARGS_BOOL, &wait, 0, 0, NULL, "wait for the job, showing progress"},
         {"--output", "-o", XS_ARGS_STRING, &out, 0, 0, "OUT.exr", "wait, then write the result"},
         {0},
@@ -459,7 +460,8 @@ static int cmd_wait(xsc_ctx_t *ctx, int argc, char **argv)
 {
     const char *out = NULL;
     const xs_args_opt_t flags[] = {
-        {"--output", "-o", XS_ARGS_STRING, &out, 0, 0, "OUT", "write the result (a batch: into folder OUT)"},
+        {"--output", "-o", XS_ARGS_STRING, &out, 0, 0, "OUT",
+         "write the result (a batch: into folder OUT)"},
         {0},
     };
     const char **pos = NULL;
@@ -645,7 +647,8 @@ static int cmd_fetch(xsc_ctx_t *ctx, int argc, char **argv)
         rc = xsc_usage_error("fetch: --maps writes the prepass maps to -o OUT.exr; give -o");
     else if (out && png && !strcmp(out, "-") && !strcmp(png, "-"))
         rc = xsc_usage_error("fetch: -o and --png cannot both go to standard output");
-    if (rc || (out && (rc = xsc_check_output("-o", out))) || (png && (rc = xsc_check_output("--png", png))))
+    if (rc || (out && (rc = xsc_check_output("-o", out))) ||
+        (png && (rc = xsc_check_output("--png", png))))
         goto out;
     if (out && (rc = xsc_download(ctx, pos[0], maps ? "/maps" : "/result", out)))
         goto out;

@@ -4,10 +4,10 @@
  * One request is one connection: connect (non-blocking, so a dead TCP host cannot hang us
  * past the timeout), write the request, feed whatever arrives to the answer's framing
  * (proto/http_answer.h, over http-parser) until it is complete, close. This file moves bytes;
- * the request head and the answer's framing are the wire library's. Every wait goes through poll() with the request's idle
- * timeout, and sends use MSG_NOSIGNAL so a server that hangs up costs an error, not SIGPIPE.
- * If the server closes while we are still sending (it rejected a body that was too large),
- * we still read the answer it wrote before closing: that answer says why.
+ * the request head and the answer's framing are the wire library's. Every wait goes through poll()
+ * with the request's idle timeout, and sends use MSG_NOSIGNAL so a server that hangs up costs an
+ * error, not SIGPIPE. If the server closes while we are still sending (it rejected a body that was
+ * too large), we still read the answer it wrote before closing: that answer says why.
  */
 #include "client/http_client.h"
 
@@ -250,8 +250,8 @@ static int build_head(const xsc_http_target_t *t, const xsc_http_request_t *req,
         snprintf(host, sizeof host, "[%s]:%s", t->host, t->port);
     else
         snprintf(host, sizeof host, "%s:%s", t->host, t->port);
-    int rc = xs_http_request_head(b, req->method, req->path, host, req->headers,
-                                  req->body != NULL, req->body_len, req->content_type);
+    int rc = xs_http_request_head(b, req->method, req->path, host, req->headers, req->body != NULL,
+                                  req->body_len, req->content_type);
     return rc == XS_EINVALID_FIELD ? -EINVAL : rc ? -ENOMEM : 0;
 }
 

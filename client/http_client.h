@@ -2,9 +2,10 @@
  * A small blocking HTTP/1.1 client, just enough for xsclient to talk to xsd: one request per
  * connection (it sends "Connection: close"), over a Unix socket or TCP, with an idle timeout
  * on every wait. The request head and the answer's framing are proto/http_answer.h's (over
- * http-parser), so Content-Length, chunked and close-delimited bodies all work. A caller that expects a long or endless body (an EXR, the
- * event stream, `log?follow=1`) gives a callback that sees the body of a 2xx answer as it
- * arrives; any other answer is buffered so the caller can read the JSON error in it.
+ * http-parser), so Content-Length, chunked and close-delimited bodies all work. A caller that
+ * expects a long or endless body (an EXR, the event stream, `log?follow=1`) gives a callback that
+ * sees the body of a 2xx answer as it arrives; any other answer is buffered so the caller can read
+ * the JSON error in it.
  *
  * Every function returns 0 or a negative errno (or XSC_HTTP_EUNSAFE); nothing here prints or
  * exits.
@@ -63,7 +64,7 @@ typedef struct xsc_http_request {
 /* Zero-initialise before xsc_http_request; release with xsc_http_response_close, also after
  * a failed request. */
 typedef struct xsc_http_response {
-    int status; /* 0 until a status line arrived */
+    int status;            /* 0 until a status line arrived */
     xs_http_kv_t *headers; /* names and values as sent */
     size_t n_headers;
     char *body; /* buffered body, NUL-terminated (not counted in body_len);

@@ -195,7 +195,6 @@ typedef struct xsc_command {
 /* The subcommands, ended by a zero entry. */
 extern const xsc_command_t xsc_commands[];
 
-
 /* ---- commands.c: pieces the commands share ---- */
 
 /* The flags a job is made of, as given (strings, validated in xsc_build_job). */

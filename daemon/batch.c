@@ -11,13 +11,13 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "proto/batch.h"
 #include "daemon/batch_view.h"
 #include "daemon/jobs.h"
 #include "daemon/readq.h"
 #include "daemon/reply.h"
 #include "daemon/scheduler.h"
 #include "daemon/submit.h"
+#include "proto/batch.h"
 
 /* The id capture as a batch id; answers the 404 itself. */
 static bool parse_batch(xs_conn_t *c, const char *text, int64_t *id)
@@ -340,8 +340,7 @@ static void op_read_done(xs_read_task_t *t, int status)
     uv_idle_start(&q->idle, op_step);
 }
 
-bool xs_batch_route_op(xs_daemon_t *d, xs_conn_t *c, const char *id, xs_batch_op_t op,
-                       int priority)
+bool xs_batch_route_op(xs_daemon_t *d, xs_conn_t *c, const char *id, xs_batch_op_t op, int priority)
 {
     int64_t bid;
     if (!parse_batch(c, id, &bid))
@@ -456,8 +455,7 @@ static void parse_after(uv_work_t *w, int status)
 {
     bsub_t *s = w->data;
     /* Nothing of s may be written once the insert is queued: it runs in the pool. */
-    if (!xs_submit_queue_insert(s->d, status, &s->rc, &s->err, &s->task, insert_run,
-                                insert_done))
+    if (!xs_submit_queue_insert(s->d, status, &s->rc, &s->err, &s->task, insert_run, insert_done))
         bsub_finish(s);
 }
 

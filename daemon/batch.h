@@ -23,10 +23,10 @@
 
 #include <stdbool.h>
 
-#include "proto/http.h"
-#include "proto/vocab.h"
 #include "daemon/daemon.h"
 #include "daemon/server.h"
+#include "proto/http.h"
+#include "proto/vocab.h"
 
 /* Each returns true when it kept req for an asynchronous answer (and frees it then). */
 bool xs_batch_route_submit(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req);

@@ -159,11 +159,11 @@ typedef struct view {
     xs_read_task_t task; /* first: the read queue links these */
     xs_conn_t *conn;
     view_kind_t kind;
-    char text[64];        /* VIEW_GET: the id as written */
-    xs_store_batch_t b;   /* VIEW_GET: read in the pool; VIEW_ANSWER: given */
-    int limit;            /* VIEW_LIST */
-    int64_t changed;      /* VIEW_ANSWER */
-    live_set_t live;      /* VIEW_GET */
+    char text[64];      /* VIEW_GET: the id as written */
+    xs_store_batch_t b; /* VIEW_GET: read in the pool; VIEW_ANSWER: given */
+    int limit;          /* VIEW_LIST */
+    int64_t changed;    /* VIEW_ANSWER */
+    live_set_t live;    /* VIEW_GET */
     char *body;
     size_t len;
     int rc;
@@ -291,8 +291,7 @@ void xs_batch_view_list(xs_daemon_t *d, xs_conn_t *c, int limit)
     xs_readq_enqueue(d, &v->task);
 }
 
-void xs_batch_view_answer(xs_daemon_t *d, xs_conn_t *c, const xs_store_batch_t *b,
-                          int64_t changed)
+void xs_batch_view_answer(xs_daemon_t *d, xs_conn_t *c, const xs_store_batch_t *b, int64_t changed)
 {
     view_t *v = view_new(c, VIEW_ANSWER);
     if (!v)

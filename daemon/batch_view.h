@@ -28,7 +28,6 @@ void xs_batch_view_get(xs_daemon_t *d, xs_conn_t *c, const char *text, int64_t i
 void xs_batch_view_list(xs_daemon_t *d, xs_conn_t *c, int limit);
 
 /* The end of a batch operation: b's object without jobs, and "changed". b is copied. */
-void xs_batch_view_answer(xs_daemon_t *d, xs_conn_t *c, const xs_store_batch_t *b,
-                          int64_t changed);
+void xs_batch_view_answer(xs_daemon_t *d, xs_conn_t *c, const xs_store_batch_t *b, int64_t changed);
 
 #endif

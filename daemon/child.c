@@ -13,8 +13,8 @@
 #include <string.h>
 #include <sys/resource.h>
 
-#include "proto/buf.h"
 #include "daemon/isolation.h"
+#include "proto/buf.h"
 
 #define LINE_MAX_BYTES 65536
 #define GRACE_MS 1000

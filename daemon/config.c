@@ -43,8 +43,11 @@ typedef struct opt {
 
 #define OFF(f) offsetof(xs_config_t, f)
 /* A row of the table: name without "--" (the config file's key), type, field, range, help. */
-#define OPT(name, type, field, min, max, help)                                                 \
-    {{"--" name, NULL, type, NULL, min, max, type == XS_ARGS_BOOL ? NULL : "V", help}, OFF(field)}
+#define OPT(name, type, field, min, max, help)                                                     \
+    {                                                                                              \
+        {"--" name, NULL, type, NULL, min, max, type == XS_ARGS_BOOL ? NULL : "V", help},          \
+            OFF(field)                                                                             \
+    }
 
 static const opt_t opts[] = {
     OPT("socket", XS_ARGS_COPY, socket_path, 0, 0, "Unix socket path, or `none`"),
@@ -59,30 +62,30 @@ static const opt_t opts[] = {
     OPT("slurm-partition", XS_ARGS_COPY, slurm_partition, 0, 0, "slurm: sbatch --partition"),
     OPT("slurm-conf", XS_ARGS_COPY, slurm_conf, 0, 0, "slurm: slurm.conf (sets SLURM_CONF)"),
     OPT("slurm-sbatch-args", XS_ARGS_COPY, slurm_sbatch_args, 0, 0,
-     "slurm: extra sbatch arguments (space-split)"),
+        "slurm: extra sbatch arguments (space-split)"),
     OPT("slurm-poll", XS_ARGS_DOUBLE, slurm_poll, 0.05, 3600, "slurm: seconds between polls (1)"),
     OPT("slurm-cpus", XS_ARGS_INT, slurm_cpus, 1, 1024, "slurm: CPUs per array task (1)"),
     OPT("slurm-max-array", XS_ARGS_INT, slurm_max_array, 1, 100000,
-     "slurm: most tasks in one sbatch --array (1000; also capped by MaxArraySize)"),
+        "slurm: most tasks in one sbatch --array (1000; also capped by MaxArraySize)"),
     OPT("worker", XS_ARGS_COPY, worker_path, 0, 0, "the xsworker binary"),
     OPT("tile-timeout", XS_ARGS_DOUBLE, tile_timeout, 0.1, 1e7,
-     "most seconds per tile, the ceiling of its own timeout (600)"),
+        "most seconds per tile, the ceiling of its own timeout (600)"),
     OPT("tile-timeout-floor", XS_ARGS_DOUBLE, tile_timeout_floor, 0.1, 1e7,
-     "least seconds per tile (10)"),
+        "least seconds per tile (10)"),
     OPT("tile-timeout-factor", XS_ARGS_DOUBLE, tile_timeout_factor, 1, 1000,
-     "a tile's timeout: this x its predicted seconds (4)"),
+        "a tile's timeout: this x its predicted seconds (4)"),
     OPT("tile-attempts", XS_ARGS_INT, tile_attempts, 1, 100, "attempts per tile (3)"),
     OPT("prepass-timeout", XS_ARGS_DOUBLE, prepass_timeout, 0.1, 1e7, "prepass seconds (3600)"),
     OPT("worker-start-timeout", XS_ARGS_DOUBLE, worker_start_timeout, 0.1, 1e7,
-     "seconds for a worker to load the scene (300)"),
+        "seconds for a worker to load the scene (300)"),
     OPT("compare-timeout", XS_ARGS_DOUBLE, compare_timeout, 0.1, 1e7,
-     "seconds for GET /v1/compare (120)"),
+        "seconds for GET /v1/compare (120)"),
     OPT("max-body", XS_ARGS_BYTES, max_body, 1024, 1e12, "request body bytes (64 MiB)"),
     OPT("max-header", XS_ARGS_BYTES, max_header, 1024, 1e9, "request head bytes (64 KiB)"),
     OPT("header-timeout", XS_ARGS_DOUBLE, header_timeout, 0.01, 1e6, "seconds to send a head (10)"),
     OPT("idle-timeout", XS_ARGS_DOUBLE, idle_timeout, 0.01, 1e6, "idle keep-alive seconds (60)"),
     OPT("max-write-queue", XS_ARGS_BYTES, max_write_queue, 4096, 1e12,
-     "bytes queued to one connection (256 MiB)"),
+        "bytes queued to one connection (256 MiB)"),
     OPT("max-connections", XS_ARGS_INT, max_connections, 1, 1000000, "open connections (1024)"),
     OPT("max-dim", XS_ARGS_INT, max_dim, 1, 16384, "film width and height (16384)"),
     OPT("max-spp", XS_ARGS_INT, max_spp, 1, 65535, "render.max_spp (65535)"),
@@ -90,17 +93,16 @@ static const opt_t opts[] = {
     OPT("max-batch-jobs", XS_ARGS_INT, max_batch_jobs, 1, 100000, "jobs in one batch (1000)"),
     OPT("worker-nice", XS_ARGS_INT, worker_nice, 0, 19, "nice steps for workers (10)"),
     OPT("worker-max-memory", XS_ARGS_BYTES, worker_max_memory, 0, 1e15,
-     "address space per worker (16G; 0 = none)"),
+        "address space per worker (16G; 0 = none)"),
     OPT("worker-cpu-seconds", XS_ARGS_DOUBLE, worker_cpu_seconds, 0, 1e9,
-     "CPU seconds per worker (604800; 0 = none)"),
+        "CPU seconds per worker (604800; 0 = none)"),
     OPT("worker-max-files", XS_ARGS_INT, worker_max_files, 0, 1000000,
-     "open files per worker (256; 0 = none)"),
+        "open files per worker (256; 0 = none)"),
     OPT("worker-max-file-size", XS_ARGS_BYTES, worker_max_file_size, 0, 1e15,
-     "bytes per file a worker writes (0 = none)"),
-    OPT("worker-user", XS_ARGS_COPY, worker_user, 0, 0,
-     "run workers as this user (xsd as root)"),
+        "bytes per file a worker writes (0 = none)"),
+    OPT("worker-user", XS_ARGS_COPY, worker_user, 0, 0, "run workers as this user (xsd as root)"),
     OPT("drain-seconds", XS_ARGS_DOUBLE, drain_seconds, 0, 1e7,
-     "on SIGTERM, let running tiles finish this long (0)"),
+        "on SIGTERM, let running tiles finish this long (0)"),
     OPT("lag-ms", XS_ARGS_DOUBLE, lag_ms, 0, 1e6, "log loop turns over this (20; 0 = off)"),
     OPT("web-root", XS_ARGS_COPY, web_root, 0, 0, "the web page's files (default: installed)"),
     OPT("bench-dir", XS_ARGS_COPY, bench_dir, 0, 0, "benchmark CSVs the page may plot"),
@@ -112,8 +114,8 @@ static const opt_t opts[] = {
 /* Every row, pointed at cfg, then --config and --version, then the end. */
 static void bind_opts(xs_config_t *cfg, bool *version, xs_args_opt_t out[N_OPTS + 3])
 {
-    out[0] = (xs_args_opt_t){"--config", NULL, XS_ARGS_COPY, &cfg->config_file, 0, 0, "FILE",
-                             "`key = value` lines, keys as below"};
+    out[0] = (xs_args_opt_t){"--config", NULL, XS_ARGS_COPY, &cfg->config_file,
+                             0,          0,    "FILE",       "`key = value` lines, keys as below"};
     for (size_t i = 0; i < N_OPTS; i++) {
         out[i + 1] = opts[i].arg;
         out[i + 1].dest = (char *)cfg + opts[i].offset;
@@ -124,8 +126,10 @@ static void bind_opts(xs_config_t *cfg, bool *version, xs_args_opt_t out[N_OPTS 
 
 static xs_args_spec_t spec_of(const xs_args_opt_t *table)
 {
-    return (xs_args_spec_t){.prog = "xsd", .synopsis = "[--config FILE] [OPTION VALUE]...",
-                            .opts = table, .max_pos = 0};
+    return (xs_args_spec_t){.prog = "xsd",
+                            .synopsis = "[--config FILE] [OPTION VALUE]...",
+                            .opts = table,
+                            .max_pos = 0};
 }
 
 static char *trim(char *s)
@@ -145,8 +149,7 @@ static int load_file(xs_config_t *cfg, const char *path, xs_error_t *err)
     bind_opts(cfg, &version, table);
     FILE *f = fopen(path, "r");
     if (!f)
-        return xs_error_set(err, -errno, "--config", "cannot open %s: %s", path,
-                            strerror(errno));
+        return xs_error_set(err, -errno, "--config", "cannot open %s: %s", path, strerror(errno));
     char line[8192], where[512];
     int lineno = 0, rc = 0;
     while (!rc && fgets(line, sizeof line, f)) {
@@ -265,7 +268,8 @@ static int find_worker(xs_config_t *cfg, xs_error_t *err)
     char self[PATH_MAX];
     ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
     if (n <= 0)
-        return xs_error_set(err, XS_EUSAGE, "--worker", "cannot find xsd's own path; give --worker");
+        return xs_error_set(err, XS_EUSAGE, "--worker",
+                            "cannot find xsd's own path; give --worker");
     self[n] = 0;
     char *slash = strrchr(self, '/');
     if (slash)

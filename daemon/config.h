@@ -37,17 +37,17 @@ typedef struct xs_config {
     char *bench_dir; /* benchmark CSVs served to the page, or NULL */
 
     /* backend = slurm (daemon/farm_slurm.h) */
-    char *slurm_dir;        /* shared folder the job folders live in (default: STATE) */
-    char *slurm_partition;  /* sbatch --partition, or NULL */
-    char *slurm_conf;       /* exported as SLURM_CONF for the Slurm commands, or NULL */
+    char *slurm_dir;         /* shared folder the job folders live in (default: STATE) */
+    char *slurm_partition;   /* sbatch --partition, or NULL */
+    char *slurm_conf;        /* exported as SLURM_CONF for the Slurm commands, or NULL */
     char *slurm_sbatch_args; /* extra sbatch arguments, split at spaces, or NULL */
-    double slurm_poll;      /* seconds between squeue polls */
-    int slurm_cpus;         /* CPUs (and render threads) per array task */
-    int slurm_max_array;    /* most tasks in one array (also capped by Slurm's MaxArraySize) */
+    double slurm_poll;       /* seconds between squeue polls */
+    int slurm_cpus;          /* CPUs (and render threads) per array task */
+    int slurm_max_array;     /* most tasks in one array (also capped by Slurm's MaxArraySize) */
 
     /* A tile's timeout (tile_timeout.h): clamp(factor x its predicted seconds, floor,
      * tile_timeout), tile_timeout alone until a tile of the job has finished. */
-    double tile_timeout;  /* the ceiling: seconds a tile may take before its worker is killed */
+    double tile_timeout; /* the ceiling: seconds a tile may take before its worker is killed */
     double tile_timeout_floor;
     double tile_timeout_factor;
     double drain_seconds; /* SIGTERM: seconds running tiles may take to finish (daemon.h) */
@@ -56,10 +56,10 @@ typedef struct xs_config {
     double worker_start_timeout; /* seconds from spawn to the worker's ready line */
     double compare_timeout;      /* seconds xsworker compare may take for GET /v1/compare */
 
-    size_t max_body;      /* bytes */
-    size_t max_header;    /* bytes */
-    double header_timeout; /* seconds to receive a request's head */
-    double idle_timeout;   /* seconds a keep-alive connection may sit idle */
+    size_t max_body;        /* bytes */
+    size_t max_header;      /* bytes */
+    double header_timeout;  /* seconds to receive a request's head */
+    double idle_timeout;    /* seconds a keep-alive connection may sit idle */
     size_t max_write_queue; /* bytes queued to one connection before it is cut */
     int max_connections;
     int max_dim;
@@ -74,7 +74,7 @@ typedef struct xs_config {
     double worker_cpu_seconds;
     int worker_max_files;
     char *worker_user; /* run workers as this account (xsd as root); NULL: as xsd */
-    double lag_ms;   /* log loop turns longer than this; 0 = off */
+    double lag_ms;     /* log loop turns longer than this; 0 = off */
     bool quiet;
 } xs_config_t;
 

@@ -218,8 +218,8 @@ int xs_daemon_run(const xs_config_t *cfg)
         if (cfg->socket_path)
             fprintf(stderr, " on unix:%s", cfg->socket_path);
         if (cfg->listen)
-            fprintf(stderr, "%s tcp %s:%d%s", cfg->socket_path ? " and" : " on",
-                    cfg->listen_host, xs_server_tcp_port(d->server),
+            fprintf(stderr, "%s tcp %s:%d%s", cfg->socket_path ? " and" : " on", cfg->listen_host,
+                    xs_server_tcp_port(d->server),
                     cfg->token ? " (bearer token required)" : " (no token: loopback only)");
         fprintf(stderr, "; state %s; %d workers per job (%s); scene root %s", cfg->state_dir,
                 cfg->workers, cfg->worker_path, cfg->scene_root);

@@ -9,8 +9,7 @@
 #include "daemon/farm_local.h"
 #include "daemon/farm_slurm.h"
 
-int xs_farm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx,
-                  xs_farm_t **out)
+int xs_farm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx, xs_farm_t **out)
 {
     const xs_farm_ops_t *ops = &xs_farm_local_ops;
     if (opts->cfg->backend && !strcmp(opts->cfg->backend, "slurm"))

@@ -63,8 +63,8 @@ typedef struct xs_farm_opts {
     const char *job_public_id; /* copied where kept */
     const char *job_dir;       /* copied */
     int workers;
-    int width, height; /* the frame */
-    bool gold;         /* gold mode: tiles have no xs.* channels */
+    int width, height;     /* the frame */
+    bool gold;             /* gold mode: tiles have no xs.* channels */
     xs_farm_tile_t *tiles; /* borrowed for the farm's life */
     int n_tiles;
 } xs_farm_opts_t;
@@ -72,8 +72,7 @@ typedef struct xs_farm_opts {
 /* What each backend implements; a backend's farm struct starts with an xs_farm_t. */
 typedef struct xs_farm_ops {
     const char *name;
-    int (*start)(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx,
-                 xs_farm_t **out);
+    int (*start)(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx, xs_farm_t **out);
     void (*stop)(xs_farm_t *f);
     int (*workers)(const xs_farm_t *f);
     /* Optional (NULL: the backend cannot drain, and a drain does not wait for it). */
@@ -87,8 +86,7 @@ struct xs_farm {
 
 /* Starts the farm of opts->cfg->backend. If no tile is queued, all_done and closed follow
  * from the loop. Returns 0 or a negative libuv code (nothing started, no callback then). */
-int xs_farm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx,
-                  xs_farm_t **out);
+int xs_farm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, void *ctx, xs_farm_t **out);
 
 /* Ends every attempt; tiles being rendered go back to queued. closed follows. NULL is fine. */
 void xs_farm_stop(xs_farm_t *f);

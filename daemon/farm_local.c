@@ -14,10 +14,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "proto/buf.h"
 #include "daemon/child.h"
 #include "daemon/store.h"
 #include "daemon/tile_timeout.h"
+#include "proto/buf.h"
 
 typedef struct worker {
     struct worker *next;
@@ -87,11 +87,11 @@ static void worker_on_timer_closed(uv_handle_t *h)
 static void wlog(worker_t *w, int tile, const char *data, size_t len)
 {
     local_farm_t *f = w->farm;
-    xs_joblog_append(f->o.log, f->o.job_id, f->dir, tile < 0 ? XS_JOBLOG_WORKERS : tile, data,
-                     len);
+    xs_joblog_append(f->o.log, f->o.job_id, f->dir, tile < 0 ? XS_JOBLOG_WORKERS : tile, data, len);
 }
 
-static void wlogf(worker_t *w, int tile, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+static void wlogf(worker_t *w, int tile, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
 static void wlogf(worker_t *w, int tile, const char *fmt, ...)
 {
     char buf[2048];
@@ -143,8 +143,8 @@ static void assign(local_farm_t *f, worker_t *w, int t)
     char why[300];
     xs_tile_timeout_describe(&tt, why, sizeof why);
     wlogf(w, t,
-          "== tile %d (attempt %d) ==\nxsd: worker pid %d, rect [%d,%d)x[%d,%d), timeout %s\n",
-          t, tile->attempts, w->pid, tile->x0, tile->x1, tile->y0, tile->y1, why);
+          "== tile %d (attempt %d) ==\nxsd: worker pid %d, rect [%d,%d)x[%d,%d), timeout %s\n", t,
+          tile->attempts, w->pid, tile->x0, tile->x1, tile->y0, tile->y1, why);
     char line[256];
     int n = snprintf(line, sizeof line, "{\"tile\":%d,\"rect\":[%d,%d,%d,%d],\"attempt\":%d}\n", t,
                      tile->x0, tile->y0, tile->x1, tile->y1, tile->attempts);
@@ -152,8 +152,7 @@ static void assign(local_farm_t *f, worker_t *w, int t)
     if (f->cbs.tile_started)
         f->cbs.tile_started(f->ctx, t, w->pid);
     if (xs_child_write(w->child, line, (size_t)n)) {
-        snprintf(w->kill_reason, sizeof w->kill_reason,
-                 "could not send tile %d to the worker", t);
+        snprintf(w->kill_reason, sizeof w->kill_reason, "could not send tile %d to the worker", t);
         xs_child_kill(w->child, SIGKILL);
     }
 }
@@ -214,8 +213,7 @@ static void on_stderr(xs_child_t *c, void *arg, const char *line, size_t len)
      * that line on, its output belongs to tile N. */
     const char *m = strstr(line, "]: tile ");
     int t, a;
-    if (m && sscanf(m, "]: tile %d attempt %d:", &t, &a) == 2 && t >= 0 &&
-        t < w->farm->o.n_tiles)
+    if (m && sscanf(m, "]: tile %d attempt %d:", &t, &a) == 2 && t >= 0 && t < w->farm->o.n_tiles)
         w->log_tile = t;
     if (len) {
         snprintf(w->last_err, sizeof w->last_err, "%.*s", (int)len, line);
@@ -280,10 +278,9 @@ static int spawn_worker(local_farm_t *f)
     w->farm = f;
     w->tile = w->log_tile = -1;
     const xs_config_t *cfg = f->o.cfg;
-    char *args[] = {cfg->worker_path, "serve", "--job", f->dir, "--scene-root", cfg->scene_root,
-                    "--threads", "1", NULL};
-    xs_child_cbs_t cbs = {.on_stdout = on_stdout, .on_stderr = on_stderr,
-                          .on_exit = on_exit_child};
+    char *args[] = {cfg->worker_path, "serve",     "--job", f->dir, "--scene-root",
+                    cfg->scene_root,  "--threads", "1",     NULL};
+    xs_child_cbs_t cbs = {.on_stdout = on_stdout, .on_stderr = on_stderr, .on_exit = on_exit_child};
     int rc = xs_child_spawn(f->o.loop, cfg->worker_path, args, true, &cbs, w, &w->child);
     if (rc) {
         free(w);

@@ -15,9 +15,10 @@
  * ready line tile_attempts times in a row fail the job too (a broken worker binary must not
  * respawn forever). Stopping kills every worker at once (SIGKILL) and returns its tile to
  * queued without counting an attempt. Draining (xs_farm_drain) hands out no more tiles and
- * closes the stdin of every worker without one, so only the attempts under way go on. Each worker's stderr goes to the log of the tile it is
- * working on, switching at the worker's own "tile N attempt A:" line, so output written just
- * before a tile ended is never misfiled under the next one.
+ * closes the stdin of every worker without one, so only the attempts under way go on. Each worker's
+ * stderr goes to the log of the tile it is working on, switching at the worker's own "tile N
+ * attempt A:" line, so output written just before a tile ended is never misfiled under the next
+ * one.
  */
 #ifndef XS_DAEMON_FARM_LOCAL_H
 #define XS_DAEMON_FARM_LOCAL_H

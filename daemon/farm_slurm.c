@@ -15,12 +15,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "proto/buf.h"
 #include "daemon/child.h"
 #include "daemon/slurm_files.h"
 #include "daemon/slurm_util.h"
 #include "daemon/stitch.h"
 #include "daemon/store.h"
+#include "proto/buf.h"
 
 #define LOG_READ_MAX ((size_t)1 << 20) /* bytes of a task's log imported (its tail) */
 #define TAIL_MAX 600                   /* bytes of the log's tail quoted in an error */
@@ -28,18 +28,18 @@
 #define STOP_WAIT_MS 30000             /* how long to wait for cancelled tasks to go */
 #define RECANCEL_MS 5000               /* scancel again this often meanwhile */
 #define CMD_ERR_MAX 2048
-#define BAD_NODE_TILES 2 /* tiles failed on one node before no task of the job goes there */
+#define BAD_NODE_TILES 2  /* tiles failed on one node before no task of the job goes there */
 #define MAX_NODE_FAILS 64 /* nodes whose failures are counted */
 #define EXCL_MAX 600
 
 typedef struct stile {
-    int64_t array;      /* the array of the current attempt, 0 when none */
-    int task;           /* the attempt's index in that array (SLURM_ARRAY_TASK_ID) */
-    char node[128];     /* where the current attempt runs or ran */
+    int64_t array;                /* the array of the current attempt, 0 when none */
+    int task;                     /* the attempt's index in that array (SLURM_ARRAY_TASK_ID) */
+    char node[128];               /* where the current attempt runs or ran */
     char excluded[EXCL_MAX - 88]; /* nodes this tile failed on, comma-separated */
     int n_excluded;
     char end_state[32];
-    uint64_t gen; /* f->gen when the attempt's sbatch returned */
+    uint64_t gen;    /* f->gen when the attempt's sbatch returned */
     bool ended;      /* the current attempt's task has ended */
     bool checking;   /* the tile file is being checked */
     bool harvesting; /* the task's log is being read */
@@ -74,11 +74,11 @@ typedef struct slurm_farm {
     bool cancel_sent, closing;
     int stop_polls, done_polls, sbatch_failures;
     uint64_t t_cancel, t_recancel; /* uv_now of the first and the latest scancel */
-    int n_nodes; /* nodes of the partition, 0 when unknown */
-    int running; /* tasks running at the last poll */
-    int n_harvesting; /* task logs being read */
-    uint64_t gen; /* counts sbatch answers: a squeue sees the arrays submitted before it */
-    bool *present; /* tile files seen by the last scandir */
+    int n_nodes;                   /* nodes of the partition, 0 when unknown */
+    int running;                   /* tasks running at the last poll */
+    int n_harvesting;              /* task logs being read */
+    uint64_t gen;     /* counts sbatch answers: a squeue sees the arrays submitted before it */
+    bool *present;    /* tile files seen by the last scandir */
     sarray_t *arrays; /* every array submitted, in order: index -> tile */
     size_t n_arrays, cap_arrays;
     int max_array; /* most tasks in one array: slurm-max-array, capped by MaxArraySize */
@@ -99,7 +99,7 @@ struct cmd {
     cmd_done_fn done;
     int *tiles; /* sbatch: the tiles it submits */
     size_t n_tiles;
-    uint64_t gen; /* f->gen when it was spawned */
+    uint64_t gen;        /* f->gen when it was spawned */
     char excl[EXCL_MAX]; /* sbatch: its --exclude list */
     int n_bad;           /* sbatch: f->n_bad when it was spawned */
 };
@@ -174,8 +174,8 @@ static int run_cmd(slurm_farm_t *f, char **argv, cmd_t *c, cmd_done_fn done)
     c->f = f;
     c->done = done;
     c->gen = f->gen;
-    xs_child_cbs_t cbs = {.on_stdout = cmd_on_stdout, .on_stderr = cmd_on_stderr,
-                          .on_exit = cmd_on_exit};
+    xs_child_cbs_t cbs = {
+        .on_stdout = cmd_on_stdout, .on_stderr = cmd_on_stderr, .on_exit = cmd_on_exit};
     xs_child_t *ch;
     int rc = xs_child_spawn_tool(f->o.loop, argv[0], argv, &cbs, c, &ch);
     if (rc) {
@@ -344,8 +344,7 @@ static void fail_tile(slurm_farm_t *f, int t, const char *msg)
 
 /* The exclude list for tiles that failed on `tile_excl` (count n): those nodes and the job's
  * bad ones, as long as some node of the partition stays allowed. Returns the count. */
-static int exclude_list(const slurm_farm_t *f, const char *tile_excl, int n, char *out,
-                        size_t cap)
+static int exclude_list(const slurm_farm_t *f, const char *tile_excl, int n, char *out, size_t cap)
 {
     snprintf(out, cap, "%s", tile_excl);
     char bad[EXCL_MAX];
@@ -386,8 +385,8 @@ static void update_array(slurm_farm_t *f, size_t i)
  * tile), CANCELLED (someone's scancel) or OUT_OF_MEMORY (the scene's size). */
 static void node_failed(slurm_farm_t *f, int t, const char *node, const char *state)
 {
-    if (!node[0] || (strcmp(state, "FAILED") && strcmp(state, "NODE_FAIL") &&
-                     strcmp(state, "BOOT_FAIL")))
+    if (!node[0] ||
+        (strcmp(state, "FAILED") && strcmp(state, "NODE_FAIL") && strcmp(state, "BOOT_FAIL")))
         return;
     node_fail_t *nf = NULL;
     for (int i = 0; i < f->n_fails && !nf; i++)
@@ -464,9 +463,8 @@ static void harvest_after(uv_work_t *w, int status)
             xs_slurm_log_tail(h->text ? h->text : "", h->len, TAIL_MAX, tail, sizeof tail);
             snprintf(msg, sizeof msg,
                      "tile %d: Slurm task %lld_%d ended %s%s%s without writing its tile%s%s",
-                     h->tile, (long long)h->array, s->task, s->end_state,
-                     s->node[0] ? " on " : "", s->node, tail[0] ? "; its log ends: " : "",
-                     tail);
+                     h->tile, (long long)h->array, s->task, s->end_state, s->node[0] ? " on " : "",
+                     s->node, tail[0] ? "; its log ends: " : "", tail);
             tlogf(f, h->tile, "xsd: %s\n", msg);
             fprintf(stderr, "xsd: job %s: %s\n", f->pub, msg);
             s->n_excluded += xs_slurm_add_node(s->excluded, sizeof s->excluded, s->node);
@@ -524,8 +522,8 @@ static void on_unlinked(uv_fs_t *req)
     maybe_close(f);
 }
 
-static void on_checked(void *ctx, const bool *sound, const int64_t *samples,
-                       const double *seconds, size_t n)
+static void on_checked(void *ctx, const bool *sound, const int64_t *samples, const double *seconds,
+                       size_t n)
 {
     check_t *k = ctx;
     slurm_farm_t *f = k->f;
@@ -547,8 +545,8 @@ static void on_checked(void *ctx, const bool *sound, const int64_t *samples,
         } else {
             char msg[300];
             snprintf(msg, sizeof msg,
-                     "tile %d: the file Slurm task %lld_%d wrote is unreadable or not its tile",
-                     t, (long long)s->array, s->task);
+                     "tile %d: the file Slurm task %lld_%d wrote is unreadable or not its tile", t,
+                     (long long)s->array, s->task);
             tlogf(f, t, "xsd: %s\n", msg);
             uv_fs_t *req = malloc(sizeof *req);
             char path[4200];
@@ -595,8 +593,13 @@ static void check_tiles(slurm_farm_t *f, int *list, size_t n)
     k->tiles = list;
     k->arrays = arrays;
     k->n = n;
-    xs_stitch_opts_t o = {.job_dir = f->dir, .job_public_id = f->pub, .width = f->o.width,
-                          .height = f->o.height, .gold = f->o.gold, .tiles = tiles, .n = (size_t)f->o.n_tiles};
+    xs_stitch_opts_t o = {.job_dir = f->dir,
+                          .job_public_id = f->pub,
+                          .width = f->o.width,
+                          .height = f->o.height,
+                          .gold = f->o.gold,
+                          .tiles = tiles,
+                          .n = (size_t)f->o.n_tiles};
     if (xs_stitch_check(f->o.loop, &o, on_checked, k))
         goto fail;
     free(tiles);
@@ -655,7 +658,7 @@ static void sbatch_done(slurm_farm_t *f, cmd_t *c, int64_t status, int sig)
     f->arrays[f->n_arrays] = (sarray_t){id, c->tiles, c->n_tiles, ""};
     snprintf(f->arrays[f->n_arrays].excl, sizeof f->arrays[f->n_arrays].excl, "%s", c->excl);
     f->n_arrays++;
-    c->tiles = NULL; /* the array's now; c->n_tiles still counts them */
+    c->tiles = NULL;          /* the array's now; c->n_tiles still counts them */
     if (c->n_bad != f->n_bad) /* a node went bad while sbatch ran */
         update_array(f, f->n_arrays - 1);
     const int *tiles = f->arrays[f->n_arrays - 1].tiles;
@@ -877,8 +880,8 @@ static void on_scandir(uv_fs_t *req)
         while (uv_fs_scandir_next(req, &ent) != UV_EOF) {
             int t;
             char tail;
-            if (sscanf(ent.name, "tile-%d.ex%c", &t, &tail) == 2 && tail == 'r' &&
-                t >= 0 && t < f->o.n_tiles && !strchr(ent.name, '~')) {
+            if (sscanf(ent.name, "tile-%d.ex%c", &t, &tail) == 2 && tail == 'r' && t >= 0 &&
+                t < f->o.n_tiles && !strchr(ent.name, '~')) {
                 char want[32];
                 snprintf(want, sizeof want, "tile-%04d.exr", t);
                 if (!strcmp(want, ent.name))
@@ -909,8 +912,8 @@ static void on_scandir(uv_fs_t *req)
             if (tile->state == XS_STORE_TILE_RENDERING && f->present[t] && !s->checking)
                 list[n++] = t;
             if (s->array && s->ended && !s->harvested && !s->harvesting)
-                harvest(f, t, tile->state == XS_STORE_TILE_RENDERING && !f->present[t] &&
-                                  !s->checking);
+                harvest(f, t,
+                        tile->state == XS_STORE_TILE_RENDERING && !f->present[t] && !s->checking);
         }
         if (n)
             check_tiles(f, list, n);
@@ -1058,8 +1061,8 @@ static void become_ready(slurm_farm_t *f, const char *note)
 {
     int n = f->n_nodes;
     tlogf(f, XS_JOBLOG_WORKERS,
-          "xsd: Slurm backend: %d node%s in %s%s; job name %s; at most %d tasks per array%s%s\n",
-          n, n == 1 ? "" : "s", f->o.cfg->slurm_partition ? "partition " : "the default partition",
+          "xsd: Slurm backend: %d node%s in %s%s; job name %s; at most %d tasks per array%s%s\n", n,
+          n == 1 ? "" : "s", f->o.cfg->slurm_partition ? "partition " : "the default partition",
           f->o.cfg->slurm_partition ? f->o.cfg->slurm_partition : "", f->name, f->max_array,
           note ? "; " : "", note ? note : "");
     f->ready = true;
@@ -1188,8 +1191,8 @@ static int slurm_start(const xs_farm_opts_t *opts, const xs_farm_cbs_t *cbs, voi
                                                   cfg->slurm_cpus, f->pub, &lim)
                            : NULL;
     }
-    if (!f->dir || !f->pub || !f->name || !f->uid || !f->st || !f->present || !p ||
-        !p->tiles_tsv || !p->script) {
+    if (!f->dir || !f->pub || !f->name || !f->uid || !f->st || !f->present || !p || !p->tiles_tsv ||
+        !p->script) {
         if (p) {
             free(p->tiles_tsv);
             free(p->script);

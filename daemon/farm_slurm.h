@@ -32,10 +32,10 @@
  * Stop (cancel, pause, SIGTERM, a failed job) and the end of the job: once no command or disk
  * task of the farm is in flight, `scancel --name` and squeue until none of its tasks is left
  * (killed tasks show COMPLETING for up to Slurm's KillWait; scancel is repeated every 5 s, and
- * the farm gives up after 30 s with a warning), then `closed`. Start: the same scancel first, so a daemon killed with
- * -9 leaves no stale array behind once it restarts; the tiles it left are checked on disk by
- * jobs.c and the unfinished ones submitted again. The commands run as the daemon's own user,
- * never through the worker isolation wrapper (child.h). Each task gets
+ * the farm gives up after 30 s with a warning), then `closed`. Start: the same scancel first, so a
+ * daemon killed with -9 leaves no stale array behind once it restarts; the tiles it left are
+ * checked on disk by jobs.c and the unfinished ones submitted again. The commands run as the
+ * daemon's own user, never through the worker isolation wrapper (child.h). Each task gets
  * `--time = worker-start-timeout + tile-timeout` and `--cpus-per-task = slurm-cpus`; at most
  * `workers` tasks of one array run at once (`--array=...%workers`).
  */

@@ -43,8 +43,7 @@ static void raise_own_nofile(const xs_config_t *cfg)
             fprintf(stderr,
                     "xsd: warning: open-file limit %llu (hard) is below the %llu that "
                     "max-connections %d needs\n",
-                    (unsigned long long)r.rlim_cur, (unsigned long long)want,
-                    cfg->max_connections);
+                    (unsigned long long)r.rlim_cur, (unsigned long long)want, cfg->max_connections);
     }
 }
 
@@ -70,7 +69,8 @@ int xs_isolation_init(const xs_config_t *cfg, xs_error_t *err)
                                 cfg->worker_user, errno ? ": " : "", errno ? strerror(errno) : "");
         if (geteuid() != 0 && pw->pw_uid != geteuid())
             return xs_error_set(err, XS_EUSAGE, "--worker-user",
-                                "running workers as '%s' needs xsd to run as root", cfg->worker_user);
+                                "running workers as '%s' needs xsd to run as root",
+                                cfg->worker_user);
         if (pw->pw_uid == 0)
             return xs_error_set(err, XS_EUSAGE, "--worker-user",
                                 "'%s' is root: give an unprivileged account", cfg->worker_user);
@@ -160,8 +160,8 @@ int xs_isolation_prepare_state(const char *state_dir, const char *jobs_dir)
 
 /* In the checking child: can this process reach path with mode (X_OK, R_OK | X_OK) through
  * folders it may enter? On failure "FIELD\tsentence" into msg and false. */
-static bool reach(const char *field, const char *user, const char *path, int mode,
-                  const char *verb, char *msg, size_t n)
+static bool reach(const char *field, const char *user, const char *path, int mode, const char *verb,
+                  char *msg, size_t n)
 {
     char prefix[PATH_MAX];
     size_t len = strlen(path);
@@ -199,8 +199,8 @@ static bool reach(const char *field, const char *user, const char *path, int mod
                  pw ? pw->pw_name : "?");
     }
     if (bad == path)
-        snprintf(msg, n, "%s\tworker-user '%s' cannot %s %s%s: %s", field, user, bad_verb, bad,
-                 how, strerror(bad_errno));
+        snprintf(msg, n, "%s\tworker-user '%s' cannot %s %s%s: %s", field, user, bad_verb, bad, how,
+                 strerror(bad_errno));
     else
         snprintf(msg, n, "%s\tworker-user '%s' cannot reach %s: it cannot %s the folder %s%s: %s",
                  field, user, path, bad_verb, bad, how, strerror(bad_errno));
@@ -223,8 +223,8 @@ int xs_isolation_check_reach(const xs_config_t *cfg, const char *state_dir, cons
         int e = errno;
         close(fds[0]);
         close(fds[1]);
-        return xs_error_set(err, -e, "--worker-user", "cannot check what '%s' may reach: %s",
-                            user, strerror(e));
+        return xs_error_set(err, -e, "--worker-user", "cannot check what '%s' may reach: %s", user,
+                            strerror(e));
     }
     if (pid == 0) {
         /* The child: the same drop as the wrapper (xs_isolation_exec_main), then looks. */
@@ -269,8 +269,8 @@ int xs_isolation_check_reach(const xs_config_t *cfg, const char *state_dir, cons
         return 0;
     if (!got)
         return xs_error_set(err, XS_EUSAGE, "--worker-user",
-                            "the check of what '%s' may reach ended abnormally (status %d)",
-                            user, status);
+                            "the check of what '%s' may reach ended abnormally (status %d)", user,
+                            status);
     char *tab = strchr(msg, '\t');
     const char *text = msg;
     if (tab) {
@@ -329,8 +329,9 @@ int xs_isolation_exec_main(int argc, char **argv)
     int i = 2;
     for (int k = 0; k < 6; k++, i++)
         if (i >= argc || !setting(argv[i], names[k], &val[k])) {
-            fprintf(stderr, "xsd --exec-worker: expected %s=N, got '%s' (this mode is for xsd "
-                            "itself)\n",
+            fprintf(stderr,
+                    "xsd --exec-worker: expected %s=N, got '%s' (this mode is for xsd "
+                    "itself)\n",
                     names[k], i < argc ? argv[i] : "");
             return 127;
         }

@@ -16,9 +16,9 @@
  * AddressSanitizer builds, whose shadow memory is terabytes of address space),
  * worker-cpu-seconds (RLIMIT_CPU; SIGXCPU at the limit, SIGKILL 5 s later; default a week:
  * a worker lives for a whole job and a prepass sums its threads, so this is a backstop
- * against runaways; a hung tile is the tile timeout's business), worker-max-files (RLIMIT_NOFILE; 256), worker-max-file-size
- * (RLIMIT_FSIZE; none; with it a write past the limit fails with EFBIG, named by the worker,
- * because SIGXFSZ is ignored). Core dumps are off (RLIMIT_CORE 0).
+ * against runaways; a hung tile is the tile timeout's business), worker-max-files (RLIMIT_NOFILE;
+ * 256), worker-max-file-size (RLIMIT_FSIZE; none; with it a write past the limit fails with EFBIG,
+ * named by the worker, because SIGXFSZ is ignored). Core dumps are off (RLIMIT_CORE 0).
  *
  * worker-user (default: none, the workers run as xsd): the account workers run as. It needs
  * xsd to run as root, or to be xsd's own user. With it, xsd makes the state folder 0711 and the
@@ -34,8 +34,8 @@
 
 #include <stdbool.h>
 
-#include "proto/error.h"
 #include "daemon/config.h"
+#include "proto/error.h"
 
 /* Reads the settings from cfg (after xs_config_load): finds xsd's own binary, looks up
  * worker-user. Blocking (startup only). 0, or a negative code with err naming the setting. */

@@ -96,8 +96,8 @@ static void enqueue(xs_joblog_t *jl, op_t *o)
         run_next(jl);
 }
 
-void xs_joblog_append(xs_joblog_t *jl, int64_t job, const char *job_dir, int tile,
-                      const char *data, size_t len)
+void xs_joblog_append(xs_joblog_t *jl, int64_t job, const char *job_dir, int tile, const char *data,
+                      size_t len)
 {
     if (!jl || !len)
         return;
@@ -121,8 +121,8 @@ void xs_joblog_append(xs_joblog_t *jl, int64_t job, const char *job_dir, int til
     enqueue(jl, o);
 }
 
-void xs_joblog_printf(xs_joblog_t *jl, int64_t job, const char *job_dir, int tile,
-                      const char *fmt, ...)
+void xs_joblog_printf(xs_joblog_t *jl, int64_t job, const char *job_dir, int tile, const char *fmt,
+                      ...)
 {
     char buf[2048];
     va_list ap;
@@ -136,8 +136,7 @@ void xs_joblog_printf(xs_joblog_t *jl, int64_t job, const char *job_dir, int til
     xs_joblog_append(jl, job, job_dir, tile, buf, (size_t)n);
 }
 
-void xs_joblog_read(xs_joblog_t *jl, const char *job_dir, int tile, xs_joblog_read_cb cb,
-                    void *arg)
+void xs_joblog_read(xs_joblog_t *jl, const char *job_dir, int tile, xs_joblog_read_cb cb, void *arg)
 {
     op_t *o = calloc(1, sizeof *o);
     if (!o || !(o->path = strdup(job_dir)) || jl->closing) {
@@ -178,8 +177,7 @@ static void on_write(uv_fs_t *req)
 {
     xs_joblog_t *jl = req->data;
     if (req->result < 0)
-        fprintf(stderr, "xsd: cannot write %s: %s\n", jl->cur->path,
-                uv_strerror((int)req->result));
+        fprintf(stderr, "xsd: cannot write %s: %s\n", jl->cur->path, uv_strerror((int)req->result));
     uv_fs_req_cleanup(req);
     uv_fs_close(jl->loop, &jl->fs, jl->fd, on_close);
 }

@@ -29,8 +29,7 @@
 typedef struct xs_joblog xs_joblog_t;
 
 /* Called for each append as it is queued. */
-typedef void (*xs_joblog_tap_cb)(void *ctx, int64_t job, int tile, const char *data,
-                                 size_t len);
+typedef void (*xs_joblog_tap_cb)(void *ctx, int64_t job, int tile, const char *data, size_t len);
 
 /* rc 0: text (malloc'd, owned by the callee, NUL-terminated, may be empty) of len bytes. */
 typedef void (*xs_joblog_read_cb)(void *arg, int rc, char *text, size_t len);
@@ -39,12 +38,12 @@ int xs_joblog_new(uv_loop_t *loop, xs_joblog_tap_cb tap, void *tap_ctx, xs_joblo
 
 /* Queues an append to job_dir's log of tile (or XS_JOBLOG_PREPASS / _WORKERS). Data is copied.
  * Failures are reported on stderr; logs never stop a job. */
-void xs_joblog_append(xs_joblog_t *jl, int64_t job, const char *job_dir, int tile,
-                      const char *data, size_t len);
+void xs_joblog_append(xs_joblog_t *jl, int64_t job, const char *job_dir, int tile, const char *data,
+                      size_t len);
 
 /* printf flavour of append. */
-void xs_joblog_printf(xs_joblog_t *jl, int64_t job, const char *job_dir, int tile,
-                      const char *fmt, ...) __attribute__((format(printf, 5, 6)));
+void xs_joblog_printf(xs_joblog_t *jl, int64_t job, const char *job_dir, int tile, const char *fmt,
+                      ...) __attribute__((format(printf, 5, 6)));
 
 /* Queues a read of one tile's log, or of XS_JOBLOG_ALL. */
 void xs_joblog_read(xs_joblog_t *jl, const char *job_dir, int tile, xs_joblog_read_cb cb,

@@ -21,12 +21,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "proto/fsutil.h"
 #include "daemon/isolation.h"
 #include "daemon/persist_retry.h"
 #include "daemon/scheduler.h"
 #include "daemon/stitch.h"
 #include "daemon/tiling.h"
+#include "proto/fsutil.h"
 
 static void enter_rendering(xs_run_t *r);
 static void start_farm(xs_run_t *r);
@@ -63,9 +63,8 @@ int xs_jobs_write_folder(const char *dir, const xs_job_t *job, const char *job_j
     int n = snprintf(render, sizeof render,
                      "{\"mode\":\"%s\",\"max_spp\":%d,\"min_spp\":%d,\"weights\":[%.17g,%.17g],"
                      "\"op\":\"%s\"}\n",
-                     xs_mode_name(job->render.mode), job->render.max_spp,
-                     job->render.min_spp, job->render.weights[0], job->render.weights[1],
-                     xs_op_name(job->render.op));
+                     xs_mode_name(job->render.mode), job->render.max_spp, job->render.min_spp,
+                     job->render.weights[0], job->render.weights[1], xs_op_name(job->render.op));
     snprintf(path, sizeof path, "%s/render.json", dir);
     if ((rc = xs_write_atomic(path, render, (size_t)n, 0644, NULL)))
         return xs_error_set(err, rc, NULL, "cannot write %s: %s", path, strerror(-rc));
@@ -242,8 +241,7 @@ static void start_stitch(xs_run_t *r)
     r->phase = XS_RUN_STITCHING;
     xs_store_job_t j = {0};
     xs_error_t err = {0};
-    if (!xs_store_job_get(r->d->store, r->id, &j, &err) &&
-        j.state_id != XS_JOB_STITCHING)
+    if (!xs_store_job_get(r->d->store, r->id, &j, &err) && j.state_id != XS_JOB_STITCHING)
         set_state(r, XS_STORE_JOB_STITCHING, NULL);
     xs_store_job_clear(&j);
     xs_stitch_tile_t *tiles = malloc((size_t)(r->n_tiles ? r->n_tiles : 1) * sizeof *tiles);
@@ -374,8 +372,8 @@ static void start_farm(xs_run_t *r)
 
 /* --- tiles: first tiling, or the check of stored ones --- */
 
-static void on_checked(void *ctx, const bool *sound, const int64_t *samples,
-                       const double *seconds, size_t n)
+static void on_checked(void *ctx, const bool *sound, const int64_t *samples, const double *seconds,
+                       size_t n)
 {
     xs_run_t *r = ctx;
     r->pending--;
@@ -407,13 +405,12 @@ static void on_checked(void *ctx, const bool *sound, const int64_t *samples,
     xs_joblog_printf(r->d->log, r->id, r->dir, XS_JOBLOG_WORKERS,
                      "xsd: resuming: %d of %d tiles already on disk are kept, %d queued again\n",
                      kept, r->n_tiles, redone);
-    fprintf(stderr, "xsd: job %s: resuming with %d of %d tiles kept\n", r->pub, kept,
-            r->n_tiles);
+    fprintf(stderr, "xsd: job %s: resuming with %d of %d tiles kept\n", r->pub, kept, r->n_tiles);
     start_farm(r);
 }
 
-static void on_tiled(void *ctx, int rc, const char *error, xs_tile_rect_t *rects,
-                     int64_t *samples, size_t n, int64_t total)
+static void on_tiled(void *ctx, int rc, const char *error, xs_tile_rect_t *rects, int64_t *samples,
+                     size_t n, int64_t total)
 {
     xs_run_t *r = ctx;
     r->pending--;
@@ -437,11 +434,18 @@ static void on_tiled(void *ctx, int rc, const char *error, xs_tile_rect_t *rects
         return;
     }
     for (size_t t = 0; t < n; t++) {
-        st[t] = (xs_store_tile_t){.index = (int)t, .x0 = rects[t].x0, .y0 = rects[t].y0,
-                                  .x1 = rects[t].x1, .y1 = rects[t].y1, .cost = rects[t].cost,
+        st[t] = (xs_store_tile_t){.index = (int)t,
+                                  .x0 = rects[t].x0,
+                                  .y0 = rects[t].y0,
+                                  .x1 = rects[t].x1,
+                                  .y1 = rects[t].y1,
+                                  .cost = rects[t].cost,
                                   .samples = samples[t]};
-        r->tiles[t] = (xs_farm_tile_t){.x0 = rects[t].x0, .y0 = rects[t].y0, .x1 = rects[t].x1,
-                                       .y1 = rects[t].y1, .cost = rects[t].cost,
+        r->tiles[t] = (xs_farm_tile_t){.x0 = rects[t].x0,
+                                       .y0 = rects[t].y0,
+                                       .x1 = rects[t].x1,
+                                       .y1 = rects[t].y1,
+                                       .cost = rects[t].cost,
                                        .state = XS_STORE_TILE_QUEUED,
                                        .stored_state = XS_STORE_TILE_QUEUED};
     }
@@ -486,8 +490,11 @@ static void enter_rendering(xs_run_t *r)
     if (!n) {
         r->phase = XS_RUN_TILING;
         int k = 4 * r->d->cfg->workers;
-        xs_tiling_opts_t o = {.job_dir = r->dir, .sampling = r->sampling, .width = r->width,
-                              .height = r->height, .k = k};
+        xs_tiling_opts_t o = {.job_dir = r->dir,
+                              .sampling = r->sampling,
+                              .width = r->width,
+                              .height = r->height,
+                              .k = k};
         if (xs_tiling_start(r->d->loop, &o, on_tiled, r)) {
             fail(r, "tiling: cannot queue the work");
             return;
@@ -511,9 +518,14 @@ static void enter_rendering(xs_run_t *r)
         int s = st[t].state_id;
         if (s == XS_STORE_TILE_RENDERING)
             s = XS_STORE_TILE_QUEUED;
-        r->tiles[t] = (xs_farm_tile_t){.x0 = st[t].x0, .y0 = st[t].y0, .x1 = st[t].x1,
-                                       .y1 = st[t].y1, .cost = st[t].cost, .state = s,
-                                       .attempts = st[t].attempts, .samples = st[t].samples,
+        r->tiles[t] = (xs_farm_tile_t){.x0 = st[t].x0,
+                                       .y0 = st[t].y0,
+                                       .x1 = st[t].x1,
+                                       .y1 = st[t].y1,
+                                       .cost = st[t].cost,
+                                       .state = s,
+                                       .attempts = st[t].attempts,
+                                       .samples = st[t].samples,
                                        .stored_state = s};
         ct[t] = (xs_stitch_tile_t){st[t].x0, st[t].y0, st[t].x1, st[t].y1,
                                    s == XS_STORE_TILE_DONE || s == XS_STORE_TILE_QUEUED};
@@ -521,9 +533,13 @@ static void enter_rendering(xs_run_t *r)
     r->n_tiles = (int)n;
     xs_store_tiles_free(st, n);
     r->phase = XS_RUN_CHECKING;
-    xs_stitch_opts_t o = {.job_dir = r->dir, .job_public_id = r->pub, .width = r->width,
-                          .height = r->height, .gold = r->sampling.mode == XS_MODE_GOLD,
-                          .tiles = ct, .n = n};
+    xs_stitch_opts_t o = {.job_dir = r->dir,
+                          .job_public_id = r->pub,
+                          .width = r->width,
+                          .height = r->height,
+                          .gold = r->sampling.mode == XS_MODE_GOLD,
+                          .tiles = ct,
+                          .n = n};
     int rc = xs_stitch_check(r->d->loop, &o, on_checked, r);
     free(ct);
     if (rc) {
@@ -579,8 +595,8 @@ static void prep_work(uv_work_t *w)
     }
     if (!complete) {
         xs_job_t *job = NULL;
-        if (!(p->rc = xs_job_parse(p->job_json, strlen(p->job_json), &p->lim, p->scene_root,
-                                   &job, &p->err)))
+        if (!(p->rc = xs_job_parse(p->job_json, strlen(p->job_json), &p->lim, p->scene_root, &job,
+                                   &p->err)))
             p->rc = xs_jobs_write_folder(p->r->dir, job, p->job_json, &p->err);
         xs_job_free(job);
     } else {
@@ -671,7 +687,8 @@ int xs_run_start(xs_daemon_t *d, int64_t id, xs_run_t **out, xs_error_t *err)
     prep_t *p = calloc(1, sizeof *p);
     char dir[4200];
     xs_daemon_job_dir(d, id, dir, sizeof dir);
-    if (!r || !p || !(r->dir = strdup(dir)) || !(p->job_json = strdup(j.job_json ? j.job_json : "")) ||
+    if (!r || !p || !(r->dir = strdup(dir)) ||
+        !(p->job_json = strdup(j.job_json ? j.job_json : "")) ||
         !(p->scene_root = strdup(d->cfg->scene_root))) {
         if (r)
             free(r->dir);

@@ -23,12 +23,12 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "proto/error.h"
-#include "proto/job.h"
-#include "proto/xsmap.h"
 #include "daemon/daemon.h"
 #include "daemon/farm.h"
 #include "daemon/prepass.h"
+#include "proto/error.h"
+#include "proto/job.h"
+#include "proto/xsmap.h"
 
 typedef enum xs_run_phase {
     XS_RUN_PREPARING, /* job folder checked or rebuilt */
@@ -49,9 +49,9 @@ typedef struct xs_run {
     xs_sampling_t sampling;
     int width, height;
     xs_run_phase_t phase;
-    int pending;  /* async operations outstanding */
-    bool halted;  /* stopped from outside: results are ignored */
-    bool ended;   /* reached done or failed by itself */
+    int pending; /* async operations outstanding */
+    bool halted; /* stopped from outside: results are ignored */
+    bool ended;  /* reached done or failed by itself */
     xs_prepass_t *prepass;
     xs_farm_t *farm;
     xs_farm_tile_t *tiles;

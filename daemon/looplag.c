@@ -32,8 +32,8 @@ static void on_prepare(uv_prepare_t *h)
             fprintf(stderr,
                     "xsd: loop lag: one turn ran callbacks for %.1f ms (limit %.0f ms; "
                     "%.1f ms after the poll); %llu such turns so far\n",
-                    (double)busy / 1e6, (double)lag->threshold_ns / 1e6,
-                    (double)after_poll / 1e6, (unsigned long long)lag->turns_over);
+                    (double)busy / 1e6, (double)lag->threshold_ns / 1e6, (double)after_poll / 1e6,
+                    (unsigned long long)lag->turns_over);
         }
     }
     lag->t_prepare = now;

@@ -77,8 +77,7 @@ int xs_metrics_render(const xs_metrics_t *m, const xs_metrics_gauges_t *g, doubl
         rc |= xs_buf_printf(out, "xsfarm_jobs{state=\"%s\"} %lld\n", xs_job_state_name(s),
                             (long long)g->jobs[s]);
     rc |= family(out, "xsfarm_queue_length", "gauge", "Jobs waiting to start (state queued).");
-    rc |= xs_buf_printf(out, "xsfarm_queue_length %lld\n",
-                        (long long)g->jobs[XS_STORE_JOB_QUEUED]);
+    rc |= xs_buf_printf(out, "xsfarm_queue_length %lld\n", (long long)g->jobs[XS_STORE_JOB_QUEUED]);
     rc |= family(out, "xsfarm_tiles_rendered_total", "counter",
                  "Tiles workers finished since the daemon started.");
     rc |= xs_buf_printf(out, "xsfarm_tiles_rendered_total %llu\n",
@@ -146,8 +145,7 @@ int xs_metrics_render(const xs_metrics_t *m, const xs_metrics_gauges_t *g, doubl
     }
     rc |= xs_buf_printf(out, "xsfarm_http_request_duration_seconds_bucket{le=\"+Inf\"} %llu\n",
                         (unsigned long long)m->duration_count);
-    rc |= xs_buf_printf(out, "xsfarm_http_request_duration_seconds_sum %.6f\n",
-                        m->duration_sum);
+    rc |= xs_buf_printf(out, "xsfarm_http_request_duration_seconds_sum %.6f\n", m->duration_sum);
     rc |= xs_buf_printf(out, "xsfarm_http_request_duration_seconds_count %llu\n",
                         (unsigned long long)m->duration_count);
     return rc ? XS_ENOMEM : 0;

@@ -15,8 +15,8 @@
 
 #include <stdint.h>
 
-#include "proto/buf.h"
 #include "daemon/store.h"
+#include "proto/buf.h"
 
 #define XS_METRICS_MAX_SERIES 256
 #define XS_METRICS_N_BUCKETS 12

@@ -79,8 +79,8 @@ static void on_round(uv_timer_t *t)
         xs_error_t err = {0};
         p->tries++;
         rq.attempts++;
-        int rc = xs_store_job_set_state(p->d->store, p->id, (xs_job_state_t)p->state, p->error,
-                                        &err);
+        int rc =
+            xs_store_job_set_state(p->d->store, p->id, (xs_job_state_t)p->state, p->error, &err);
         if (rc && rc != XS_ECONFLICT) {
             snprintf(rq.last_error, sizeof rq.last_error, "%s", err.message);
             break; /* still refused: the rest would be too */

@@ -222,8 +222,7 @@ static void store_work(uv_work_t *w)
     mkdir(p->cache, 0755);
     int rc = copy_atomic(path, p->entry);
     if (rc)
-        fprintf(stderr, "xsd: cannot store %s in the prepass cache: %s\n", p->entry,
-                strerror(-rc));
+        fprintf(stderr, "xsd: cannot store %s in the prepass cache: %s\n", p->entry, strerror(-rc));
 }
 
 static void store_after(uv_work_t *w, int status)
@@ -349,11 +348,9 @@ static void plan_after(uv_work_t *w, int status)
         args[n++] = pilot;
     }
     args[n] = NULL;
-    xs_joblog_printf(p->o.log, p->o.job_id, p->dir, XS_JOBLOG_PREPASS,
-                     "== prepass ==\nxsd: %s (cache key %s)\n",
-                     p->plan == PLAN_REUSE ? "reusing the cached depth buffer"
-                                           : "computing the maps",
-                     p->key);
+    xs_joblog_printf(
+        p->o.log, p->o.job_id, p->dir, XS_JOBLOG_PREPASS, "== prepass ==\nxsd: %s (cache key %s)\n",
+        p->plan == PLAN_REUSE ? "reusing the cached depth buffer" : "computing the maps", p->key);
     xs_child_cbs_t cbs = {.on_stdout = on_out, .on_stderr = on_out, .on_exit = on_exit_child};
     int rc = xs_child_spawn(p->o.loop, cfg->worker_path, args, false, &cbs, p, &p->child);
     if (rc) {
@@ -373,8 +370,7 @@ static void plan_after(uv_work_t *w, int status)
     uv_timer_start(&p->timer, on_timeout, (uint64_t)(cfg->prepass_timeout * 1000), 0);
 }
 
-int xs_prepass_start(const xs_prepass_opts_t *opts, xs_prepass_cb cb, void *ctx,
-                     xs_prepass_t **out)
+int xs_prepass_start(const xs_prepass_opts_t *opts, xs_prepass_cb cb, void *ctx, xs_prepass_t **out)
 {
     *out = NULL;
     xs_prepass_t *p = calloc(1, sizeof *p);

@@ -33,10 +33,10 @@
 #include <stdint.h>
 #include <uv.h>
 
-#include "proto/xsmap.h"
 #include "daemon/config.h"
 #include "daemon/joblog.h"
 #include "daemon/metrics.h"
+#include "proto/xsmap.h"
 
 typedef struct xs_prepass xs_prepass_t;
 

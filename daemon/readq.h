@@ -8,11 +8,11 @@
  *
  * A task's run executes in the pool with the read connection; its done runs on the loop
  * thread afterwards, status 0, or UV_ECANCELED (run never called) when the daemon was
- * stopping before the task's turn came (the queue is a serialq.h queue). Tasks in the pool when the daemon stops run to their
- * end: the loop keeps running until their done has been called, and the connection is closed
- * only after the loop (xs_readq_free). done answers its HTTP request through a connection it
- * holds a reference to (xs_conn_ref), so an answer to a connection closed meanwhile is
- * dropped, never written to freed memory.
+ * stopping before the task's turn came (the queue is a serialq.h queue). Tasks in the pool when the
+ * daemon stops run to their end: the loop keeps running until their done has been called, and the
+ * connection is closed only after the loop (xs_readq_free). done answers its HTTP request through a
+ * connection it holds a reference to (xs_conn_ref), so an answer to a connection closed meanwhile
+ * is dropped, never written to freed memory.
  */
 #ifndef XS_DAEMON_READQ_H
 #define XS_DAEMON_READQ_H

@@ -1,6 +1,6 @@
 /*
- * Small answer helpers shared by the routes (routes.c, batch.c, web.c, views.c, study.c): a cJSON object
- * as the JSON answer, and a job looked up by its public id with the API's 404.
+ * Small answer helpers shared by the routes (routes.c, batch.c, web.c, views.c, study.c): a cJSON
+ * object as the JSON answer, and a job looked up by its public id with the API's 404.
  */
 #ifndef XS_DAEMON_REPLY_H
 #define XS_DAEMON_REPLY_H

@@ -13,8 +13,6 @@
 #include <string.h>
 #include <strings.h>
 
-#include "proto/fields.h"
-#include "proto/job.h"
 #include "daemon/batch.h"
 #include "daemon/daemon.h"
 #include "daemon/jobs.h"
@@ -26,6 +24,8 @@
 #include "daemon/submit.h"
 #include "daemon/views.h"
 #include "daemon/web.h"
+#include "proto/fields.h"
+#include "proto/job.h"
 
 typedef char caps_t[XS_ROUTE_MAX_CAPTURES][XS_HTTP_SEGMENT_MAX];
 typedef bool (*handler_fn)(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t caps);
@@ -421,9 +421,8 @@ static const xs_field_t priority_rows[] = {
 /* The body of a PATCH: {"priority": P}; answers the error itself. */
 static bool parse_priority(xs_conn_t *c, const xs_http_request_t *req, int *out)
 {
-    static const xs_field_table_t table = {.rows = priority_rows,
-                                           .n = 1,
-                                           .expected = "only priority can be changed"};
+    static const xs_field_table_t table = {
+        .rows = priority_rows, .n = 1, .expected = "only priority can be changed"};
     xs_error_t err = {0};
     void *doc = NULL;
     if (xs_json_parse_untrusted(req->body, req->body_len, XS_JOB_MAX_JSON_DEPTH, &doc, &err)) {
@@ -432,7 +431,8 @@ static bool parse_priority(xs_conn_t *c, const xs_http_request_t *req, int *out)
     }
     if (!cJSON_IsObject((const cJSON *)doc)) {
         cJSON_Delete(doc);
-        xs_conn_fail(c, XS_EBAD_JSON, NULL, "the body must be a JSON object like {\"priority\": 5}");
+        xs_conn_fail(c, XS_EBAD_JSON, NULL,
+                     "the body must be a JSON object like {\"priority\": 5}");
         return false;
     }
     xs_fields_t f;
@@ -535,8 +535,7 @@ static bool h_log(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_t c
             if (!strcmp(q->value, "1") || !strcmp(q->value, "true"))
                 follow = true;
             else if (strcmp(q->value, "0") && strcmp(q->value, "false")) {
-                xs_conn_fail(c, XS_EINVALID_FIELD, "follow", "must be 0 or 1, got '%s'",
-                             q->value);
+                xs_conn_fail(c, XS_EINVALID_FIELD, "follow", "must be 0 or 1, got '%s'", q->value);
                 return false;
             }
         } else {
@@ -609,8 +608,8 @@ static bool h_result(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps_
     snprintf(state, sizeof state, "%s", j.state);
     xs_store_job_clear(&j);
     if (!done) {
-        xs_conn_fail(c, XS_ECONFLICT, "state",
-                     "job %s is %s; its result exists once it is done", caps[0], state);
+        xs_conn_fail(c, XS_ECONFLICT, "state", "job %s is %s; its result exists once it is done",
+                     caps[0], state);
         return false;
     }
     char path[4300], name[64];
@@ -701,13 +700,18 @@ static bool h_preview(xs_daemon_t *d, xs_conn_t *c, xs_http_request_t *req, caps
         return false;
     }
     for (size_t i = 0; i < n; i++)
-        st[i] = (xs_stitch_tile_t){t[i].x0, t[i].y0, t[i].x1, t[i].y1,
-                                   t[i].state_id == XS_TILE_DONE};
+        st[i] =
+            (xs_stitch_tile_t){t[i].x0, t[i].y0, t[i].x1, t[i].y1, t[i].state_id == XS_TILE_DONE};
     xs_store_tiles_free(t, n);
     char dir[4200];
     xs_daemon_job_dir(d, id, dir, sizeof dir);
-    xs_stitch_opts_t o = {.job_dir = dir, .job_public_id = caps[0], .width = W, .height = H,
-                          .gold = gold, .tiles = st, .n = n};
+    xs_stitch_opts_t o = {.job_dir = dir,
+                          .job_public_id = caps[0],
+                          .width = W,
+                          .height = H,
+                          .gold = gold,
+                          .tiles = st,
+                          .n = n};
     p->conn = c;
     int rc = xs_stitch_preview(d->loop, &o, final, exposure, on_preview, p);
     free(st);
@@ -864,11 +868,16 @@ static const route_t routes[] = {
 static const char *method_name(xs_http_method_t m)
 {
     switch (m) {
-    case XS_HTTP_GET: return "GET";
-    case XS_HTTP_POST: return "POST";
-    case XS_HTTP_DELETE: return "DELETE";
-    case XS_HTTP_PATCH: return "PATCH";
-    default: return "?";
+    case XS_HTTP_GET:
+        return "GET";
+    case XS_HTTP_POST:
+        return "POST";
+    case XS_HTTP_DELETE:
+        return "DELETE";
+    case XS_HTTP_PATCH:
+        return "PATCH";
+    default:
+        return "?";
     }
 }
 

@@ -13,8 +13,8 @@
 #ifndef XS_DAEMON_ROUTES_H
 #define XS_DAEMON_ROUTES_H
 
-#include "proto/http.h"
 #include "daemon/server.h"
+#include "proto/http.h"
 
 /* The xs_server_dispatch_cb of xsd; ctx is the xs_daemon_t. */
 void xs_routes_dispatch(void *ctx, xs_conn_t *conn, xs_http_request_t *req);

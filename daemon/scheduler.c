@@ -190,8 +190,8 @@ static int recover_one(const xs_store_job_t *job, void *arg)
         if (waiting_add(c->d->sched, job->id))
             return XS_ENOMEM;
         c->n_running++;
-        fprintf(stderr, "xsd: resuming job %s (%s; %zu tiles were rendering)\n",
-                job->public_id, job->state, n);
+        fprintf(stderr, "xsd: resuming job %s (%s; %zu tiles were rendering)\n", job->public_id,
+                job->state, n);
     } else if (st == XS_STORE_JOB_QUEUED) {
         c->n_queued++;
     } else if (st == XS_STORE_JOB_PAUSED) {
@@ -207,8 +207,8 @@ int xs_sched_recover(xs_daemon_t *d, xs_error_t *err)
     if (rc)
         return rc;
     if (c.n_running || c.n_queued || c.n_paused)
-        fprintf(stderr, "xsd: recovered %d running, %d queued and %d paused jobs\n",
-                c.n_running, c.n_queued, c.n_paused);
+        fprintf(stderr, "xsd: recovered %d running, %d queued and %d paused jobs\n", c.n_running,
+                c.n_queued, c.n_paused);
     xs_sched_kick(d);
     return 0;
 }
@@ -230,8 +230,7 @@ int xs_sched_cancel(xs_daemon_t *d, int64_t id, xs_error_t *err)
     if (rc)
         return rc;
     if (xs_job_state_final(j.state_id)) {
-        rc = xs_error_set(err, XS_ECONFLICT, "state", "job %s is already %s", j.public_id,
-                          j.state);
+        rc = xs_error_set(err, XS_ECONFLICT, "state", "job %s is already %s", j.public_id, j.state);
         xs_store_job_clear(&j);
         return rc;
     }
@@ -306,8 +305,7 @@ int xs_sched_retry(xs_daemon_t *d, int64_t id, xs_error_t *err)
         return rc;
     if (j.state_id != XS_JOB_FAILED) {
         rc = xs_error_set(err, XS_ECONFLICT, "state",
-                          "job %s is %s; only a failed job can be retried", j.public_id,
-                          j.state);
+                          "job %s is %s; only a failed job can be retried", j.public_id, j.state);
         xs_store_job_clear(&j);
         return rc;
     }

@@ -38,8 +38,8 @@ struct xs_conn {
     xs_http_conn_t http;
     xs_buf_t in;
     size_t in_off;
-    bool busy, streaming, stream_chunked, closed, close_after_write, eof, reading,
-        processing, header_armed;
+    bool busy, streaming, stream_chunked, closed, close_after_write, eof, reading, processing,
+        header_armed;
     void (*on_close)(xs_conn_t *, void *);
     void *on_close_arg;
     int refs;
@@ -230,8 +230,7 @@ static void on_timer(uv_timer_t *t)
                          c->srv->cfg->header_timeout);
         else
             xs_error_set(&err, XS_EINVALID_FIELD, "body",
-                         "the request body stalled: no byte for %g s",
-                         c->srv->cfg->idle_timeout);
+                         "the request body stalled: no byte for %g s", c->srv->cfg->idle_timeout);
         xs_buf_t body = XS_BUF_INIT, out = XS_BUF_INIT;
         if (!xs_http_error_json(&body, &err) &&
             !xs_http_response(&out, 408, "application/json", body.data, body.len, false, NULL)) {
@@ -419,8 +418,7 @@ int xs_conn_respond(xs_conn_t *c, int status, const char *content_type, const vo
         return -ECANCELED;
     }
     xs_buf_t out = XS_BUF_INIT;
-    int rc = xs_http_response(&out, status, content_type, body, len, c->keep_alive,
-                              extra_headers);
+    int rc = xs_http_response(&out, status, content_type, body, len, c->keep_alive, extra_headers);
     if (rc) {
         xs_buf_free(&out);
         c->keep_alive = false;
@@ -621,8 +619,7 @@ static int mkdir_parents(const char *path, xs_error_t *err)
         *p = '/';
     }
     if (mkdir(dir, 0700) && errno != EEXIST)
-        return xs_error_set(err, -errno, "--socket", "cannot create %s: %s", dir,
-                            strerror(errno));
+        return xs_error_set(err, -errno, "--socket", "cannot create %s: %s", dir, strerror(errno));
     return 0;
 }
 
@@ -683,8 +680,7 @@ static int start_unix(xs_server_t *s, xs_error_t *err)
     if (!(s->socket_path = strdup(path)))
         return XS_ENOMEM;
     if ((rc = uv_listen((uv_stream_t *)&s->pipe, 128, on_connection)))
-        return xs_error_set(err, rc, "--socket", "cannot listen on %s: %s", path,
-                            uv_strerror(rc));
+        return xs_error_set(err, rc, "--socket", "cannot listen on %s: %s", path, uv_strerror(rc));
     return 0;
 }
 
@@ -716,8 +712,7 @@ static int start_tcp(xs_server_t *s, xs_error_t *err)
 }
 
 int xs_server_start(uv_loop_t *loop, const xs_config_t *cfg, xs_server_dispatch_cb dispatch,
-                    xs_server_observe_cb observe_cb, void *ctx, xs_server_t **out,
-                    xs_error_t *err)
+                    xs_server_observe_cb observe_cb, void *ctx, xs_server_t **out, xs_error_t *err)
 {
     *out = NULL;
     xs_server_t *s = calloc(1, sizeof *s);

@@ -22,8 +22,8 @@
 #include <stddef.h>
 #include <uv.h>
 
-#include "proto/http.h"
 #include "daemon/config.h"
+#include "proto/http.h"
 
 typedef struct xs_server xs_server_t;
 typedef struct xs_conn xs_conn_t;
@@ -41,8 +41,7 @@ typedef void (*xs_server_observe_cb)(void *ctx, const char *route, int status, d
  * socket file left by a dead daemon is replaced, one that a live daemon answers on is an
  * error (-EADDRINUSE). */
 int xs_server_start(uv_loop_t *loop, const xs_config_t *cfg, xs_server_dispatch_cb dispatch,
-                    xs_server_observe_cb observe, void *ctx, xs_server_t **out,
-                    xs_error_t *err);
+                    xs_server_observe_cb observe, void *ctx, xs_server_t **out, xs_error_t *err);
 
 /* Stops accepting: closes the listeners and removes the socket file. Connections stay. */
 void xs_server_stop_listening(xs_server_t *s);

@@ -28,8 +28,8 @@ static int write_file(const char *path, const char *data, size_t len, mode_t mod
     return rc ? -1 : 0;
 }
 
-int xs_slurm_write_job_files(const char *dir, const char *tiles_tsv, const char *script,
-                             char *err, size_t n)
+int xs_slurm_write_job_files(const char *dir, const char *tiles_tsv, const char *script, char *err,
+                             size_t n)
 {
     char path[4300];
     const char *sub[] = {"slurm", "slurm/logs", "tiles"};

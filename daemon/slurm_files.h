@@ -11,8 +11,8 @@
 /* Creates DIR/slurm, DIR/slurm/logs and DIR/tiles, writes DIR/slurm/tiles.tsv (0644) and
  * DIR/slurm/task.sh (0755), each with xs_write_atomic's steps (fsutil.h). Returns 0, or -1 with
  * a message naming the file in err. */
-int xs_slurm_write_job_files(const char *dir, const char *tiles_tsv, const char *script,
-                             char *err, size_t n);
+int xs_slurm_write_job_files(const char *dir, const char *tiles_tsv, const char *script, char *err,
+                             size_t n);
 
 /* Reads the last max bytes of path into *text (malloc'd, NUL-terminated) and *len. Returns 0
  * or an errno value (then *text may be NULL and *len 0). */

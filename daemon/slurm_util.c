@@ -26,7 +26,8 @@ int xs_slurm_parse_squeue(const char *line, xs_slurm_rec_t *rec)
     char id[32];
     const char *s = line;
     memset(rec, 0, sizeof *rec);
-    if (!(s = field(s, id, sizeof id, false)) || !(s = field(s, rec->tasks, sizeof rec->tasks, false)) ||
+    if (!(s = field(s, id, sizeof id, false)) ||
+        !(s = field(s, rec->tasks, sizeof rec->tasks, false)) ||
         !(s = field(s, rec->state, sizeof rec->state, false)) ||
         !field(s, rec->node, sizeof rec->node, true))
         return -1;
@@ -84,10 +85,9 @@ bool xs_slurm_tasks_contain(const char *tasks, int t)
 
 bool xs_slurm_state_active(const char *state)
 {
-    static const char *const ended[] = {
-        "COMPLETED", "FAILED",        "CANCELLED", "TIMEOUT",  "NODE_FAIL",
-        "PREEMPTED", "OUT_OF_MEMORY", "BOOT_FAIL", "DEADLINE", "SPECIAL_EXIT",
-        "REVOKED"};
+    static const char *const ended[] = {"COMPLETED", "FAILED",       "CANCELLED",     "TIMEOUT",
+                                        "NODE_FAIL", "PREEMPTED",    "OUT_OF_MEMORY", "BOOT_FAIL",
+                                        "DEADLINE",  "SPECIAL_EXIT", "REVOKED"};
     for (size_t i = 0; i < sizeof ended / sizeof *ended; i++)
         if (!strncmp(state, ended[i], strlen(ended[i])))
             return false;
@@ -201,7 +201,8 @@ static int ulimit_line(xs_buf_t *b, char flag, unsigned long long soft, unsigned
     if (!soft)
         return 0;
     if (hard != soft)
-        return xs_buf_printf(b, "ulimit -%c %llu 2>/dev/null; ulimit -S -%c %llu 2>/dev/null || :\n",
+        return xs_buf_printf(b,
+                             "ulimit -%c %llu 2>/dev/null; ulimit -S -%c %llu 2>/dev/null || :\n",
                              flag, hard, flag, soft);
     return xs_buf_printf(b, "ulimit -%c %llu 2>/dev/null || ulimit -S -%c %llu 2>/dev/null || :\n",
                          flag, soft, flag, soft);
@@ -228,8 +229,8 @@ static int limit_lines(const xs_slurm_limits_t *lim, xs_buf_t *b)
            ulimit_line(b, 'n', nofile, nofile) || ulimit_line(b, 'f', fs, fs);
 }
 
-char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root,
-                           int threads, const char *job, const xs_slurm_limits_t *lim)
+char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root, int threads,
+                           const char *job, const xs_slurm_limits_t *lim)
 {
     xs_buf_t b = XS_BUF_INIT, tsv = XS_BUF_INIT;
     char nthreads[32];
@@ -245,8 +246,8 @@ char *xs_slurm_task_script(const char *worker, const char *dir, const char *scen
                            "    exit 2\nfi\nshift \"$i\"\nXS_TILE=$1\nexport XS_TILE\n",
                            job) ||
              limit_lines(lim, &b) || xs_buf_append_str(&b, "exec ");
-    const char *parts[] = {worker, "serve", "--job", dir, "--scene-root", scene_root,
-                           "--threads", nthreads, "--tiles", tsv.data};
+    const char *parts[] = {worker,     "serve",     "--job",  dir,       "--scene-root",
+                           scene_root, "--threads", nthreads, "--tiles", tsv.data};
     for (size_t i = 0; !rc && i < sizeof parts / sizeof *parts; i++)
         rc = xs_slurm_shell_quote(parts[i], &b) || xs_buf_append(&b, " ", 1);
     if (!rc)

@@ -18,7 +18,7 @@
 
 /* One line of squeue output in XS_SLURM_SQUEUE_FORMAT. */
 typedef struct xs_slurm_rec {
-    int64_t array;  /* the array's job id (%F) */
+    int64_t array;   /* the array's job id (%F) */
     char tasks[256]; /* %K: "7", or a pending set "4-5,9%4"; the throttle after % is dropped */
     char state[32];  /* %T: RUNNING, PENDING, COMPLETED, FAILED, ... */
     char node[128];  /* %N: the node list, empty while pending */
@@ -68,8 +68,8 @@ typedef struct xs_slurm_limits {
  * `WORKER serve --job DIR --scene-root ROOT --threads T --tiles DIR/slurm/tiles.tsv --tile
  * $XS_TILE`, paths quoted. A limit above a hard limit the node already has keeps the node's.
  * An index past the arguments exits 2 with a message. */
-char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root,
-                           int threads, const char *job, const xs_slurm_limits_t *lim);
+char *xs_slurm_task_script(const char *worker, const char *dir, const char *scene_root, int threads,
+                           const char *job, const xs_slurm_limits_t *lim);
 
 /* MaxArraySize from `scontrol show config` output ("MaxArraySize            = 1001"), or -1
  * when no such line is there. */

@@ -13,8 +13,8 @@
 
 #include "proto/buf.h"
 #include "proto/exr.h"
-#include "proto/png.h"
 #include "proto/lightsum.h"
+#include "proto/png.h"
 #include "proto/tilesum.h"
 
 enum kind { CHECK, RUN, PREVIEW };
@@ -91,8 +91,7 @@ static bool read_share(const task_t *k, size_t t, int s, xs_image_t **out)
 
 /* Reads the shares tile t (its image `img`) carries into shares[] (NULL: only checks them). A
  * tile rendered with light tracing says how many light paths its frame has. */
-static bool read_tile_shares(const task_t *k, size_t t, const xs_image_t *img,
-                             xs_image_t **shares)
+static bool read_tile_shares(const task_t *k, size_t t, const xs_image_t *img, xs_image_t **shares)
 {
     if (attr_int(img, "xs.light_paths") <= 0 || attr_int(img, "xs.light_added") == 1)
         return true;
@@ -187,8 +186,8 @@ static void paste(xs_image_t *dst, const xs_image_t *tile)
             continue;
         size_t w = (size_t)(tile->x1 - tile->x0);
         for (int y = tile->y0; y < tile->y1; y++)
-            memcpy(xs_image_at(dst, c, tile->x0, y),
-                   tile->data[tc] + (size_t)(y - tile->y0) * w, w * sizeof(float));
+            memcpy(xs_image_at(dst, c, tile->x0, y), tile->data[tc] + (size_t)(y - tile->y0) * w,
+                   w * sizeof(float));
     }
 }
 
@@ -259,8 +258,8 @@ static void run_work(task_t *k)
         xs_image_free(img);
     }
     bool added = frame && attr_int(frame, "xs.light_added") == 1;
-    for (int s = 0; !k->rc && !k->n_bad && frame && light_paths > 0 && !added &&
-         s < XS_LIGHTSUM_SHARES; s++)
+    for (int s = 0;
+         !k->rc && !k->n_bad && frame && light_paths > 0 && !added && s < XS_LIGHTSUM_SHARES; s++)
         if (!shares[s]) {
             k->rc = XS_EBAD_FILE;
             snprintf(k->error, sizeof k->error, "stitch: no tile carried light share %d", s);
@@ -374,7 +373,8 @@ static void after(uv_work_t *w, int status)
             k->samples = calloc(k->n ? k->n : 1, sizeof *k->samples);
             k->seconds = calloc(k->n ? k->n : 1, sizeof *k->seconds);
         }
-        cb(k->ctx, k->sound, k->samples, k->seconds, k->sound && k->samples && k->seconds ? k->n : 0);
+        cb(k->ctx, k->sound, k->samples, k->seconds,
+           k->sound && k->samples && k->seconds ? k->n : 0);
     } else if (k->kind == RUN) {
         xs_stitch_run_cb cb = (xs_stitch_run_cb)k->cb;
         cb(k->ctx, k->rc, k->rc ? k->error : NULL, k->bad, k->n_bad);
@@ -395,8 +395,8 @@ static void after(uv_work_t *w, int status)
     free(k);
 }
 
-static int start(uv_loop_t *loop, const xs_stitch_opts_t *o, enum kind kind, void *cb,
-                 void *ctx, bool final, double exposure)
+static int start(uv_loop_t *loop, const xs_stitch_opts_t *o, enum kind kind, void *cb, void *ctx,
+                 bool final, double exposure)
 {
     task_t *k = calloc(1, sizeof *k);
     if (!k)
@@ -434,8 +434,7 @@ static int start(uv_loop_t *loop, const xs_stitch_opts_t *o, enum kind kind, voi
     return rc;
 }
 
-int xs_stitch_check(uv_loop_t *loop, const xs_stitch_opts_t *opts, xs_stitch_check_cb cb,
-                    void *ctx)
+int xs_stitch_check(uv_loop_t *loop, const xs_stitch_opts_t *opts, xs_stitch_check_cb cb, void *ctx)
 {
     return start(loop, opts, CHECK, (void *)cb, ctx, false, 0);
 }
@@ -445,8 +444,8 @@ int xs_stitch_run(uv_loop_t *loop, const xs_stitch_opts_t *opts, xs_stitch_run_c
     return start(loop, opts, RUN, (void *)cb, ctx, false, 0);
 }
 
-int xs_stitch_preview(uv_loop_t *loop, const xs_stitch_opts_t *opts, bool final,
-                      double exposure, xs_stitch_preview_cb cb, void *ctx)
+int xs_stitch_preview(uv_loop_t *loop, const xs_stitch_opts_t *opts, bool final, double exposure,
+                      xs_stitch_preview_cb cb, void *ctx)
 {
     return start(loop, opts, PREVIEW, (void *)cb, ctx, final, exposure);
 }

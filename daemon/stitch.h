@@ -52,9 +52,8 @@ int xs_stitch_run(uv_loop_t *loop, const xs_stitch_opts_t *opts, xs_stitch_run_c
 
 /* preview: a PNG of the used tiles (black elsewhere), or with final set of result.exr; the
  * bytes (malloc'd, the callee frees them) or rc < 0. */
-typedef void (*xs_stitch_preview_cb)(void *ctx, int rc, const char *error, char *png,
-                                     size_t len);
-int xs_stitch_preview(uv_loop_t *loop, const xs_stitch_opts_t *opts, bool final,
-                      double exposure, xs_stitch_preview_cb cb, void *ctx);
+typedef void (*xs_stitch_preview_cb)(void *ctx, int rc, const char *error, char *png, size_t len);
+int xs_stitch_preview(uv_loop_t *loop, const xs_stitch_opts_t *opts, bool final, double exposure,
+                      xs_stitch_preview_cb cb, void *ctx);
 
 #endif

@@ -183,7 +183,7 @@ static const char *const migrations[] = {
 #define JOB_COLS(JSON)                                                                             \
     "id, public_id, name, state, paused_from, priority, mode, max_spp, min_spp, wx, ws, op, "      \
     "width, height, " JSON ", created, started, finished, state_since, t_queued, t_prepass, "      \
-    "t_rendering, t_stitching, t_paused, error, worker_restarts, samples_total, samples_done, " \
+    "t_rendering, t_stitching, t_paused, error, worker_restarts, samples_total, samples_done, "    \
     "batch_id, batch_index"
 
 enum {
@@ -268,12 +268,12 @@ enum {
                               "WHERE job_id = ?1 AND state = 'rendering'")                         \
     XX(TILES_RETRY_FAILED,                                                                         \
        "UPDATE tiles SET state = 'queued', attempts = 0, pid = 0, started = NULL, "                \
-       "finished = NULL WHERE job_id = ?1 AND state = 'failed'")                                  \
-    XX(BATCH_INSERT, "INSERT INTO batches (name, n_jobs, created) VALUES (?1, ?2, ?3)")           \
-    XX(BATCH_GET, "SELECT id, name, n_jobs, created FROM batches WHERE id = ?1")                  \
-    XX(BATCH_LIST, "SELECT id, name, n_jobs, created FROM batches ORDER BY id DESC LIMIT ?1")     \
-    XX(BATCH_JOBS, "SELECT " JOB_COLS("NULL") " FROM jobs WHERE batch_id = ?1 "                   \
-                   "ORDER BY batch_index")                                                       \
+       "finished = NULL WHERE job_id = ?1 AND state = 'failed'")                                   \
+    XX(BATCH_INSERT, "INSERT INTO batches (name, n_jobs, created) VALUES (?1, ?2, ?3)")            \
+    XX(BATCH_GET, "SELECT id, name, n_jobs, created FROM batches WHERE id = ?1")                   \
+    XX(BATCH_LIST, "SELECT id, name, n_jobs, created FROM batches ORDER BY id DESC LIMIT ?1")      \
+    XX(BATCH_JOBS, "SELECT " JOB_COLS("NULL") " FROM jobs WHERE batch_id = ?1 "                    \
+                                              "ORDER BY batch_index")                              \
     XX(BATCH_SUMMARY,                                                                              \
        "SELECT state, count(*), sum(samples_total), sum(samples_done), min(started), "             \
        "max(finished), sum(CASE WHEN state IN ('done', 'failed', 'cancelled') THEN 1.0 "           \
@@ -652,8 +652,7 @@ static int job_from_row(const xs_store_t *s, sqlite3_stmt *st, xs_store_job_t *j
 {
     memset(job, 0, sizeof *job);
     int state = xs_job_state_parse((const char *)sqlite3_column_text(st, C_STATE));
-    int paused_from =
-        xs_job_state_parse((const char *)sqlite3_column_text(st, C_PAUSED_FROM));
+    int paused_from = xs_job_state_parse((const char *)sqlite3_column_text(st, C_PAUSED_FROM));
     job->id = sqlite3_column_int64(st, C_ID);
     if (state < 0)
         return xs_error_set(err, XS_EBAD_FILE, NULL,
@@ -1267,9 +1266,8 @@ int xs_store_parse_batch_id(const char *text, int64_t *id)
     return xs_store_parse_public_id(j, id);
 }
 
-int xs_store_batch_insert(xs_store_t *store, const char *name, const xs_store_job_t *jobs,
-                          size_t n, int max_queued, int64_t *batch_out, int64_t *ids_out,
-                          xs_error_t *err)
+int xs_store_batch_insert(xs_store_t *store, const char *name, const xs_store_job_t *jobs, size_t n,
+                          int max_queued, int64_t *batch_out, int64_t *ids_out, xs_error_t *err)
 {
     *batch_out = 0;
     if (n == 0 || n > INT32_MAX)

@@ -86,7 +86,7 @@ int xs_store_parse_public_id(const char *text, int64_t *id);
 typedef struct xs_store_job {
     int64_t id;
     char public_id[XS_STORE_PUBLIC_ID_MAX];
-    const char *name; /* NULL when the job has none */
+    const char *name;        /* NULL when the job has none */
     const char *state;       /* the wire string of state_id */
     const char *paused_from; /* the state a paused job resumes to; NULL unless paused */
     xs_job_state_t state_id;
@@ -95,7 +95,7 @@ typedef struct xs_store_job {
     const char *mode; /* gold, xs, x, s, xs-adaptive (not checked here) */
     int max_spp, min_spp;
     double wx, ws;
-    const char *op; /* add, mul */
+    const char *op;     /* add, mul */
     int mode_id, op_id; /* mode and op as xs_mode_t and xs_op_t, -1 for an unknown string */
     int width, height;
     const char *job_json; /* the normalised job; NULL in job_list and unfinished results */
@@ -112,7 +112,7 @@ typedef struct xs_store_job {
     int64_t tiles_total;
     int64_t batch_id; /* the batch the job belongs to, 0 for none */
     int batch_index;  /* its position in that batch */
-    void *owned_; /* the store's allocation behind the strings; do not touch */
+    void *owned_;     /* the store's allocation behind the strings; do not touch */
 } xs_store_job_t;
 
 /* Frees the strings of a job the store filled in and zeroes it; NULL and zeroed jobs are
@@ -287,9 +287,8 @@ int xs_store_parse_batch_id(const char *text, int64_t *id);
  * bound counts the whole batch: when fewer than n more unfinished jobs fit under max_queued
  * (> 0), nothing is stored and the answer is XS_EQUEUE_FULL. Thread-pool work (it writes n
  * rows). */
-int xs_store_batch_insert(xs_store_t *store, const char *name, const xs_store_job_t *jobs,
-                          size_t n, int max_queued, int64_t *batch_out, int64_t *ids_out,
-                          xs_error_t *err);
+int xs_store_batch_insert(xs_store_t *store, const char *name, const xs_store_job_t *jobs, size_t n,
+                          int max_queued, int64_t *batch_out, int64_t *ids_out, xs_error_t *err);
 
 /* One batch; XS_ENOT_FOUND when there is none. Clear *out afterwards. */
 int xs_store_batch_get(xs_store_t *store, int64_t id, xs_store_batch_t *out, xs_error_t *err);

@@ -4,20 +4,20 @@
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <math.h>
+#include <sqlite3.h>
 #include <stddef.h>
 #include <stdint.h>
-#include <sqlite3.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/random.h>
 
-#include "proto/buf.h"
-#include "proto/fields.h"
-#include "proto/scene.h"
 #include "daemon/daemon.h"
 #include "daemon/reply.h"
 #include "daemon/stats.h"
+#include "proto/buf.h"
+#include "proto/fields.h"
+#include "proto/scene.h"
 
 #define STUDY_MAX_PAIRS 64
 #define STUDY_NAME_MAX 64
@@ -336,17 +336,34 @@ typedef struct answer_body {
 } answer_body_t;
 
 static const xs_field_t answer_rows[] = {
-    {.key = "session", .type = XS_FIELD_U64, .flags = XS_FIELD_REQUIRED,
-     .offset = offsetof(answer_body_t, session), .imin = 1, .imax = 9000000000000000LL,
+    {.key = "session",
+     .type = XS_FIELD_U64,
+     .flags = XS_FIELD_REQUIRED,
+     .offset = offsetof(answer_body_t, session),
+     .imin = 1,
+     .imax = 9000000000000000LL,
      .invalid = "must be a number in 1..9e+15"},
-    {.key = "seq", .type = XS_FIELD_INT, .flags = XS_FIELD_REQUIRED,
-     .offset = offsetof(answer_body_t, seq), .imin = 0, .imax = STUDY_MAX_PAIRS,
+    {.key = "seq",
+     .type = XS_FIELD_INT,
+     .flags = XS_FIELD_REQUIRED,
+     .offset = offsetof(answer_body_t, seq),
+     .imin = 0,
+     .imax = STUDY_MAX_PAIRS,
      .invalid = "must be a number in 0..64"},
-    {.key = "choice", .type = XS_FIELD_INT, .flags = XS_FIELD_REQUIRED,
-     .offset = offsetof(answer_body_t, choice), .imin = 0, .imax = 1,
+    {.key = "choice",
+     .type = XS_FIELD_INT,
+     .flags = XS_FIELD_REQUIRED,
+     .offset = offsetof(answer_body_t, choice),
+     .imin = 0,
+     .imax = 1,
      .invalid = "must be a number in 0..1"},
-    {.key = "response_ms", .type = XS_FIELD_DOUBLE, .offset = offsetof(answer_body_t, response_ms),
-     .def.d = NAN, .num = XS_NUM_RANGE, .lo = 0, .hi = 1e9,
+    {.key = "response_ms",
+     .type = XS_FIELD_DOUBLE,
+     .offset = offsetof(answer_body_t, response_ms),
+     .def.d = NAN,
+     .num = XS_NUM_RANGE,
+     .lo = 0,
+     .hi = 1e9,
      .invalid = "must be a number in 0..1e+09"},
 };
 _Static_assert(STUDY_MAX_PAIRS == 64, "answer_rows' message for seq says 0..64");

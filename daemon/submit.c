@@ -9,9 +9,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "proto/job.h"
 #include "daemon/jobs.h"
 #include "daemon/scheduler.h"
+#include "proto/job.h"
 
 typedef struct xs_submission {
     xs_insert_task_t task; /* first: the insert queue links these */
@@ -81,8 +81,7 @@ static void insert_run(xs_insert_task_t *t)
         xs_daemon_job_dir(d, s->id, s->dir, sizeof s->dir);
         xs_error_t err = {0};
         if (xs_jobs_write_folder(s->dir, s->job, s->job_json, &err))
-            fprintf(stderr, "xsd: %s (the folder is rebuilt when the job starts)\n",
-                    err.message);
+            fprintf(stderr, "xsd: %s (the folder is rebuilt when the job starts)\n", err.message);
     }
 }
 
@@ -127,8 +126,7 @@ static void parse_after(uv_work_t *w, int status)
 {
     sub_t *s = w->data;
     /* Nothing of s may be written once the insert is queued: it runs in the pool. */
-    if (!xs_submit_queue_insert(s->d, status, &s->rc, &s->err, &s->task, insert_run,
-                                insert_done))
+    if (!xs_submit_queue_insert(s->d, status, &s->rc, &s->err, &s->task, insert_run, insert_done))
         finish(s);
 }
 

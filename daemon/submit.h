@@ -17,9 +17,9 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "proto/job.h"
 #include "daemon/daemon.h"
 #include "daemon/serialq.h"
+#include "proto/job.h"
 
 /* rc 0: the job's id; else err says what was wrong. */
 typedef void (*xs_submit_cb)(void *ctx, int rc, const xs_error_t *err, int64_t id);

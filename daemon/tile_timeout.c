@@ -52,6 +52,5 @@ void xs_tile_timeout_describe(const xs_tile_timeout_t *tt, char *buf, size_t n)
         snprintf(buf, n,
                  "%.3g s (%g x %.3g s predicted from the slowest finished tile of this job, "
                  "within %s)",
-                 tt->seconds, tt->factor, tt->predicted,
-                 "tile-timeout-floor..tile-timeout");
+                 tt->seconds, tt->factor, tt->predicted, "tile-timeout-floor..tile-timeout");
 }

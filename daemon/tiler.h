@@ -4,18 +4,17 @@
  *
  * The input is a per-pixel cost map (float, row-major, width x height: the modelled CPU time
  * of pixel p, spp(p) times the measured cost of one sample at p plus what else the tile that
- * holds p pays for it, daemon/tiling.h). xs_tiler_split builds a summed-area table of it and cuts the
- * frame by count-allocating recursive bisection: a region that is to become k tiles (the
- * frame: K) is cut in two, across the axis and at the position where the first side (left
- * or top) carries as nearly as possible k1 / k of the region's cost, with k1 = k / 2, and
- * the sides then become k1 and k - k1 tiles. No side is asked for more tiles than it holds
- * at the minimum size (floor(w / min) x floor(h / min)); the rest go to the other side. The
- * cut goes across the longer side unless the shorter one shares the cost per tile more
- * evenly by over 2%. For regions of at most 32 tiles the split looks one step ahead: cuts
- * that give the first side up to 6 tiles more or fewer than an even share are tried too,
- * each scored by the worst tile the plain bisection of its sides makes, and one that beats
- * the plain cut by over 1% of the mean is taken. That is what lets a bright area that tiles
- * of the minimum size divide only coarsely get a count that fits its grain.
+ * holds p pays for it, daemon/tiling.h). xs_tiler_split builds a summed-area table of it and cuts
+ * the frame by count-allocating recursive bisection: a region that is to become k tiles (the frame:
+ * K) is cut in two, across the axis and at the position where the first side (left or top) carries
+ * as nearly as possible k1 / k of the region's cost, with k1 = k / 2, and the sides then become k1
+ * and k - k1 tiles. No side is asked for more tiles than it holds at the minimum size (floor(w /
+ * min) x floor(h / min)); the rest go to the other side. The cut goes across the longer side unless
+ * the shorter one shares the cost per tile more evenly by over 2%. For regions of at most 32 tiles
+ * the split looks one step ahead: cuts that give the first side up to 6 tiles more or fewer than an
+ * even share are tried too, each scored by the worst tile the plain bisection of its sides makes,
+ * and one that beats the plain cut by over 1% of the mean is taken. That is what lets a bright area
+ * that tiles of the minimum size divide only coarsely get a count that fits its grain.
  * xs_tiler_equal_area is the baseline the benchmark compares against: a uniform grid of
  * about K tiles.
  *

@@ -82,8 +82,7 @@ void xs_tiling_cost(const xs_image_t *maps, const uint16_t *spp, int prefix_n, i
     if (!in->model)
         return;
     in->light_paths = xs_tiling_light_paths(attr_double(maps, "xs.light_rate"),
-                                            attr_double(maps, "xs.light_min_paths"),
-                                            in->samples);
+                                            attr_double(maps, "xs.light_min_paths"), in->samples);
     double path_ns = attr_double(maps, "xs.cost_light_path_ns");
     double fixed_ns = attr_double(maps, "xs.cost_light_share_ns");
     for (int s = 0; in->light_paths && s < XS_LIGHTSUM_SHARES; s++) {
@@ -129,8 +128,7 @@ static void work(uv_work_t *w)
         int cx = xs_image_channel(maps, "xs.X"), cs = xs_image_channel(maps, "xs.S");
         int cv = xs_image_channel(maps, "xs.var");
         if (maps->width != W || maps->height != H || maps->x0 || maps->y0 || maps->x1 != W ||
-            maps->y1 != H || cx < 0 || cs < 0 ||
-            (s->mode == XS_MODE_XS_ADAPTIVE && cv < 0)) {
+            maps->y1 != H || cx < 0 || cs < 0 || (s->mode == XS_MODE_XS_ADAPTIVE && cv < 0)) {
             j->rc = XS_EBAD_FILE;
             snprintf(j->error, sizeof j->error,
                      "tiling: %.400s is not a full %dx%d map with the channels this mode needs",
@@ -139,16 +137,15 @@ static void work(uv_work_t *w)
         }
         const xs_image_attr_t *pa = xs_image_get_attr(maps, "xs.pilot_spp");
         int pilot = pa && pa->type == XS_ATTR_INT ? (int)pa->i : -1;
-        xs_spp_map_mode(s, maps->data[cx], maps->data[cs], cv >= 0 ? maps->data[cv] : NULL,
-                        pilot, W, H, XS, spp);
+        xs_spp_map_mode(s, maps->data[cx], maps->data[cs], cv >= 0 ? maps->data[cv] : NULL, pilot,
+                        W, H, XS, spp);
         /* xs-adaptive renders continue from the pilot's samples (worker/tile.c). */
         if (s->mode == XS_MODE_XS_ADAPTIVE && pilot > 0 &&
             xs_image_channel(maps, "xs.pilot.R") >= 0)
             prefix_n = pilot;
     }
     xs_tiling_cost(maps, spp, prefix_n, W, H, cost, NULL);
-    if ((j->rc = xs_tiler_split(cost, W, H, j->o.k, XS_TILER_MIN_SIZE, &j->tiles, &j->n,
-                                &err))) {
+    if ((j->rc = xs_tiler_split(cost, W, H, j->o.k, XS_TILER_MIN_SIZE, &j->tiles, &j->n, &err))) {
         snprintf(j->error, sizeof j->error, "tiling: %s", err.message);
         goto done;
     }

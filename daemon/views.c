@@ -10,13 +10,13 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "proto/buf.h"
-#include "proto/exr.h"
-#include "proto/png.h"
 #include "daemon/child.h"
 #include "daemon/daemon.h"
 #include "daemon/reply.h"
 #include "daemon/web.h"
+#include "proto/buf.h"
+#include "proto/exr.h"
+#include "proto/png.h"
 
 typedef struct map_spec {
     const char *name, *channel, *source;
@@ -173,8 +173,8 @@ typedef struct cmp_req {
     xs_buf_t out;
     char last_err[512];
     double t0;
-    xs_child_t *child;  /* NULL once it exited */
-    uv_timer_t timer;   /* compare-timeout: kills the child; closed (then r freed) on exit */
+    xs_child_t *child; /* NULL once it exited */
+    uv_timer_t timer;  /* compare-timeout: kills the child; closed (then r freed) on exit */
     bool timed_out;
 } cmp_req_t;
 

@@ -15,10 +15,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "proto/buf.h"
-#include "proto/scene.h"
 #include "daemon/daemon.h"
 #include "daemon/reply.h"
+#include "proto/buf.h"
+#include "proto/scene.h"
 
 #ifndef XS_WEB_INSTALL_DIR
 #define XS_WEB_INSTALL_DIR "/usr/local/share/xsfarm/web"

@@ -52,8 +52,8 @@ int xs_args_doubles(const char *what, const char *s, double *out, int n, xs_erro
         if (end == p || errno || !isfinite(v) || (i + 1 < n ? *end != ',' : *end != '\0')) {
             if (n == 1)
                 return usage_error(err, what, "%s: must be a finite number, got \"%s\"", what, s);
-            return usage_error(err, what, "%s: must be %d comma-separated finite numbers, got \"%s\"",
-                               what, n, s);
+            return usage_error(
+                err, what, "%s: must be %d comma-separated finite numbers, got \"%s\"", what, n, s);
         }
         out[i] = v;
         p = end + 1;
@@ -88,10 +88,20 @@ static int parse_bytes(const char *s, double *out)
     if (end == s || errno || !isfinite(v))
         return -1;
     switch (toupper((unsigned char)*end)) {
-    case 'K': v *= 1024.0; end++; break;
-    case 'M': v *= 1024.0 * 1024.0; end++; break;
-    case 'G': v *= 1024.0 * 1024.0 * 1024.0; end++; break;
-    default: break;
+    case 'K':
+        v *= 1024.0;
+        end++;
+        break;
+    case 'M':
+        v *= 1024.0 * 1024.0;
+        end++;
+        break;
+    case 'G':
+        v *= 1024.0 * 1024.0 * 1024.0;
+        end++;
+        break;
+    default:
+        break;
     }
     if (toupper((unsigned char)*end) == 'I' && toupper((unsigned char)end[1]) == 'B')
         end += 2;
@@ -135,8 +145,7 @@ int xs_args_set(const xs_args_opt_t *o, const char *value, const char *where, xs
     case XS_ARGS_LIST: {
         xs_args_list_t *list = o->dest;
         if (list->n >= XS_ARGS_LIST_MAX)
-            return usage_error(err, where, "%s: given more than %d times", where,
-                               XS_ARGS_LIST_MAX);
+            return usage_error(err, where, "%s: given more than %d times", where, XS_ARGS_LIST_MAX);
         list->v[list->n++] = value;
         return 0;
     }

@@ -55,8 +55,8 @@ typedef struct xs_args_opt {
     const char *name;  /* "--max-spp"; NULL ends a table */
     const char *alias; /* "-o", or NULL */
     xs_args_type_t type;
-    void *dest; /* of the type's kind above; borrowed, written as options are read */
-    double min, max;    /* XS_ARGS_INT, _DOUBLE and _BYTES */
+    void *dest;          /* of the type's kind above; borrowed, written as options are read */
+    double min, max;     /* XS_ARGS_INT, _DOUBLE and _BYTES */
     const char *metavar; /* the value's name in the help ("N", "FILE"); NULL: "V" */
     const char *help;    /* one line for xs_args_help; NULL: not listed */
 } xs_args_opt_t;
@@ -70,8 +70,8 @@ enum {
 };
 
 typedef struct xs_args_spec {
-    const char *prog;     /* "xsworker render": in the help and in the hints of errors */
-    const char *synopsis; /* what the usage line shows after prog: "SCENE -o OUT.exr [...]" */
+    const char *prog;          /* "xsworker render": in the help and in the hints of errors */
+    const char *synopsis;      /* what the usage line shows after prog: "SCENE -o OUT.exr [...]" */
     const xs_args_opt_t *opts; /* ended by a row whose name is NULL; may be NULL */
     const xs_args_opt_t *more; /* a second table (xsclient's global flags), or NULL */
     const char *more_title;    /* its heading in the help: "global flags" */

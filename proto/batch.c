@@ -104,8 +104,7 @@ typedef struct count {
 static int get_count(const cJSON *obj, const char *prefix, const char *key, int lo, int hi,
                      int *out, xs_error_t *err)
 {
-    const xs_field_t row =
-        XS_F_INT(key, count_t, n, XS_FIELD_REQUIRED | XS_FIELD_SIZE, 0, lo, hi);
+    const xs_field_t row = XS_F_INT(key, count_t, n, XS_FIELD_REQUIRED | XS_FIELD_SIZE, 0, lo, hi);
     xs_fields_t f;
     xs_fields_init(&f, err, prefix, NULL);
     count_t c;

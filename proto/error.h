@@ -18,27 +18,27 @@
 #define XS_ERR_BASE (-20000)
 
 /* XX(name, offset, wire code, http status, default message) */
-#define XS_ERR_MAP(XX)                                                                         \
-    XX(INVALID_FIELD, 1, "invalid_field", 400, "a field has an invalid value")                 \
-    XX(MISSING_FIELD, 2, "missing_field", 400, "a required field is missing")                  \
-    XX(UNKNOWN_FIELD, 3, "unknown_field", 400, "an unknown field was given")                   \
-    XX(BAD_JSON, 4, "bad_json", 400, "the body is not valid JSON")                             \
-    XX(BAD_PATH, 5, "bad_path", 400, "a path leaves the allowed folder")                       \
-    XX(BAD_FILE, 6, "bad_file", 400, "a file is missing, unreadable or corrupt")               \
-    XX(TOO_LARGE, 7, "too_large", 413, "a size limit was exceeded")                            \
-    XX(UNSUPPORTED, 8, "unsupported", 400, "the feature is not supported")                     \
-    XX(NOMEM, 9, "no_memory", 500, "out of memory")                                            \
-    XX(IO, 10, "io_error", 500, "an input/output operation failed")                            \
-    XX(EXR, 11, "exr_error", 500, "an OpenEXR operation failed")                               \
-    XX(EMBREE, 12, "embree_error", 500, "an Embree operation failed")                          \
-    XX(USAGE, 13, "usage", 400, "bad command-line usage")                                      \
-    XX(NOT_FOUND, 14, "not_found", 404, "no such object")                                      \
-    XX(CONFLICT, 15, "conflict", 409, "the request conflicts with the object's state")         \
-    XX(INTERNAL, 16, "internal", 500, "internal error")                                        \
-    XX(QUEUE_FULL, 17, "queue_full", 429, "the queue is full")                                 \
-    XX(SHUTTING_DOWN, 18, "shutting_down", 503, "the daemon is shutting down")                 \
-    XX(UNAUTHORIZED, 19, "unauthorized", 401, "a valid bearer token is required")              \
-    XX(METHOD, 20, "method_not_allowed", 405, "method not allowed")                            \
+#define XS_ERR_MAP(XX)                                                                             \
+    XX(INVALID_FIELD, 1, "invalid_field", 400, "a field has an invalid value")                     \
+    XX(MISSING_FIELD, 2, "missing_field", 400, "a required field is missing")                      \
+    XX(UNKNOWN_FIELD, 3, "unknown_field", 400, "an unknown field was given")                       \
+    XX(BAD_JSON, 4, "bad_json", 400, "the body is not valid JSON")                                 \
+    XX(BAD_PATH, 5, "bad_path", 400, "a path leaves the allowed folder")                           \
+    XX(BAD_FILE, 6, "bad_file", 400, "a file is missing, unreadable or corrupt")                   \
+    XX(TOO_LARGE, 7, "too_large", 413, "a size limit was exceeded")                                \
+    XX(UNSUPPORTED, 8, "unsupported", 400, "the feature is not supported")                         \
+    XX(NOMEM, 9, "no_memory", 500, "out of memory")                                                \
+    XX(IO, 10, "io_error", 500, "an input/output operation failed")                                \
+    XX(EXR, 11, "exr_error", 500, "an OpenEXR operation failed")                                   \
+    XX(EMBREE, 12, "embree_error", 500, "an Embree operation failed")                              \
+    XX(USAGE, 13, "usage", 400, "bad command-line usage")                                          \
+    XX(NOT_FOUND, 14, "not_found", 404, "no such object")                                          \
+    XX(CONFLICT, 15, "conflict", 409, "the request conflicts with the object's state")             \
+    XX(INTERNAL, 16, "internal", 500, "internal error")                                            \
+    XX(QUEUE_FULL, 17, "queue_full", 429, "the queue is full")                                     \
+    XX(SHUTTING_DOWN, 18, "shutting_down", 503, "the daemon is shutting down")                     \
+    XX(UNAUTHORIZED, 19, "unauthorized", 401, "a valid bearer token is required")                  \
+    XX(METHOD, 20, "method_not_allowed", 405, "method not allowed")                                \
     XX(TIMEOUT, 21, "timeout", 504, "an operation did not finish in time")
 
 enum {

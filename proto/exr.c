@@ -158,7 +158,6 @@ static int exr_fail(xs_error_t *err, const char *path, exr_result_t rv, const ex
                         exr_get_error_code_as_string(rv));
 }
 
-
 /* Runs step, naming it for the error message; jumps to the function's `done` on failure. */
 #define EXR_TRY(step, call)                                                                        \
     do {                                                                                           \
@@ -216,7 +215,7 @@ typedef struct enc_job {
     atomic_int next;
     atomic_int failed;
     pthread_mutex_t lock;
-    exr_result_t rv; /* first failure, under lock */
+    exr_result_t rv;  /* first failure, under lock */
     exr_stream_t *st; /* for the error handler of the encoding threads */
 } enc_job_t;
 
@@ -614,13 +613,14 @@ static int exr_decode_body(exr_stream_t *st, const char *path, xs_image_t **out,
      * multiple of the file, plus slack for tiny files, cannot be a real file's content and is
      * refused before anything is allocated for it. */
     uint64_t decoded = (uint64_t)dw_w * (uint64_t)dw_h * (uint64_t)chl->num_channels * 4u;
-    uint64_t allowed = (uint64_t)(st->size > 0 ? st->size : 0) * XS_EXR_MAX_EXPANSION +
-                       XS_EXR_EXPANSION_SLACK;
+    uint64_t allowed =
+        (uint64_t)(st->size > 0 ? st->size : 0) * XS_EXR_MAX_EXPANSION + XS_EXR_EXPANSION_SLACK;
     if (decoded > allowed) {
         rc = xs_error_set(err, XS_ETOO_LARGE, NULL,
                           "%s: a %lldx%lld image with %d channels (%llu bytes decoded) cannot "
-                          "come from a %lld-byte file", path, (long long)dw_w, (long long)dw_h,
-                          chl->num_channels, (unsigned long long)decoded, (long long)st->size);
+                          "come from a %lld-byte file",
+                          path, (long long)dw_w, (long long)dw_h, chl->num_channels,
+                          (unsigned long long)decoded, (long long)st->size);
         goto done;
     }
     rc = xs_image_new((int)disp_w, (int)disp_h, (int)x0, (int)y0, (int)(x0 + dw_w),

@@ -324,8 +324,7 @@ static int read_value(xs_fields_t *f, const cJSON *item, const xs_field_t *row, 
     case XS_FIELD_U64:
         if (row->invalid) {
             double v = cJSON_IsNumber(item) ? item->valuedouble : NAN;
-            if (!(isfinite(v) && v == floor(v) && v >= (double)row->imin &&
-                  v <= (double)row->imax))
+            if (!(isfinite(v) && v == floor(v) && v >= (double)row->imin && v <= (double)row->imax))
                 return xs_fields_fail(f, XS_EINVALID_FIELD, "%s", row->invalid);
         }
         rc = xs_fields_int(f, item, row->imin, row->imax, row->flags & XS_FIELD_SIZE, row->ihint,

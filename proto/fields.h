@@ -80,15 +80,15 @@ struct xs_field {
         xs_vec3_t v;
         const char *s;
     } def;
-    long long imin, imax;   /* XS_FIELD_INT, XS_FIELD_U64 */
-    const char *ihint;      /* appended to the integer range in messages, e.g. " (at most ...)" */
-    xs_num_rule_t num;      /* XS_FIELD_DOUBLE, XS_FIELD_VEC3 */
-    double lo, hi;          /* XS_NUM_RANGE */
-    bool lo_open, hi_open;  /* XS_NUM_RANGE */
+    long long imin, imax;     /* XS_FIELD_INT, XS_FIELD_U64 */
+    const char *ihint;        /* appended to the integer range in messages, e.g. " (at most ...)" */
+    xs_num_rule_t num;        /* XS_FIELD_DOUBLE, XS_FIELD_VEC3 */
+    double lo, hi;            /* XS_NUM_RANGE */
+    bool lo_open, hi_open;    /* XS_NUM_RANGE */
     const char *const *names; /* XS_FIELD_ENUM: NULL-terminated */
-    const char *kind;       /* XS_FIELD_ENUM: words the error, unknown KIND "x" */
-    xs_field_cb read;       /* XS_FIELD_CUSTOM; NULL: the key is allowed, code reads it */
-    const char *invalid;    /* replaces the type's message for a bad value, when set */
+    const char *kind;         /* XS_FIELD_ENUM: words the error, unknown KIND "x" */
+    xs_field_cb read;         /* XS_FIELD_CUSTOM; NULL: the key is allowed, code reads it */
+    const char *invalid;      /* replaces the type's message for a bad value, when set */
 };
 
 /* The rows of one JSON object. what completes "unknown field" ("for a sphere", or NULL);
@@ -107,32 +107,54 @@ typedef struct xs_field_table {
 
 /* Row makers: XS_F_<TYPE>(key, struct type, member, flags, ...). */
 #define XS_F_BOOL(k, T, m, fl, dflt)                                                               \
-    {.key = (k), .type = XS_FIELD_BOOL, .flags = (fl), .offset = offsetof(T, m), .def.b = (dflt)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_BOOL, .flags = (fl), .offset = offsetof(T, m),                \
+        .def.b = (dflt)                                                                            \
+    }
 #define XS_F_INT(k, T, m, fl, dflt, lo_, hi_)                                                      \
-    {.key = (k), .type = XS_FIELD_INT, .flags = (fl), .offset = offsetof(T, m), .def.i = (dflt), \
-     .imin = (lo_), .imax = (hi_)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_INT, .flags = (fl), .offset = offsetof(T, m),                 \
+        .def.i = (dflt), .imin = (lo_), .imax = (hi_)                                              \
+    }
 #define XS_F_U64(k, T, m, fl, dflt, lo_, hi_)                                                      \
-    {.key = (k), .type = XS_FIELD_U64, .flags = (fl), .offset = offsetof(T, m), .def.i = (dflt), \
-     .imin = (lo_), .imax = (hi_)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_U64, .flags = (fl), .offset = offsetof(T, m),                 \
+        .def.i = (dflt), .imin = (lo_), .imax = (hi_)                                              \
+    }
 #define XS_F_NUM(k, T, m, fl, dflt, rule)                                                          \
-    {.key = (k), .type = XS_FIELD_DOUBLE, .flags = (fl), .offset = offsetof(T, m),              \
-     .def.d = (dflt), .num = (rule)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_DOUBLE, .flags = (fl), .offset = offsetof(T, m),              \
+        .def.d = (dflt), .num = (rule)                                                             \
+    }
 #define XS_F_RANGE(k, T, m, fl, dflt, lo_, lo_open_, hi_, hi_open_)                                \
-    {.key = (k), .type = XS_FIELD_DOUBLE, .flags = (fl), .offset = offsetof(T, m),              \
-     .def.d = (dflt), .num = XS_NUM_RANGE, .lo = (lo_), .lo_open = (lo_open_), .hi = (hi_),      \
-     .hi_open = (hi_open_)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_DOUBLE, .flags = (fl), .offset = offsetof(T, m),              \
+        .def.d = (dflt), .num = XS_NUM_RANGE, .lo = (lo_), .lo_open = (lo_open_), .hi = (hi_),     \
+        .hi_open = (hi_open_)                                                                      \
+    }
 #define XS_F_VEC3(k, T, m, fl, dx, dy, dz, rule)                                                   \
-    {.key = (k), .type = XS_FIELD_VEC3, .flags = (fl), .offset = offsetof(T, m),                \
-     .def.v = {(dx), (dy), (dz)}, .num = (rule)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_VEC3, .flags = (fl), .offset = offsetof(T, m),                \
+        .def.v = {(dx), (dy), (dz)}, .num = (rule)                                                 \
+    }
 #define XS_F_STRING(k, T, m, fl)                                                                   \
-    {.key = (k), .type = XS_FIELD_STRING, .flags = (fl), .offset = offsetof(T, m)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_STRING, .flags = (fl), .offset = offsetof(T, m)               \
+    }
 #define XS_F_ENUM(k, T, m, fl, dflt, names_, kind_)                                                \
-    {.key = (k), .type = XS_FIELD_ENUM, .flags = (fl), .offset = offsetof(T, m), .def.i = (dflt), \
-     .names = (names_), .kind = (kind_)}
-#define XS_F_CUSTOM(k, fl, cb) {.key = (k), .type = XS_FIELD_CUSTOM, .flags = (fl), .read = (cb)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_ENUM, .flags = (fl), .offset = offsetof(T, m),                \
+        .def.i = (dflt), .names = (names_), .kind = (kind_)                                        \
+    }
+#define XS_F_CUSTOM(k, fl, cb)                                                                     \
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_CUSTOM, .flags = (fl), .read = (cb)                           \
+    }
 /* A custom row whose callback writes the member m (at out + row->offset). */
 #define XS_F_MEMBER(k, T, m, fl, cb)                                                               \
-    {.key = (k), .type = XS_FIELD_CUSTOM, .flags = (fl), .offset = offsetof(T, m), .read = (cb)}
+    {                                                                                              \
+        .key = (k), .type = XS_FIELD_CUSTOM, .flags = (fl), .offset = offsetof(T, m), .read = (cb) \
+    }
 
 /* The reader's state: where errors go and the JSON path of the value being read. */
 struct xs_fields {

@@ -213,8 +213,8 @@ int xs_http_request_head(xs_buf_t *out, const char *method, const char *target, 
                            method, target, host);
     for (const char *const *h = headers; !rc && h && *h; h++)
         rc = xs_buf_printf(out, "%s\r\n", *h);
-    if (!rc && (has_body || !strcmp(method, "POST") || !strcmp(method, "PUT") ||
-                !strcmp(method, "PATCH")))
+    if (!rc &&
+        (has_body || !strcmp(method, "POST") || !strcmp(method, "PUT") || !strcmp(method, "PATCH")))
         rc = xs_buf_printf(out, "Content-Length: %zu\r\n", has_body ? body_len : 0);
     if (!rc && has_body)
         rc = xs_buf_printf(out, "Content-Type: %s\r\n",

@@ -30,9 +30,9 @@ typedef struct xs_http_answer {
     int status;            /* 0 until the headers are complete */
     xs_http_kv_t *headers; /* names and values as sent, in order; owned */
     size_t n_headers;
-    xs_buf_t body;  /* the buffered body (body.data NULL while empty, or when streamed) */
-    bool streamed;  /* the body goes to on_body */
-    bool complete;  /* the whole answer has arrived */
+    xs_buf_t body;   /* the buffered body (body.data NULL while empty, or when streamed) */
+    bool streamed;   /* the body goes to on_body */
+    bool complete;   /* the whole answer has arrived */
     char error[160]; /* after a failure: what was wrong with the answer */
     /* private */
     http_parser parser;

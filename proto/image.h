@@ -33,14 +33,14 @@ typedef enum xs_attr_type {
 typedef struct xs_image_attr {
     char name[XS_IMAGE_NAME_MAX];
     xs_attr_type_t type;
-    char *s;  /* XS_ATTR_STRING, owned */
-    double d; /* XS_ATTR_DOUBLE */
+    char *s;   /* XS_ATTR_STRING, owned */
+    double d;  /* XS_ATTR_DOUBLE */
     int64_t i; /* XS_ATTR_INT; written to EXR as a 32-bit int when it fits, else as double */
 } xs_image_attr_t;
 
 typedef struct xs_image {
-    int width, height;      /* display window */
-    int x0, y0, x1, y1;     /* data window, half-open; x0 < x1 <= width, y0 < y1 <= height */
+    int width, height;  /* display window */
+    int x0, y0, x1, y1; /* data window, half-open; x0 < x1 <= width, y0 < y1 <= height */
     int n_channels;
     char names[XS_IMAGE_MAX_CHANNELS][XS_IMAGE_NAME_MAX];
     float *data[XS_IMAGE_MAX_CHANNELS]; /* each (x1-x0)*(y1-y0) floats, row-major from y0 */

@@ -227,11 +227,8 @@ static int read_render(xs_fields_t *f, const void *item, const xs_field_t *row, 
         XS_F_ENUM("op", xs_job_render_t, op, 0, XS_OP_ADD, xs_op_names, "op"),
     };
     const xs_field_table_t t = XS_FIELD_TABLE(rows, NULL);
-    *r = (xs_job_render_t){.mode = XS_MODE_XS,
-                           .max_spp = 16,
-                           .min_spp = 1,
-                           .weights = {0.5, 0.5},
-                           .op = XS_OP_ADD};
+    *r = (xs_job_render_t){
+        .mode = XS_MODE_XS, .max_spp = 16, .min_spp = 1, .weights = {0.5, 0.5}, .op = XS_OP_ADD};
     if (!item)
         return 0;
     int rc = xs_fields_object(f, item);

@@ -30,11 +30,11 @@
 #define XS_JOB_PRIORITY_MAX 1000
 
 typedef struct xs_job_render {
-    xs_mode_t mode;     /* default xs (vocab.h) */
-    int max_spp;        /* 1..limits.max_spp, default 16 */
-    int min_spp;        /* 0..max_spp, default 1 */
-    double weights[2];  /* [wx, ws], finite, >= 0, default [0.5, 0.5] */
-    xs_op_t op;         /* default add */
+    xs_mode_t mode;    /* default xs (vocab.h) */
+    int max_spp;       /* 1..limits.max_spp, default 16 */
+    int min_spp;       /* 0..max_spp, default 1 */
+    double weights[2]; /* [wx, ws], finite, >= 0, default [0.5, 0.5] */
+    xs_op_t op;        /* default add */
 } xs_job_render_t;
 
 typedef struct xs_job_limits {

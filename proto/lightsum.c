@@ -28,8 +28,7 @@ bool xs_lightsum_carries(int width, int height, int share, int x0, int y0, int x
     return ax >= x0 && ax < x1 && ay >= y0 && ay < y1;
 }
 
-int xs_lightsum_check(const xs_image_t *img, int width, int height, int share,
-                      xs_error_t *err)
+int xs_lightsum_check(const xs_image_t *img, int width, int height, int share, xs_error_t *err)
 {
     if (img->width != width || img->height != height || img->x0 != 0 || img->y0 != 0 ||
         img->x1 != width || img->y1 != height)
@@ -41,13 +40,12 @@ int xs_lightsum_check(const xs_image_t *img, int width, int height, int share,
     static const char *const ch[3] = {"R", "G", "B"};
     for (int c = 0; c < 3; c++)
         if (xs_image_channel(img, ch[c]) < 0)
-            return xs_error_set(err, XS_EBAD_FILE, NULL, "light share %d has no channel %s",
-                                share, ch[c]);
+            return xs_error_set(err, XS_EBAD_FILE, NULL, "light share %d has no channel %s", share,
+                                ch[c]);
     const xs_image_attr_t *a = xs_image_get_attr(img, "xs.light_share");
     if (!a || a->type != XS_ATTR_INT || a->i != share)
         return xs_error_set(err, XS_EBAD_FILE, NULL,
-                            "light share %d lacks xs.light_share = %d in its header", share,
-                            share);
+                            "light share %d lacks xs.light_share = %d in its header", share, share);
     return 0;
 }
 
@@ -55,8 +53,7 @@ int xs_lightsum_add(xs_image_t *frame, xs_image_t *const *shares, int n, xs_erro
 {
     int W = frame->width, H = frame->height;
     if (frame->x0 != 0 || frame->y0 != 0 || frame->x1 != W || frame->y1 != H)
-        return xs_error_set(err, XS_EINTERNAL, NULL,
-                            "light shares are added to whole frames only");
+        return xs_error_set(err, XS_EINTERNAL, NULL, "light shares are added to whole frames only");
     static const char *const ch[3] = {"R", "G", "B"};
     int fc[3], sc[XS_LIGHTSUM_SHARES][3];
     if (n > XS_LIGHTSUM_SHARES)

@@ -30,8 +30,7 @@ int xs_lightsum_share_path(char *buf, size_t n, const char *tile_path, int share
 
 /* Checks that img is share `share` of a width x height film: full display and data window,
  * channels R, G, B, xs.light_share = share. */
-int xs_lightsum_check(const xs_image_t *img, int width, int height, int share,
-                      xs_error_t *err);
+int xs_lightsum_check(const xs_image_t *img, int width, int height, int share, xs_error_t *err);
 
 /* Adds shares[0], ..., shares[n-1] to the frame's R, G, B, per pixel in double and in that
  * order, rounding once to float: frame = (float)((double)frame + s0 + s1 + ...). The frame's

@@ -150,7 +150,6 @@ static int png_encode(png_writer_t *wr, FILE *fp, const png_job_t *job)
     return 0;
 }
 
-
 static int png_write_file(const char *path, const png_job_t *job, xs_error_t *err)
 {
     xs_atomic_t out;
@@ -175,8 +174,7 @@ static int png_write_file(const char *path, const png_job_t *job, xs_error_t *er
     if (rc < 0) {
         /* A failed fwrite inside libpng leaves errno; prefer it to libpng's "Write Error". */
         if (ferror(fp) && errno)
-            rc = xs_errno_fail(err, out.tmp, wr.status.msg[0] ? wr.status.msg : "encoding",
-                               errno);
+            rc = xs_errno_fail(err, out.tmp, wr.status.msg[0] ? wr.status.msg : "encoding", errno);
         else
             rc = xs_error_set(err, rc, NULL, "%s: %s", path,
                               wr.status.msg[0] ? wr.status.msg : xs_strerror(rc));

@@ -57,7 +57,8 @@ typedef struct parse_ctx {
 } parse_ctx_t;
 
 /* The rows write enums as int. */
-_Static_assert(sizeof(xs_material_type_t) == sizeof(int) && sizeof(xs_shape_type_t) == sizeof(int) &&
+_Static_assert(sizeof(xs_material_type_t) == sizeof(int) &&
+                   sizeof(xs_shape_type_t) == sizeof(int) &&
                    sizeof(xs_light_type_t) == sizeof(int) &&
                    sizeof(xs_density_type_t) == sizeof(int) && sizeof(xs_method_t) == sizeof(int) &&
                    sizeof(xs_estimator_t) == sizeof(int) &&
@@ -141,8 +142,8 @@ static int read_file_row(xs_fields_t *f, const void *item, const xs_field_t *row
     if (rc)
         return rc;
     parse_ctx_t *c = ctx_of(f);
-    return xs_path_confine(c->base_dir, c->root, rel, f->path,
-                           (char **)((char *)out + row->offset), f->err);
+    return xs_path_confine(c->base_dir, c->root, rel, f->path, (char **)((char *)out + row->offset),
+                           f->err);
 }
 
 /* ------------------------------------------------------------------------------------------
@@ -305,8 +306,8 @@ static const xs_field_t mat_conductor[] = {MAT_TYPE, MAT_ALBEDO(0.8), MAT_ROUGHN
 static const xs_field_t mat_dielectric[] = {MAT_TYPE, MAT_ALBEDO(1), MAT_ROUGHNESS(0), MAT_IOR};
 static const xs_field_t mat_plastic[] = {MAT_TYPE, MAT_ALBEDO(0.8), MAT_ROUGHNESS(0.2), MAT_IOR};
 static const xs_field_t mat_emissive[] = {
-    MAT_TYPE, XS_F_VEC3("radiance", xs_material_t, radiance, XS_FIELD_REQUIRED, 0, 0, 0,
-                        XS_NUM_NONNEG)};
+    MAT_TYPE,
+    XS_F_VEC3("radiance", xs_material_t, radiance, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_NONNEG)};
 static const xs_field_table_t material_tables[] = {
     [XS_MAT_DIFFUSE] = XS_FIELD_TABLE(mat_diffuse, NULL),
     [XS_MAT_CONDUCTOR] = XS_FIELD_TABLE(mat_conductor, NULL),
@@ -445,7 +446,8 @@ static int read_material_ref(xs_fields_t *f, const void *item, const xs_field_t 
 
 #define SHAPE_TYPE                                                                                 \
     XS_F_ENUM("type", xs_shape_t, type, XS_FIELD_REQUIRED, 0, shape_type_names, "shape type")
-#define SHAPE_MATERIAL XS_F_MEMBER("material", xs_shape_t, material, XS_FIELD_REQUIRED, read_material_ref)
+#define SHAPE_MATERIAL                                                                             \
+    XS_F_MEMBER("material", xs_shape_t, material, XS_FIELD_REQUIRED, read_material_ref)
 static const xs_field_t shape_sphere[] = {
     SHAPE_TYPE,
     XS_F_VEC3("center", xs_shape_t, center, XS_FIELD_REQUIRED, 0, 0, 0, XS_NUM_ANY),
@@ -545,7 +547,8 @@ static const char *const light_type_names[] = {
 #define LIGHT_TYPE                                                                                 \
     XS_F_ENUM("type", xs_light_t, type, XS_FIELD_REQUIRED, 0, light_type_names, "light type")
 #define LIGHT_VEC(k, m, rule) XS_F_VEC3(k, xs_light_t, m, XS_FIELD_REQUIRED, 0, 0, 0, rule)
-#define LIGHT_DIRECTION XS_F_MEMBER("direction", xs_light_t, direction, XS_FIELD_REQUIRED, read_direction)
+#define LIGHT_DIRECTION                                                                            \
+    XS_F_MEMBER("direction", xs_light_t, direction, XS_FIELD_REQUIRED, read_direction)
 static const xs_field_t light_point[] = {
     LIGHT_TYPE,
     LIGHT_VEC("position", position, XS_NUM_ANY),
@@ -738,10 +741,9 @@ static int read_bounds(xs_fields_t *f, const void *item, const xs_field_t *row, 
             char b0[48], b1[48], key[16];
             snprintf(key, sizeof key, "max[%d]", a);
             xs_fields_key(f, key);
-            return xs_fields_fail(f, XS_EINVALID_FIELD,
-                                  "must be > min[%d] (%s) on the %c axis, got %s", a,
-                                  xs_fields_fmt_num(b0, lo[a]), axis_names[a],
-                                  xs_fields_fmt_num(b1, hi[a]));
+            return xs_fields_fail(
+                f, XS_EINVALID_FIELD, "must be > min[%d] (%s) on the %c axis, got %s", a,
+                xs_fields_fmt_num(b0, lo[a]), axis_names[a], xs_fields_fmt_num(b1, hi[a]));
         }
     }
     m->bounded = true;
@@ -814,8 +816,8 @@ static const xs_field_t integrator_rows[] = {
     INTEGRATOR_NUM("sample_clamp_direct", sample_clamp_direct),
     INTEGRATOR_NUM("sample_clamp_indirect", sample_clamp_indirect),
     INTEGRATOR_NUM("filter_glossy", filter_glossy),
-    XS_F_ENUM("estimator", xs_integrator_t, estimator, 0, XS_ESTIMATOR_PRODUCTION,
-              estimator_names, "integrator estimator"),
+    XS_F_ENUM("estimator", xs_integrator_t, estimator, 0, XS_ESTIMATOR_PRODUCTION, estimator_names,
+              "integrator estimator"),
     XS_F_ENUM("light_tracing", xs_integrator_t, light_tracing, 0, XS_LIGHT_TRACING_AUTO,
               light_tracing_names, "integrator light_tracing"),
     XS_F_RANGE("light_paths", xs_integrator_t, light_paths, 0, 1.0, 0, true, 64, false),

@@ -93,16 +93,16 @@ typedef enum xs_light_type {
 
 typedef struct xs_light {
     xs_light_type_t type;
-    xs_vec3_t position;    /* point, spot */
-    xs_vec3_t direction;   /* spot (axis), directional (direction light travels); unit */
-    xs_vec3_t intensity;   /* point, spot: W/sr */
-    double cone_deg;       /* spot: half-angle of the cone, (0, 90] */
-    double falloff_deg;    /* spot: width of the smooth edge inside the cone, [0, cone_deg] */
-    xs_vec3_t origin;      /* quad */
-    xs_vec3_t edge_u;      /* quad */
-    xs_vec3_t edge_v;      /* quad; emits on the side of edge_u x edge_v */
-    xs_vec3_t radiance;    /* quad, environment: W/(sr m^2) */
-    xs_vec3_t irradiance;  /* directional: W/m^2 */
+    xs_vec3_t position;   /* point, spot */
+    xs_vec3_t direction;  /* spot (axis), directional (direction light travels); unit */
+    xs_vec3_t intensity;  /* point, spot: W/sr */
+    double cone_deg;      /* spot: half-angle of the cone, (0, 90] */
+    double falloff_deg;   /* spot: width of the smooth edge inside the cone, [0, cone_deg] */
+    xs_vec3_t origin;     /* quad */
+    xs_vec3_t edge_u;     /* quad */
+    xs_vec3_t edge_v;     /* quad; emits on the side of edge_u x edge_v */
+    xs_vec3_t radiance;   /* quad, environment: W/(sr m^2) */
+    xs_vec3_t irradiance; /* directional: W/m^2 */
 } xs_light_t;
 
 typedef enum xs_density_type {
@@ -122,22 +122,22 @@ typedef struct xs_blob {
 
 typedef struct xs_density {
     xs_density_type_t type;
-    double value;                 /* constant, >= 0; default 1 */
-    double base, falloff, y0;     /* height_exp: base >= 0; falloff any finite */
-    double offset;                /* linear, noise */
-    xs_vec3_t gradient;           /* linear */
-    int octaves;                  /* noise: 1..XS_SCENE_MAX_OCTAVES, default 4 */
-    double frequency, amplitude;  /* noise: frequency > 0 */
-    uint64_t seed;                /* noise */
-    xs_blob_t *blobs;             /* blobs */
+    double value;                /* constant, >= 0; default 1 */
+    double base, falloff, y0;    /* height_exp: base >= 0; falloff any finite */
+    double offset;               /* linear, noise */
+    xs_vec3_t gradient;          /* linear */
+    int octaves;                 /* noise: 1..XS_SCENE_MAX_OCTAVES, default 4 */
+    double frequency, amplitude; /* noise: frequency > 0 */
+    uint64_t seed;               /* noise */
+    xs_blob_t *blobs;            /* blobs */
     size_t n_blobs;
-    char *file;                   /* grid: absolute, resolved path inside the scene root */
-    double scale;                 /* grid: density multiplier, >= 0, default 1 */
+    char *file;   /* grid: absolute, resolved path inside the scene root */
+    double scale; /* grid: density multiplier, >= 0, default 1 */
 } xs_density_t;
 
 typedef struct xs_medium {
     bool bounded;
-    xs_vec3_t bmin, bmax; /* when bounded: bmin < bmax on every axis */
+    xs_vec3_t bmin, bmax;                 /* when bounded: bmin < bmax on every axis */
     xs_vec3_t sigma_a, sigma_s, emission; /* >= 0 each */
     double g;             /* Henyey-Greenstein, (-1, 1); the worker clamps to |g| <= 0.99 */
     xs_density_t density; /* default: constant 1 */
@@ -170,16 +170,16 @@ typedef struct xs_integrator {
     int max_depth; /* >= 1; default 8 */
     int rr_depth;  /* >= 0; default 3 */
     xs_method_t method;
-    double step;   /* marching step, > 0; default 0.05 */
+    double step; /* marching step, > 0; default 0.05 */
     /* Opt-in regularisation (biased; 0 = off, the default), named as in Cycles: the largest
      * RGB component one light contribution may have, for paths of at most one vertex
      * (direct) and longer ones (indirect); and how much glossy lobes are roughened after
      * diffuse or rough bounces (worker/integrator.h). */
     double sample_clamp_direct, sample_clamp_indirect;
     double filter_glossy;
-    xs_estimator_t estimator; /* default production */
+    xs_estimator_t estimator;         /* default production */
     xs_light_tracing_t light_tracing; /* default auto */
-    double light_paths; /* light paths per camera sample, > 0; default 1 */
+    double light_paths;               /* light paths per camera sample, > 0; default 1 */
 } xs_integrator_t;
 
 /* "production" or "reference". */

@@ -54,8 +54,8 @@ int xs_tilesum_write(const char *path, xs_error_t *err)
     char sum[4200], line[128];
     if (snprintf(sum, sizeof sum, "%s.sum", path) >= (int)sizeof sum)
         return xs_error_set(err, XS_EINTERNAL, NULL, "%s: path too long", path);
-    int len = snprintf(line, sizeof line, "xs-tilesum-1 fnv1a64 %016" PRIx64 " %" PRIu64 "\n",
-                       h, n);
+    int len =
+        snprintf(line, sizeof line, "xs-tilesum-1 fnv1a64 %016" PRIx64 " %" PRIu64 "\n", h, n);
     return xs_write_atomic(sum, line, (size_t)len, 0644, err);
 }
 
@@ -72,7 +72,8 @@ bool xs_tilesum_verify(const char *path, char *why, size_t why_len)
     bool got = fgets(line, sizeof line, f) != NULL;
     fclose(f);
     uint64_t want_h, want_n;
-    if (!got || sscanf(line, "xs-tilesum-1 fnv1a64 %16" SCNx64 " %" SCNu64, &want_h, &want_n) != 2) {
+    if (!got ||
+        sscanf(line, "xs-tilesum-1 fnv1a64 %16" SCNx64 " %" SCNu64, &want_h, &want_n) != 2) {
         snprintf(why, why_len, "%s: not a tile checksum line", sum);
         return false;
     }

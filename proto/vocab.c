@@ -9,14 +9,13 @@
 
 #define XS_VOCAB_NAME_(name, str) str,
 
-const char *const xs_job_state_names[XS_JOB_N_STATES + 1] = {
-    XS_JOB_STATE_MAP(XS_VOCAB_NAME_) NULL};
-const char *const xs_tile_state_names[XS_TILE_N_STATES + 1] = {
-    XS_TILE_STATE_MAP(XS_VOCAB_NAME_) NULL};
+const char *const xs_job_state_names[XS_JOB_N_STATES + 1] = {XS_JOB_STATE_MAP(XS_VOCAB_NAME_) NULL};
+const char *const xs_tile_state_names[XS_TILE_N_STATES + 1] = {XS_TILE_STATE_MAP(XS_VOCAB_NAME_)
+                                                                   NULL};
 const char *const xs_mode_names[XS_N_MODES + 1] = {XS_MODE_MAP(XS_VOCAB_NAME_) NULL};
 const char *const xs_op_names[XS_N_OPS + 1] = {XS_OP_MAP(XS_VOCAB_NAME_) NULL};
-static const char *const batch_op_names[XS_BATCH_N_OPS + 1] = {
-    XS_BATCH_OP_MAP(XS_VOCAB_NAME_) NULL};
+static const char *const batch_op_names[XS_BATCH_N_OPS + 1] = {XS_BATCH_OP_MAP(XS_VOCAB_NAME_)
+                                                                   NULL};
 
 /* names[v] for v in [0, n), else NULL. */
 static const char *name_of(const char *const *names, int n, int v)

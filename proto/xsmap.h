@@ -43,7 +43,7 @@ typedef struct xs_sampling {
     int max_spp, min_spp;
     double wx, ws;
     xs_op_t op;
-    uint64_t budget; /* xs-adaptive: total samples; 0 = what xs would spend */
+    uint64_t budget;  /* xs-adaptive: total samples; 0 = what xs would spend */
     double spp_gamma; /* spp from XS^spp_gamma; 0 or 1: the paper's linear rule */
 } xs_sampling_t;
 

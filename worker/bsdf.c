@@ -96,7 +96,10 @@ static double ggx_lambda(double alpha, xs_v3 w)
     return 0.5 * (-1.0 + sqrt(1.0 + alpha * alpha * t2));
 }
 
-static double ggx_g1(double alpha, xs_v3 w) { return 1.0 / (1.0 + ggx_lambda(alpha, w)); }
+static double ggx_g1(double alpha, xs_v3 w)
+{
+    return 1.0 / (1.0 + ggx_lambda(alpha, w));
+}
 
 static double ggx_g2(double alpha, xs_v3 wo, xs_v3 wi)
 {
@@ -108,8 +111,8 @@ static xs_v3 ggx_sample_vn(double alpha, xs_v3 wo, double u1, double u2)
 {
     xs_v3 vh = xs_v3_norm(xs_v3_make(alpha * wo.x, alpha * wo.y, wo.z));
     double len2 = vh.x * vh.x + vh.y * vh.y;
-    xs_v3 t1 = len2 > 0 ? xs_v3_scale(xs_v3_make(-vh.y, vh.x, 0), 1.0 / sqrt(len2))
-                        : xs_v3_make(1, 0, 0);
+    xs_v3 t1 =
+        len2 > 0 ? xs_v3_scale(xs_v3_make(-vh.y, vh.x, 0), 1.0 / sqrt(len2)) : xs_v3_make(1, 0, 0);
     xs_v3 t2 = xs_v3_cross(vh, t1);
     double r = sqrt(u1), phi = 2.0 * XS_PI * u2;
     double p1 = r * cos(phi), p2 = r * sin(phi);
@@ -196,8 +199,8 @@ static bool sample_dielectric(const xs_bsdf_t *b, xs_v3 wo_w, double u, xs_bsdf_
         return true;
     }
     /* Refraction: wi = -wo/eta + (cos_o/eta - cos_t) n, pointing into the other side. */
-    s->wi = xs_v3_norm(xs_v3_add(xs_v3_scale(wo_w, -1.0 / eta),
-                                 xs_v3_scale(b->n, cos_o / eta - cos_t)));
+    s->wi = xs_v3_norm(
+        xs_v3_add(xs_v3_scale(wo_w, -1.0 / eta), xs_v3_scale(b->n, cos_o / eta - cos_t)));
     /* Radiance is compressed into the denser medium: L_o = L_i * (eta_o / eta_i)^2, and
      * eta_o / eta_i = 1 / eta for the camera-to-light direction of our paths. */
     s->weight = xs_v3_scale(m->albedo, 1.0 / (eta * eta));

@@ -38,8 +38,7 @@ typedef struct xs_bsdf_sample {
 } xs_bsdf_sample_t;
 
 /* Sets up the BSDF at a hit: n_shading and n_geom as the geometry reports them (unit). */
-void xs_bsdf_init(xs_bsdf_t *b, const xs_material_t *mat, xs_v3 n_shading, xs_v3 n_geom,
-                  xs_v3 wo);
+void xs_bsdf_init(xs_bsdf_t *b, const xs_material_t *mat, xs_v3 n_shading, xs_v3 n_geom, xs_v3 wo);
 
 /* Filter glossy (opt-in regularisation, biased): roughens a conductor's or plastic's glossy
  * lobe to at least GGX alpha `alpha_min` (a mirror becomes a rough conductor). Other

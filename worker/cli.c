@@ -53,8 +53,8 @@ int xs_cli_args_one(const xs_args_spec_t *spec, int argc, char **argv, const cha
     if (rc)
         return rc;
     if (npos > 1)
-        return xs_cli_fail("%s: more than one %s given (\"%s\" and \"%s\")", argv[0], what,
-                           pos[0], pos[1]);
+        return xs_cli_fail("%s: more than one %s given (\"%s\" and \"%s\")", argv[0], what, pos[0],
+                           pos[1]);
     *first = npos ? pos[0] : NULL;
     return 0;
 }

@@ -46,8 +46,10 @@ static int parse_compare_args(int argc, char **argv, compare_args_t *a)
              "(fraction of pixels with detection probability > %g).\n",
              XS_FLIP_ERROR_THRESHOLD, XS_SQ_ERROR_THRESHOLD, XS_VDP_DETECTION_THRESHOLD);
     const xs_args_spec_t spec = {.prog = "xsworker compare",
-                                 .synopsis = "REF.exr TEST.exr [OPTION]...", .opts = opts,
-                                 .notes = notes, .max_pos = -1};
+                                 .synopsis = "REF.exr TEST.exr [OPTION]...",
+                                 .opts = opts,
+                                 .notes = notes,
+                                 .max_pos = -1};
     const char *pos[argc > 0 ? argc : 1];
     int npos = 0;
     int rc = xs_cli_args(&spec, argc, argv, pos, &npos);
@@ -86,8 +88,10 @@ static int load(const char *path, xs_image_t **img, xs_rgb_view_t *v)
                 bad++;
             }
     if (bad)
-        fprintf(stderr, "xsworker: compare: warning: %s has %zu non-finite R/G/B values, "
-                        "compared as 0\n", path, bad);
+        fprintf(stderr,
+                "xsworker: compare: warning: %s has %zu non-finite R/G/B values, "
+                "compared as 0\n",
+                path, bad);
     return XS_EXIT_OK;
 }
 
@@ -158,8 +162,7 @@ static void print_human(const compare_args_t *a, const xs_metrics_t *m,
            m->flip_hdr_info.stop_exposure);
     printf("pixels with FLIP > %g          %.4f %%\n", o->flip_threshold,
            100.0 * m->flip_pixels_over);
-    printf("pixels with squared error > %g %.4f %%\n", o->sq_threshold,
-           100.0 * m->sq_pixels_over);
+    printf("pixels with squared error > %g %.4f %%\n", o->sq_threshold, 100.0 * m->sq_pixels_over);
     printf("VDP: pixels with P > %g        %.4f %% (mean P %.6f, %.1f pixels per degree)\n",
            XS_VDP_DETECTION_THRESHOLD, 100.0 * m->vdp_pixels_over_075, m->vdp_mean, o->vdp.ppd);
 }

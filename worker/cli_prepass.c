@@ -1,8 +1,9 @@
 /*
  * `xsworker prepass SCENE -o MAPS.exr [--reuse-depth OLD_MAPS.exr] [--png-dir DIR]
- *  [--threads N] [--pilot-spp N] [--cost-terms] [--scene-root DIR] [--quiet]`: the XS-map prepass of a scene, written as one EXR
- * (channels in prepass.h), optionally each map as a PNG in DIR (greyscale for X, heat maps for
- * S, XS and the conspicuity maps, tone-mapped colour for the snapshot and the estimate).
+ *  [--threads N] [--pilot-spp N] [--cost-terms] [--scene-root DIR] [--quiet]`: the XS-map prepass
+ * of a scene, written as one EXR (channels in prepass.h), optionally each map as a PNG in DIR
+ * (greyscale for X, heat maps for S, XS and the conspicuity maps, tone-mapped colour for the
+ * snapshot and the estimate).
  * --cost-terms adds the cost pilot's raw counts (cost.h), for fitting the cost model.
  */
 #include <errno.h>
@@ -21,15 +22,14 @@
 static int write_pngs(const char *dir, const xs_image_t *m, xs_error_t *err)
 {
     if (mkdir(dir, 0777) && errno != EEXIST)
-        return xs_error_set(err, -errno, "--png-dir", "cannot create %s: %s", dir,
-                            strerror(errno));
+        return xs_error_set(err, -errno, "--png-dir", "cannot create %s: %s", dir, strerror(errno));
     char path[4096];
     int rc;
     struct {
         const char *channel, *file;
         int heat;
-    } maps[] = {{XS_CH_X, "x.png", 0},  {XS_CH_S, "s.png", 1},  {XS_CH_XS, "xs.png", 1},
-                {XS_CH_I, "i.png", 1},  {XS_CH_C, "c.png", 1},  {XS_CH_O, "o.png", 1},
+    } maps[] = {{XS_CH_X, "x.png", 0},         {XS_CH_S, "s.png", 1},      {XS_CH_XS, "xs.png", 1},
+                {XS_CH_I, "i.png", 1},         {XS_CH_C, "c.png", 1},      {XS_CH_O, "o.png", 1},
                 {XS_CH_DEPTH, "depth.png", 0}, {XS_CH_COST, "cost.png", 1}};
     for (size_t i = 0; i < sizeof maps / sizeof *maps; i++) {
         int c = xs_image_channel(m, maps[i].channel);
@@ -83,14 +83,14 @@ int xs_cli_prepass(int argc, char **argv)
         {0},
     };
     const xs_args_spec_t spec = {.prog = "xsworker prepass",
-                                 .synopsis = "SCENE -o MAPS.exr [OPTION]...", .opts = opts,
+                                 .synopsis = "SCENE -o MAPS.exr [OPTION]...",
+                                 .opts = opts,
                                  .max_pos = -1};
     int parsed = xs_cli_args_one(&spec, argc, argv, "scene", &scene_path);
     if (parsed)
         return parsed == XS_ARGS_HELP ? XS_EXIT_OK : XS_EXIT_USAGE;
     if (!scene_path)
-        return xs_cli_fail("prepass: no scene given (see xsworker prepass --help)"),
-               XS_EXIT_USAGE;
+        return xs_cli_fail("prepass: no scene given (see xsworker prepass --help)"), XS_EXIT_USAGE;
     if (!out)
         return xs_cli_fail("prepass: no output given: -o MAPS.exr"), XS_EXIT_USAGE;
 

@@ -36,8 +36,13 @@ static const char render_notes[] =
 /* 0, XS_ARGS_HELP after printing the help, or -1 after printing the error. */
 static int parse_render_args(int argc, char **argv, render_args_t *a)
 {
-    *a = (render_args_t){.mode = "xs", .op = "add", .max_spp = 16, .min_spp = 1, .wx = 0.5,
-                         .ws = 0.5, .spp_gamma = 1.0};
+    *a = (render_args_t){.mode = "xs",
+                         .op = "add",
+                         .max_spp = 16,
+                         .min_spp = 1,
+                         .wx = 0.5,
+                         .ws = 0.5,
+                         .spp_gamma = 1.0};
     const char *weights = NULL, *spp_gamma = NULL, *exposure = NULL, *tile = NULL;
     const xs_args_opt_t opts[] = {
         {"--output", "-o", XS_ARGS_STRING, &a->out, 0, 0, "OUT.exr", "the image (required)"},
@@ -60,8 +65,11 @@ static int parse_render_args(int argc, char **argv, render_args_t *a)
         {"--quiet", "-q", XS_ARGS_BOOL, &a->quiet, 0, 0, NULL, "no progress or timings"},
         {0},
     };
-    const xs_args_spec_t spec = {.prog = "xsworker render", .synopsis = "SCENE -o OUT.exr [OPTION]...",
-                                 .opts = opts, .notes = render_notes, .max_pos = -1};
+    const xs_args_spec_t spec = {.prog = "xsworker render",
+                                 .synopsis = "SCENE -o OUT.exr [OPTION]...",
+                                 .opts = opts,
+                                 .notes = render_notes,
+                                 .max_pos = -1};
     int rc = xs_cli_args_one(&spec, argc, argv, "scene", &a->scene);
     if (rc)
         return rc;
@@ -70,7 +78,8 @@ static int parse_render_args(int argc, char **argv, render_args_t *a)
     double w[2];
     if (weights && (xs_args_doubles("--weights", weights, w, 2, &err) || w[0] < 0 || w[1] < 0))
         return xs_cli_fail("render: --weights: must be two finite numbers >= 0 as WX,WS, got "
-                           "\"%s\"", weights);
+                           "\"%s\"",
+                           weights);
     if (weights)
         a->wx = w[0], a->ws = w[1];
     if (spp_gamma && (xs_args_doubles("--spp-gamma", spp_gamma, &a->spp_gamma, 1, &err) ||
@@ -120,7 +129,8 @@ int xs_cli_render(int argc, char **argv)
         x0 = a.tile[0], y0 = a.tile[1], x1 = a.tile[2], y1 = a.tile[3];
         if (x0 < 0 || y0 < 0 || x1 > W || y1 > H || x0 >= x1 || y0 >= y1) {
             xs_cli_fail("render: --tile %d,%d,%d,%d is not a non-empty rectangle inside the "
-                        "%dx%d film", x0, y0, x1, y1, W, H);
+                        "%dx%d film",
+                        x0, y0, x1, y1, W, H);
             xs_scene_free(scene);
             return XS_EXIT_USAGE;
         }
@@ -142,8 +152,12 @@ int xs_cli_render(int argc, char **argv)
         rc = XS_EXIT_USAGE;
         goto done;
     }
-    xs_sampling_t smp = {.mode = mode, .max_spp = a.max_spp, .min_spp = a.min_spp, .wx = a.wx,
-                         .ws = a.ws, .op = (xs_op_t)xs_op_parse(a.op),
+    xs_sampling_t smp = {.mode = mode,
+                         .max_spp = a.max_spp,
+                         .min_spp = a.min_spp,
+                         .wx = a.wx,
+                         .ws = a.ws,
+                         .op = (xs_op_t)xs_op_parse(a.op),
                          .spp_gamma = a.spp_gamma};
     code = xs_tile_ctx_init(&ctx, world, &smp, maps, !a.have_tile, a.threads, &err);
     maps = NULL; /* owned by ctx now, even on failure */
@@ -180,8 +194,10 @@ int xs_cli_render(int argc, char **argv)
                 a.have_tile ? " (the shares this tile carries, beside -o)" : "");
     }
     if (!a.quiet)
-        fprintf(stderr, "xsworker: %dx%d px, %" PRIu64 " samples in %.2f s on %d threads "
-                "(%.2f Msamples/s)\n", x1 - x0, y1 - y0, st.samples, st.seconds, st.threads,
+        fprintf(stderr,
+                "xsworker: %dx%d px, %" PRIu64 " samples in %.2f s on %d threads "
+                "(%.2f Msamples/s)\n",
+                x1 - x0, y1 - y0, st.samples, st.seconds, st.threads,
                 st.seconds > 0 ? st.samples / st.seconds * 1e-6 : 0.0);
     if (st.nonfinite)
         fprintf(stderr, "xsworker: warning: %" PRIu64 " non-finite samples were dropped\n",

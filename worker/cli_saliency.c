@@ -49,8 +49,10 @@ static int parse_saliency_args(int argc, char **argv, saliency_args_t *a)
         {0},
     };
     const xs_args_spec_t spec = {
-        .prog = "xsworker saliency", .synopsis = "IMAGE(.exr|.png) -o S.exr [OPTION]...",
-        .opts = opts, .max_pos = -1,
+        .prog = "xsworker saliency",
+        .synopsis = "IMAGE(.exr|.png) -o S.exr [OPTION]...",
+        .opts = opts,
+        .max_pos = -1,
         .notes = "Itti-Koch-Niebur saliency of an image: writes the channels xs.S, xs.I, xs.C, "
                  "xs.O\n(all in [0,1]).\n"};
     int rc = xs_cli_args_one(&spec, argc, argv, "image", &a->in);

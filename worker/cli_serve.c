@@ -22,8 +22,8 @@
  */
 #include <cjson/cJSON.h>
 #include <errno.h>
-#include <stdarg.h>
 #include <inttypes.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -128,8 +128,7 @@ static void emit_error(int tile, const char *msg)
 }
 
 /* Renders one tile into DIR/tiles/tile-NNNN.exr and reports it; 0 when the file is written. */
-static int serve_tile(xs_tile_ctx_t *ctx, const char *dir, int tile, const int rect[4],
-                      int attempt)
+static int serve_tile(xs_tile_ctx_t *ctx, const char *dir, int tile, const int rect[4], int attempt)
 {
     char path[4200];
     fprintf(stderr, "xsworker[%d]: tile %d attempt %d: [%d,%d)x[%d,%d)\n", (int)getpid(), tile,
@@ -141,8 +140,7 @@ static int serve_tile(xs_tile_ctx_t *ctx, const char *dir, int tile, const int r
     int rc = 0;
     snprintf(file, sizeof file, "tiles/tile-%04d.exr", tile);
     snprintf(path, sizeof path, "%s/%s", dir, file);
-    if (xs_tile_render(ctx, rect[0], rect[1], rect[2], rect[3], false, &img, shares, &st,
-                       &terr) ||
+    if (xs_tile_render(ctx, rect[0], rect[1], rect[2], rect[3], false, &img, shares, &st, &terr) ||
         xs_tile_write_shares(path, shares, &terr) || xs_exr_write(path, img, &terr) ||
         xs_tilesum_write(path, &terr)) {
         fprintf(stderr, "xsworker[%d]: tile %d failed: %s\n", (int)getpid(), tile, terr.message);
@@ -152,7 +150,8 @@ static int serve_tile(xs_tile_ctx_t *ctx, const char *dir, int tile, const int r
         fprintf(stderr, "xsworker[%d]: tile %d done: %" PRIu64 " samples in %.3f s\n",
                 (int)getpid(), tile, st.samples, st.seconds);
         emit("{\"event\":\"done\",\"tile\":%d,\"samples\":%" PRIu64 ",\"seconds\":%.6f,"
-             "\"file\":\"%s\"}", tile, st.samples, st.seconds, file);
+             "\"file\":\"%s\"}",
+             tile, st.samples, st.seconds, file);
     }
     fflush(stderr);
     xs_image_free(img);
@@ -207,7 +206,10 @@ int xs_cli_serve(int argc, char **argv)
         {0},
     };
     const xs_args_spec_t spec = {
-        .prog = "xsworker serve", .synopsis = "--job DIR [OPTION]...", .opts = opts, .max_pos = 0,
+        .prog = "xsworker serve",
+        .synopsis = "--job DIR [OPTION]...",
+        .opts = opts,
+        .max_pos = 0,
         .notes = "The farm's worker protocol (not for people): tile assignments as JSON lines\n"
                  "on stdin, progress and results on stdout.\n"};
     const char *pos[1];

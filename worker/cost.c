@@ -56,7 +56,10 @@ double xs_cost_light_path_ns(const xs_cost_terms_t *t)
            COST_DDA_NS * t->dda + COST_DENSITY * t->density_ns;
 }
 
-double xs_cost_pixel_ns(void) { return COST_PIXEL_NS; }
+double xs_cost_pixel_ns(void)
+{
+    return COST_PIXEL_NS;
+}
 
 double xs_cost_light_share_ns(int width, int height)
 {
@@ -120,10 +123,9 @@ static void block_row(void *arg, int by)
         xs_cost_terms_t t = terms_of(&d, COST_PILOT_SPP);
         t.ray_lights = p->ray_lights;
         float c = (float)xs_cost_sample_ns(&t);
-        for (int y = by * COST_PILOT_STRIDE; y < (by + 1) * COST_PILOT_STRIDE && y < p->height;
-             y++)
-            for (int x = bx * COST_PILOT_STRIDE;
-                 x < (bx + 1) * COST_PILOT_STRIDE && x < p->width; x++) {
+        for (int y = by * COST_PILOT_STRIDE; y < (by + 1) * COST_PILOT_STRIDE && y < p->height; y++)
+            for (int x = bx * COST_PILOT_STRIDE; x < (bx + 1) * COST_PILOT_STRIDE && x < p->width;
+                 x++) {
                 size_t i = (size_t)y * (size_t)p->width + (size_t)x;
                 p->cost[i] = c;
                 if (p->term[0]) {
@@ -159,8 +161,8 @@ static int light_pilot(const xs_world_t *w, int threads, xs_cost_terms_t *t, xs_
     xs_work_exited(&a);
     xs_image_t *img = NULL;
     xs_lt_stats_t ls = {0};
-    int rc = xs_lt_trace_share(w, 0, (uint64_t)COST_LT_PILOT * XS_LT_SHARES, threads, &img, &ls,
-                               err);
+    int rc =
+        xs_lt_trace_share(w, 0, (uint64_t)COST_LT_PILOT * XS_LT_SHARES, threads, &img, &ls, err);
     xs_image_free(img);
     if (rc)
         return rc;
@@ -170,11 +172,9 @@ static int light_pilot(const xs_world_t *w, int threads, xs_cost_terms_t *t, xs_
     return 0;
 }
 
-int xs_cost_measure(const xs_world_t *w, xs_image_t *maps, int threads, bool terms,
-                    xs_error_t *err)
+int xs_cost_measure(const xs_world_t *w, xs_image_t *maps, int threads, bool terms, xs_error_t *err)
 {
-    pilot_t p = {.w = w, .width = maps->width, .height = maps->height,
-                 .ray_lights = ray_lights(w)};
+    pilot_t p = {.w = w, .width = maps->width, .height = maps->height, .ray_lights = ray_lights(w)};
     int rc = channel(maps, "xs.cost", &p.cost, err);
     static const char *const names[4] = {"xs.cost.isect", "xs.cost.occl", "xs.cost.dda",
                                          "xs.cost.density_ns"};
@@ -182,8 +182,8 @@ int xs_cost_measure(const xs_world_t *w, xs_image_t *maps, int threads, bool ter
         rc = channel(maps, names[k], &p.term[k], err);
     if (rc)
         return rc;
-    xs_parallel_rows((maps->height + COST_PILOT_STRIDE - 1) / COST_PILOT_STRIDE, threads,
-                     block_row, &p);
+    xs_parallel_rows((maps->height + COST_PILOT_STRIDE - 1) / COST_PILOT_STRIDE, threads, block_row,
+                     &p);
 
     xs_cost_terms_t lt;
     if ((rc = light_pilot(w, threads, &lt, err)))

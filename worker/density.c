@@ -48,8 +48,8 @@ struct xs_density_field {
     xs_fbm_t fbm;                 /* noise */
     blob_t *blobs;                /* blobs */
     size_t n_blobs;
-    xs_grid_t *grid; /* grid */
-    double scale;    /* grid */
+    xs_grid_t *grid;    /* grid */
+    double scale;       /* grid */
     double scale_tight; /* > 0: bounds are refined by splitting, to within a fraction of this */
     uint64_t cost_q;    /* xs_density_eval_cost_ns in quarter ns, for the work meter */
 };
@@ -345,8 +345,8 @@ double xs_density_min_in_box(const xs_density_field_t *f, xs_vec3_t a, xs_vec3_t
         double sum = 0;
         for (size_t i = 0; i < f->n_blobs; i++) {
             const blob_t *bl = &f->blobs[i];
-            sum += blob_term(bl, farthest_delta(bl->cx, a.x, b.x),
-                             farthest_delta(bl->cy, a.y, b.y), farthest_delta(bl->cz, a.z, b.z));
+            sum += blob_term(bl, farthest_delta(bl->cx, a.x, b.x), farthest_delta(bl->cy, a.y, b.y),
+                             farthest_delta(bl->cz, a.z, b.z));
         }
         return isfinite(sum) ? sum : 0;
     }
@@ -433,8 +433,8 @@ bool xs_density_line_integral(const xs_density_field_t *f, xs_vec3_t o, xs_vec3_
  * unless the budget ran out first (then it is still no larger than the raw bound).
  */
 #define TIGHT_MAX_BOUNDS XS_DENSITY_BOUND_FULL /* raw bounds per query, at most (the first too) */
-#define TIGHT_TOL 0.02      /* of the field's scale: |amplitude|, or the largest blob density */
-#define TIGHT_MAX_BLOBS 64  /* more blobs near a box than this: the raw bound only */
+#define TIGHT_TOL 0.02     /* of the field's scale: |amplitude|, or the largest blob density */
+#define TIGHT_MAX_BLOBS 64 /* more blobs near a box than this: the raw bound only */
 
 typedef struct tight_box {
     xs_vec3_t a, b;

@@ -23,15 +23,15 @@ enum { KIND_SPHERES, KIND_QUADS, KIND_MESH };
 
 typedef struct geom_info {
     int kind;
-    int material;        /* meshes: the shape's material */
-    int *prim_material;  /* spheres, quads */
-    int *prim_light;     /* quads */
-    int *prim_shape;     /* spheres, quads: scene shape index or -1 */
-    int shape;           /* meshes: scene shape index */
-    double *spheres;     /* spheres: cx, cy, cz, r per primitive */
-    xs_v3 *quad_normal;  /* quads: unit normal edge_u x edge_v */
-    xs_v3 *quad_origin;  /* quads: a corner, world space, for putting hits back on the plane */
-    xs_mesh_t mesh;      /* meshes */
+    int material;           /* meshes: the shape's material */
+    int *prim_material;     /* spheres, quads */
+    int *prim_light;        /* quads */
+    int *prim_shape;        /* spheres, quads: scene shape index or -1 */
+    int shape;              /* meshes: scene shape index */
+    double *spheres;        /* spheres: cx, cy, cz, r per primitive */
+    xs_v3 *quad_normal;     /* quads: unit normal edge_u x edge_v */
+    xs_v3 *quad_origin;     /* quads: a corner, world space, for putting hits back on the plane */
+    xs_mesh_t mesh;         /* meshes */
     xs_v3 mesh_lo, mesh_hi; /* meshes: world bounds of the vertices */
 } geom_info_t;
 
@@ -262,8 +262,8 @@ static int build_mesh(xs_geom_t *g, const xs_shape_t *sh, size_t shape_index, xs
  * its image would be wrong (offset rays skipping it, leaks, a blocky silhouette). The bound
  * carries a tenfold margin over the float error itself, so below 10% the shape is resolved
  * to better than 1% and renders as it does near the camera. */
-static void precision_case(xs_geom_t *g, const char *what, size_t i, const char *kind,
-                           xs_v3 far, double size)
+static void precision_case(xs_geom_t *g, const char *what, size_t i, const char *kind, xs_v3 far,
+                           double size)
 {
     if (g->warning[0] || !(size > 0))
         return;
@@ -308,8 +308,8 @@ static void check_precision(xs_geom_t *g, const xs_scene_t *s)
     }
     for (size_t i = 0; i < s->n_lights; i++)
         if (s->lights[i].type == XS_LIGHT_QUAD)
-            precision_quad(g, "lights", i, "a quad light", s->lights[i].origin,
-                           s->lights[i].edge_u, s->lights[i].edge_v);
+            precision_quad(g, "lights", i, "a quad light", s->lights[i].origin, s->lights[i].edge_u,
+                           s->lights[i].edge_v);
     /* Meshes: a typical triangle's size, the bounding box diagonal over sqrt(triangles). */
     for (unsigned k = 0; k < g->n_info; k++) {
         const geom_info_t *info = &g->info[k];
@@ -318,8 +318,8 @@ static void check_precision(xs_geom_t *g, const xs_scene_t *s)
         const xs_mesh_t *m = &info->mesh;
         xs_v3 lo = xs_v3_splat(INFINITY), hi = xs_v3_splat(-INFINITY);
         for (size_t i = 0; i < m->n_vertices; i++) {
-            xs_v3 p = xs_v3_make(m->positions[3 * i], m->positions[3 * i + 1],
-                                 m->positions[3 * i + 2]);
+            xs_v3 p =
+                xs_v3_make(m->positions[3 * i], m->positions[3 * i + 1], m->positions[3 * i + 2]);
             lo = xs_v3_min(lo, p);
             hi = xs_v3_max(hi, p);
         }
@@ -327,8 +327,7 @@ static void check_precision(xs_geom_t *g, const xs_scene_t *s)
                        fmax(fabs(lo.z), fabs(hi.z))};
         xs_v3 far = xs_v3_add(g->base, reach);
         double size = xs_v3_len(xs_v3_sub(hi, lo)) / sqrt((double)m->n_triangles);
-        precision_case(g, "shapes", (size_t)info->shape, "a mesh with triangles about", far,
-                       size);
+        precision_case(g, "shapes", (size_t)info->shape, "a mesh with triangles about", far, size);
     }
 }
 
@@ -402,8 +401,8 @@ static xs_v3 on_plane(xs_v3 p, xs_v3 c, xs_v3 n)
 
 static bool ray_ok(const xs_geom_t *g, xs_v3 o, xs_v3 d, double tmin, double tmax)
 {
-    if (xs_v3_finite(o) && xs_v3_finite(d) && !xs_v3_is_zero(d) && !isnan(tmin) &&
-        !isnan(tmax) && tmin < tmax)
+    if (xs_v3_finite(o) && xs_v3_finite(d) && !xs_v3_is_zero(d) && !isnan(tmin) && !isnan(tmax) &&
+        tmin < tmax)
         return true;
     if (!(tmin >= tmax)) /* an empty interval is not a bad ray */
         atomic_fetch_add_explicit(&((xs_geom_t *)g)->bad_rays, 1, memory_order_relaxed);
@@ -538,8 +537,7 @@ xs_v3 xs_geom_offset(const xs_geom_t *g, xs_v3 p, xs_v3 n, xs_v3 w)
     return xs_v3_madd(p, n, xs_v3_dot(n, w) < 0 ? -eps : eps);
 }
 
-bool xs_geom_segment(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 q, xs_v3 nq,
-                     xs_geom_seg_t *seg)
+bool xs_geom_segment(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 q, xs_v3 nq, xs_geom_seg_t *seg)
 {
     xs_v3 pq = xs_v3_sub(q, p);
     xs_v3 o = xs_v3_is_zero(np) ? p : xs_geom_offset(g, p, np, pq);

@@ -34,9 +34,9 @@
 
 typedef struct xs_hit {
     double t;
-    xs_v3 p;   /* hit point, computed in double from the ray */
-    xs_v3 ng;  /* unit geometric normal (facing is not adjusted) */
-    xs_v3 ns;  /* unit shading normal, same hemisphere as ng */
+    xs_v3 p;      /* hit point, computed in double from the ray */
+    xs_v3 ng;     /* unit geometric normal (facing is not adjusted) */
+    xs_v3 ns;     /* unit shading normal, same hemisphere as ng */
     int material; /* material index, or -1 for a light's own surface */
     int light;    /* index into the scene's lights if the surface is a quad light, else -1 */
     int shape;    /* index into the scene's shapes, or -1 for a quad light */
@@ -84,8 +84,7 @@ typedef struct xs_geom_seg {
  * XS_GEOM_ERR_REL of its length short of it, so that neither p's nor q's own surface can
  * occlude it (pbrt-v4's SpawnRayTo, with this module's error bound). False if the segment is
  * empty (p and q too close to tell apart). */
-bool xs_geom_segment(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 q, xs_v3 nq,
-                     xs_geom_seg_t *seg);
+bool xs_geom_segment(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 q, xs_v3 nq, xs_geom_seg_t *seg);
 
 /* A ray from p (surface normal np, or zero) in unit direction w to infinity. */
 void xs_geom_ray_out(const xs_geom_t *g, xs_v3 p, xs_v3 np, xs_v3 w, xs_geom_seg_t *seg);

@@ -28,8 +28,7 @@ void xs_glow_init(xs_glow_t *g, const xs_lights_t *L, const xs_media_t *M)
     for (size_t i = 0; i < L->n; i++) {
         const xs_light_entry_t *e = &L->e[i];
         double wgt = xs_luminance(e->intensity);
-        if (!xs_light_is_point_like(e) || !(wgt > 0) || !isfinite(wgt) ||
-            !in_media(M, e->position))
+        if (!xs_light_is_point_like(e) || !(wgt > 0) || !isfinite(wgt) || !in_media(M, e->position))
             continue;
         g->pos[g->n] = e->position;
         g->weight[g->n] = wgt;
@@ -86,6 +85,7 @@ bool xs_glow_sample(const xs_glow_t *g, xs_v3 x, double u0, double u1, double u2
     xs_v3 t, b;
     xs_v3_basis(a, &t, &b);
     double st = sin(theta);
-    *wi = xs_v3_norm(xs_frame_to_world(xs_v3_make(st * cos(phi), st * sin(phi), cos(theta)), t, b, a));
+    *wi = xs_v3_norm(
+        xs_frame_to_world(xs_v3_make(st * cos(phi), st * sin(phi), cos(theta)), t, b, a));
     return true;
 }

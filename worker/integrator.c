@@ -113,9 +113,8 @@ static double surface_dir_pdf(const xs_world_t *w, xs_v3 x, double pdf_b, xs_v3 
 /* The continuation from a surface vertex at x: BSDF sampling with (u1, u2, u3), mixed with the
  * glow strategy unless the BSDF is a delta. Fills *bs as xs_bsdf_sample does (weight over the
  * density the direction was drawn with, pdf that density). */
-static bool surface_continue(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 x, xs_v3 wo,
-                             double u1, double u2, double u3, xs_sampler_t *s,
-                             xs_bsdf_sample_t *bs)
+static bool surface_continue(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 x, xs_v3 wo, double u1,
+                             double u2, double u3, xs_sampler_t *s, xs_bsdf_sample_t *bs)
 {
     if (!w->glow.n || xs_bsdf_is_delta(b))
         return xs_bsdf_sample(b, wo, u1, u2, u3, bs);
@@ -154,8 +153,8 @@ static bool surface_continue(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 x, x
  * make the path. pdf_d is the one the point-light weights use (exact in piecewise-constant
  * media, the tracking stand-in otherwise), so the three weights sum to one.
  */
-static double equi_area_density(const xs_world_t *w, const segment_t *seg, double t,
-                                double pdf_d, size_t i, xs_v3 y, xs_v3 ny)
+static double equi_area_density(const xs_world_t *w, const segment_t *seg, double t, double pdf_d,
+                                size_t i, xs_v3 y, xs_v3 ny)
 {
     const xs_lights_t *L = &w->lights;
     const xs_light_entry_t *e = &L->e[i];
@@ -231,8 +230,8 @@ static xs_v3 nee_medium(const xs_world_t *w, const xs_flight_t *f, xs_v3 wo, con
                                    ? f->pdf_t
                                    : xs_media_track_pdf_hat(&w->media, seg->o, seg->d, f->t, &f->c);
                 double q_vertex = xs_lights_prob_at(&w->lights, f->p, (size_t)ls.entry);
-                double q_ray = xs_lights_prob_for_ray(&w->lights, seg->o, seg->d, a, b,
-                                                      (size_t)ls.entry);
+                double q_ray =
+                    xs_lights_prob_for_ray(&w->lights, seg->o, seg->d, a, b, (size_t)ls.entry);
                 mis = xs_mis_power(pdf_d * q_vertex, inside ? q_ray * equi_pdf(&eq, f->t) : 0.0);
             }
         }
@@ -246,8 +245,8 @@ static xs_v3 nee_medium(const xs_world_t *w, const xs_flight_t *f, xs_v3 wo, con
 
 /* The distance strategy's density at t for a throughput beta at the segment's start, and the
  * coefficients and transmittance there (as equiangular() computes them for point lights). */
-static double scatter_at(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, double t,
-                         xs_v3 beta, xs_sampler_t *s, xs_coeffs_t *c, xs_v3 *T)
+static double scatter_at(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, double t, xs_v3 beta,
+                         xs_sampler_t *s, xs_coeffs_t *c, xs_v3 *T)
 {
     const xs_media_t *M = &w->media;
     if (M->pc) {
@@ -375,8 +374,8 @@ static xs_v3 equiangular(const xs_world_t *w, xs_v3 o, xs_v3 d, double tmax, xs_
 
 /* Direct light at a surface vertex. lt_glossy: the vertex is glossy and the path's first
  * vertex was not, so point and spot lights are light tracing's here (lighttrace.h). */
-static xs_v3 nee_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3 wo,
-                         bool lt_glossy, xs_sampler_t *s, xs_path_stats_t *st)
+static xs_v3 nee_surface(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3 wo, bool lt_glossy,
+                         xs_sampler_t *s, xs_path_stats_t *st)
 {
     double u0 = xs_sample_dim(s, XS_DIM_NEE_PICK), u1 = xs_sample_dim(s, XS_DIM_NEE_UV),
            u2 = xs_sample_dim(s, XS_DIM_NEE_UV + 1);
@@ -427,9 +426,9 @@ static double hit_weight(const xs_world_t *w, const medium_vertex_t *mv, double 
     if (isinf(prev_pdf))
         return 1.0;
     if (mv->valid && w->equiangular) {
-        double pdf_d = w->media.pc ? mv->pdf_t
-                                   : xs_media_track_pdf_hat(&w->media, mv->seg.o, mv->seg.d,
-                                                            mv->t, &mv->c);
+        double pdf_d = w->media.pc
+                           ? mv->pdf_t
+                           : xs_media_track_pdf_hat(&w->media, mv->seg.o, mv->seg.d, mv->t, &mv->c);
         double pe = equi_area_density(w, &mv->seg, mv->t, pdf_d, (size_t)entry, hit->p, hit->ng);
         if (pe > 0)
             return mis3(prev_pdf, pdf_l, pe);
@@ -504,9 +503,9 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
     double min_pdf = INFINITY;  /* smallest pdf of the path's non-delta bounces (filter glossy) */
     medium_vertex_t mv = {0};   /* the ray's origin, when it is a scattering event */
     int depth = 0;
-    bool first_glossy = false;  /* the first vertex is a glossy surface, or a scattering event
-                                   next to the eye: its paths stay here (lighttrace.h) */
-    bool prev_lt = false;       /* the ray left a glossy vertex of a path whose first was not */
+    bool first_glossy = false; /* the first vertex is a glossy surface, or a scattering event
+                                  next to the eye: its paths stay here (lighttrace.h) */
+    bool prev_lt = false;      /* the ray left a glossy vertex of a path whose first was not */
 
     for (;;) {
         xs_hit_t hit;
@@ -540,8 +539,9 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                 bool ends_lit =
                     found && ray_end_light(w, found, &hit, o, d, &mv, prev_pdf, prev_lt, &end_le);
                 if (ends_lit && !xs_v3_is_zero(end_le))
-                    add_light(&L, xs_v3_mul(xs_v3_mul(beta, end_le),
-                                            xs_media_transmittance(M, o, d, tmax, s)),
+                    add_light(&L,
+                              xs_v3_mul(xs_v3_mul(beta, end_le),
+                                        xs_media_transmittance(M, o, d, tmax, s)),
                               depth, in);
                 xs_flight_t f;
                 if (clamping) { /* the segment's emission as one contribution */
@@ -602,9 +602,9 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         if (depth == 1)
             first_glossy = glossy;
         if (!xs_bsdf_is_delta(&b))
-            add_light(&L, xs_v3_mul(beta, nee_surface(w, &b, hit.p, wo, glossy && !first_glossy,
-                                                      s, st)),
-                      depth, in);
+            add_light(
+                &L, xs_v3_mul(beta, nee_surface(w, &b, hit.p, wo, glossy && !first_glossy, s, st)),
+                depth, in);
         else
             (void)xs_sample_1d(s); /* keep the dimension layout of non-delta vertices close */
         if (!roulette(&beta, depth, rr_depth, s))

@@ -33,8 +33,7 @@ typedef struct xs_path_stats {
 xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_path_stats_t *st);
 
 /* The reference estimator of the same radiance (integrator_ref.c). Never returns NaN or Inf. */
-xs_v3 xs_integrate_ref(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s,
-                       xs_path_stats_t *st);
+xs_v3 xs_integrate_ref(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_path_stats_t *st);
 
 /* The reference estimator's one majorant for the whole media domain: >= sigma_t(x) in every
  * channel at every point x of every medium (0 without media). */

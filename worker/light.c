@@ -7,8 +7,8 @@
 #include <string.h>
 
 #include "worker/light_tree.h"
-#include "worker/sph_rect.h"
 #include "worker/sampling.h"
+#include "worker/sph_rect.h"
 
 static double entry_power(const xs_light_entry_t *e, double scene_radius)
 {
@@ -30,7 +30,10 @@ static double entry_power(const xs_light_entry_t *e, double scene_radius)
     return 0;
 }
 
-static xs_light_entry_t *push(xs_lights_t *L) { return &L->e[L->n++]; }
+static xs_light_entry_t *push(xs_lights_t *L)
+{
+    return &L->e[L->n++];
+}
 
 static void set_quad(xs_light_entry_t *e, xs_v3 o, xs_v3 eu, xs_v3 ev, xs_v3 radiance,
                      bool two_sided)
@@ -394,8 +397,8 @@ static double ray_weight(const xs_lights_t *L, const xs_light_entry_t *e, xs_v3 
     return I * dth / D;
 }
 
-int xs_lights_pick_for_ray(const xs_lights_t *L, xs_v3 o, xs_v3 d, double a, double b,
-                           double u, double *prob)
+int xs_lights_pick_for_ray(const xs_lights_t *L, xs_v3 o, xs_v3 d, double a, double b, double u,
+                           double *prob)
 {
     double sum = 0;
     for (size_t i = 0; i < L->n; i++)
@@ -446,8 +449,8 @@ double xs_light_area_sample(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double 
     if (e->kind == XS_LK_QUAD) {
         if (!(e->area > 0))
             return 0.0;
-        *y = xs_v3_add(e->origin,
-                       xs_v3_add(xs_v3_scale(e->edge_u, u1), xs_v3_scale(e->edge_v, u2)));
+        *y =
+            xs_v3_add(e->origin, xs_v3_add(xs_v3_scale(e->edge_u, u1), xs_v3_scale(e->edge_v, u2)));
         *ny = e->normal;
         return 1.0 / e->area;
     }
@@ -462,8 +465,7 @@ double xs_light_area_sample(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double 
     return 0.0;
 }
 
-double xs_light_area_pdf(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b,
-                         xs_v3 y)
+double xs_light_area_pdf(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b, xs_v3 y)
 {
     if (e->kind == XS_LK_QUAD)
         return e->area > 0 ? 1.0 / e->area : 0.0;
@@ -557,8 +559,8 @@ bool xs_light_sample_entry(const xs_lights_t *L, size_t i, xs_v3 p, double u1, d
         double cos_t = 1.0 - one_minus;
         double sin_t = sqrt(fmax(0.0, one_minus * (2.0 - one_minus)));
         double phi = 2.0 * XS_PI * u2;
-        s->wi = xs_frame_to_world(xs_v3_make(sin_t * cos(phi), sin_t * sin(phi), cos_t), t, b,
-                                  axis);
+        s->wi =
+            xs_frame_to_world(xs_v3_make(sin_t * cos(phi), sin_t * sin(phi), cos_t), t, b, axis);
         /* Distance to the near intersection along wi. */
         double disc = e->radius * e->radius - d * d * sin_t * sin_t;
         s->dist = d * cos_t - sqrt(fmax(0.0, disc));

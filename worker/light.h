@@ -78,12 +78,12 @@ struct xs_light_tree;
 typedef struct xs_lights {
     xs_light_entry_t *e;
     size_t n;
-    double *cdf;       /* n + 1 values, cdf[0] = 0, cdf[n] = 1 */
-    int env;           /* entry of the merged environment, or -1 */
-    int *of_light;     /* scene light index -> entry (quad lights), or -1 */
-    int *of_shape;     /* scene shape index -> entry (emissive spheres, quads), or -1 */
-    bool has_point;    /* any point or spot light */
-    bool has_area;     /* any quad light, emissive quad or emissive sphere */
+    double *cdf;                /* n + 1 values, cdf[0] = 0, cdf[n] = 1 */
+    int env;                    /* entry of the merged environment, or -1 */
+    int *of_light;              /* scene light index -> entry (quad lights), or -1 */
+    int *of_shape;              /* scene shape index -> entry (emissive spheres, quads), or -1 */
+    bool has_point;             /* any point or spot light */
+    bool has_area;              /* any quad light, emissive quad or emissive sphere */
     struct xs_light_tree *tree; /* with more than XS_LIGHTS_TREE_MIN entries, else NULL */
 } xs_lights_t;
 
@@ -169,8 +169,7 @@ static inline bool xs_light_is_area(const xs_light_entry_t *e)
  * segment the scattering is, which keeps equiangular sampling towards y exact. */
 double xs_light_area_sample(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b,
                             double u1, double u2, xs_v3 *y, xs_v3 *ny);
-double xs_light_area_pdf(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b,
-                         xs_v3 y);
+double xs_light_area_pdf(const xs_light_entry_t *e, xs_v3 o, xs_v3 d, double a, double b, xs_v3 y);
 
 static inline bool xs_light_is_point_like(const xs_light_entry_t *e)
 {

@@ -41,8 +41,7 @@ bool xs_lt_material_glossy(const xs_material_t *m)
 }
 
 /* Bounding sphere of a glossy shape; false if it has none (a mesh that did not load). */
-static bool shape_sphere(const xs_scene_t *sc, const xs_geom_t *g, size_t i, xs_v3 *c,
-                         double *r)
+static bool shape_sphere(const xs_scene_t *sc, const xs_geom_t *g, size_t i, xs_v3 *c, double *r)
 {
     const xs_shape_t *sh = &sc->shapes[i];
     switch (sh->type) {
@@ -164,13 +163,12 @@ int xs_lt_init(xs_lt_t *lt, const xs_scene_t *sc, const xs_geom_t *g, const xs_l
             if (!xs_lt_material_glossy(&sc->materials[sc->shapes[i].material]))
                 continue;
             xs_lt_cone_t k = {.entry = (int)e};
-            if (!shape_sphere(sc, g, i, &k.centre, &k.radius) ||
-                !can_light(le, k.centre, k.radius))
+            if (!shape_sphere(sc, g, i, &k.centre, &k.radius) || !can_light(le, k.centre, k.radius))
                 continue;
             xs_v3 axis;
             double omc = cone_from(entry_centre(le), k.centre, k.radius, &axis);
-            double power = xs_light_is_point_like(le) ? 4.0 * XS_PI * xs_luminance(le->intensity)
-                                                      : le->power;
+            double power =
+                xs_light_is_point_like(le) ? 4.0 * XS_PI * xs_luminance(le->intensity) : le->power;
             double weight = power * omc / 2.0; /* the power's share in the cone's solid angle */
             if (!(weight > 0) || !isfinite(weight))
                 continue;
@@ -269,8 +267,8 @@ static void emit_point(const xs_light_entry_t *e, double u1, double u2, xs_v3 *y
 {
     switch (e->kind) {
     case XS_LK_QUAD:
-        *y = xs_v3_add(e->origin,
-                       xs_v3_add(xs_v3_scale(e->edge_u, u1), xs_v3_scale(e->edge_v, u2)));
+        *y =
+            xs_v3_add(e->origin, xs_v3_add(xs_v3_scale(e->edge_u, u1), xs_v3_scale(e->edge_v, u2)));
         *ny = e->normal;
         *pdf_a = e->area > 0 ? 1.0 / e->area : 0.0;
         break;
@@ -318,8 +316,8 @@ typedef struct share_job {
     uint64_t first, count; /* path indices of the share */
     uint64_t n_paths;      /* of the whole frame */
     double inv_n;
-    double inv_pix_area;   /* 1 / A_pix */
-    _Atomic int64_t *acc;  /* 3 per pixel, fixed point */
+    double inv_pix_area;  /* 1 / A_pix */
+    _Atomic int64_t *acc; /* 3 per pixel, fixed point */
     _Atomic uint64_t next_chunk;
     _Atomic uint64_t splats, rays, dropped;
 } share_job_t;
@@ -406,8 +404,8 @@ static void trace_path(share_job_t *j, uint64_t index, uint64_t *rays, uint64_t 
     const xs_media_t *M = &w->media;
     const int max_depth = sc->integrator.max_depth, rr_depth = sc->integrator.rr_depth;
     xs_sampler_t s;
-    xs_sampler_init(&s, xs_rng_key(sc->film.seed, XS_LT_STREAM, (uint32_t)index,
-                                   (uint32_t)(index >> 32), 0));
+    xs_sampler_init(
+        &s, xs_rng_key(sc->film.seed, XS_LT_STREAM, (uint32_t)index, (uint32_t)(index >> 32), 0));
 
     /* Emission towards a glossy shape. */
     const xs_lt_cone_t *cone = &lt->cones[pick_cone(lt, xs_sample_1d(&s))];
@@ -423,8 +421,8 @@ static void trace_path(share_job_t *j, uint64_t index, uint64_t *rays, uint64_t 
     double sin_t = sqrt(fmax(0.0, one_minus * (2.0 - one_minus))), phi = 2.0 * XS_PI * u2;
     xs_v3 t, b;
     xs_v3_basis(axis, &t, &b);
-    xs_v3 d = xs_v3_norm(xs_frame_to_world(xs_v3_make(sin_t * cos(phi), sin_t * sin(phi), cos_t),
-                                           t, b, axis));
+    xs_v3 d = xs_v3_norm(
+        xs_frame_to_world(xs_v3_make(sin_t * cos(phi), sin_t * sin(phi), cos_t), t, b, axis));
     double pdf = pdf_a * emit_pdf(lt, cone->entry, y, d);
     xs_v3 le_out = emitted(le, ny, d);
     if (!(pdf > 0) || !(xs_v3_maxc(le_out) > 0))

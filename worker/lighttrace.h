@@ -60,7 +60,7 @@
 #define XS_LT_GLOSSY_ROUGHNESS 0.3
 #define XS_LT_STREAM 0x4c54u /* "LT": the light paths' random stream */
 #define XS_LT_FIXED_BITS 36
-#define XS_LT_FULL_SHARE 0.01 /* share of the light towards glossy shapes for a full budget */
+#define XS_LT_FULL_SHARE 0.01  /* share of the light towards glossy shapes for a full budget */
 #define XS_LT_MIN_PATHS 4096.0 /* fewest light paths of a frame (or its camera samples) */
 #define XS_LT_SHARES XS_LIGHTSUM_SHARES
 #define XS_LT_NEAR 0.1 /* of the framing distance: see xs_lt_near_camera */
@@ -74,20 +74,20 @@ struct xs_geom;
  * around the sphere (the whole sphere of directions from inside it). */
 typedef struct xs_lt_cone {
     int entry;
-    xs_v3 centre;    /* the bounding sphere */
+    xs_v3 centre; /* the bounding sphere */
     double radius;
 } xs_lt_cone_t;
 
 /* What light tracing needs about a scene; built with the world, read-only afterwards. */
 typedef struct xs_lt {
-    bool on;              /* point/spot lights that can reach a glossy shape, not disabled */
-    xs_lt_cone_t *cones;  /* n_cones, grouped by entry */
+    bool on;             /* point/spot lights that can reach a glossy shape, not disabled */
+    xs_lt_cone_t *cones; /* n_cones, grouped by entry */
     size_t n_cones;
-    double *cdf;          /* n_cones + 1 */
-    double glossy_share;  /* share of the lights' power in the cones (the budget's measure) */
+    double *cdf;         /* n_cones + 1 */
+    double glossy_share; /* share of the lights' power in the cones (the budget's measure) */
     xs_v3 eye;
-    double near2;         /* squared radius around the eye where medium vertices stay the path
-                             tracer's (xs_lt_near_camera) */
+    double near2; /* squared radius around the eye where medium vertices stay the path
+                     tracer's (xs_lt_near_camera) */
 } xs_lt_t;
 
 /* True if light reaching a surface of this material is light tracing's to carry. */
@@ -125,10 +125,10 @@ static inline bool xs_lt_near_camera(const xs_lt_t *lt, xs_v3 p)
 uint64_t xs_lt_paths(const struct xs_world *w, uint64_t camera_samples);
 
 typedef struct xs_lt_stats {
-    uint64_t paths;      /* light paths traced */
-    uint64_t splats;     /* contributions that reached the film */
+    uint64_t paths;  /* light paths traced */
+    uint64_t splats; /* contributions that reached the film */
     uint64_t rays;
-    uint64_t dropped;    /* non-finite or out-of-range contributions (not added) */
+    uint64_t dropped; /* non-finite or out-of-range contributions (not added) */
     double seconds;
 } xs_lt_stats_t;
 

@@ -36,12 +36,12 @@ typedef struct xs_majorant_source {
 } xs_majorant_source_t;
 
 typedef struct xs_majorant_grid {
-    xs_vec3_t lo, hi;       /* grid box */
-    int n[3];               /* cells per axis, >= 1 */
-    xs_vec3_t cell;         /* cell size per axis */
-    float *sigma;           /* n[0]*n[1]*n[2] majorants, x fastest; rounded up to float */
-    double max_sigma;       /* max over all cells */
-    xs_vec3_t inv_cell;     /* 1 / cell, for xs_majorant_lookup (set by the init functions) */
+    xs_vec3_t lo, hi;   /* grid box */
+    int n[3];           /* cells per axis, >= 1 */
+    xs_vec3_t cell;     /* cell size per axis */
+    float *sigma;       /* n[0]*n[1]*n[2] majorants, x fastest; rounded up to float */
+    double max_sigma;   /* max over all cells */
+    xs_vec3_t inv_cell; /* 1 / cell, for xs_majorant_lookup (set by the init functions) */
 } xs_majorant_grid_t;
 
 /*
@@ -83,14 +83,14 @@ typedef struct xs_majorant_model {
 
 /* What the choice saw: slot 0 is the one-cell grid, slot l + 1 level l (finest last). */
 typedef struct xs_majorant_choice {
-    int levels;                          /* slots filled */
-    int n[XS_MAJORANT_LEVELS_MAX][3];    /* cells per axis */
-    double mean[XS_MAJORANT_LEVELS_MAX]; /* mean majorant over the cells (after pooling) */
-    double cost[XS_MAJORANT_LEVELS_MAX]; /* modelled ns per unit ray length, walked alone */
+    int levels;                               /* slots filled */
+    int n[XS_MAJORANT_LEVELS_MAX][3];         /* cells per axis */
+    double mean[XS_MAJORANT_LEVELS_MAX];      /* mean majorant over the cells (after pooling) */
+    double cost[XS_MAJORANT_LEVELS_MAX];      /* modelled ns per unit ray length, walked alone */
     double cost_thin[XS_MAJORANT_LEVELS_MAX]; /* the same thinned by the finest level */
     double mean_thin[XS_MAJORANT_LEVELS_MAX]; /* mean of min(walk, finest) over fine cells */
-    int chosen;   /* the slot that became the walk grid */
-    bool thinned; /* and the finest level became the fine grid */
+    int chosen;                               /* the slot that became the walk grid */
+    bool thinned;                             /* and the finest level became the fine grid */
 } xs_majorant_choice_t;
 
 /*
@@ -127,21 +127,21 @@ typedef struct xs_dda {
     const xs_majorant_grid_t *g;
     int cell[3];
     int step[3];
-    double t_next[3];   /* ray parameter where the next cell boundary on each axis is crossed */
-    double t_delta[3];  /* ray parameter per cell on each axis (inf for a zero component) */
-    double t;           /* start of the current cell */
-    double t_end;       /* end of the ray's overlap with the grid, clipped to tmax */
+    double t_next[3];  /* ray parameter where the next cell boundary on each axis is crossed */
+    double t_delta[3]; /* ray parameter per cell on each axis (inf for a zero component) */
+    double t;          /* start of the current cell */
+    double t_end;      /* end of the ray's overlap with the grid, clipped to tmax */
     bool done;
-    double o[3], d[3];  /* the ray: crossings are computed from cell boundaries, not
-                           accumulated from t_delta, so they cannot drift */
+    double o[3], d[3]; /* the ray: crossings are computed from cell boundaries, not
+                          accumulated from t_delta, so they cannot drift */
 } xs_dda_t;
 
 /*
  * Starts a walk of o + t d, t in [tmin, tmax] (d need not be unit). Returns false if the
  * ray misses the grid box in that range.
  */
-bool xs_dda_init(xs_dda_t *w, const xs_majorant_grid_t *g, xs_vec3_t o, xs_vec3_t d,
-                 double tmin, double tmax);
+bool xs_dda_init(xs_dda_t *w, const xs_majorant_grid_t *g, xs_vec3_t o, xs_vec3_t d, double tmin,
+                 double tmax);
 
 /*
  * Yields the next segment [*t0, *t1) with majorant *sigma, in increasing t. Adjacent cells

@@ -131,9 +131,8 @@ int xs_media_init(xs_media_t *M, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 scen
              * code's tracking steps measured on it: a tentative collision's uniform and
              * logarithm, the thinning lookup and uniform, and for a kept collision the
              * coefficients, the event choice and one density lookup per medium. */
-            xs_majorant_model_t model = {.draw_ns = TRACK_DRAW_NS,
-                                         .thin_ns = TRACK_THIN_NS,
-                                         .density_ns = TRACK_EVENT_NS};
+            xs_majorant_model_t model = {
+                .draw_ns = TRACK_DRAW_NS, .thin_ns = TRACK_THIN_NS, .density_ns = TRACK_EVENT_NS};
             for (size_t i = 0; i < M->n; i++)
                 if (!M->m[i].empty) {
                     model.density_ns += xs_density_eval_cost_ns(M->m[i].density);
@@ -152,9 +151,9 @@ int xs_media_init(xs_media_t *M, const xs_scene_t *s, xs_v3 scene_lo, xs_v3 scen
     }
     if (!M->pc) {
         M->residual = calloc(1, sizeof *M->residual);
-        int rc = M->residual ? xs_residual_init(M->residual, M, err)
-                             : xs_error_set(err, XS_ENOMEM, NULL,
-                                            "out of memory for the control grid");
+        int rc = M->residual
+                     ? xs_residual_init(M->residual, M, err)
+                     : xs_error_set(err, XS_ENOMEM, NULL, "out of memory for the control grid");
         if (rc) {
             xs_media_close(M);
             return rc;
@@ -290,8 +289,8 @@ static bool clip_box(xs_v3 lo, xs_v3 hi, xs_v3 o, xs_v3 d, double tmin, double t
 
 /* o + t d against one medium's region: its world box, and for a transformed medium the
  * local box too, with the ray mapped into its frame (same t: the map is affine). */
-bool xs_medium_clip(const xs_medium_rt_t *m, xs_v3 o, xs_v3 d, double tmin, double tmax,
-                    double *t0, double *t1)
+bool xs_medium_clip(const xs_medium_rt_t *m, xs_v3 o, xs_v3 d, double tmin, double tmax, double *t0,
+                    double *t1)
 {
     if (m->empty || !clip_box(m->lo, m->hi, o, d, tmin, tmax, t0, t1))
         return false;
@@ -519,8 +518,8 @@ static void pc_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, x
         *beta = xs_v3_mul(*beta, stable_ratio(xs_v3_splat(1.0), tau, P, xs_v3_splat(1.0), tau_s));
 }
 
-xs_v3 xs_media_pc_tau(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, double t,
-                      xs_v3 *tau_s, xs_coeffs_t *c_at_t)
+xs_v3 xs_media_pc_tau(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, double t, xs_v3 *tau_s,
+                      xs_coeffs_t *c_at_t)
 {
     xs_v3 tau = {0, 0, 0};
     *tau_s = tau;
@@ -685,8 +684,8 @@ static xs_v3 ratio_tracking(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, 
 
 /* ---- public estimators ------------------------------------------------------------------ */
 
-void xs_media_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_v3 *beta,
-                          xs_v3 *L, xs_sampler_t *s, xs_flight_t *f)
+void xs_media_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_v3 *beta, xs_v3 *L,
+                          xs_sampler_t *s, xs_flight_t *f)
 {
     f->scattered = false;
     f->absorbed = false;
@@ -699,8 +698,7 @@ void xs_media_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs
         track_free_flight(M, o, d, tmax, beta, L, s, f);
 }
 
-xs_v3 xs_media_transmittance(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax,
-                             xs_sampler_t *s)
+xs_v3 xs_media_transmittance(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_sampler_t *s)
 {
     if (!M->n)
         return xs_v3_splat(1.0);
@@ -741,8 +739,7 @@ xs_v3 xs_media_emission(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_s
     return e;
 }
 
-double xs_media_track_pdf_hat(const xs_media_t *M, xs_v3 o, xs_v3 d, double t,
-                              const xs_coeffs_t *c)
+double xs_media_track_pdf_hat(const xs_media_t *M, xs_v3 o, xs_v3 d, double t, const xs_coeffs_t *c)
 {
     double tau = 0;
     xs_dda_t w;
@@ -760,8 +757,7 @@ double xs_media_track_pdf_hat(const xs_media_t *M, xs_v3 o, xs_v3 d, double t,
  * at most two cells and at most 0.5 / sigma_maj (so each step carries little optical
  * depth), and nothing at all in cells whose majorant is 0, where the density is 0.
  */
-xs_v3 xs_media_tau_quadrature(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax,
-                              uint64_t *steps)
+xs_v3 xs_media_tau_quadrature(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, uint64_t *steps)
 {
     xs_v3 tau = {0, 0, 0};
     if (!M->n)

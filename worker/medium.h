@@ -12,9 +12,9 @@
  *     ray marching (integrator.method = marching: sigma at each step's midpoint). Distance
  *     sampling inverts the scattering optical depth of one RGB channel chosen in proportion
  *     to the path throughput, weighted by the one-sample MIS over the three channels, with
- *     absorption as a weight (so pure absorbers give exact, noiseless transmittance). The distance pdf is
- *     known, so equiangular sampling of point and spot lights (Kulla & Fajardo 2012) is
- *     combined with it by MIS.
+ *     absorption as a weight (so pure absorbers give exact, noiseless transmittance). The distance
+ * pdf is known, so equiangular sampling of point and spot lights (Kulla & Fajardo 2012) is combined
+ * with it by MIS.
  *
  *   tracking: heterogeneous media with method = tracking. Free flight is spectral delta
  *     tracking (Kutz et al. 2017, the history-aware variant with throughput-weighted event
@@ -30,8 +30,8 @@
  * bounded by that support instead (intersected with the medium's box when it has one).
  * A medium with a transform has its box and density in its own frame: its region is the
  * image of the box (an oriented box), clipped exactly in that frame, and the majorant grid
- * bounds it by the world box around that image. Optical depth is kept as tau (never only e^-tau) until the end,
- * and every division by a pdf is guarded.
+ * bounds it by the world box around that image. Optical depth is kept as tau (never only e^-tau)
+ * until the end, and every division by a pdf is guarded.
  */
 #ifndef XS_WORKER_MEDIUM_H
 #define XS_WORKER_MEDIUM_H
@@ -42,9 +42,9 @@
 
 #include "worker/density.h"
 #include "worker/majorant.h"
-#include "worker/xform.h"
 #include "worker/rng.h"
 #include "worker/vec.h"
+#include "worker/xform.h"
 
 #define XS_PHASE_MIX 4 /* overlapping media whose phase functions are mixed exactly */
 
@@ -90,11 +90,11 @@ typedef struct xs_media {
     bool emissive;
     bool has_grid;
     xs_majorant_grid_t grid;
-    bool has_fine;           /* tracking thins the walk's collisions by a finer grid */
-    xs_majorant_grid_t fine; /* that grid (same box, nested in grid's cells) */
+    bool has_fine;                    /* tracking thins the walk's collisions by a finer grid */
+    xs_majorant_grid_t fine;          /* that grid (same box, nested in grid's cells) */
     xs_majorant_choice_t grid_choice; /* what the choice of grids compared (grid_res 0) */
-    struct xs_residual *residual; /* tracking: the control grid the transmittance uses
-                                     (residual.h), owned; NULL otherwise */
+    struct xs_residual *residual;     /* tracking: the control grid the transmittance uses
+                                         (residual.h), owned; NULL otherwise */
 } xs_media_t;
 
 /* scene_lo/hi: the box unbounded media fill (before padding). */
@@ -102,7 +102,10 @@ int xs_media_init(xs_media_t *M, const xs_scene_t *scene, xs_v3 scene_lo, xs_v3 
                   const xs_media_opts_t *opts, xs_error_t *err);
 void xs_media_close(xs_media_t *M);
 
-static inline bool xs_media_any(const xs_media_t *M) { return M->n > 0; }
+static inline bool xs_media_any(const xs_media_t *M)
+{
+    return M->n > 0;
+}
 
 void xs_media_coeffs(const xs_media_t *M, xs_v3 p, xs_coeffs_t *c);
 
@@ -115,20 +118,20 @@ double xs_coeffs_phase_sample(const xs_coeffs_t *c, xs_v3 wo, xs_sampler_t *s, x
 
 /* Clips o + t d, t in [tmin, tmax], to one medium's region (its box, and for a transformed
  * medium its local box in its own frame). False if the ray misses it or it is empty. */
-bool xs_medium_clip(const xs_medium_rt_t *m, xs_v3 o, xs_v3 d, double tmin, double tmax,
-                    double *t0, double *t1);
+bool xs_medium_clip(const xs_medium_rt_t *m, xs_v3 o, xs_v3 d, double tmin, double tmax, double *t0,
+                    double *t1);
 
 /* Clips o + t d (d unit), t in [tmin, tmax], to the media domain. */
 bool xs_media_clip(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmin, double tmax, double *t0,
                    double *t1);
 
 typedef struct xs_flight {
-    bool scattered;   /* a real scattering event at t */
-    bool absorbed;    /* the path ended in the medium (tracking only) */
+    bool scattered; /* a real scattering event at t */
+    bool absorbed;  /* the path ended in the medium (tracking only) */
     double t;
     xs_v3 p;
-    xs_coeffs_t c;    /* coefficients at the scattering point */
-    double pdf_t;     /* pc only: density of the scattering distance (for MIS) */
+    xs_coeffs_t c; /* coefficients at the scattering point */
+    double pdf_t;  /* pc only: density of the scattering distance (for MIS) */
 } xs_flight_t;
 
 /*
@@ -136,13 +139,12 @@ typedef struct xs_flight {
  * estimator's weight (transmittance and scattering albedo over their pdfs) and adds emitted
  * radiance collected on the way, already multiplied by the incoming beta, to *L.
  */
-void xs_media_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_v3 *beta,
-                          xs_v3 *L, xs_sampler_t *s, xs_flight_t *f);
+void xs_media_free_flight(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_v3 *beta, xs_v3 *L,
+                          xs_sampler_t *s, xs_flight_t *f);
 
 /* Transmittance along o + t d, t in [0, tmax]: exact or quadrature in pc mode, residual ratio
  * tracking (residual.h) otherwise. */
-xs_v3 xs_media_transmittance(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax,
-                             xs_sampler_t *s);
+xs_v3 xs_media_transmittance(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_sampler_t *s);
 
 /* Emitted radiance along the segment, attenuated to its start (used where a path ends its
  * last segment by transmittance instead of free flight). pc: exact/quadrature; tracking: one
@@ -152,8 +154,8 @@ xs_v3 xs_media_emission(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, xs_s
 /* pc only: optical depth (extinction, and scattering in *tau_s) from o to o + t d and the
  * coefficients at that point, for the ray segment [0, tmax] that free flight walked (tmax
  * fixes the marching steps). Coefficients are zero if t lies outside every medium. */
-xs_v3 xs_media_pc_tau(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, double t,
-                      xs_v3 *tau_s, xs_coeffs_t *c_at_t);
+xs_v3 xs_media_pc_tau(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, double t, xs_v3 *tau_s,
+                      xs_coeffs_t *c_at_t);
 
 /* pc only: density of scattering at distance t along the ray for a throughput beta, given the
  * scattering optical depth tau_s(t) and the coefficients there; matches free flight. */
@@ -175,7 +177,6 @@ double xs_media_majorant_depth(const xs_media_t *M, xs_v3 o, xs_v3 d, double tma
 /* Deterministic optical depth along o + t d, t in [0, tmax], for the X-map: exact for
  * homogeneous media, midpoint quadrature over the majorant grid otherwise. *steps (if given)
  * is increased by the number of evaluations, so tests can see that nothing was marched. */
-xs_v3 xs_media_tau_quadrature(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax,
-                              uint64_t *steps);
+xs_v3 xs_media_tau_quadrature(const xs_media_t *M, xs_v3 o, xs_v3 d, double tmax, uint64_t *steps);
 
 #endif

@@ -1088,7 +1088,8 @@ static int flatten(const struct aiScene *sc, const xs_transform_t *t, xs_vec3_t 
         const bool flip = xs_mat3_det(node->m) * shape_det < 0;
         for (unsigned v = 0; v < m->mNumVertices; v++) {
             const struct aiVector3D *a = &m->mVertices[v];
-            xs_vec3_t w = xs_affine_apply(&shape, xs_affine_apply(node, (xs_vec3_t){a->x, a->y, a->z}));
+            xs_vec3_t w =
+                xs_affine_apply(&shape, xs_affine_apply(node, (xs_vec3_t){a->x, a->y, a->z}));
             float *dst = &out->positions[3 * (first + v)];
             dst[0] = (float)(w.x - base.x), dst[1] = (float)(w.y - base.y);
             dst[2] = (float)(w.z - base.z);

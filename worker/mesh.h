@@ -21,9 +21,9 @@
 #define XS_MESH_MAX_TRIANGLES (1u << 26)
 
 typedef struct xs_mesh {
-    float *positions;   /* 3 floats per vertex, world space minus the load's base */
-    float *normals;     /* 3 floats per vertex (unit), or NULL if the file had none */
-    uint32_t *indices;  /* 3 per triangle */
+    float *positions;  /* 3 floats per vertex, world space minus the load's base */
+    float *normals;    /* 3 floats per vertex (unit), or NULL if the file had none */
+    uint32_t *indices; /* 3 per triangle */
     size_t n_vertices;
     size_t n_triangles;
     size_t n_degenerate; /* dropped triangles */
@@ -36,6 +36,5 @@ typedef struct xs_mesh {
 int xs_mesh_load(const char *path, const xs_transform_t *t, xs_vec3_t base, const char *field,
                  xs_mesh_t *out, xs_error_t *err);
 void xs_mesh_close(xs_mesh_t *m);
-
 
 #endif

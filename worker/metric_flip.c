@@ -36,8 +36,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "worker/metrics.h"
 #include "worker/filter.h"
+#include "worker/metrics.h"
 #include "worker/metrics_internal.h"
 
 /* ---- Colour spaces ---- */
@@ -254,7 +254,8 @@ static int flip_filters_init(flip_filters_t *f, double ppd)
         f->g[i] = (float)(f->g[i] / gsum);
         f->dx[i] = dpos > 0 ? (float)(f->dx[i] / dpos) : 0.0f;
         f->ddx[i] = f->ddx[i] > 0 ? (float)(f->ddx[i] / ddpos)
-                                  : ddneg > 0 ? (float)(f->ddx[i] / ddneg) : 0.0f;
+                    : ddneg > 0   ? (float)(f->ddx[i] / ddneg)
+                                  : 0.0f;
     }
     f->cmax = flip_cmax();
     return 0;
@@ -264,8 +265,8 @@ static int flip_filters_init(flip_filters_t *f, double ppd)
 
 /* How the linear input becomes display values in [0, 1]. */
 typedef struct flip_display {
-    bool tonemap;  /* ACES after scaling (HDR-ꟻLIP); else clamp only (LDR-ꟻLIP) */
-    double scale;  /* 2^exposure */
+    bool tonemap; /* ACES after scaling (HDR-ꟻLIP); else clamp only (LDR-ꟻLIP) */
+    double scale; /* 2^exposure */
 } flip_display_t;
 
 /* Narkowicz 2015 ACES filmic fit, y = x (a x + b) / (x (c x + d) + e), evaluated at 0.6 x. */
@@ -437,8 +438,8 @@ static void flip_run(flip_work_t *w, const xs_rgb_view_t *ref, const xs_rgb_view
 {
     flip_prepare(&w->filters, ref, disp, &w->prep[0], w->scratch);
     flip_prepare(&w->filters, test, disp, &w->prep[1], w->scratch);
-    flip_combine(&w->filters, &w->prep[0], &w->prep[1],
-                 (size_t)ref->width * (size_t)ref->height, map);
+    flip_combine(&w->filters, &w->prep[0], &w->prep[1], (size_t)ref->width * (size_t)ref->height,
+                 map);
 }
 
 static double map_mean(const float *map, size_t n)
@@ -449,8 +450,8 @@ static double map_mean(const float *map, size_t n)
     return s / (double)n;
 }
 
-int xs_metric_flip_ldr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double ppd,
-                       float *map, double *mean)
+int xs_metric_flip_ldr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double ppd, float *map,
+                       double *mean)
 {
     assert(ref->width == test->width && ref->height == test->height);
     size_t n = (size_t)ref->width * (size_t)ref->height;
@@ -521,13 +522,13 @@ static int hdr_exposures(const xs_rgb_view_t *ref, xs_flip_hdr_info_t *info)
     int count = span > XS_FLIP_HDR_MAX_EXPOSURES ? XS_FLIP_HDR_MAX_EXPOSURES
                 : span < 2.0                     ? 2
                                                  : (int)span;
-    *info = (xs_flip_hdr_info_t){.n_exposures = count, .start_exposure = start,
-                                 .stop_exposure = stop};
+    *info =
+        (xs_flip_hdr_info_t){.n_exposures = count, .start_exposure = start, .stop_exposure = stop};
     return 0;
 }
 
-int xs_metric_flip_hdr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double ppd,
-                       float *map, double *mean, xs_flip_hdr_info_t *info)
+int xs_metric_flip_hdr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double ppd, float *map,
+                       double *mean, xs_flip_hdr_info_t *info)
 {
     assert(ref->width == test->width && ref->height == test->height);
     size_t n = (size_t)ref->width * (size_t)ref->height;
@@ -549,10 +550,10 @@ int xs_metric_flip_hdr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, doub
         return rc;
     }
     for (int e = 0; e < ex.n_exposures; e++) {
-        double c = ex.n_exposures == 1 ? ex.start_exposure
-                                       : ex.start_exposure + e * (ex.stop_exposure -
-                                                                  ex.start_exposure) /
-                                                                 (ex.n_exposures - 1);
+        double c = ex.n_exposures == 1
+                       ? ex.start_exposure
+                       : ex.start_exposure +
+                             e * (ex.stop_exposure - ex.start_exposure) / (ex.n_exposures - 1);
         const flip_display_t disp = {.tonemap = true, .scale = exp2(c)};
         flip_run(&w, ref, test, &disp, e == 0 ? map : cur);
         if (e > 0)

@@ -90,9 +90,9 @@ void xs_vdp_params_default(xs_vdp_params_t *p)
 #define VDP_NL_B 0.63
 
 /* CSF constants, [D93]. */
-#define VDP_CSF_P 250.0     /* absolute peak sensitivity */
-#define VDP_CSF_EPS 0.9     /* frequency scaling epsilon */
-#define VDP_CSF_ECC 0.0     /* eccentricity e in degrees: foveal viewing everywhere */
+#define VDP_CSF_P 250.0 /* absolute peak sensitivity */
+#define VDP_CSF_EPS 0.9 /* frequency scaling epsilon */
+#define VDP_CSF_ECC 0.0 /* eccentricity e in degrees: foveal viewing everywhere */
 
 /* Masking constants, [D93]. */
 #define VDP_MASK_K1 0.0153

@@ -21,8 +21,8 @@ int xs_rgb_view_from_image(const xs_image_t *img, xs_rgb_view_t *v, xs_error_t *
     for (int i = 0; i < 3; i++) {
         c[i] = xs_image_channel(img, names[i]);
         if (c[i] < 0)
-            return xs_error_set(err, XS_EINVALID_FIELD, names[i],
-                                "the image has no \"%s\" channel", names[i]);
+            return xs_error_set(err, XS_EINVALID_FIELD, names[i], "the image has no \"%s\" channel",
+                                names[i]);
     }
     v->width = img->x1 - img->x0;
     v->height = img->y1 - img->y0;

@@ -84,8 +84,8 @@ int xs_metric_ssim(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double *
  * map (width * height floats, may be NULL) receives the per-pixel error in [0, 1]; *mean its
  * mean. ppd > 0. LDR-ꟻLIP is symmetric: swapping ref and test gives the same map (both the
  * colour and the feature difference compare the two images symmetrically). 0, or XS_ENOMEM. */
-int xs_metric_flip_ldr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double ppd,
-                       float *map, double *mean);
+int xs_metric_flip_ldr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double ppd, float *map,
+                       double *mean);
 
 /* What HDR-ꟻLIP did: the exposures (log2 scale factors) it evaluated. */
 typedef struct xs_flip_hdr_info {
@@ -103,8 +103,8 @@ typedef struct xs_flip_hdr_info {
  * the *reference* only; LDR-ꟻLIP is computed per exposure and the per-pixel maximum is the map.
  * Not symmetric in ref and test, because of the reference-derived exposure range. info may be
  * NULL. 0, or XS_ENOMEM. */
-int xs_metric_flip_hdr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double ppd,
-                       float *map, double *mean, xs_flip_hdr_info_t *info);
+int xs_metric_flip_hdr(const xs_rgb_view_t *ref, const xs_rgb_view_t *test, double ppd, float *map,
+                       double *mean, xs_flip_hdr_info_t *info);
 
 /* ---- Daly's Visible Differences Predictor (metric_vdp.c) ---- */
 
@@ -152,11 +152,11 @@ void xs_metrics_options_default(xs_metrics_options_t *o);
 typedef struct xs_metrics {
     int width, height;
     double mse, rmse, relmse, psnr, ssim;
-    double flip_ldr, flip_hdr;   /* mean ꟻLIP errors */
-    double flip_pixels_over;     /* fraction of pixels with LDR-ꟻLIP error > flip_threshold */
-    double sq_pixels_over;       /* fraction of pixels with squared error > sq_threshold */
-    double vdp_mean;             /* mean detection probability */
-    double vdp_pixels_over_075;  /* fraction of pixels with P > 0.75 */
+    double flip_ldr, flip_hdr;  /* mean ꟻLIP errors */
+    double flip_pixels_over;    /* fraction of pixels with LDR-ꟻLIP error > flip_threshold */
+    double sq_pixels_over;      /* fraction of pixels with squared error > sq_threshold */
+    double vdp_mean;            /* mean detection probability */
+    double vdp_pixels_over_075; /* fraction of pixels with P > 0.75 */
     xs_flip_hdr_info_t flip_hdr_info;
 } xs_metrics_t;
 

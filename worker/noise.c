@@ -358,8 +358,8 @@ static double octave_extreme(const xs_fbm_t *n, int o, xs_vec3_t a, xs_vec3_t b,
 }
 
 /* Cloned for AVX2 like eval (the vertex lerps vectorise). */
-__attribute__((target_clones("avx2", "default"))) double xs_fbm_bound(const xs_fbm_t *n, xs_vec3_t lo,
-                                                                      xs_vec3_t hi, bool upper)
+__attribute__((target_clones("avx2", "default"))) double
+xs_fbm_bound(const xs_fbm_t *n, xs_vec3_t lo, xs_vec3_t hi, bool upper)
 {
     xs_vec3_t a = {fmin(lo.x, hi.x), fmin(lo.y, hi.y), fmin(lo.z, hi.z)};
     xs_vec3_t b = {fmax(lo.x, hi.x), fmax(lo.y, hi.y), fmax(lo.z, hi.z)};

@@ -54,8 +54,8 @@ static inline double xs_phase_sample(double g, xs_v3 wo, double u1, double u2, x
      * was travelling, -wo, so forward scattering (g > 0) continues the path straight on. */
     xs_v3 fwd = xs_v3_neg(wo), t, b;
     xs_v3_basis(fwd, &t, &b);
-    *wi = xs_frame_to_world(xs_v3_make(sin_theta * cos(phi), sin_theta * sin(phi), cos_theta), t,
-                            b, fwd);
+    *wi = xs_frame_to_world(xs_v3_make(sin_theta * cos(phi), sin_theta * sin(phi), cos_theta), t, b,
+                            fwd);
     return xs_phase_hg(g, cos_theta);
 }
 

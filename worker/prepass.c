@@ -10,13 +10,12 @@
 #include <time.h>
 
 #include "../proto/png.h"
+#include "../proto/xsmap.h"
 #include "cost.h"
 #include "parallel.h"
 #include "render.h"
 #include "saliency.h"
 #include "snapshot.h"
-#include "../proto/xsmap.h"
-
 
 static double now(void)
 {
@@ -62,10 +61,10 @@ static xs_v3 fluence_at(const xs_lights_t *L, xs_v3 c)
         }
         case XS_LK_SPHERE: {
             double d = xs_v3_len(xs_v3_sub(c, e->position));
-            double omega = d > e->radius
-                               ? 2.0 * XS_PI * (1.0 - sqrt(fmax(0.0, 1.0 - (e->radius / d) *
-                                                                           (e->radius / d))))
-                               : 4.0 * XS_PI;
+            double omega =
+                d > e->radius
+                    ? 2.0 * XS_PI * (1.0 - sqrt(fmax(0.0, 1.0 - (e->radius / d) * (e->radius / d))))
+                    : 4.0 * XS_PI;
             sum = xs_v3_madd(sum, e->radiance, omega);
             break;
         }
@@ -106,7 +105,10 @@ static xs_v3 airlight(const xs_world_t *w)
 
 /* ---- hashes -------------------------------------------------------------------------- */
 
-static void hash_str(uint64_t h, char out[17]) { snprintf(out, 17, "%016" PRIx64, h); }
+static void hash_str(uint64_t h, char out[17])
+{
+    snprintf(out, 17, "%016" PRIx64, h);
+}
 
 static const struct {
     const char *attr, *what;
@@ -119,12 +121,13 @@ static const struct {
 
 int xs_prepass_check(const xs_scene_t *scene, const xs_image_t *maps, xs_error_t *err)
 {
-    if (maps->width != scene->film.width || maps->height != scene->film.height ||
-        maps->x0 != 0 || maps->y0 != 0 || maps->x1 != maps->width || maps->y1 != maps->height)
+    if (maps->width != scene->film.width || maps->height != scene->film.height || maps->x0 != 0 ||
+        maps->y0 != 0 || maps->x1 != maps->width || maps->y1 != maps->height)
         return xs_error_set(err, XS_ECONFLICT, "maps",
                             "the maps are %dx%d (window [%d,%d)x[%d,%d)), the scene's film is "
-                            "%dx%d", maps->width, maps->height, maps->x0, maps->x1, maps->y0,
-                            maps->y1, scene->film.width, scene->film.height);
+                            "%dx%d",
+                            maps->width, maps->height, maps->x0, maps->x1, maps->y0, maps->y1,
+                            scene->film.width, scene->film.height);
     for (size_t i = 0; i < sizeof hash_checks / sizeof *hash_checks; i++) {
         const xs_image_attr_t *a = xs_image_get_attr(maps, hash_checks[i].attr);
         char want[17];
@@ -141,8 +144,7 @@ int xs_prepass_check(const xs_scene_t *scene, const xs_image_t *maps, xs_error_t
     const char *need[] = {XS_CH_DEPTH, "snapshot.R", "snapshot.G", "snapshot.B"};
     for (size_t i = 0; i < sizeof need / sizeof *need; i++)
         if (xs_image_channel(maps, need[i]) < 0)
-            return xs_error_set(err, XS_ECONFLICT, "maps", "the maps lack the %s channel",
-                                need[i]);
+            return xs_error_set(err, XS_ECONFLICT, "maps", "the maps lack the %s channel", need[i]);
     return 0;
 }
 
@@ -262,8 +264,8 @@ int xs_prepass_run(const xs_world_t *w, const xs_image_t *reuse, int threads, xs
     int rc = xs_image_new(W, H, 0, 0, W, H, &img);
     if (rc)
         return xs_error_set(err, rc, NULL, "cannot allocate %dx%d maps", W, H);
-    static const char *const names[] = {XS_CH_DEPTH, XS_CH_X,      XS_CH_S,      XS_CH_XS,
-                                        XS_CH_I,     XS_CH_C,      XS_CH_O,      XS_CH_COST,
+    static const char *const names[] = {XS_CH_DEPTH,  XS_CH_X,      XS_CH_S,      XS_CH_XS,
+                                        XS_CH_I,      XS_CH_C,      XS_CH_O,      XS_CH_COST,
                                         "snapshot.R", "snapshot.G", "snapshot.B", "estimate.R",
                                         "estimate.G", "estimate.B"};
     if ((rc = add_channels(img, names, sizeof names / sizeof *names, err)))

@@ -56,7 +56,7 @@
 typedef struct xs_prepass_stats {
     /* seconds: depth and snapshot (one primary ray each pixel), X, saliency, estimate and XS */
     double t_snapshot, t_depth_x, t_saliency, t_combine, t_total;
-    double t_cost; /* the cost pilot (cost.h) */
+    double t_cost;             /* the cost pilot (cost.h) */
     uint64_t quadrature_steps; /* medium evaluations spent on the X-map */
     uint64_t primary_rays;     /* 0 when depth was reused */
 } xs_prepass_stats_t;
@@ -80,7 +80,6 @@ int xs_prepass_check(const xs_scene_t *scene, const xs_image_t *maps, xs_error_t
  * xs.pilot.R/G/B, the mean of those samples, which the render then continues from instead of
  * tracing them again (render.h: prefix).
  */
-int xs_prepass_pilot(const xs_world_t *w, xs_image_t *maps, int n0, int threads,
-                     xs_error_t *err);
+int xs_prepass_pilot(const xs_world_t *w, xs_image_t *maps, int n0, int threads, xs_error_t *err);
 
 #endif

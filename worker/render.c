@@ -100,7 +100,8 @@ static void *worker_main(void *arg)
             if (j->cdepth >= 0) {
                 xs_hit_t hit;
                 xs_v3 d = xs_camera_dir(&j->w->camera, x + 0.5, y + 0.5);
-                bool found = xs_geom_intersect(j->w->geom, j->w->camera.eye, d, 0.0, INFINITY, &hit);
+                bool found =
+                    xs_geom_intersect(j->w->geom, j->w->camera.eye, d, 0.0, INFINITY, &hit);
                 *xs_image_at(j->img, j->cdepth, x, y) = found ? (float)hit.t : INFINITY;
             }
             samples += (uint64_t)spp;
@@ -122,8 +123,8 @@ static void draw_progress(int done, int total, double elapsed, bool final)
         bar[i] = i < filled ? '#' : '.';
     bar[width] = 0;
     double eta = frac > 0 ? elapsed * (1.0 - frac) / frac : 0;
-    fprintf(stderr, "\r[%s] %5.1f%%  %6.1fs elapsed  ETA %6.1fs%s", bar, 100.0 * frac, elapsed,
-            eta, final ? "\n" : "");
+    fprintf(stderr, "\r[%s] %5.1f%%  %6.1fs elapsed  ETA %6.1fs%s", bar, 100.0 * frac, elapsed, eta,
+            final ? "\n" : "");
     fflush(stderr);
 }
 
@@ -132,8 +133,10 @@ int xs_render(const xs_world_t *w, const xs_render_opts_t *o, xs_image_t *img,
 {
     if (o->x0 < img->x0 || o->y0 < img->y0 || o->x1 > img->x1 || o->y1 > img->y1 ||
         o->x0 >= o->x1 || o->y0 >= o->y1)
-        return xs_error_set(err, XS_EINVALID_FIELD, "tile", "rectangle [%d,%d)x[%d,%d) is empty "
-                            "or outside the image", o->x0, o->x1, o->y0, o->y1);
+        return xs_error_set(err, XS_EINVALID_FIELD, "tile",
+                            "rectangle [%d,%d)x[%d,%d) is empty "
+                            "or outside the image",
+                            o->x0, o->x1, o->y0, o->y1);
     job_t j = {.w = w, .o = o, .img = img};
     j.cr = xs_image_channel(img, "R");
     j.cg = xs_image_channel(img, "G");

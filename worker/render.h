@@ -18,12 +18,12 @@
 #include "worker/world.h"
 
 typedef struct xs_render_opts {
-    int x0, y0, x1, y1;    /* rectangle, half-open, in film pixels */
-    int threads;           /* <= 0: number of online CPUs */
-    int spp;               /* samples per pixel when spp_map is NULL */
+    int x0, y0, x1, y1;      /* rectangle, half-open, in film pixels */
+    int threads;             /* <= 0: number of online CPUs */
+    int spp;                 /* samples per pixel when spp_map is NULL */
     const uint16_t *spp_map; /* per pixel over the whole film (width * height), or NULL */
-    bool progress;         /* draw a progress bar with ETA on stderr */
-    uint32_t stream;       /* random stream: 0 for renders; other uses pick their own */
+    bool progress;           /* draw a progress bar with ETA on stderr */
+    uint32_t stream;         /* random stream: 0 for renders; other uses pick their own */
     /* Optional whole-film means of each pixel's first prefix_n samples (the xs-adaptive
      * pilot): a pixel of spp >= prefix_n starts from prefix_n * mean and traces only samples
      * prefix_n..spp-1. The float means make that a deterministic function of the maps. */

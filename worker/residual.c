@@ -132,8 +132,8 @@ static double cell_control(const xs_media_t *M, const bool *analytic, xs_v3 clo,
 }
 
 /* One level: the grid over the box [lo, hi] with n cells per axis. */
-static int level_build(level_t *l, const xs_media_t *M, const bool *analytic, xs_v3 lo,
-                       xs_v3 hi, const int n[3], xs_error_t *err)
+static int level_build(level_t *l, const xs_media_t *M, const bool *analytic, xs_v3 lo, xs_v3 hi,
+                       const int n[3], xs_error_t *err)
 {
     *l = (level_t){0};
     xs_majorant_grid_t *g = &l->mu;

@@ -10,15 +10,14 @@
 #define SNAPSHOT_AREA_SAMPLES 1
 #define SNAPSHOT_SPECULAR_BOUNCES 4
 
-static xs_v3 direct_all(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3 wo,
-                        xs_sampler_t *s)
+static xs_v3 direct_all(const xs_world_t *w, const xs_bsdf_t *b, xs_v3 p, xs_v3 wo, xs_sampler_t *s)
 {
     const xs_lights_t *L = &w->lights;
     xs_v3 sum = {0, 0, 0};
     for (size_t i = 0; i < L->n; i++) {
         const xs_light_entry_t *e = &L->e[i];
-        bool delta = e->kind == XS_LK_POINT || e->kind == XS_LK_SPOT ||
-                     e->kind == XS_LK_DIRECTIONAL;
+        bool delta =
+            e->kind == XS_LK_POINT || e->kind == XS_LK_SPOT || e->kind == XS_LK_DIRECTIONAL;
         int n = delta ? 1 : SNAPSHOT_AREA_SAMPLES;
         xs_v3 acc = {0, 0, 0};
         for (int k = 0; k < n; k++) {
@@ -61,8 +60,8 @@ xs_v3 xs_snapshot_pixel(const xs_world_t *w, int x, int y, double *depth)
         if (hit.light >= 0) {
             double pdf;
             int entry = w->lights.of_light[hit.light];
-            return xs_v3_mul(weight, xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng,
-                                                      &pdf));
+            return xs_v3_mul(weight,
+                             xs_lights_hit_le(&w->lights, entry, o, d, hit.t, hit.ng, &pdf));
         }
         const xs_material_t *m = &w->scene->materials[hit.material];
         if (m->type == XS_MAT_EMISSIVE)

@@ -22,10 +22,10 @@
 #define XS_SPH_RECT_MIN_SOLID 1e-3
 
 typedef struct xs_sph_rect {
-    xs_v3 o;              /* the reference point */
-    xs_v3 x, y, z;        /* rectangle frame: x along one edge, y the other, z towards o's side */
+    xs_v3 o;       /* the reference point */
+    xs_v3 x, y, z; /* rectangle frame: x along one edge, y the other, z towards o's side */
     double x0, y0, z0, x1, y1; /* the rectangle in that frame, relative to o (z0 < 0) */
-    double b0, b1, k, S;  /* the construction's constants; S the solid angle */
+    double b0, b1, k, S;       /* the construction's constants; S the solid angle */
 } xs_sph_rect_t;
 
 /* Sets up the rectangle corner + [0,1] eu + [0,1] ev (eu, ev orthogonal) seen from o; false

@@ -8,10 +8,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "worker/prepass.h"
 #include "proto/exr.h"
 #include "proto/tilesum.h"
 #include "proto/xsmap.h"
+#include "worker/prepass.h"
 
 static int check_maps(const xs_tile_ctx_t *ctx, xs_error_t *err)
 {
@@ -21,8 +21,7 @@ static int check_maps(const xs_tile_ctx_t *ctx, xs_error_t *err)
     const char *need[] = {XS_CH_X, XS_CH_S};
     for (size_t i = 0; i < 2; i++)
         if (xs_image_channel(ctx->maps, need[i]) < 0)
-            return xs_error_set(err, XS_ECONFLICT, "maps", "the maps lack the %s channel",
-                                need[i]);
+            return xs_error_set(err, XS_ECONFLICT, "maps", "the maps lack the %s channel", need[i]);
     return 0;
 }
 
@@ -103,8 +102,8 @@ static int light_shares(const xs_tile_ctx_t *ctx, xs_image_t *img, xs_image_t **
     bool whole = img->x0 == 0 && img->y0 == 0 && img->x1 == W && img->y1 == H;
     xs_image_t *mine[XS_LT_SHARES];
     xs_lt_stats_t ls = {0};
-    int rc = xs_lt_trace_rect(w, img->x0, img->y0, img->x1, img->y1, ctx->lt_paths,
-                              ctx->threads, mine, &ls, err);
+    int rc = xs_lt_trace_rect(w, img->x0, img->y0, img->x1, img->y1, ctx->lt_paths, ctx->threads,
+                              mine, &ls, err);
     if (!rc && whole)
         rc = xs_lightsum_add(img, mine, XS_LT_SHARES, err);
     for (int k = 0; k < XS_LT_SHARES; k++) {
@@ -150,8 +149,14 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
             xs_image_free(img);
             return xs_error_set(err, XS_ENOMEM, NULL, "cannot add channel %s", channels[i]);
         }
-    xs_render_opts_t ro = {.x0 = x0, .y0 = y0, .x1 = x1, .y1 = y1, .threads = ctx->threads,
-                           .spp = s->max_spp, .spp_map = ctx->spp, .progress = progress,
+    xs_render_opts_t ro = {.x0 = x0,
+                           .y0 = y0,
+                           .x1 = x1,
+                           .y1 = y1,
+                           .threads = ctx->threads,
+                           .spp = s->max_spp,
+                           .spp_map = ctx->spp,
+                           .progress = progress,
                            .camera_only = true};
     if (s->mode == XS_MODE_XS_ADAPTIVE) {
         /* Continue from the pilot's samples rather than tracing them again (prepass.h). */

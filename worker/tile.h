@@ -47,9 +47,9 @@ int xs_tile_render(const xs_tile_ctx_t *ctx, int x0, int y0, int x1, int y1, boo
                    xs_image_t **out, xs_image_t *shares[XS_LT_SHARES], xs_render_stats_t *stats,
                    xs_error_t *err);
 
-/* Writes the shares (NULL entries skipped) next to tile_path (xs_lightsum_share_path), each as EXR plus its checksum
- * (proto/tilesum.h); the caller writes the tile itself afterwards, so a tile on disk always
- * has its shares. */
+/* Writes the shares (NULL entries skipped) next to tile_path (xs_lightsum_share_path), each as EXR
+ * plus its checksum (proto/tilesum.h); the caller writes the tile itself afterwards, so a tile on
+ * disk always has its shares. */
 int xs_tile_write_shares(const char *tile_path, xs_image_t *const shares[XS_LT_SHARES],
                          xs_error_t *err);
 

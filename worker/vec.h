@@ -12,28 +12,55 @@
 
 typedef xs_vec3_t xs_v3;
 
-static inline xs_v3 xs_v3_make(double x, double y, double z) { return (xs_v3){x, y, z}; }
-static inline xs_v3 xs_v3_splat(double s) { return (xs_v3){s, s, s}; }
-static inline xs_v3 xs_v3_add(xs_v3 a, xs_v3 b) { return (xs_v3){a.x + b.x, a.y + b.y, a.z + b.z}; }
-static inline xs_v3 xs_v3_sub(xs_v3 a, xs_v3 b) { return (xs_v3){a.x - b.x, a.y - b.y, a.z - b.z}; }
-static inline xs_v3 xs_v3_mul(xs_v3 a, xs_v3 b) { return (xs_v3){a.x * b.x, a.y * b.y, a.z * b.z}; }
-static inline xs_v3 xs_v3_scale(xs_v3 a, double s) { return (xs_v3){a.x * s, a.y * s, a.z * s}; }
+static inline xs_v3 xs_v3_make(double x, double y, double z)
+{
+    return (xs_v3){x, y, z};
+}
+static inline xs_v3 xs_v3_splat(double s)
+{
+    return (xs_v3){s, s, s};
+}
+static inline xs_v3 xs_v3_add(xs_v3 a, xs_v3 b)
+{
+    return (xs_v3){a.x + b.x, a.y + b.y, a.z + b.z};
+}
+static inline xs_v3 xs_v3_sub(xs_v3 a, xs_v3 b)
+{
+    return (xs_v3){a.x - b.x, a.y - b.y, a.z - b.z};
+}
+static inline xs_v3 xs_v3_mul(xs_v3 a, xs_v3 b)
+{
+    return (xs_v3){a.x * b.x, a.y * b.y, a.z * b.z};
+}
+static inline xs_v3 xs_v3_scale(xs_v3 a, double s)
+{
+    return (xs_v3){a.x * s, a.y * s, a.z * s};
+}
 static inline xs_v3 xs_v3_madd(xs_v3 a, xs_v3 b, double s)
 {
     return (xs_v3){a.x + b.x * s, a.y + b.y * s, a.z + b.z * s};
 }
-static inline double xs_v3_dot(xs_v3 a, xs_v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+static inline double xs_v3_dot(xs_v3 a, xs_v3 b)
+{
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
 static inline xs_v3 xs_v3_cross(xs_v3 a, xs_v3 b)
 {
     return (xs_v3){a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-static inline double xs_v3_len(xs_v3 a) { return sqrt(xs_v3_dot(a, a)); }
+static inline double xs_v3_len(xs_v3 a)
+{
+    return sqrt(xs_v3_dot(a, a));
+}
 static inline xs_v3 xs_v3_norm(xs_v3 a)
 {
     double l = xs_v3_len(a);
     return l > 0 ? xs_v3_scale(a, 1.0 / l) : a;
 }
-static inline xs_v3 xs_v3_neg(xs_v3 a) { return (xs_v3){-a.x, -a.y, -a.z}; }
+static inline xs_v3 xs_v3_neg(xs_v3 a)
+{
+    return (xs_v3){-a.x, -a.y, -a.z};
+}
 static inline xs_v3 xs_v3_min(xs_v3 a, xs_v3 b)
 {
     return (xs_v3){fmin(a.x, b.x), fmin(a.y, b.y), fmin(a.z, b.z)};
@@ -42,16 +69,40 @@ static inline xs_v3 xs_v3_max(xs_v3 a, xs_v3 b)
 {
     return (xs_v3){fmax(a.x, b.x), fmax(a.y, b.y), fmax(a.z, b.z)};
 }
-static inline double xs_v3_maxc(xs_v3 a) { return fmax(a.x, fmax(a.y, a.z)); }
-static inline double xs_v3_minc(xs_v3 a) { return fmin(a.x, fmin(a.y, a.z)); }
-static inline double xs_v3_avg(xs_v3 a) { return (a.x + a.y + a.z) * (1.0 / 3.0); }
-static inline double xs_v3_get(xs_v3 a, int i) { return i == 0 ? a.x : (i == 1 ? a.y : a.z); }
-static inline int xs_v3_finite(xs_v3 a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
-static inline int xs_v3_is_zero(xs_v3 a) { return a.x == 0 && a.y == 0 && a.z == 0; }
-static inline xs_v3 xs_v3_exp_neg(xs_v3 tau) { return (xs_v3){exp(-tau.x), exp(-tau.y), exp(-tau.z)}; }
+static inline double xs_v3_maxc(xs_v3 a)
+{
+    return fmax(a.x, fmax(a.y, a.z));
+}
+static inline double xs_v3_minc(xs_v3 a)
+{
+    return fmin(a.x, fmin(a.y, a.z));
+}
+static inline double xs_v3_avg(xs_v3 a)
+{
+    return (a.x + a.y + a.z) * (1.0 / 3.0);
+}
+static inline double xs_v3_get(xs_v3 a, int i)
+{
+    return i == 0 ? a.x : (i == 1 ? a.y : a.z);
+}
+static inline int xs_v3_finite(xs_v3 a)
+{
+    return isfinite(a.x) && isfinite(a.y) && isfinite(a.z);
+}
+static inline int xs_v3_is_zero(xs_v3 a)
+{
+    return a.x == 0 && a.y == 0 && a.z == 0;
+}
+static inline xs_v3 xs_v3_exp_neg(xs_v3 tau)
+{
+    return (xs_v3){exp(-tau.x), exp(-tau.y), exp(-tau.z)};
+}
 
 /* Rec.709 luminance. */
-static inline double xs_luminance(xs_v3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
+static inline double xs_luminance(xs_v3 c)
+{
+    return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z;
+}
 
 /* An orthonormal basis around unit n (Duff et al. 2017, "Building an orthonormal basis,
  * revisited"). */

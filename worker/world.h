@@ -31,7 +31,7 @@ typedef struct xs_world {
     xs_lights_t lights;
     xs_media_t media;
     xs_camera_rt_t camera;
-    bool equiangular; /* media and point/spot lights present */
+    bool equiangular;    /* media and point/spot lights present */
     double ref_majorant; /* the reference estimator's global majorant (integrator_ref.c) */
     xs_lt_t lt;          /* light tracing of caustics (lighttrace.h) */
     xs_glow_t glow;      /* directions towards point lights' glow in media (glow.h) */
@@ -52,8 +52,8 @@ static inline xs_v3 xs_camera_dir(const xs_camera_rt_t *c, double fx, double fy)
 {
     double sx = (2.0 * fx / c->width - 1.0) * c->tan_half_fov * c->aspect;
     double sy = (1.0 - 2.0 * fy / c->height) * c->tan_half_fov;
-    return xs_v3_norm(xs_v3_add(c->forward, xs_v3_add(xs_v3_scale(c->right, sx),
-                                                     xs_v3_scale(c->up, sy))));
+    return xs_v3_norm(
+        xs_v3_add(c->forward, xs_v3_add(xs_v3_scale(c->right, sx), xs_v3_scale(c->up, sy))));
 }
 
 #endif

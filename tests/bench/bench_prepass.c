@@ -38,7 +38,10 @@ static int cmp_str(const void *a, const void *b)
     return strcmp(*(char *const *)a, *(char *const *)b);
 }
 
-static double best_of(double a, double b) { return a < b ? a : b; }
+static double best_of(double a, double b)
+{
+    return a < b ? a : b;
+}
 
 static void bench_scene(const char *path, int spp)
 {

@@ -88,11 +88,14 @@ static const char ROOM[] =
     "    \"edge_v\": [0, 3, 0], \"material\": \"red\"},"
     "   {\"type\": \"quad\", \"origin\": [3, 0, -4], \"edge_u\": [0, 0, 8],"
     "    \"edge_v\": [0, 3, 0], \"material\": \"green\"},"
-    "   {\"type\": \"sphere\", \"center\": [-1.3, 0.7, -2], \"radius\": 0.7, \"material\": \"white\"},"
-    "   {\"type\": \"sphere\", \"center\": [0.9, 0.55, -1.2], \"radius\": 0.55, \"material\": \"metal\"},"
+    "   {\"type\": \"sphere\", \"center\": [-1.3, 0.7, -2], \"radius\": 0.7, \"material\": "
+    "\"white\"},"
+    "   {\"type\": \"sphere\", \"center\": [0.9, 0.55, -1.2], \"radius\": 0.55, \"material\": "
+    "\"metal\"},"
     "   {\"type\": \"sphere\", \"center\": [-0.2, 0.35, 0.2], \"radius\": 0.35,"
     "    \"material\": \"plastic\"},"
-    "   {\"type\": \"sphere\", \"center\": [1.6, 0.4, 0.6], \"radius\": 0.4, \"material\": \"glass\"}],"
+    "   {\"type\": \"sphere\", \"center\": [1.6, 0.4, 0.6], \"radius\": 0.4, \"material\": "
+    "\"glass\"}],"
     " \"lights\": ["
     "   {\"type\": \"point\", \"position\": [-1.5, 2.4, 0.8], \"intensity\": [4, 4, 3.5]},"
     "   {\"type\": \"quad\", \"origin\": [-0.6, 2.99, -2.1], \"edge_u\": [1.2, 0, 0],"
@@ -343,7 +346,10 @@ static int time_group(const bench_case_t *cases, int n)
     return 0;
 }
 
-static double best_s(const timing_t *t) { return t->run[t->best].seconds; }
+static double best_s(const timing_t *t)
+{
+    return t->run[t->best].seconds;
+}
 
 /* The least CPU time any run took. It moves much less than wall time when other processes
  * share the CPUs, so it is a second opinion on a comparison of two renders made on a busy
@@ -356,7 +362,10 @@ static double best_cpu_s(const timing_t *t)
     return c;
 }
 
-static bool contended(const timing_t *t) { return cpu_share(&t->run[t->best]) < CONTENDED_BELOW; }
+static bool contended(const timing_t *t)
+{
+    return cpu_share(&t->run[t->best]) < CONTENDED_BELOW;
+}
 
 static double mrays_per_s(const timing_t *t)
 {
@@ -429,9 +438,10 @@ static void json_timing(FILE *f, const char *name, const timing_t *t)
     fprintf(f, "\"%s\":{\"runs_s\":[", name);
     for (int i = 0; i < RUNS; i++)
         fprintf(f, "%s%.6f", i ? "," : "", t->run[i].seconds);
-    fprintf(f, "],\"best_s\":%.6f,\"best_cpu_s\":%.6f,\"cpu_share\":%.3f,\"threads\":%d,"
-               "\"rays\":%" PRIu64 ",\"samples\":%" PRIu64 ",\"mrays_per_s\":%.4f,"
-               "\"ksamples_per_s\":%.4f}",
+    fprintf(f,
+            "],\"best_s\":%.6f,\"best_cpu_s\":%.6f,\"cpu_share\":%.3f,\"threads\":%d,"
+            "\"rays\":%" PRIu64 ",\"samples\":%" PRIu64 ",\"mrays_per_s\":%.4f,"
+            "\"ksamples_per_s\":%.4f}",
             r->seconds, best_cpu_s(t), cpu_share(r), r->threads, r->rays, r->samples,
             mrays_per_s(t), ksamples_per_s(t));
 }
@@ -507,10 +517,10 @@ static void raw_shadow(raw_thread_t *t, xs_sampler_t *smp)
     size_t l = (size_t)(xs_sample_1d(smp) * (double)s->n_lights);
     const light_target_t *lt = &s->lights[l < s->n_lights ? l : s->n_lights - 1];
     double u1 = xs_sample_1d(smp), u2 = xs_sample_1d(smp);
-    xs_v3 y = xs_v3_add(lt->origin, xs_v3_add(xs_v3_scale(lt->edge_u, u1),
-                                             xs_v3_scale(lt->edge_v, u2)));
+    xs_v3 y =
+        xs_v3_add(lt->origin, xs_v3_add(xs_v3_scale(lt->edge_u, u1), xs_v3_scale(lt->edge_v, u2)));
     xs_v3 ny = xs_v3_is_zero(lt->edge_u) ? xs_v3_splat(0.0)
-                                          : xs_v3_norm(xs_v3_cross(lt->edge_u, lt->edge_v));
+                                         : xs_v3_norm(xs_v3_cross(lt->edge_u, lt->edge_v));
     xs_geom_seg_t seg;
     if (!xs_geom_segment(s->w->geom, sp->p, sp->n, y, ny, &seg))
         return;
@@ -531,8 +541,8 @@ static void raw_mix_rows(raw_thread_t *t)
         for (int x = 0; x < cam->width; x++)
             for (int i = 0; i < s->reps; i++) {
                 xs_sampler_t smp;
-                xs_sampler_init(&smp, xs_rng_key(seed, RAW_STREAM, (uint32_t)x, (uint32_t)y,
-                                                 (uint32_t)i));
+                xs_sampler_init(
+                    &smp, xs_rng_key(seed, RAW_STREAM, (uint32_t)x, (uint32_t)y, (uint32_t)i));
                 double fx = x + xs_sample_1d(&smp), fy = y + xs_sample_1d(&smp);
                 xs_v3 d = xs_camera_dir(cam, fx, fy);
                 (void)xs_geom_intersect(s->w->geom, cam->eye, d, 0.0, INFINITY, &hit);
@@ -643,8 +653,9 @@ static int render_run(void *ctx, run_result_t *r)
         return rc;
     }
     if (st.nonfinite || st.bad_rays)
-        fprintf(stderr, "bench_render: warning: %" PRIu64 " non-finite samples, %" PRIu64
-                        " bad rays\n", st.nonfinite, st.bad_rays);
+        fprintf(stderr,
+                "bench_render: warning: %" PRIu64 " non-finite samples, %" PRIu64 " bad rays\n",
+                st.nonfinite, st.bad_rays);
     r->seconds = st.seconds;
     r->threads = st.threads;
     r->rays = st.rays;
@@ -655,8 +666,7 @@ static int render_run(void *ctx, run_result_t *r)
 static xs_image_t *new_target(const xs_scene_t *sc)
 {
     xs_image_t *img = NULL;
-    if (xs_image_new(sc->film.width, sc->film.height, 0, 0, sc->film.width, sc->film.height,
-                     &img))
+    if (xs_image_new(sc->film.width, sc->film.height, 0, 0, sc->film.width, sc->film.height, &img))
         return NULL;
     if (xs_image_add_channel(img, "R") < 0 || xs_image_add_channel(img, "G") < 0 ||
         xs_image_add_channel(img, "B") < 0) {
@@ -669,15 +679,15 @@ static xs_image_t *new_target(const xs_scene_t *sc)
 /* What the majorant grid knows about a medium, against what is there. */
 typedef struct grid_stats {
     size_t cells;
-    int n[3];            /* the walked grid's cells per axis */
-    bool thinned;        /* collisions thinned by a fine grid */
+    int n[3];     /* the walked grid's cells per axis */
+    bool thinned; /* collisions thinned by a fine grid */
     int fine_n[3];
-    double empty_frac;   /* cells whose majorant is 0: crossed in one DDA step, no lookup */
-    double mean_maj;     /* mean majorant over the cells (all cells have the same volume) */
-    double mean_lookup;  /* the same for the density lookups: min(walk, fine) when thinned */
+    double empty_frac;  /* cells whose majorant is 0: crossed in one DDA step, no lookup */
+    double mean_maj;    /* mean majorant over the cells (all cells have the same volume) */
+    double mean_lookup; /* the same for the density lookups: min(walk, fine) when thinned */
     double max_maj;
-    double mean_sigma_t; /* mean max-channel extinction, sampled over the domain */
-    double nonzero_frac; /* share of those samples with any extinction */
+    double mean_sigma_t;       /* mean max-channel extinction, sampled over the domain */
+    double nonzero_frac;       /* share of those samples with any extinction */
     double lookups_per_sample; /* counted in an untimed render (0 if not counted) */
 } grid_stats_t;
 
@@ -748,7 +758,10 @@ typedef struct results {
     skip_result_t grid, grid_blobs, closed_form, empty;
 } results_t;
 
-static const char *thread_word(int t) { return t > 1 ? "threads" : "thread"; }
+static const char *thread_word(int t)
+{
+    return t > 1 ? "threads" : "thread";
+}
 
 /*
  * An untimed 1-spp render with the ray counters on: the integrator's closest-hit and occluded
@@ -767,8 +780,9 @@ static int count_rays(const xs_world_t *w, xs_image_t *img, results_t *R)
         return rc;
     uint64_t ni = atomic_load(&count_intersect), no = atomic_load(&count_occluded);
     if (ni + no != r.rays || r.samples == 0) {
-        fprintf(stderr, "bench_render: counted %" PRIu64 " + %" PRIu64 " calls but the render "
-                        "reports %" PRIu64 " rays (is the link still wrapping them?)\n",
+        fprintf(stderr,
+                "bench_render: counted %" PRIu64 " + %" PRIu64 " calls but the render "
+                "reports %" PRIu64 " rays (is the link still wrapping them?)\n",
                 ni, no, r.rays);
         return -1;
     }
@@ -794,8 +808,8 @@ static int bench_throughput(int scale, results_t *R, xs_image_t *img)
     raw_setup_t prim[MAX_THREADS];
     bench_case_t cases[2 * MAX_THREADS];
     for (int t = 1; t <= MAX_THREADS; t++) {
-        prim[t - 1] = (raw_setup_t){.w = w, .kind = RAW_PRIMARY, .threads = t,
-                                    .reps = PRIMARY_REPS * scale};
+        prim[t - 1] =
+            (raw_setup_t){.w = w, .kind = RAW_PRIMARY, .threads = t, .reps = PRIMARY_REPS * scale};
         cases[t - 1] = (bench_case_t){raw_run, &prim[t - 1], &R->prim[t - 1]};
     }
     rc = time_group(cases, MAX_THREADS);
@@ -821,15 +835,21 @@ static int bench_throughput(int scale, results_t *R, xs_image_t *img)
     printf("\n2. Paths: xs_render of the %dx%d frame at %d spp (max_depth %d), against a raw\n"
            "   mix per sample of 1 jittered primary + %.3f closest-hit + %.3f occluded rays\n"
            "   (counted from the integrator), from %zu surface points to %zu lights, %d per "
-           "pixel\n", R->width, R->height, PATH_SPP * scale, room.scene->integrator.max_depth,
+           "pixel\n",
+           R->width, R->height, PATH_SPP * scale, room.scene->integrator.max_depth,
            R->bounces_per_sample, R->shadows_per_sample, R->n_pool, n_lights, MIX_SPP * scale);
     render_setup_t path[MAX_THREADS];
     raw_setup_t mix[MAX_THREADS];
     for (int t = 1; t <= MAX_THREADS; t++) {
         path[t - 1] = (render_setup_t){w, img, t, PATH_SPP * scale};
-        mix[t - 1] = (raw_setup_t){.w = w, .kind = RAW_MIX, .threads = t,
-                                   .reps = MIX_SPP * scale, .pool = pool, .n_pool = R->n_pool,
-                                   .lights = lights, .n_lights = n_lights,
+        mix[t - 1] = (raw_setup_t){.w = w,
+                                   .kind = RAW_MIX,
+                                   .threads = t,
+                                   .reps = MIX_SPP * scale,
+                                   .pool = pool,
+                                   .n_pool = R->n_pool,
+                                   .lights = lights,
+                                   .n_lights = n_lights,
                                    .bounces_per_sample = R->bounces_per_sample,
                                    .shadows_per_sample = R->shadows_per_sample};
         cases[2 * (t - 1)] = (bench_case_t){render_run, &path[t - 1], &R->path[t - 1]};
@@ -972,8 +992,9 @@ static void print_grids(const grid_stats_t *g, double build_s, const grid_stats_
     if (!(g->mean_sigma_t > 0))
         return;
     double ratio = g->mean_lookup / g->mean_sigma_t;
-    printf("  %-36s density lookups %.2f (walk %.2f); one cell %.2f", "mean majorant / mean sigma_t",
-           ratio, g->mean_maj / g->mean_sigma_t, one->mean_maj / one->mean_sigma_t);
+    printf("  %-36s density lookups %.2f (walk %.2f); one cell %.2f",
+           "mean majorant / mean sigma_t", ratio, g->mean_maj / g->mean_sigma_t,
+           one->mean_maj / one->mean_sigma_t);
     if (target > 0)
         printf("; target <= %.0f: %s (issue 17 measured 25.1 before, main 786b803)", target,
                ratio <= target ? "met" : "MISSED");
@@ -986,7 +1007,8 @@ static void print_grids(const grid_stats_t *g, double build_s, const grid_stats_
 static int bench_skips(int scale, int nproc, results_t *R, xs_image_t *img)
 {
     printf("\n3. Skips: the same render with and without each shortcut, %d %s, runs "
-           "interleaved\n", nproc, thread_word(nproc));
+           "interleaved\n",
+           nproc, thread_word(nproc));
 
     printf(" (a) majorant grids over the sparse noise medium, tracking, %d spp\n",
            GRID_SPP * scale);
@@ -998,14 +1020,15 @@ static int bench_skips(int scale, int nproc, results_t *R, xs_image_t *img)
     print_skip(&R->grid, "grids of the cost model", "grid_res 1 (one cell)");
     print_grids(g, R->grid.build_with_s, one, 3.0);
 
-    printf(" (a') majorant grids over four small smoke blobs, tracking, %d spp\n", GRID_SPP * scale);
+    printf(" (a') majorant grids over four small smoke blobs, tracking, %d spp\n",
+           GRID_SPP * scale);
     rc = bench_skip(&R->grid_blobs, "majorant_grid_blobs", GRID_SPP * scale, img, MEDIUM_BLOBS,
                     INTEG_TRACKING, 0, MEDIUM_BLOBS, INTEG_TRACKING, 1);
     if (rc)
         return rc;
     print_skip(&R->grid_blobs, "grids of the cost model", "grid_res 1 (one cell)");
-    print_grids(&R->grid_blobs.grid_with, R->grid_blobs.build_with_s,
-                &R->grid_blobs.grid_without, 0);
+    print_grids(&R->grid_blobs.grid_with, R->grid_blobs.build_with_s, &R->grid_blobs.grid_without,
+                0);
 
     printf(" (b) homogeneous medium: closed form vs marching (step 0.05), %d spp\n",
            HOMOG_SPP * scale);
@@ -1053,34 +1076,38 @@ static void print_json(int scale, int nproc, const char *cpu, const char *load_s
         const char *name;
         const timing_t *t;
     } rows[] = {
-        {"primary_1t", &R->prim[0]}, {"primary_2t", &R->prim[1]},
-        {"path_1t", &R->path[0]},    {"path_2t", &R->path[1]},
-        {"raw_mix_1t", &R->mix[0]},  {"raw_mix_2t", &R->mix[1]},
+        {"primary_1t", &R->prim[0]},       {"primary_2t", &R->prim[1]},
+        {"path_1t", &R->path[0]},          {"path_2t", &R->path[1]},
+        {"raw_mix_1t", &R->mix[0]},        {"raw_mix_2t", &R->mix[1]},
         {"medium_path_1t", &R->medium[0]}, {"medium_path_2t", &R->medium[1]},
     };
     for (size_t i = 0; i < sizeof rows / sizeof rows[0]; i++) {
         json_timing(f, rows[i].name, rows[i].t);
         fputc(',', f);
     }
-    fprintf(f, "\"raw_mix\":{\"bounces_per_sample\":%.4f,\"shadows_per_sample\":%.4f,"
-               "\"surface_points\":%zu}",
+    fprintf(f,
+            "\"raw_mix\":{\"bounces_per_sample\":%.4f,\"shadows_per_sample\":%.4f,"
+            "\"surface_points\":%zu}",
             R->bounces_per_sample, R->shadows_per_sample, R->n_pool);
-    fprintf(f, ",\"ratio_integrator_raw\":{\"1t\":%.4f,\"2t\":%.4f,\"cpu_1t\":%.4f,"
-               "\"cpu_2t\":%.4f,\"target\":0.70}",
+    fprintf(f,
+            ",\"ratio_integrator_raw\":{\"1t\":%.4f,\"2t\":%.4f,\"cpu_1t\":%.4f,"
+            "\"cpu_2t\":%.4f,\"target\":0.70}",
             rate_ratio(&R->path[0], &R->mix[0], false), rate_ratio(&R->path[1], &R->mix[1], false),
             rate_ratio(&R->path[0], &R->mix[0], true), rate_ratio(&R->path[1], &R->mix[1], true));
-    fprintf(f, ",\"speedup_2t\":{\"primary\":%.4f,\"raw_mix\":%.4f,\"path\":%.4f,"
-               "\"medium_path\":%.4f,\"target\":1.90}",
+    fprintf(f,
+            ",\"speedup_2t\":{\"primary\":%.4f,\"raw_mix\":%.4f,\"path\":%.4f,"
+            "\"medium_path\":%.4f,\"target\":1.90}",
             best_s(&R->prim[0]) / best_s(&R->prim[1]), best_s(&R->mix[0]) / best_s(&R->mix[1]),
             best_s(&R->path[0]) / best_s(&R->path[1]),
             best_s(&R->medium[0]) / best_s(&R->medium[1]));
     const grid_stats_t *g = &R->grid.grid_with;
     fprintf(f, ",\"skips\":{");
     json_skip(f, &R->grid);
-    fprintf(f, ",\"grid\":{\"cells\":%zu,\"build_s\":%.6f,\"empty_frac\":%.4f,"
-               "\"mean_majorant\":%.4f,\"one_cell_majorant\":%.4f,\"mean_sigma_t\":%.5f,"
-               "\"nonzero_frac\":%.4f,\"thinned\":%s,\"mean_lookup_majorant\":%.5f,"
-               "\"lookups_per_sample\":%.3f,\"one_cell_lookups_per_sample\":%.3f},",
+    fprintf(f,
+            ",\"grid\":{\"cells\":%zu,\"build_s\":%.6f,\"empty_frac\":%.4f,"
+            "\"mean_majorant\":%.4f,\"one_cell_majorant\":%.4f,\"mean_sigma_t\":%.5f,"
+            "\"nonzero_frac\":%.4f,\"thinned\":%s,\"mean_lookup_majorant\":%.5f,"
+            "\"lookups_per_sample\":%.3f,\"one_cell_lookups_per_sample\":%.3f},",
             g->cells, R->grid.build_with_s, g->empty_frac, g->mean_maj,
             R->grid.grid_without.max_maj, g->mean_sigma_t, g->nonzero_frac,
             g->thinned ? "true" : "false", g->mean_lookup, g->lookups_per_sample,
@@ -1127,14 +1154,14 @@ int main(int argc, char **argv)
     int nproc = xs_cpu_count();
     double t_start = now_seconds();
     printf("xsfarm render benchmark: nproc %d, cpu \"%s\", bench_scale %d, best of %d runs, "
-           "load average %s\n", nproc, cpu, scale, RUNS, load);
+           "load average %s\n",
+           nproc, cpu, scale, RUNS, load);
 #ifndef __OPTIMIZE__
     printf("warning: built without optimisation; these figures say little about releases\n");
 #endif
     if (nproc < MAX_THREADS)
         printf("warning: %d CPU online; the 2-thread figures share it\n", nproc);
-    printf("%-38s%9s   %9s   %9s   |    best  cpu%% |     cpu |\n", "", "run 1", "run 2",
-           "run 3");
+    printf("%-38s%9s   %9s   %9s   |    best  cpu%% |     cpu |\n", "", "run 1", "run 2", "run 3");
 
     results_t R;
     memset(&R, 0, sizeof R);
@@ -1158,7 +1185,8 @@ int main(int argc, char **argv)
         if (contended_runs)
             printf("* %d runs got less than %.0f%% of their threads' CPU time: other processes "
                    "were running,\n  so those timings, and any speedup made from them, "
-                   "understate this machine\n", contended_runs, 100.0 * CONTENDED_BELOW);
+                   "understate this machine\n",
+                   contended_runs, 100.0 * CONTENDED_BELOW);
         print_json(scale, nproc, cpu, load, load_end, total, &R);
     }
     xs_image_free(img);

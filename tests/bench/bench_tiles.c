@@ -73,21 +73,20 @@ enum { TIME_CPU, TIME_RENDER_WALL, N_TIMES };
 
 /* The predictors of a tile's time that are judged. */
 enum { PRED_COST, PRED_BASE, PRED_SAMPLES, PRED_AREA, N_PRED };
-static const char *const pred_name[N_PRED] = {"cost map", "base cost map", "samples alone",
-                                              "area"};
+static const char *const pred_name[N_PRED] = {"cost map", "base cost map", "samples alone", "area"};
 
 /* The work terms of --terms: camera samples, pixels, then (camera and light paths together)
  * closest-hit rays, shadow rays, majorant cells, density ns, and light paths, the film
  * pixels of the light shares carried (each share writes a full-film image), and the camera
  * paths' closest-hit rays times the lights each weighs for equiangular sampling. */
 #define N_TERMS 9
-static const char *const term_name[N_TERMS] = {"samples",     "pixels",      "isect",
-                                               "occl",        "dda",         "density_ns",
+static const char *const term_name[N_TERMS] = {"samples",     "pixels",       "isect",
+                                               "occl",        "dda",          "density_ns",
                                                "light_paths", "share_pixels", "isect_lights"};
 
 typedef struct rendered {
     int x0, y0, x1, y1;
-    double pred[N_PRED];     /* sums over the tile */
+    double pred[N_PRED]; /* sums over the tile */
     double terms[N_TERMS];
     double seconds[N_TIMES]; /* CPU beyond the 1-pixel process; xs.render_seconds (least) */
     double best_cpu;         /* least CPU time of its processes so far */
@@ -114,9 +113,9 @@ typedef struct sim {
 static rendered_t *cache;
 static size_t n_cache, cap_cache;
 static int n_renders;
-static double wall_sum, cpu_sum; /* over every tile process, for the overhead figure */
-static double base_cpu;          /* least CPU time of a 1-pixel render */
-static const uint16_t *spp_map;  /* the frame's spp, for the tiles' sample counts */
+static double wall_sum, cpu_sum;  /* over every tile process, for the overhead figure */
+static double base_cpu;           /* least CPU time of a 1-pixel render */
+static const uint16_t *spp_map;   /* the frame's spp, for the tiles' sample counts */
 static const float *cost_maps[2]; /* the cost maps tiled: measured, base (or NULL) */
 static const float *term_ch[4];   /* per-sample isect, occl, dda, density_ns, or NULL */
 static double lt_terms[4];        /* the same per light path */
@@ -156,8 +155,8 @@ static int parse_int(const char *s, int lo, int hi, int *out)
 static void parse_args(int argc, char **argv, opts_t *o)
 {
     memset(o, 0, sizeof *o);
-    o->sampling = (xs_sampling_t){.mode = XS_MODE_XS, .max_spp = 16, .min_spp = 1,
-                                  .wx = 0.5, .ws = 0.5, .op = XS_OP_ADD};
+    o->sampling = (xs_sampling_t){
+        .mode = XS_MODE_XS, .max_spp = 16, .min_spp = 1, .wx = 0.5, .ws = 0.5, .op = XS_OP_ADD};
     o->workers[0] = 2;
     o->workers[1] = 3;
     o->n_workers = 2;
@@ -233,17 +232,31 @@ static void parse_args(int argc, char **argv, opts_t *o)
 
 /* One `xsworker render --tile` process: its CPU time (user + system), its wall time and the
  * xs.render_seconds it wrote. */
-static int render_once(const opts_t *o, const char *rect, double *cpu, double *wall,
-                       double *render)
+static int render_once(const opts_t *o, const char *rect, double *cpu, double *wall, double *render)
 {
     char spp[16], minspp[16], out[4200];
     snprintf(spp, sizeof spp, "%d", o->sampling.max_spp);
     snprintf(minspp, sizeof minspp, "%d", o->sampling.min_spp);
     snprintf(out, sizeof out, "%s/bench-tile-%d.exr", o->tmp, (int)getpid());
-    char *argv[] = {(char *)o->worker, "render", (char *)o->scene, "-o", out,
-                    "--mode", (char *)xs_mode_name(o->sampling.mode), "--max-spp", spp,
-                    "--min-spp", minspp, "--maps", (char *)o->maps, "--tile", (char *)rect,
-                    "--threads", "1", "--quiet", NULL};
+    char *argv[] = {(char *)o->worker,
+                    "render",
+                    (char *)o->scene,
+                    "-o",
+                    out,
+                    "--mode",
+                    (char *)xs_mode_name(o->sampling.mode),
+                    "--max-spp",
+                    spp,
+                    "--min-spp",
+                    minspp,
+                    "--maps",
+                    (char *)o->maps,
+                    "--tile",
+                    (char *)rect,
+                    "--threads",
+                    "1",
+                    "--quiet",
+                    NULL};
     double t0 = now();
     pid_t pid;
     int rc = posix_spawn(&pid, o->worker, NULL, NULL, argv, environ);
@@ -361,8 +374,8 @@ static int render_all(const opts_t *o)
         }
     }
     for (size_t i = 0; i < n_cache; i++)
-        cache[i].seconds[TIME_CPU] = cache[i].best_cpu > base_cpu ? cache[i].best_cpu - base_cpu
-                                                                  : 0;
+        cache[i].seconds[TIME_CPU] =
+            cache[i].best_cpu > base_cpu ? cache[i].best_cpu - base_cpu : 0;
     return 0;
 }
 
@@ -470,14 +483,17 @@ static int write_terms(const opts_t *o)
     return fclose(f) ? 1 : 0;
 }
 
-static double ratio(double a, double b) { return b > 0 ? a / b : 0; }
+static double ratio(double a, double b)
+{
+    return b > 0 ? a / b : 0;
+}
 
 static void print_sim(const char *what, const sim_t *s)
 {
     printf("    %-11s %3zu tiles  makespan %7.3f s  busy max %7.3f / mean %7.3f s = %.3f  "
            "tile time max/mean %.2f  (cost max/mean %.2f)\n",
-           what, s->tiles, s->makespan, s->max_busy, s->mean_busy,
-           ratio(s->max_busy, s->mean_busy), s->time_spread, s->cost_spread);
+           what, s->tiles, s->makespan, s->max_busy, s->mean_busy, ratio(s->max_busy, s->mean_busy),
+           s->time_spread, s->cost_spread);
 }
 
 static void json_sim(const char *what, const sim_t *s)
@@ -485,8 +501,8 @@ static void json_sim(const char *what, const sim_t *s)
     printf("\"%s\":{\"tiles\":%zu,\"makespan_s\":%.4f,\"max_busy_s\":%.4f,\"mean_busy_s\":%.4f,"
            "\"max_over_mean_busy\":%.4f,\"tile_time_max_over_mean\":%.4f,"
            "\"tile_cost_max_over_mean\":%.4f}",
-           what, s->tiles, s->makespan, s->max_busy, s->mean_busy,
-           ratio(s->max_busy, s->mean_busy), s->time_spread, s->cost_spread);
+           what, s->tiles, s->makespan, s->max_busy, s->mean_busy, ratio(s->max_busy, s->mean_busy),
+           s->time_spread, s->cost_spread);
 }
 
 /* Reads maps and checks they are a full frame with xs.X and xs.S. */
@@ -579,9 +595,8 @@ int main(int argc, char **argv)
     printf("%s: %dx%d, mode %s, max %d spp, %.2f spp mean, cost model %d%s; %llu light paths "
            "(%.1f%% of the predicted time, on the tiles of the 4 anchors)\n",
            o.name, W, H, xs_mode_name(o.sampling.mode), o.sampling.max_spp,
-           (double)info.samples / (double)n, info.model,
-           base ? ", base maps given" : "", (unsigned long long)info.light_paths,
-           100.0 * light_share);
+           (double)info.samples / (double)n, info.model, base ? ", base maps given" : "",
+           (unsigned long long)info.light_paths, 100.0 * light_share);
     /* Every tiling first, then every distinct tile rendered in passes, then the dispatch of
      * each tiling simulated with those times. */
     sim_t sims[MAX_W][N_TIMES][N_TILINGS]; /* [run][clock][tiling] */
@@ -640,8 +655,8 @@ int main(int argc, char **argv)
         double lo, hi, blo, bhi;
         cost_fit_run(PRED_COST, r, &lo, &hi);
         cost_fit_run(PRED_BASE, r, &blo, &bhi);
-        printf("    predicted/actual of the tiles first met at this W: cost map %.2f to %.2f",
-               lo, hi);
+        printf("    predicted/actual of the tiles first met at this W: cost map %.2f to %.2f", lo,
+               hi);
         if (base)
             printf(", base cost map %.2f to %.2f", blo, bhi);
         printf("\n");

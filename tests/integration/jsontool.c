@@ -54,10 +54,10 @@ int main(int argc, char **argv)
     }
     if (set) {
         cJSON *nv = cJSON_Parse(argv[3]);
-        bool ok = v && nv &&
-                  (cJSON_IsArray(parent) ? cJSON_ReplaceItemInArray(parent, atoi(last), nv)
-                                         : cJSON_ReplaceItemInObjectCaseSensitive(parent, last,
-                                                                                  nv));
+        bool ok =
+            v && nv &&
+            (cJSON_IsArray(parent) ? cJSON_ReplaceItemInArray(parent, atoi(last), nv)
+                                   : cJSON_ReplaceItemInObjectCaseSensitive(parent, last, nv));
         free(path);
         if (!ok) {
             cJSON_Delete(nv);

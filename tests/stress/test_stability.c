@@ -4,8 +4,8 @@
  * grazing rays along a quad, degenerate triangles, a light inside a medium and a high sample
  * count; and the newer strategies (light tracing through chrome, a mirror and glass,
  * equiangular sampling of quad lights and emissive spheres) at extreme g and densities with
- * tiny and huge lights. Every pixel must be finite and non-negative, the furnace must still hold where it
- * applies, and every case must finish (meson's timeout bounds the run).
+ * tiny and huge lights. Every pixel must be finite and non-negative, the furnace must still hold
+ * where it applies, and every case must finish (meson's timeout bounds the run).
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -91,8 +91,8 @@ static void test_density_range(void)
 {
     const double sig[] = {1e-6, 1e-3, 1.0, 1e2, 1e6};
     for (size_t i = 0; i < sizeof sig / sizeof *sig; i++) {
-        char *js = furnace_json(1.0, sig[i], 0.0, "{\"type\": \"constant\", \"value\": 1}",
-                                "tracking");
+        char *js =
+            furnace_json(1.0, sig[i], 0.0, "{\"type\": \"constant\", \"value\": 1}", "tracking");
         xs_tw_t t;
         XS_CHECK(xs_tw_open(&t, js) == 0);
         free(js);
@@ -136,8 +136,8 @@ static void test_extreme_g(void)
     const char *methods[] = {"tracking", "marching"};
     for (int i = 0; i < 2; i++)
         for (int m = 0; m < 2; m++) {
-            char *js = furnace_json(1.0, 1.0, gs[i], "{\"type\": \"constant\", \"value\": 1}",
-                                    methods[m]);
+            char *js =
+                furnace_json(1.0, 1.0, gs[i], "{\"type\": \"constant\", \"value\": 1}", methods[m]);
             xs_tw_t t;
             XS_CHECK(xs_tw_open(&t, js) == 0);
             free(js);
@@ -160,7 +160,8 @@ static void test_scales(void)
             if (het)
                 snprintf(density, sizeof density,
                          "{\"type\": \"noise\", \"octaves\": 3, \"frequency\": %.17g,"
-                         " \"amplitude\": 1, \"offset\": 0.5, \"seed\": 1}", 1.5 / scales[i]);
+                         " \"amplitude\": 1, \"offset\": 0.5, \"seed\": 1}",
+                         1.5 / scales[i]);
             else
                 snprintf(density, sizeof density, "{\"type\": \"constant\", \"value\": 1}");
             char *js = furnace_json(scales[i], 1.0 / scales[i], 0.3, density, "tracking");
@@ -213,7 +214,8 @@ static void test_inside_and_grazing(void)
         "   \"g\": {\"type\": \"dielectric\", \"ior\": 1.5}},"
         " \"shapes\": [{\"type\": \"quad\", \"origin\": [-5, 0, -10], \"edge_u\": [10, 0, 0],"
         "   \"edge_v\": [0, 0, 10], \"material\": \"f\"},"
-        "  {\"type\": \"sphere\", \"center\": [0.5, 0.3, -2], \"radius\": 0.3, \"material\": \"g\"}],"
+        "  {\"type\": \"sphere\", \"center\": [0.5, 0.3, -2], \"radius\": 0.3, \"material\": "
+        "\"g\"}],"
         " \"lights\": [{\"type\": \"point\", \"position\": [0, 0.5, -1], \"intensity\": [3, 3, 3]},"
         "  {\"type\": \"spot\", \"position\": [0.2, 1, -2], \"direction\": [0, -1, 0],"
         "   \"intensity\": [5, 5, 5], \"cone_deg\": 30, \"falloff_deg\": 10},"
@@ -289,30 +291,39 @@ static void test_new_strategies(void)
         for (size_t b = 0; b < 3; b++)
             for (size_t c = 0; c < 3; c++) {
                 const double *z = sizes[c];
-                snprintf(json, sizeof json,
-                         "{\"film\": {\"width\": 10, \"height\": 8, \"seed\": 4},"
-                         " \"camera\": {\"eye\": [0, 1, 4], \"look_at\": [0, 0.5, 0], \"fov_deg\": 50},"
-                         " \"materials\": {\"d\": {\"type\": \"diffuse\", \"albedo\": [0.7, 0.7, 0.7]},"
-                         "  \"c\": {\"type\": \"conductor\", \"albedo\": [0.9, 0.9, 0.9], \"roughness\": 0.1},"
-                         "  \"m\": {\"type\": \"conductor\", \"albedo\": [1, 1, 1]},"
-                         "  \"g\": {\"type\": \"dielectric\", \"ior\": 1.5},"
-                         "  \"e\": {\"type\": \"emissive\", \"radiance\": [5, 5, 5]}},"
-                         " \"shapes\": [{\"type\": \"quad\", \"origin\": [-3, 0, -3], \"edge_u\": [6, 0, 0],"
-                         "  \"edge_v\": [0, 0, 6], \"material\": \"d\"},"
-                         "  {\"type\": \"sphere\", \"center\": [0.5, 0.5, 0], \"radius\": 0.5, \"material\": \"c\"},"
-                         "  {\"type\": \"sphere\", \"center\": [-0.7, 0.3, 0.5], \"radius\": 0.3, \"material\": \"g\"},"
-                         "  {\"type\": \"quad\", \"origin\": [-3, 0, -1], \"edge_u\": [2, 0, 0],"
-                         "  \"edge_v\": [0, 2, 0], \"material\": \"m\"},"
-                         "  {\"type\": \"sphere\", \"center\": [1.2, 1.5, -0.5], \"radius\": %.17g, \"material\": \"e\"}],"
-                         " \"lights\": [{\"type\": \"spot\", \"position\": [-1, 2.5, 1], \"direction\": [0.5, -1, -0.3],"
-                         "  \"intensity\": [20, 20, 20], \"cone_deg\": %.17g, \"falloff_deg\": %.17g},"
-                         "  {\"type\": \"quad\", \"origin\": [%.17g, 2.9, %.17g], \"edge_u\": [%.17g, 0, 0],"
-                         "  \"edge_v\": [0, 0, %.17g], \"radiance\": [3, 3, 3]}],"
-                         " \"media\": [{\"bounds\": {\"min\": [-3, 0, -3], \"max\": [3, 3, 3]},"
-                         "  \"sigma_a\": [0.01, 0.01, 0.01], \"sigma_s\": [%.17g, %.17g, %.17g], \"g\": %.17g}],"
-                         " \"integrator\": {\"max_depth\": 6, \"rr_depth\": 3}}",
-                         z[1], z[2], 0.2 * z[2], -0.5 * z[0], -0.5 * z[0], z[0], z[0],
-                         0.1 * dens[b], 0.1 * dens[b], 0.1 * dens[b], gs[a]);
+                snprintf(
+                    json, sizeof json,
+                    "{\"film\": {\"width\": 10, \"height\": 8, \"seed\": 4},"
+                    " \"camera\": {\"eye\": [0, 1, 4], \"look_at\": [0, 0.5, 0], \"fov_deg\": 50},"
+                    " \"materials\": {\"d\": {\"type\": \"diffuse\", \"albedo\": [0.7, 0.7, 0.7]},"
+                    "  \"c\": {\"type\": \"conductor\", \"albedo\": [0.9, 0.9, 0.9], "
+                    "\"roughness\": 0.1},"
+                    "  \"m\": {\"type\": \"conductor\", \"albedo\": [1, 1, 1]},"
+                    "  \"g\": {\"type\": \"dielectric\", \"ior\": 1.5},"
+                    "  \"e\": {\"type\": \"emissive\", \"radiance\": [5, 5, 5]}},"
+                    " \"shapes\": [{\"type\": \"quad\", \"origin\": [-3, 0, -3], \"edge_u\": [6, "
+                    "0, 0],"
+                    "  \"edge_v\": [0, 0, 6], \"material\": \"d\"},"
+                    "  {\"type\": \"sphere\", \"center\": [0.5, 0.5, 0], \"radius\": 0.5, "
+                    "\"material\": \"c\"},"
+                    "  {\"type\": \"sphere\", \"center\": [-0.7, 0.3, 0.5], \"radius\": 0.3, "
+                    "\"material\": \"g\"},"
+                    "  {\"type\": \"quad\", \"origin\": [-3, 0, -1], \"edge_u\": [2, 0, 0],"
+                    "  \"edge_v\": [0, 2, 0], \"material\": \"m\"},"
+                    "  {\"type\": \"sphere\", \"center\": [1.2, 1.5, -0.5], \"radius\": %.17g, "
+                    "\"material\": \"e\"}],"
+                    " \"lights\": [{\"type\": \"spot\", \"position\": [-1, 2.5, 1], \"direction\": "
+                    "[0.5, -1, -0.3],"
+                    "  \"intensity\": [20, 20, 20], \"cone_deg\": %.17g, \"falloff_deg\": %.17g},"
+                    "  {\"type\": \"quad\", \"origin\": [%.17g, 2.9, %.17g], \"edge_u\": [%.17g, "
+                    "0, 0],"
+                    "  \"edge_v\": [0, 0, %.17g], \"radiance\": [3, 3, 3]}],"
+                    " \"media\": [{\"bounds\": {\"min\": [-3, 0, -3], \"max\": [3, 3, 3]},"
+                    "  \"sigma_a\": [0.01, 0.01, 0.01], \"sigma_s\": [%.17g, %.17g, %.17g], \"g\": "
+                    "%.17g}],"
+                    " \"integrator\": {\"max_depth\": 6, \"rr_depth\": 3}}",
+                    z[1], z[2], 0.2 * z[2], -0.5 * z[0], -0.5 * z[0], z[0], z[0], 0.1 * dens[b],
+                    0.1 * dens[b], 0.1 * dens[b], gs[a]);
                 snprintf(label, sizeof label, "g %g, density %g, lights %g/%g/%g", gs[a], dens[b],
                          z[0], z[1], z[2]);
                 xs_tw_t t;

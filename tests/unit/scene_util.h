@@ -54,7 +54,8 @@ static inline xs_stat3_t xs_tw_stats(const xs_tw_t *t, int spp)
 {
     const xs_film_t *f = &t->scene->film;
     double s1[3] = {0}, s2[3] = {0};
-    xs_stat3_t r = {.min = {INFINITY, INFINITY, INFINITY}, .max = {-INFINITY, -INFINITY, -INFINITY}};
+    xs_stat3_t r = {.min = {INFINITY, INFINITY, INFINITY},
+                    .max = {-INFINITY, -INFINITY, -INFINITY}};
     xs_path_stats_t st = {0};
     for (int y = 0; y < f->height; y++)
         for (int x = 0; x < f->width; x++) {

@@ -41,8 +41,12 @@ static const xs_args_opt_t globals[] = {
 };
 
 static xs_args_spec_t spec = {
-    .prog = "xstest run", .synopsis = "FILE [OPTION]...", .opts = table, .more = globals,
-    .more_title = "global flags", .max_pos = 2,
+    .prog = "xstest run",
+    .synopsis = "FILE [OPTION]...",
+    .opts = table,
+    .more = globals,
+    .more_title = "global flags",
+    .max_pos = 2,
 };
 
 static const char *pos[96];
@@ -191,7 +195,8 @@ static void test_errors(void)
     expect_error("-q=1", "", "unknown flag -q=1 (see xstest run --help)");
     expect_error("--max-spp lots", "--max-spp",
                  "--max-spp: must be an integer in 1..65535, got \"lots\"");
-    expect_error("--max-spp 0", "--max-spp", "--max-spp: must be an integer in 1..65535, got \"0\"");
+    expect_error("--max-spp 0", "--max-spp",
+                 "--max-spp: must be an integer in 1..65535, got \"0\"");
     expect_error("--max-spp=2.5", "--max-spp",
                  "--max-spp: must be an integer in 1..65535, got \"2.5\"");
     expect_error("--max-spp 65536", "--max-spp",

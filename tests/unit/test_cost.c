@@ -70,7 +70,7 @@ static int maps_differ(const xs_image_t *a, const xs_image_t *b)
         if (len > 8 && !strcmp(x->name + len - 8, "_seconds"))
             continue;
         bool same = y && x->type == y->type &&
-                    (x->type == XS_ATTR_STRING ? !strcmp(x->s, y->s)
+                    (x->type == XS_ATTR_STRING   ? !strcmp(x->s, y->s)
                      : x->type == XS_ATTR_DOUBLE ? memcmp(&x->d, &y->d, sizeof x->d) == 0
                                                  : x->i == y->i);
         if (!same) {
@@ -138,8 +138,7 @@ static void test_combination(void)
     }
     xs_tw_close(&t);
     /* The combination is affine in the counts, and each operation costs something. */
-    xs_cost_terms_t z = {0}, a = {2, 3, 10, 100, 0}, b = {1, 0, 5, 50, 0},
-                    ab = {3, 3, 15, 150, 0};
+    xs_cost_terms_t z = {0}, a = {2, 3, 10, 100, 0}, b = {1, 0, 5, 50, 0}, ab = {3, 3, 15, 150, 0};
     double c0 = xs_cost_sample_ns(&z);
     XS_CHECK(c0 >= 0);
     XS_CHECK_NEAR(xs_cost_sample_ns(&ab) - c0,
@@ -197,8 +196,8 @@ static void *eval_many(void *arg)
 
 static void test_meter_threads(void)
 {
-    xs_density_t d = {.type = XS_DENSITY_NOISE, .octaves = 2, .frequency = 1, .amplitude = 1,
-                      .offset = 1};
+    xs_density_t d = {
+        .type = XS_DENSITY_NOISE, .octaves = 2, .frequency = 1, .amplitude = 1, .offset = 1};
     xs_density_field_t *f = NULL;
     xs_error_t err = {0};
     XS_CHECK_INT(xs_density_field_new(&d, &f, &err), 0);
@@ -214,7 +213,8 @@ static void test_meter_threads(void)
     xs_work_exited(&b);
     xs_work_diff(&b, &a, &diff);
     XS_CHECK_INT(diff.density, 3000);
-    XS_CHECK_INT(diff.density_q, (uint64_t)3000 * (uint64_t)llround(4 * xs_density_eval_cost_ns(f)));
+    XS_CHECK_INT(diff.density_q,
+                 (uint64_t)3000 * (uint64_t)llround(4 * xs_density_eval_cost_ns(f)));
     /* This thread's own counters were not touched by the others. */
     XS_CHECK_INT(xs_work_here()->density, here0.density);
     xs_density_field_free(f);
@@ -274,8 +274,7 @@ static void test_tiling_cost(void)
     XS_CHECK_INT(info.model, XS_COST_MODEL);
     XS_CHECK_INT(info.samples, total);
     XS_CHECK_INT(info.light_paths, xs_tiling_light_paths(0.5, 10.0, total));
-    XS_CHECK_NEAR(info.light_ns, 3.0 * (double)info.light_paths + 11.0 * XS_LIGHTSUM_SHARES,
-                  1e-6);
+    XS_CHECK_NEAR(info.light_ns, 3.0 * (double)info.light_paths + 11.0 * XS_LIGHTSUM_SHARES, 1e-6);
     bool anchor[W * H] = {0};
     double light = 0;
     for (int s = 0; s < XS_LIGHTSUM_SHARES; s++) {

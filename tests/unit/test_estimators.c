@@ -50,9 +50,9 @@
 #include <string.h>
 
 #include "proto/image.h"
+#include "tests/unit/xs_test.h"
 #include "worker/render.h"
 #include "worker/world.h"
-#include "tests/unit/xs_test.h"
 
 #define REGIONS 4
 #define Z_LIMIT 4.0

@@ -20,9 +20,9 @@
  * made: run it at the commit whose answers are wanted).
  */
 #include <dirent.h>
+#include <stdarg.h>
 #include <stdbool.h>
 #include <stdint.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -505,8 +505,8 @@ int main(void)
         }
         size_t o_n = o_end ? (size_t)(o_end - out.data) - start : out.len - start;
         fprintf(stderr, "golden answers differ at byte %zu\n--- expected:\n%.*s\n--- got:\n%.*s\n",
-                i, (int)(g_n < 4000 ? g_n : 4000), golden + start,
-                (int)(o_n < 4000 ? o_n : 4000), out.data + start);
+                i, (int)(g_n < 4000 ? g_n : 4000), golden + start, (int)(o_n < 4000 ? o_n : 4000),
+                out.data + start);
         rc = 1;
     } else {
         printf("all %zu bytes of answers match the golden corpus\n", out.len);

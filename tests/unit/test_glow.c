@@ -94,7 +94,8 @@ static const char *scene_fmt =
     "{\"film\": {\"width\": 24, \"height\": 18, \"seed\": %d},"
     " \"camera\": {\"eye\": [0, 1.5, 3.8], \"look_at\": [0, 0.8, 0], \"fov_deg\": 60},"
     " \"materials\": {\"w\": {\"type\": \"diffuse\", \"albedo\": [0.7, 0.7, 0.7]},"
-    "  \"p\": {\"type\": \"plastic\", \"albedo\": [0.2, 0.5, 0.3], \"roughness\": 0.3, \"ior\": 1.5},"
+    "  \"p\": {\"type\": \"plastic\", \"albedo\": [0.2, 0.5, 0.3], \"roughness\": 0.3, \"ior\": "
+    "1.5},"
     "  \"m\": {\"type\": \"conductor\", \"albedo\": [0.9, 0.8, 0.6], \"roughness\": 0.5}},"
     " \"shapes\": [{\"type\": \"quad\", \"origin\": [-2, 0, -2], \"edge_u\": [4, 0, 0],"
     "  \"edge_v\": [0, 0, 6], \"material\": \"%s\"},"
@@ -112,8 +113,7 @@ typedef struct glow_case {
 
 static const glow_case_t cases[] = {
     {"point light, homogeneous, diffuse", "w", "w",
-     "{\"type\": \"point\", \"position\": [0.4, 1.6, 0.2], \"intensity\": [%g, 3, 2]}", "",
-     0.6},
+     "{\"type\": \"point\", \"position\": [0.4, 1.6, 0.2], \"intensity\": [%g, 3, 2]}", "", 0.6},
     {"spot, noise fog, plastic floor", "p", "w",
      "{\"type\": \"spot\", \"position\": [1, 2.5, 1], \"direction\": [-0.3, -1, -0.2],"
      " \"intensity\": [%g, 5, 5], \"cone_deg\": 25, \"falloff_deg\": 5}",

@@ -17,9 +17,9 @@ static void test_request_head(void)
 {
     xs_buf_t b = XS_BUF_INIT;
     const char *hdrs[] = {"Authorization: Bearer abc", NULL};
-    XS_CHECK_INT(xs_http_request_head(&b, "GET", "/v1/jobs?state=done", "localhost", hdrs, false,
-                                      0, NULL),
-                 0);
+    XS_CHECK_INT(
+        xs_http_request_head(&b, "GET", "/v1/jobs?state=done", "localhost", hdrs, false, 0, NULL),
+        0);
     XS_CHECK_STR(b.data, "GET /v1/jobs?state=done HTTP/1.1\r\nHost: localhost\r\n"
                          "User-Agent: xsclient\r\nAccept: */*\r\nConnection: close\r\n"
                          "Authorization: Bearer abc\r\n\r\n");
@@ -29,9 +29,8 @@ static void test_request_head(void)
     XS_CHECK_CONTAINS(b.data, "Content-Length: 12\r\nContent-Type: application/json\r\n\r\n");
     xs_buf_reset(&b);
     /* A POST without a body still says it has none; a GET with none says nothing. */
-    XS_CHECK_INT(xs_http_request_head(&b, "POST", "/v1/jobs/j-1/pause", "h:1", NULL, false, 0,
-                                      NULL),
-                 0);
+    XS_CHECK_INT(
+        xs_http_request_head(&b, "POST", "/v1/jobs/j-1/pause", "h:1", NULL, false, 0, NULL), 0);
     XS_CHECK_CONTAINS(b.data, "Content-Length: 0\r\n\r\n");
     XS_CHECK(strstr(b.data, "Content-Type") == NULL);
     xs_buf_reset(&b);
@@ -121,8 +120,7 @@ static void test_streaming(void)
     sink_t s = {XS_BUF_INIT, 0};
     xs_http_answer_t a;
     xs_http_answer_init(&a, 1024, 4, collect, &s); /* the limit is for buffered bodies only */
-    XS_CHECK_INT(feed_all(&a, "HTTP/1.1 200 OK\r\nContent-Length: 11\r\n\r\nhello world", 3,
-                          false),
+    XS_CHECK_INT(feed_all(&a, "HTTP/1.1 200 OK\r\nContent-Length: 11\r\n\r\nhello world", 3, false),
                  0);
     XS_CHECK(a.complete && a.streamed);
     XS_CHECK_STR(s.got.data, "hello world");
@@ -143,8 +141,7 @@ static void test_streaming(void)
     /* The callback stops the answer with its own value, again on every later feed. */
     s.stop_after = 4;
     xs_http_answer_init(&a, 1024, 1024, collect, &s);
-    XS_CHECK_INT(feed_all(&a, "HTTP/1.1 200 OK\r\nContent-Length: 11\r\n\r\nhello world", 2,
-                          false),
+    XS_CHECK_INT(feed_all(&a, "HTTP/1.1 200 OK\r\nContent-Length: 11\r\n\r\nhello world", 2, false),
                  7);
     XS_CHECK(!a.complete);
     XS_CHECK_INT(xs_http_answer_feed(&a, "x", 1), 7);
@@ -156,8 +153,9 @@ static void test_failures(void)
 {
     xs_http_answer_t a;
     xs_http_answer_init(&a, 30, 1024, NULL, NULL); /* field and value bytes count */
-    XS_CHECK_INT(feed_all(&a, "HTTP/1.1 200 OK\r\nX-Padding: aaaaaaaaaaaaaaaaaaaaaaaaaaaaaa\r\n\r\n",
-                          0, false),
+    XS_CHECK_INT(feed_all(&a,
+                          "HTTP/1.1 200 OK\r\nX-Padding: aaaaaaaaaaaaaaaaaaaaaaaaaaaaaa\r\n\r\n", 0,
+                          false),
                  XS_ETOO_LARGE);
     XS_CHECK_STR(a.error, "the answer's headers exceed the limit of 30 bytes");
     xs_http_answer_close(&a);
@@ -170,9 +168,9 @@ static void test_failures(void)
     xs_http_answer_close(&a);
 
     xs_http_answer_init(&a, 1024, 1024, NULL, NULL);
-    XS_CHECK_INT(feed_all(&a, "HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n", 0,
-                          false),
-                 XS_EINVALID_FIELD);
+    XS_CHECK_INT(
+        feed_all(&a, "HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n", 0, false),
+        XS_EINVALID_FIELD);
     XS_CHECK_STR(a.error, "malformed answer: invalid character in chunk size header");
     xs_http_answer_close(&a);
 

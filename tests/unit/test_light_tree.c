@@ -18,9 +18,9 @@
 #include <math.h>
 #include <stdint.h>
 
-#include "worker/light_tree.h"
 #include "tests/unit/scene_util.h"
 #include "tests/unit/xs_test.h"
+#include "worker/light_tree.h"
 
 #define W 24
 #define H 18

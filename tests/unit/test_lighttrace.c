@@ -21,9 +21,9 @@
 #include <math.h>
 
 #include "proto/lightsum.h"
-#include "worker/tile.h"
 #include "tests/unit/scene_util.h"
 #include "tests/unit/xs_test.h"
+#include "worker/tile.h"
 
 /* A whole-frame gold render through the tile path (what xsworker render does). */
 static xs_image_t *render_frame(const char *json, int spp, int threads)
@@ -114,8 +114,8 @@ static double mirror_z(const xs_image_t *img, double *rel)
 
 /* Renders the mirror scene (moved by sh, integrator fields lt) and returns image / closed
  * form - 1 and its z; false if it did not render. */
-static bool mirror_case(const double sh[3], const char *lt, int spp, const char *label,
-                        double *rel, double *z)
+static bool mirror_case(const double sh[3], const char *lt, int spp, const char *label, double *rel,
+                        double *z)
 {
     char json[4096];
     mirror_scene(json, sizeof json, sh[0], sh[1], sh[2], lt);
@@ -138,8 +138,7 @@ static void test_mirror(void)
         if (mirror_case(shifts[k], "\"auto\"", 256, labels[k], &rel, &z))
             XS_CHECK(fabs(z) <= 4 && fabs(rel) <= 0.01);
     /* filter_glossy (biased, opt-in) leaves light-traced paths alone: still the closed form. */
-    if (mirror_case(shifts[0], "\"auto\", \"filter_glossy\": 1", 256, "filter_glossy 1", &rel,
-                    &z))
+    if (mirror_case(shifts[0], "\"auto\", \"filter_glossy\": 1", 256, "filter_glossy 1", &rel, &z))
         XS_CHECK(fabs(z) <= 4 && fabs(rel) <= 0.01);
     /* Without light tracing the mirror's light is missing: far below the closed form. */
     if (mirror_case(shifts[0], "\"off\"", 16, "light tracing off", &rel, &z))
@@ -154,29 +153,34 @@ static void test_mirror(void)
 
 static void glossy_scene(char *buf, size_t n, int seed, const char *lt, double fog_z)
 {
-    snprintf(buf, n,
-             "{\"film\": {\"width\": %d, \"height\": %d, \"seed\": %d},"
-             " \"camera\": {\"eye\": [0, 1.4, 4.5], \"look_at\": [0.3, 0.5, 0], \"fov_deg\": 45},"
-             " \"materials\": {\"floor\": {\"type\": \"diffuse\", \"albedo\": [0.6, 0.55, 0.5]},"
-             "  \"chrome\": {\"type\": \"conductor\", \"albedo\": [0.9, 0.9, 0.9], \"roughness\": 0.15},"
-             "  \"coat\": {\"type\": \"plastic\", \"albedo\": [0.2, 0.4, 0.8], \"roughness\": 0.1},"
-             "  \"lamp\": {\"type\": \"emissive\", \"radiance\": [6, 5, 4]}},"
-             " \"shapes\": [{\"type\": \"quad\", \"origin\": [-4, 0, -4], \"edge_u\": [8, 0, 0],"
-             "  \"edge_v\": [0, 0, 8], \"material\": \"floor\"},"
-             "  {\"type\": \"quad\", \"origin\": [-4, 0, -2], \"edge_u\": [8, 0, 0],"
-             "  \"edge_v\": [0, 4, 0], \"material\": \"floor\"},"
-             "  {\"type\": \"sphere\", \"center\": [0.6, 0.6, 0.3], \"radius\": 0.6, \"material\": \"chrome\"},"
-             "  {\"type\": \"sphere\", \"center\": [-0.8, 0.4, 0.6], \"radius\": 0.4, \"material\": \"coat\"},"
-             "  {\"type\": \"sphere\", \"center\": [1.6, 1.6, -0.5], \"radius\": 0.12, \"material\": \"lamp\"}],"
-             " \"lights\": [{\"type\": \"spot\", \"position\": [-1.2, 3, 1.5], \"direction\": [0.45, -1, -0.3],"
-             "  \"intensity\": [30, 28, 25], \"cone_deg\": 25, \"falloff_deg\": 5},"
-             "  {\"type\": \"point\", \"position\": [1.8, 2.2, 1.8], \"intensity\": [3, 3, 4]},"
-             "  {\"type\": \"quad\", \"origin\": [-0.3, 2.9, -0.3], \"edge_u\": [0.6, 0, 0],"
-             "  \"edge_v\": [0, 0, 0.6], \"radiance\": [4, 4, 4]}],"
-             " \"media\": [{\"bounds\": {\"min\": [-4, 0, -2], \"max\": [4, 4, %g]},"
-             "  \"sigma_a\": [0.01, 0.01, 0.01], \"sigma_s\": [0.12, 0.12, 0.12], \"g\": 0.3}],"
-             " \"integrator\": {\"max_depth\": 4, \"rr_depth\": 2, \"light_tracing\": \"%s\"}}",
-             GW, GH, seed, fog_z, lt);
+    snprintf(
+        buf, n,
+        "{\"film\": {\"width\": %d, \"height\": %d, \"seed\": %d},"
+        " \"camera\": {\"eye\": [0, 1.4, 4.5], \"look_at\": [0.3, 0.5, 0], \"fov_deg\": 45},"
+        " \"materials\": {\"floor\": {\"type\": \"diffuse\", \"albedo\": [0.6, 0.55, 0.5]},"
+        "  \"chrome\": {\"type\": \"conductor\", \"albedo\": [0.9, 0.9, 0.9], \"roughness\": 0.15},"
+        "  \"coat\": {\"type\": \"plastic\", \"albedo\": [0.2, 0.4, 0.8], \"roughness\": 0.1},"
+        "  \"lamp\": {\"type\": \"emissive\", \"radiance\": [6, 5, 4]}},"
+        " \"shapes\": [{\"type\": \"quad\", \"origin\": [-4, 0, -4], \"edge_u\": [8, 0, 0],"
+        "  \"edge_v\": [0, 0, 8], \"material\": \"floor\"},"
+        "  {\"type\": \"quad\", \"origin\": [-4, 0, -2], \"edge_u\": [8, 0, 0],"
+        "  \"edge_v\": [0, 4, 0], \"material\": \"floor\"},"
+        "  {\"type\": \"sphere\", \"center\": [0.6, 0.6, 0.3], \"radius\": 0.6, \"material\": "
+        "\"chrome\"},"
+        "  {\"type\": \"sphere\", \"center\": [-0.8, 0.4, 0.6], \"radius\": 0.4, \"material\": "
+        "\"coat\"},"
+        "  {\"type\": \"sphere\", \"center\": [1.6, 1.6, -0.5], \"radius\": 0.12, \"material\": "
+        "\"lamp\"}],"
+        " \"lights\": [{\"type\": \"spot\", \"position\": [-1.2, 3, 1.5], \"direction\": [0.45, "
+        "-1, -0.3],"
+        "  \"intensity\": [30, 28, 25], \"cone_deg\": 25, \"falloff_deg\": 5},"
+        "  {\"type\": \"point\", \"position\": [1.8, 2.2, 1.8], \"intensity\": [3, 3, 4]},"
+        "  {\"type\": \"quad\", \"origin\": [-0.3, 2.9, -0.3], \"edge_u\": [0.6, 0, 0],"
+        "  \"edge_v\": [0, 0, 0.6], \"radiance\": [4, 4, 4]}],"
+        " \"media\": [{\"bounds\": {\"min\": [-4, 0, -2], \"max\": [4, 4, %g]},"
+        "  \"sigma_a\": [0.01, 0.01, 0.01], \"sigma_s\": [0.12, 0.12, 0.12], \"g\": 0.3}],"
+        " \"integrator\": {\"max_depth\": 4, \"rr_depth\": 2, \"light_tracing\": \"%s\"}}",
+        GW, GH, seed, fog_z, lt);
 }
 
 static void reps(const char *lt, double fog_z, int spp, int seed0, double *mean, double *var)
@@ -213,8 +217,8 @@ static void glossy_unbiased(double fog_z, const char *what)
         sa += am[i];
         sb += bm[i];
     }
-    printf("glossy sphere in fog, %s: light tracing on / off = %.4f, worst region |z| %.2f\n",
-           what, sa / sb, z);
+    printf("glossy sphere in fog, %s: light tracing on / off = %.4f, worst region |z| %.2f\n", what,
+           sa / sb, z);
     XS_CHECK(z <= 5);
     /* The comparison can fail: 5% more light in one of them is caught. */
     for (int i = 0; i < 3 * GW * GH; i++) {

@@ -178,8 +178,8 @@ static void test_same_image(void)
         XS_CHECK(a && b);
         if (a && b) {
             double rel, z = compare(a, b, &rel);
-            printf("  %-30s %-24s vs one cell: worst |z| %.2f, image mean %+.4f\n",
-                   cases[i].name, desc, z, rel);
+            printf("  %-30s %-24s vs one cell: worst |z| %.2f, image mean %+.4f\n", cases[i].name,
+                   desc, z, rel);
             XS_CHECK(z <= 4.0);
         }
         if (a && cases[i].fine_walk) {

@@ -9,9 +9,9 @@
  */
 #include <math.h>
 
-#include "worker/xform.h"
 #include "tests/unit/scene_util.h"
 #include "tests/unit/xs_test.h"
+#include "worker/xform.h"
 
 static const xs_transform_t place = {
     .scale = {1, 1, 1}, .rotate_deg = {37, -61, 113}, .translate = {1e3, -250, 40}};

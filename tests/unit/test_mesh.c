@@ -14,9 +14,9 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "tests/unit/xs_test.h"
 #include "worker/mesh.h"
 #include "worker/vec.h"
-#include "tests/unit/xs_test.h"
 
 static char tmp_dir[256];
 

@@ -16,9 +16,9 @@
 #include <unistd.h>
 
 #include "proto/exr.h"
+#include "tests/unit/xs_test.h"
 #include "worker/cli.h"
 #include "worker/metrics.h"
-#include "tests/unit/xs_test.h"
 
 /* An owned planar RGB image and its view. */
 typedef struct img {
@@ -292,8 +292,8 @@ static void test_monotonic_noise(void)
     for (int k = 0; k < N; k++)
         fprintf(stderr,
                 "  noise %.3f: mse %.3g psnr %.2f ssim %.4f flip %.4f/%.4f vdp %.4f (%.2f%%)\n",
-                amp[k], m[k].mse, m[k].psnr, m[k].ssim, m[k].flip_ldr, m[k].flip_hdr,
-                m[k].vdp_mean, 100 * m[k].vdp_pixels_over_075);
+                amp[k], m[k].mse, m[k].psnr, m[k].ssim, m[k].flip_ldr, m[k].flip_hdr, m[k].vdp_mean,
+                100 * m[k].vdp_pixels_over_075);
     img_free(&base);
 }
 
@@ -324,13 +324,13 @@ static void test_vdp_gratings(void)
     float *pm = malloc(n * sizeof *pm);
     double mean, over;
     XS_CHECK_INT(xs_metric_vdp(&grey.v, &weak.v, NULL, pm, &mean, &over), 0);
-    fprintf(stderr, "  grating 4 cpd contrast 0.001: P > 0.75 on %.3f%%, mean P %.3g\n",
-            100 * over, mean);
+    fprintf(stderr, "  grating 4 cpd contrast 0.001: P > 0.75 on %.3f%%, mean P %.3g\n", 100 * over,
+            mean);
     XS_CHECK(over < 0.01);
     XS_CHECK(map_min(pm, n) >= 0.0 && map_max(pm, n) <= 1.0);
     XS_CHECK_INT(xs_metric_vdp(&grey.v, &strong.v, NULL, pm, &mean, &over), 0);
-    fprintf(stderr, "  grating 4 cpd contrast 0.2:   P > 0.75 on %.3f%%, mean P %.3g\n",
-            100 * over, mean);
+    fprintf(stderr, "  grating 4 cpd contrast 0.2:   P > 0.75 on %.3f%%, mean P %.3g\n", 100 * over,
+            mean);
     XS_CHECK(over > 0.5);
     XS_CHECK(map_min(pm, n) >= 0.0 && map_max(pm, n) <= 1.0);
     /* The mutual masking and the contrast difference are symmetric, so is P here (the CSF's
@@ -344,8 +344,8 @@ static void test_vdp_gratings(void)
     double on_grey, on_mask;
     XS_CHECK_INT(xs_metric_vdp(&grey.v, &c1.v, NULL, NULL, &on_grey, NULL), 0);
     XS_CHECK_INT(xs_metric_vdp(&strong.v, &s1.v, NULL, NULL, &on_mask, NULL), 0);
-    fprintf(stderr, "  contrast step 0.01: mean P %.3g on grey, %.3g on a 0.2 grating\n",
-            on_grey, on_mask);
+    fprintf(stderr, "  contrast step 0.01: mean P %.3g on grey, %.3g on a 0.2 grating\n", on_grey,
+            on_mask);
     XS_CHECK(on_mask < on_grey);
     img_free(&c1);
     img_free(&s1);
@@ -391,8 +391,9 @@ static void test_flip_symmetry(void)
     double h1, h2;
     XS_CHECK_INT(xs_metric_flip_hdr(&dim.v, &hot.v, XS_FLIP_DEFAULT_PPD, NULL, &h1, &i1), 0);
     XS_CHECK_INT(xs_metric_flip_hdr(&hot.v, &dim.v, XS_FLIP_DEFAULT_PPD, NULL, &h2, &i2), 0);
-    fprintf(stderr, "  HDR-FLIP dim->hot %.4f (%d exposures %.2f..%.2f), hot->dim %.4f "
-                    "(%d exposures %.2f..%.2f)\n",
+    fprintf(stderr,
+            "  HDR-FLIP dim->hot %.4f (%d exposures %.2f..%.2f), hot->dim %.4f "
+            "(%d exposures %.2f..%.2f)\n",
             h1, i1.n_exposures, i1.start_exposure, i1.stop_exposure, h2, i2.n_exposures,
             i2.start_exposure, i2.stop_exposure);
     XS_CHECK(fabs(i1.start_exposure - i2.start_exposure) > 1.0);
@@ -551,11 +552,12 @@ static void test_cli(void)
     XS_CHECK_CONTAINS(out, "\"width\":64,\"height\":40}");
 
     /* A noisy pair, with both maps. */
-    char *noisy[] = {"xsworker", "compare", pa, pb, "--json", "--map", map, "--vdp-map", vmap,
-                     NULL};
+    char *noisy[] = {"xsworker", "compare", pa,          pb,   "--json",
+                     "--map",    map,       "--vdp-map", vmap, NULL};
     XS_CHECK_INT(run_cli(out, sizeof out, 9, noisy), 0);
-    const char *keys[] = {"mse", "rmse", "relmse", "psnr", "ssim", "flip_ldr", "flip_hdr",
-                          "flip_pixels_over", "sq_pixels_over", "vdp_pixels_over_075"};
+    const char *keys[] = {
+        "mse",      "rmse",     "relmse",           "psnr",           "ssim",
+        "flip_ldr", "flip_hdr", "flip_pixels_over", "sq_pixels_over", "vdp_pixels_over_075"};
     for (size_t k = 0; k < sizeof keys / sizeof *keys; k++) {
         char key[64];
         snprintf(key, sizeof key, "\"%s\":", keys[k]);
@@ -591,8 +593,7 @@ static void test_cli(void)
     char *absent[] = {"xsworker", "compare", pa, nofile, NULL};
     XS_CHECK_INT(run_cli(out, sizeof out, 4, absent), XS_EXIT_USAGE);
 
-    const char *files[] = {"a.exr", "b.exr", "c.exr", "d.exr", "flip.png", "vdp.png",
-                           "stdout.txt"};
+    const char *files[] = {"a.exr", "b.exr", "c.exr", "d.exr", "flip.png", "vdp.png", "stdout.txt"};
     for (size_t k = 0; k < sizeof files / sizeof *files; k++) {
         char p[600];
         snprintf(p, sizeof p, "%s/%s", tmpdir, files[k]);

@@ -52,16 +52,20 @@ static void run_for(uv_loop_t *loop, uint64_t ms)
 
 static void refuse(xs_store_t *s, int on)
 {
-    XS_CHECK_INT(sqlite3_exec(xs_store_sqlite(s), on ? "PRAGMA query_only = ON"
-                                                     : "PRAGMA query_only = OFF",
-                              0, 0, 0),
+    XS_CHECK_INT(sqlite3_exec(xs_store_sqlite(s),
+                              on ? "PRAGMA query_only = ON" : "PRAGMA query_only = OFF", 0, 0, 0),
                  SQLITE_OK);
 }
 
 static int64_t rendering_job(xs_store_t *s)
 {
-    xs_store_job_t in = {.mode = "gold", .op = "add", .max_spp = 1, .min_spp = 1, .width = 4,
-                         .height = 4, .job_json = "{}"};
+    xs_store_job_t in = {.mode = "gold",
+                         .op = "add",
+                         .max_spp = 1,
+                         .min_spp = 1,
+                         .width = 4,
+                         .height = 4,
+                         .job_json = "{}"};
     int64_t id = 0;
     XS_CHECK_INT(xs_store_job_insert(s, &in, 0, &id, NULL), 0);
     XS_CHECK_INT(xs_store_job_set_state(s, id, XS_JOB_RENDERING, NULL, NULL), 0);

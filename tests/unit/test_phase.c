@@ -3,17 +3,16 @@
  * analytic CDF, the mean cosine equal to g, the sampled pdf equal to the evaluated one, and
  * normalisation of the evaluated phase function by quadrature.
  */
+#include "tests/unit/xs_test.h"
 #include "worker/phase.h"
 #include "worker/rng.h"
-#include "tests/unit/xs_test.h"
 
 /* P(cos <= x) for HG. */
 static double hg_cdf(double g, double x)
 {
     if (fabs(g) < 1e-4)
         return 0.5 * (x + 1.0);
-    return (1.0 - g * g) / (2.0 * g) *
-           (1.0 / sqrt(1.0 + g * g - 2.0 * g * x) - 1.0 / (1.0 + g));
+    return (1.0 - g * g) / (2.0 * g) * (1.0 / sqrt(1.0 + g * g - 2.0 * g * x) - 1.0 / (1.0 + g));
 }
 
 static void chi_square_case(double g)

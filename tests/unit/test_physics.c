@@ -72,8 +72,8 @@ static void test_slab_tracking(void)
     for (int i = 0; i < n; i++) {
         xs_sampler_t smp;
         xs_sampler_init(&smp, xs_rng_key(11, 9, (uint32_t)i, 0, 0));
-        xs_v3 T = xs_media_transmittance(&t.world->media, xs_v3_make(0, 0, 5),
-                                         xs_v3_make(0, 0, -1), INFINITY, &smp);
+        xs_v3 T = xs_media_transmittance(&t.world->media, xs_v3_make(0, 0, 5), xs_v3_make(0, 0, -1),
+                                         INFINITY, &smp);
         s1 += T.y;
         s2 += T.y * T.y;
     }
@@ -140,7 +140,8 @@ static void test_marching_error_bound(void)
              "{\"film\": {\"width\": 2, \"height\": 2},"
              " \"camera\": {\"eye\": [0, 5, 0], \"look_at\": [0, 0, 0], \"up\": [0, 0, 1],"
              " \"fov_deg\": 1}, \"media\": [%s],"
-             " \"integrator\": {\"method\": \"marching\", \"step\": 0.1}}", medium);
+             " \"integrator\": {\"method\": \"marching\", \"step\": 0.1}}",
+             medium);
     xs_tw_t t;
     XS_CHECK(xs_tw_open(&t, buf) == 0);
     if (!t.world)
@@ -187,20 +188,20 @@ static void test_furnace_media(void)
     for (int i = 0; i < 3; i++) {
         furnace_case("{\"type\": \"constant\", \"value\": 1}", gs[i], "homogeneous");
         furnace_case("{\"type\": \"noise\", \"octaves\": 3, \"frequency\": 1.5, \"amplitude\": 1,"
-                     " \"offset\": 0.5, \"seed\": 4}", gs[i], "noise");
+                     " \"offset\": 0.5, \"seed\": 4}",
+                     gs[i], "noise");
     }
 }
 
 static void test_furnace_sphere(void)
 {
-    const char *js =
-        "{\"film\": {\"width\": 12, \"height\": 12},"
-        " \"camera\": {\"eye\": [0, 0, 4], \"look_at\": [0, 0, 0], \"fov_deg\": 30},"
-        " \"materials\": {\"white\": {\"type\": \"diffuse\", \"albedo\": [1, 1, 1]}},"
-        " \"shapes\": [{\"type\": \"sphere\", \"center\": [0, 0, 0], \"radius\": 1,"
-        "   \"material\": \"white\"}],"
-        " \"lights\": [{\"type\": \"environment\", \"radiance\": [1, 1, 1]}],"
-        " \"integrator\": {\"max_depth\": 1000, \"rr_depth\": 1000}}";
+    const char *js = "{\"film\": {\"width\": 12, \"height\": 12},"
+                     " \"camera\": {\"eye\": [0, 0, 4], \"look_at\": [0, 0, 0], \"fov_deg\": 30},"
+                     " \"materials\": {\"white\": {\"type\": \"diffuse\", \"albedo\": [1, 1, 1]}},"
+                     " \"shapes\": [{\"type\": \"sphere\", \"center\": [0, 0, 0], \"radius\": 1,"
+                     "   \"material\": \"white\"}],"
+                     " \"lights\": [{\"type\": \"environment\", \"radiance\": [1, 1, 1]}],"
+                     " \"integrator\": {\"max_depth\": 1000, \"rr_depth\": 1000}}";
     xs_tw_t t;
     XS_CHECK(xs_tw_open(&t, js) == 0);
     if (!t.world)

@@ -5,9 +5,9 @@
  * same maps bit for bit as a fresh prepass, without primary rays; and maps made for another
  * camera, film or geometry are refused.
  */
-#include "worker/prepass.h"
 #include "tests/unit/scene_util.h"
 #include "tests/unit/xs_test.h"
+#include "worker/prepass.h"
 
 static xs_image_t *prepass(const xs_tw_t *t, const xs_image_t *reuse, xs_prepass_stats_t *st)
 {
@@ -175,8 +175,8 @@ static void test_reuse_depth(void)
         XS_CHECK(channel_diff(ma, mb) > 0); /* the medium change did change the maps */
         XS_CHECK_INT(sc.primary_rays, 0);
         XS_CHECK(sb.primary_rays > 0);
-        fprintf(stderr, "prepass fresh %.4f s (depth+snapshot %.4f s), reused %.4f s\n",
-                sb.t_total, sb.t_snapshot, sc.t_total);
+        fprintf(stderr, "prepass fresh %.4f s (depth+snapshot %.4f s), reused %.4f s\n", sb.t_total,
+                sb.t_snapshot, sc.t_total);
     }
     xs_image_free(mc);
     /* Another camera, another geometry: refused with a clear error. */

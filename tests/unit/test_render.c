@@ -21,7 +21,8 @@ static const char *SCENE =
     "   \"edge_v\": [0, 0, 8], \"material\": \"floor\"},"
     "  {\"type\": \"sphere\", \"center\": [-1.2, 0.5, 0], \"radius\": 0.5, \"material\": \"gold\"},"
     "  {\"type\": \"sphere\", \"center\": [0, 0.5, 0.5], \"radius\": 0.5, \"material\": \"glass\"},"
-    "  {\"type\": \"sphere\", \"center\": [1.2, 0.5, 0], \"radius\": 0.5, \"material\": \"plastic\"},"
+    "  {\"type\": \"sphere\", \"center\": [1.2, 0.5, 0], \"radius\": 0.5, \"material\": "
+    "\"plastic\"},"
     "  {\"type\": \"sphere\", \"center\": [0, 1.6, -1], \"radius\": 0.3, \"material\": \"mirror\"},"
     "  {\"type\": \"sphere\", \"center\": [2, 2, -2], \"radius\": 0.2, \"material\": \"lamp\"}],"
     " \"lights\": [{\"type\": \"point\", \"position\": [1, 3, 1], \"intensity\": [10, 10, 10]},"
@@ -54,7 +55,12 @@ static void render_rect(const xs_tw_t *t, xs_image_t *img, int x0, int y0, int x
 {
     /* The camera paths' part only: a whole frame would also get light tracing's shares, which
      * tiles carry apart (test_lighttrace.c checks those bits). */
-    xs_render_opts_t o = {.x0 = x0, .y0 = y0, .x1 = x1, .y1 = y1, .threads = threads, .spp = spp,
+    xs_render_opts_t o = {.x0 = x0,
+                          .y0 = y0,
+                          .x1 = x1,
+                          .y1 = y1,
+                          .threads = threads,
+                          .spp = spp,
                           .camera_only = true};
     xs_error_t err = {0};
     XS_CHECK_INT(xs_render(t->world, &o, img, NULL, &err), 0);
@@ -94,8 +100,8 @@ static void test_tiles_and_threads(void)
     XS_CHECK(mean > 0.01);
     XS_CHECK(sum2 / xs_image_pixels(full) - mean * mean > 1e-6);
 
-    const int tiles[][4] = {{0, 0, 11, 7}, {11, 0, 37, 7}, {0, 7, 5, 23}, {5, 7, 36, 23},
-                            {36, 7, 37, 23}};
+    const int tiles[][4] = {
+        {0, 0, 11, 7}, {11, 0, 37, 7}, {0, 7, 5, 23}, {5, 7, 36, 23}, {36, 7, 37, 23}};
     for (size_t i = 0; i < sizeof tiles / sizeof *tiles; i++) {
         const int *r = tiles[i];
         xs_image_t *tile = new_target(s, r[0], r[1], r[2], r[3]);

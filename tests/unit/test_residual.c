@@ -12,9 +12,9 @@
  */
 #include <math.h>
 
-#include "worker/residual.h"
 #include "tests/unit/scene_util.h"
 #include "tests/unit/xs_test.h"
+#include "worker/residual.h"
 
 #define QUAD_STEPS 400000
 
@@ -173,23 +173,23 @@ static void check_bounds(const char *name, const char *media)
 }
 
 #define NOISE                                                                                      \
-    "{\"bounds\": {\"min\": [-4, 0, -4], \"max\": [4, 3, 4]}, \"sigma_a\": [0.05, 0.05, 0.05],"   \
+    "{\"bounds\": {\"min\": [-4, 0, -4], \"max\": [4, 3, 4]}, \"sigma_a\": [0.05, 0.05, 0.05],"    \
     " \"sigma_s\": [0.3, 0.3, 0.3], \"density\": {\"type\": \"noise\", \"octaves\": 4,"            \
     " \"frequency\": 0.7, \"amplitude\": 1.0, \"offset\": 0.4, \"seed\": 3}}"
 #define BLOBS                                                                                      \
-    "{\"sigma_a\": [0.1, 0.2, 0.3], \"sigma_s\": [0.5, 0.4, 0.2], \"density\": {\"type\":"        \
-    " \"blobs\", \"blobs\": [{\"center\": [0.5, 1, 0], \"radius\": 1.2, \"density\": 1.5},"       \
+    "{\"sigma_a\": [0.1, 0.2, 0.3], \"sigma_s\": [0.5, 0.4, 0.2], \"density\": {\"type\":"         \
+    " \"blobs\", \"blobs\": [{\"center\": [0.5, 1, 0], \"radius\": 1.2, \"density\": 1.5},"        \
     " {\"center\": [-1, 1.5, 0.5], \"radius\": 0.8, \"density\": 1}]}}"
 #define HEIGHT                                                                                     \
-    "{\"bounds\": {\"min\": [-6, 0, -4], \"max\": [6, 4, 4]}, \"sigma_a\": [0.02, 0.02, 0.02],"   \
+    "{\"bounds\": {\"min\": [-6, 0, -4], \"max\": [6, 4, 4]}, \"sigma_a\": [0.02, 0.02, 0.02],"    \
     " \"sigma_s\": [0.2, 0.3, 0.4], \"density\": {\"type\": \"height_exp\", \"base\": 1.0,"        \
     " \"falloff\": 0.7, \"y0\": 0}}"
 #define RAMP                                                                                       \
-    "{\"bounds\": {\"min\": [-6, 0, -4], \"max\": [6, 4, 4]}, \"sigma_a\": [0.1, 0.1, 0.1],"      \
+    "{\"bounds\": {\"min\": [-6, 0, -4], \"max\": [6, 4, 4]}, \"sigma_a\": [0.1, 0.1, 0.1],"       \
     " \"sigma_s\": [0.2, 0.2, 0.2], \"density\": {\"type\": \"linear\", \"offset\": 0.3,"          \
     " \"gradient\": [0.25, -0.1, 0.05]}}"
 #define MOVED_NOISE                                                                                \
-    "{\"bounds\": {\"min\": [-2, -1, -2], \"max\": [2, 1, 2]}, \"sigma_a\": [0.05, 0.1, 0.05],"   \
+    "{\"bounds\": {\"min\": [-2, -1, -2], \"max\": [2, 1, 2]}, \"sigma_a\": [0.05, 0.1, 0.05],"    \
     " \"sigma_s\": [0.6, 0.6, 0.6], \"density\": {\"type\": \"noise\", \"octaves\": 3,"            \
     " \"frequency\": 1.1, \"amplitude\": 0.8, \"offset\": 0.6, \"seed\": 9},"                      \
     " \"transform\": {\"scale\": 1.5, \"rotate_deg\": [20, 35, -10], \"translate\": [0, 1.2, 0]}}"

@@ -18,10 +18,10 @@
 
 #include "proto/exr.h"
 #include "proto/png.h"
+#include "tests/unit/xs_test.h"
 #include "worker/cli.h"
 #include "worker/saliency.h"
 #include "worker/saliency_internal.h"
-#include "tests/unit/xs_test.h"
 
 /* ---- Synthetic pictures. ------------------------------------------------------------------ */
 

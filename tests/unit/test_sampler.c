@@ -4,11 +4,10 @@
  * across pairs and pixels, and a lower-variance estimate of a smooth integral than
  * independent samples; a sampler without a sequence draws exactly as xs_sample_1d.
  */
-#include "worker/rng.h"
 #include "tests/unit/xs_test.h"
+#include "worker/rng.h"
 
-static double dim_value(uint64_t seed, uint32_t x, uint32_t y, uint32_t i, int vertex,
-                        uint32_t off)
+static double dim_value(uint64_t seed, uint32_t x, uint32_t y, uint32_t i, int vertex, uint32_t off)
 {
     xs_sampler_t s;
     xs_sampler_init_pixel(&s, seed, 0, x, y, i);
@@ -70,8 +69,8 @@ static int net_ok(const double *u, const double *v, int m)
 
 static void test_nets(void)
 {
-    static const uint32_t pairs[][2] = {{0, 0}, {XS_DIM_EQUI, 0}, {XS_DIM_NEE_UV, 1},
-                                        {XS_DIM_DIR, 3}, {XS_DIM_FLIGHT_CHANNEL, 5}};
+    static const uint32_t pairs[][2] = {
+        {0, 0}, {XS_DIM_EQUI, 0}, {XS_DIM_NEE_UV, 1}, {XS_DIM_DIR, 3}, {XS_DIM_FLIGHT_CHANNEL, 5}};
     for (size_t p = 0; p < sizeof pairs / sizeof *pairs; p++)
         for (uint32_t px = 0; px < 6; px++)
             for (int m = 1; m <= 8; m++) {
@@ -93,7 +92,8 @@ static void test_uniform_independent(void)
     double s1 = 0, s2 = 0, cross = 0, cross_stream = 0;
     for (int k = 0; k < n; k++) {
         xs_sampler_t s;
-        xs_sampler_init_pixel(&s, 9, 0, (uint32_t)(k % 641), (uint32_t)(k / 641), (uint32_t)(k % 7));
+        xs_sampler_init_pixel(&s, 9, 0, (uint32_t)(k % 641), (uint32_t)(k / 641),
+                              (uint32_t)(k % 7));
         xs_sampler_at_vertex(&s, 0);
         double a = xs_sample_dim(&s, XS_DIM_NEE_UV), b = xs_sample_dim(&s, XS_DIM_DIR);
         double c = xs_sample_1d(&s);

@@ -2,14 +2,15 @@
  * The worker protocol's assignment lines (worker/serve_proto.h): valid lines with and without
  * "attempt", unknown keys ignored, and every malformed or out-of-range line refused.
  */
-#include "worker/serve_proto.h"
 #include "tests/unit/xs_test.h"
+#include "worker/serve_proto.h"
 
 static void test_valid(void)
 {
     int tile = -1, rect[4] = {0}, attempt = -1;
     XS_CHECK_INT(xs_serve_parse_assignment("{\"tile\":3,\"rect\":[1,2,30,40],\"attempt\":2}\n",
-                                           &tile, rect, &attempt), 0);
+                                           &tile, rect, &attempt),
+                 0);
     XS_CHECK_INT(tile, 3);
     XS_CHECK_INT(rect[0], 1);
     XS_CHECK_INT(rect[1], 2);
@@ -17,7 +18,8 @@ static void test_valid(void)
     XS_CHECK_INT(rect[3], 40);
     XS_CHECK_INT(attempt, 2);
     XS_CHECK_INT(xs_serve_parse_assignment("{\"rect\":[0,0,8,8],\"tile\":0,\"x\":\"y\"}", &tile,
-                                           rect, &attempt), 0);
+                                           rect, &attempt),
+                 0);
     XS_CHECK_INT(tile, 0);
     XS_CHECK_INT(attempt, 1); /* absent: the first attempt */
 }

@@ -46,8 +46,8 @@ static void test_task_limits(void)
     fputs("#!/bin/sh\ncat /proc/self/limits\ntrap -p XFSZ 2>/dev/null\n", w);
     fclose(w);
     chmod(worker, 0755);
-    xs_slurm_limits_t lim = {.as_bytes = (size_t)3 << 30, .fsize_bytes = 5u << 20,
-                             .cpu_seconds = 600.7, .nofile = 77};
+    xs_slurm_limits_t lim = {
+        .as_bytes = (size_t)3 << 30, .fsize_bytes = 5u << 20, .cpu_seconds = 600.7, .nofile = 77};
     char *script = xs_slurm_task_script(worker, "/j", "/s", 1, "j", &lim);
     XS_CHECK(script != NULL);
     FILE *t = script ? fopen(task, "w") : NULL;
@@ -167,12 +167,13 @@ int main(void)
                                        "/j/slurm/tiles.tsv --tile 5\nrc 0\n"},
                                  {"2", "serve --job /j --scene-root /s --threads 1 --tiles "
                                        "/j/slurm/tiles.tsv --tile 11\nrc 0\n"},
-                                 {"3", "rc 2\n"}, {"", "rc 2\n"}};
+                                 {"3", "rc 2\n"},
+                                 {"", "rc 2\n"}};
         for (size_t i = 0; i < sizeof runs / sizeof *runs; i++) {
             char cmd[200], out[300] = "";
             snprintf(cmd, sizeof cmd,
-                     "SLURM_ARRAY_TASK_ID=%s sh %s 5 9 11 2>/dev/null; echo \"rc $?\"",
-                     runs[i][0], path);
+                     "SLURM_ARRAY_TASK_ID=%s sh %s 5 9 11 2>/dev/null; echo \"rc $?\"", runs[i][0],
+                     path);
             FILE *p = popen(cmd, "r");
             size_t got = p ? fread(out, 1, sizeof out - 1, p) : 0;
             out[got] = 0;
@@ -189,7 +190,8 @@ int main(void)
     XS_CHECK_STR(table, "# tile x0 y0 x1 y1 (written by xsd)\n0 0 0 16 8\n1 16 0 32 8\n");
     free(table);
     XS_CHECK_INT(xs_slurm_parse_max_array("Configuration data as of x\nMaxArraySize            = "
-                                          "1001\nMaxJobCount = 10000\n"), 1001);
+                                          "1001\nMaxJobCount = 10000\n"),
+                 1001);
     XS_CHECK_INT(xs_slurm_parse_max_array("MaxArraySize=4"), 4);
     XS_CHECK_INT(xs_slurm_parse_max_array("MaxArraySizeX = 4\nMaxJobCount = 9\n"), -1);
     XS_CHECK_INT(xs_slurm_parse_max_array("MaxArraySize = lots\n"), -1);

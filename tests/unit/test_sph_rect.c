@@ -6,9 +6,9 @@
  */
 #include <math.h>
 
+#include "tests/unit/xs_test.h"
 #include "worker/rng.h"
 #include "worker/sph_rect.h"
-#include "tests/unit/xs_test.h"
 
 static double quad_solid(xs_v3 c, xs_v3 eu, xs_v3 ev, xs_v3 o)
 {
@@ -17,8 +17,8 @@ static double quad_solid(xs_v3 c, xs_v3 eu, xs_v3 ev, xs_v3 o)
     double area = xs_v3_len(xs_v3_cross(eu, ev)), sum = 0;
     for (int j = 0; j < n; j++)
         for (int i = 0; i < n; i++) {
-            xs_v3 p = xs_v3_add(c, xs_v3_add(xs_v3_scale(eu, (i + 0.5) / n),
-                                             xs_v3_scale(ev, (j + 0.5) / n)));
+            xs_v3 p = xs_v3_add(
+                c, xs_v3_add(xs_v3_scale(eu, (i + 0.5) / n), xs_v3_scale(ev, (j + 0.5) / n)));
             xs_v3 d = xs_v3_sub(p, o);
             double r2 = xs_v3_dot(d, d);
             sum += fabs(xs_v3_dot(d, nz)) / (r2 * sqrt(r2));
@@ -33,11 +33,11 @@ typedef struct rcase {
 static void test_cases(void)
 {
     const rcase_t cases[] = {
-        {{-0.5, 3.99, -0.5}, {1, 0, 0}, {0, 0, 1}, {0.2, 0.5, 0.1}},    /* ceiling panel */
-        {{-0.5, 3.99, -0.5}, {1, 0, 0}, {0, 0, 1}, {3, 3.5, -2}},       /* grazing, off to the side */
-        {{0, 0, 0}, {0, 2, 0}, {0, 0, 0.5}, {0.05, 1, 0.2}},            /* very close: nearly 2 pi */
-        {{1, 1, 1}, {0.3, 0.3, 0}, {-0.2, 0.2, 0.4}, {1.2, 0.4, 1.5}},  /* tilted, below */
-        {{1, 1, 1}, {0.3, 0.3, 0}, {-0.2, 0.2, 0.4}, {0.5, 2, 1.3}},    /* the other side */
+        {{-0.5, 3.99, -0.5}, {1, 0, 0}, {0, 0, 1}, {0.2, 0.5, 0.1}}, /* ceiling panel */
+        {{-0.5, 3.99, -0.5}, {1, 0, 0}, {0, 0, 1}, {3, 3.5, -2}},    /* grazing, off to the side */
+        {{0, 0, 0}, {0, 2, 0}, {0, 0, 0.5}, {0.05, 1, 0.2}},         /* very close: nearly 2 pi */
+        {{1, 1, 1}, {0.3, 0.3, 0}, {-0.2, 0.2, 0.4}, {1.2, 0.4, 1.5}}, /* tilted, below */
+        {{1, 1, 1}, {0.3, 0.3, 0}, {-0.2, 0.2, 0.4}, {0.5, 2, 1.3}},   /* the other side */
     };
     for (size_t k = 0; k < sizeof cases / sizeof *cases; k++) {
         const rcase_t *c = &cases[k];
@@ -50,7 +50,8 @@ static void test_cases(void)
         xs_v3 hu = xs_v3_scale(c->eu, 0.5), hv = xs_v3_scale(c->ev, 0.5);
         double sq[4];
         for (int q = 0; q < 4; q++) {
-            xs_v3 qc = xs_v3_add(c->corner, xs_v3_add(xs_v3_scale(hu, q & 1), xs_v3_scale(hv, q >> 1)));
+            xs_v3 qc =
+                xs_v3_add(c->corner, xs_v3_add(xs_v3_scale(hu, q & 1), xs_v3_scale(hv, q >> 1)));
             xs_sph_rect_t rq;
             sq[q] = xs_sph_rect_init(&rq, qc, hu, hv, c->o) ? rq.S : quad_solid(qc, hu, hv, c->o);
         }
@@ -85,11 +86,11 @@ static void test_cases(void)
 static void test_far_declined(void)
 {
     xs_sph_rect_t r;
-    XS_CHECK(!xs_sph_rect_init(&r, xs_v3_make(100, 0, 0), xs_v3_make(1, 0, 0),
-                               xs_v3_make(0, 1, 0), xs_v3_make(0, 0, 5)));
+    XS_CHECK(!xs_sph_rect_init(&r, xs_v3_make(100, 0, 0), xs_v3_make(1, 0, 0), xs_v3_make(0, 1, 0),
+                               xs_v3_make(0, 0, 5)));
     /* In its plane: no solid angle. */
-    XS_CHECK(!xs_sph_rect_init(&r, xs_v3_make(0, 0, 0), xs_v3_make(1, 0, 0),
-                               xs_v3_make(0, 1, 0), xs_v3_make(2, 0.5, 0)));
+    XS_CHECK(!xs_sph_rect_init(&r, xs_v3_make(0, 0, 0), xs_v3_make(1, 0, 0), xs_v3_make(0, 1, 0),
+                               xs_v3_make(2, 0.5, 0)));
 }
 
 int main(void)

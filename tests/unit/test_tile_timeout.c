@@ -17,8 +17,14 @@
 
 static xs_farm_tile_t tile(int w, int h, double cost, int state, double seconds, int attempts)
 {
-    return (xs_farm_tile_t){.x0 = 0, .y0 = 0, .x1 = w, .y1 = h, .cost = cost, .state = state,
-                            .seconds = seconds, .attempts = attempts};
+    return (xs_farm_tile_t){.x0 = 0,
+                            .y0 = 0,
+                            .x1 = w,
+                            .y1 = h,
+                            .cost = cost,
+                            .state = state,
+                            .seconds = seconds,
+                            .attempts = attempts};
 }
 
 static void test_timeouts(void)

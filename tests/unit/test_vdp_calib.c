@@ -29,8 +29,8 @@
 #include <stdint.h>
 #include <stdlib.h>
 
-#include "worker/metrics.h"
 #include "tests/unit/xs_test.h"
+#include "worker/metrics.h"
 
 /* ---- Daly's CSF and masking, restated from [D93] for the hand computations ---- */
 
@@ -95,15 +95,16 @@ static img_t grating(double a)
     img_t m = img_make(GW, GH);
     for (int y = 0; y < GH; y++)
         for (int x = 0; x < GW; x++)
-            m.c[(size_t)y * GW + (size_t)x] = (float)(0.5 * (1.0 + a * sin(2.0 * M_PI * x / PERIOD)));
+            m.c[(size_t)y * GW + (size_t)x] =
+                (float)(0.5 * (1.0 + a * sin(2.0 * M_PI * x / PERIOD)));
     return m;
 }
 
 typedef struct calib {
     double ppd;
-    double lum;     /* display luminance of linear 0.5 */
-    double to_lum;  /* luminance contrast per unit of linear amplitude a */
-    double s;       /* Daly's CSF at the grating's frequency */
+    double lum;    /* display luminance of linear 0.5 */
+    double to_lum; /* luminance contrast per unit of linear amplitude a */
+    double s;      /* Daly's CSF at the grating's frequency */
 } calib_t;
 
 static calib_t calib_make(int w, int h)
@@ -131,8 +132,7 @@ static void predict(double k, double mk, double *pmax, double *pmean)
     }
 }
 
-static void measure(const img_t *ref, const img_t *test, double *pmax, double *pmean,
-                    double *over)
+static void measure(const img_t *ref, const img_t *test, double *pmax, double *pmean, double *over)
 {
     size_t n = (size_t)ref->w * (size_t)ref->h;
     float *map = malloc(n * sizeof *map);
@@ -150,8 +150,8 @@ static void test_threshold_grating(void)
 {
     calib_t c = calib_make(GW, GH);
     double ct = 1.0 / c.s; /* luminance contrast at threshold */
-    fprintf(stderr, "  %.2f cpd, %.1f cd/m^2: S = %.1f, threshold contrast %.5f\n",
-            c.ppd / PERIOD, c.lum, c.s, ct);
+    fprintf(stderr, "  %.2f cpd, %.1f cd/m^2: S = %.1f, threshold contrast %.5f\n", c.ppd / PERIOD,
+            c.lum, c.s, ct);
     /* Daly's CSF near its peak at ~50 cd/m^2 is a little above 200 (P = 250 times S1's peak). */
     XS_CHECK(c.s > 180.0 && c.s < 260.0);
     img_t grey = grating(0.0);
@@ -161,8 +161,10 @@ static void test_threshold_grating(void)
         double pmax, pmean, over, emax, emean;
         measure(&grey, &t, &pmax, &pmean, &over);
         predict(ks[i], 0.0, &emax, &emean);
-        fprintf(stderr, "  %.1f x threshold: max P %.4f (predicted %.4f), mean P %.4f (%.4f), "
-                        "P > 0.75 on %.1f%%\n", ks[i], pmax, emax, pmean, emean, 100 * over);
+        fprintf(stderr,
+                "  %.1f x threshold: max P %.4f (predicted %.4f), mean P %.4f (%.4f), "
+                "P > 0.75 on %.1f%%\n",
+                ks[i], pmax, emax, pmean, emean, 100 * over);
         XS_CHECK_NEAR(pmax, emax, 0.03 + 0.05 * emax * (1.0 - emax));
         XS_CHECK_NEAR(pmean, emean, 0.03);
         /* Pixels over 0.75: the phases with |sin| of 0.866 and 1 cross once k >= 1.5, those of
@@ -188,8 +190,9 @@ static void test_masking(void)
     measure(&mask, &inc, &pmax, &pmean, &over);
     predict(k, mk, &emax, &emean);
     measure(&grey, &alone, &gmax, &gmean, &gover);
-    fprintf(stderr, "  increment of 4 thresholds: on grey max P %.4f, on a 12-threshold masker "
-                    "max P %.4f (predicted %.4f), mean P %.4f (%.4f)\n",
+    fprintf(stderr,
+            "  increment of 4 thresholds: on grey max P %.4f, on a 12-threshold masker "
+            "max P %.4f (predicted %.4f), mean P %.4f (%.4f)\n",
             gmax, pmax, emax, pmean, emean);
     XS_CHECK(gmax > 0.999);
     XS_CHECK(gover > 0.8);

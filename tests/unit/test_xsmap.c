@@ -3,9 +3,9 @@
  * xs with weights (1,0) and (0,1), gold as max_spp everywhere, the mul operator, and
  * xs-adaptive spending exactly the stated budget within its caps.
  */
-#include "worker/rng.h"
 #include "proto/xsmap.h"
 #include "tests/unit/xs_test.h"
+#include "worker/rng.h"
 
 static void test_formula(void)
 {
@@ -49,8 +49,8 @@ static void test_modes(void)
     } eq[] = {{XS_MODE_X, 1, 0}, {XS_MODE_S, 0, 1}};
     for (int k = 0; k < 2; k++) {
         xs_sampling_t m = {.mode = eq[k].mode, .max_spp = 16, .min_spp = 1, .wx = 0.5, .ws = 0.5};
-        xs_sampling_t w = {.mode = XS_MODE_XS, .max_spp = 16, .min_spp = 1, .wx = eq[k].wx,
-                           .ws = eq[k].ws};
+        xs_sampling_t w = {
+            .mode = XS_MODE_XS, .max_spp = 16, .min_spp = 1, .wx = eq[k].wx, .ws = eq[k].ws};
         xs_spp_map(&m, X, S, N, xs1, a);
         xs_spp_map(&w, X, S, N, xs2, b);
         XS_CHECK(memcmp(a, b, sizeof a) == 0);

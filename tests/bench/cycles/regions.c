@@ -62,10 +62,9 @@ static double px(const img_t *m, int c, int x, int y)
 
 static int same_size(const img_t *a, const img_t *b, const char *what)
 {
-    if (a->im->width != b->im->width || a->im->height != b->im->height || a->im->x0 ||
-        a->im->y0 || b->im->x0 || b->im->y0 || a->im->x1 != a->im->width ||
-        b->im->x1 != b->im->width || a->im->y1 != a->im->height ||
-        b->im->y1 != b->im->height) {
+    if (a->im->width != b->im->width || a->im->height != b->im->height || a->im->x0 || a->im->y0 ||
+        b->im->x0 || b->im->y0 || a->im->x1 != a->im->width || b->im->x1 != b->im->width ||
+        a->im->y1 != a->im->height || b->im->y1 != b->im->height) {
         fprintf(stderr, "regions: %s: image sizes or data windows differ\n", what);
         return -1;
     }
@@ -232,7 +231,8 @@ int main(int argc, char **argv)
         printf("maxdev %.4f maxse %.4f outside %d relmse %.3g\n", maxdev, maxse, outside, rm);
     else
         printf("max |ratio-1| %.4f, max SE %.4f, regions outside 1%% and 3 SE: %d of %d, "
-               "relMSE %.3g\n", maxdev, maxse, outside, 3 * grid * grid, rm);
+               "relMSE %.3g\n",
+               maxdev, maxse, outside, 3 * grid * grid, rm);
     xs_image_free(r.im);
     xs_image_free(t.im);
     if (r2)
