@@ -8,7 +8,7 @@ packages=(
     libembree-dev libopenexr-dev libuv1-dev libcjson-dev libhttp-parser-dev
     libsqlite3-dev libpng-dev libassimp-dev libfftw3-dev libnanovdb-dev
     libopenvdb-tools libnanovdb-tools
-    clang libclang-rt-14-dev
+    clang libclang-rt-14-dev clang-format
     sqlite3 curl python3 gnuplot-nox wrk
     systemd
     slurm-wlm munge

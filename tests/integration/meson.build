@@ -12,6 +12,10 @@ foreach name : ['test_cli_render', 'test_cli_errors', 'test_cli_prepass', 'test_
     env : integration_env, depends : [xsworker, exrtool])
 endforeach
 
+# The sources as .clang-format formats them.
+test('test_format', find_program('test_format.sh'), suite : 'integration', timeout : 300,
+  env : integration_env)
+
 test('test_client', find_program('test_client.sh'), suite : 'integration', timeout : 300,
   env : integration_env, depends : [xsclient])
 # xsclient refuses a socket whose folder another user could have put it in.
