@@ -77,6 +77,43 @@ static inline xs_stat3_t xs_tw_stats(const xs_tw_t *t, int spp)
     return r;
 }
 
+/* One replicate for the region comparisons below: the scene `json` built with world options
+ * `opts` (may be NULL) and rendered at spp, each pixel's value added to sum[] and its square to
+ * sum2[] (3 values a pixel, w x h the film). inspect (may be NULL) sees the world first, for
+ * checks on what it built. Returns 0, or -1 with the reason on stderr. */
+static inline int xs_reps_add(const char *json, const xs_world_opts_t *opts, int spp, int w, int h,
+                              double *sum, double *sum2,
+                              void (*inspect)(const xs_world_t *, void *), void *ctx)
+{
+    xs_scene_t *s = NULL;
+    xs_world_t *world = NULL;
+    xs_error_t err = {0};
+    if (xs_scene_parse(json, strlen(json), "/tmp", "/tmp", &s, &err)) {
+        fprintf(stderr, "parse: %s\n", err.message);
+        return -1;
+    }
+    if (xs_world_new(s, opts, &world, &err)) {
+        fprintf(stderr, "world: %s\n", err.message);
+        xs_scene_free(s);
+        return -1;
+    }
+    if (inspect)
+        inspect(world, ctx);
+    xs_path_stats_t st = {0};
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            xs_v3 L = xs_render_pixel(world, x, y, spp, 0, &st);
+            double v[3] = {L.x, L.y, L.z};
+            for (int k = 0; k < 3; k++) {
+                sum[3 * (y * w + x) + k] += v[k];
+                sum2[3 * (y * w + x) + k] += v[k] * v[k];
+            }
+        }
+    xs_world_free(world);
+    xs_scene_free(s);
+    return 0;
+}
+
 /* Replicates (tests that compare two renderers by region): per-pixel means of `reps`
  * independent renders were summed into mean[] and their squares into var[] (3 values a
  * pixel); this turns them into the mean of the replicates and the variance of that mean,

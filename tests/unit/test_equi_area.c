@@ -82,32 +82,8 @@ static int render_one(const area_case_t *c, int seed, double red, bool equi, int
     char lights[512], json[4096];
     snprintf(lights, sizeof lights, c->lights, red);
     snprintf(json, sizeof json, scene_fmt, seed, red, c->shapes, lights, c->density);
-    xs_scene_t *s = NULL;
-    xs_world_t *w = NULL;
-    xs_error_t err = {0};
-    if (xs_scene_parse(json, strlen(json), "/tmp", "/tmp", &s, &err)) {
-        fprintf(stderr, "parse: %s\n", err.message);
-        return -1;
-    }
     xs_world_opts_t opts = {.no_equiangular = !equi};
-    if (xs_world_new(s, &opts, &w, &err)) {
-        fprintf(stderr, "world: %s\n", err.message);
-        xs_scene_free(s);
-        return -1;
-    }
-    xs_path_stats_t st = {0};
-    for (int y = 0; y < H; y++)
-        for (int x = 0; x < W; x++) {
-            xs_v3 L = xs_render_pixel(w, x, y, spp, 0, &st);
-            double v[3] = {L.x, L.y, L.z};
-            for (int k = 0; k < 3; k++) {
-                acc->mean[3 * (y * W + x) + k] += v[k];
-                acc->var[3 * (y * W + x) + k] += v[k] * v[k];
-            }
-        }
-    xs_world_free(w);
-    xs_scene_free(s);
-    return 0;
+    return xs_reps_add(json, &opts, spp, W, H, acc->mean, acc->var, NULL, NULL);
 }
 
 /* REPS independent replicates (seeds seed * 100 + r) of spp samples each: per pixel, the mean

@@ -135,39 +135,21 @@ typedef struct px_stats {
     double mean[3 * W * H], var[3 * W * H];
 } px_stats_t;
 
+/* The strategy is on exactly when asked for. */
+static void check_glow(const xs_world_t *w, void *ctx)
+{
+    bool on = *(const bool *)ctx;
+    XS_CHECK(on ? w->glow.n > 0 : w->glow.n == 0);
+}
+
 static int render_one(const glow_case_t *c, int seed, double red, bool glow, int spp,
                       px_stats_t *acc)
 {
     char lights[1024], json[4096];
     snprintf(lights, sizeof lights, c->lights, red);
     snprintf(json, sizeof json, scene_fmt, seed, c->floor, c->wall, lights, c->density);
-    xs_scene_t *s = NULL;
-    xs_world_t *w = NULL;
-    xs_error_t err = {0};
-    if (xs_scene_parse(json, strlen(json), "/tmp", "/tmp", &s, &err)) {
-        fprintf(stderr, "parse: %s\n", err.message);
-        return -1;
-    }
     xs_world_opts_t opts = {.no_glow = !glow};
-    if (xs_world_new(s, &opts, &w, &err)) {
-        fprintf(stderr, "world: %s\n", err.message);
-        xs_scene_free(s);
-        return -1;
-    }
-    XS_CHECK(glow ? w->glow.n > 0 : w->glow.n == 0);
-    xs_path_stats_t st = {0};
-    for (int y = 0; y < H; y++)
-        for (int x = 0; x < W; x++) {
-            xs_v3 L = xs_render_pixel(w, x, y, spp, 0, &st);
-            double v[3] = {L.x, L.y, L.z};
-            for (int k = 0; k < 3; k++) {
-                acc->mean[3 * (y * W + x) + k] += v[k];
-                acc->var[3 * (y * W + x) + k] += v[k] * v[k];
-            }
-        }
-    xs_world_free(w);
-    xs_scene_free(s);
-    return 0;
+    return xs_reps_add(json, &opts, spp, W, H, acc->mean, acc->var, check_glow, &glow);
 }
 
 #define REPS 8
