@@ -677,6 +677,8 @@ try {
   // --- the daemon goes away ---
   await page.goto(URL0 + '/#/queue');
   await page.waitForSelector('#live-state[data-state="open"]');
+  // The queue on screen first (on a loaded machine the list can come after the live feed).
+  await page.waitForFunction(() => document.querySelectorAll('article.job').length >= 2, null, { timeout: 20000 });
   phase = 'stopped';
   process.kill(Number(process.env.XSD_PID), 'SIGTERM');
   await page.waitForFunction(() => /Cannot reach the xsd daemon/.test(document.getElementById('banner').textContent), null, { timeout: 20000 });
