@@ -503,9 +503,10 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
     double min_pdf = INFINITY;  /* smallest pdf of the path's non-delta bounces (filter glossy) */
     medium_vertex_t mv = {0};   /* the ray's origin, when it is a scattering event */
     int depth = 0;
-    bool first_glossy = false; /* the first vertex is a glossy surface, or a scattering event
-                                  next to the eye: its paths stay here (lighttrace.h) */
-    bool prev_lt = false;      /* the ray left a glossy vertex of a path whose first was not */
+    bool first_keeps = false; /* the first vertex keeps the path's light here, not light
+                                 tracing's: a glossy surface, or scattering next to the eye
+                                 (lighttrace.h) */
+    bool prev_lt = false;     /* the ray left a glossy vertex of a path whose first was not */
 
     for (;;) {
         xs_hit_t hit;
@@ -558,7 +559,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
                 if (f.scattered) {
                     depth++;
                     if (depth == 1)
-                        first_glossy = w->lt.on && xs_lt_near_camera(&w->lt, f.p);
+                        first_keeps = w->lt.on && xs_lt_near_camera(&w->lt, f.p);
                     xs_v3 wo = xs_v3_neg(d);
                     add_light(&L, xs_v3_mul(beta, nee_medium(w, &f, wo, &seg, s, st)), depth, in);
                     if (!roulette(&beta, depth, rr_depth, s))
@@ -600,11 +601,11 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         }
         bool glossy = w->lt.on && xs_lt_material_glossy(mat);
         if (depth == 1)
-            first_glossy = glossy;
+            first_keeps = glossy;
         if (!xs_bsdf_is_delta(&b))
-            add_light(
-                &L, xs_v3_mul(beta, nee_surface(w, &b, hit.p, wo, glossy && !first_glossy, s, st)),
-                depth, in);
+            add_light(&L,
+                      xs_v3_mul(beta, nee_surface(w, &b, hit.p, wo, glossy && !first_keeps, s, st)),
+                      depth, in);
         else
             (void)xs_sample_1d(s); /* keep the dimension layout of non-delta vertices close */
         if (!roulette(&beta, depth, rr_depth, s))
@@ -620,7 +621,7 @@ xs_v3 xs_integrate(const xs_world_t *w, xs_v3 o, xs_v3 d, xs_sampler_t *s, xs_pa
         prev_pdf = bs.delta ? INFINITY : bs.pdf;
         min_pdf = fmin(min_pdf, prev_pdf);
         mv.valid = false;
-        prev_lt = glossy && !first_glossy;
+        prev_lt = glossy && !first_keeps;
         /* Offset along the geometric normal to the side the new direction leaves on. */
         xs_v3 ng = xs_v3_dot(hit.ng, bs.wi) >= 0 ? hit.ng : xs_v3_neg(hit.ng);
         o = xs_geom_offset(w->geom, hit.p, ng, bs.wi);
