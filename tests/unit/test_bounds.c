@@ -32,15 +32,14 @@
 
 #include "worker/density.h"
 #include "worker/majorant.h"
+#include "worker/rng.h"
 
 static uint64_t rng_state = 0xb0a4d5c0ffee1234ull;
 
+/* splitmix64: rng.h's mixer over a Weyl sequence. */
 static uint64_t rng_u64(void)
 {
-    uint64_t z = (rng_state += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
+    return xs_mix64(rng_state += 0x9e3779b97f4a7c15ull);
 }
 
 static double rng01(void)

@@ -31,6 +31,7 @@
 #include "worker/density.h"
 #include "worker/grid.h"
 #include "worker/noise.h"
+#include "worker/rng.h"
 
 /* Pinned noise values (seed 7, 4 octaves, frequency 0.6): the noise is a pure function of
  * integer hashing and IEEE arithmetic, so these must hold on every platform and build. */
@@ -42,12 +43,10 @@
 
 static uint64_t rng_state = 0x1234567887654321ull;
 
+/* splitmix64: rng.h's mixer over a Weyl sequence. */
 static uint64_t rng_u64(void)
 {
-    uint64_t z = (rng_state += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
+    return xs_mix64(rng_state += 0x9e3779b97f4a7c15ull);
 }
 
 static double rng01(void)
